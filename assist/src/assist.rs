@@ -1,0 +1,251 @@
+//! [`Assist::step`]: one control cycle of the SEPF assist.
+//!
+//! 1. Build the static SEPFs (3.3.3): one on the command direction while the operator
+//!    commands, one on the motion direction while the vehicle moves; `directions` can drop
+//!    either for the thesis's ablations. Their magnitudes follow 3.3.4: `mu_bar = |V_in|` and
+//!    `mu_bar = |v_r|` (in command units).
+//! 2. One pass over the points: each point's vector for each static SEPF goes into one
+//!    [`Combiner`] (3.3.2). Points that move toward the vehicle (`v_ro > 0`) are also set
+//!    aside by object, remembering each object's nearest one.
+//! 3. Each moving object gets an SEPF on the direction of its nearest approaching point
+//!    (3.2); its points' `V_Dca` (3.2.16) are combined per object and summed over objects.
+//! 4. `V_ref = V_in - V_Sca - sum V_Dca` (3.3.3), or the `A_ref` of (3.3.4).
+
+use std::collections::HashMap;
+
+use nalgebra::Vector3;
+
+use crate::combine::Combiner;
+use crate::repulsion::{moving_vector, static_vector};
+use crate::sepf::PreparedSepf;
+use crate::{
+    AssistConfig, AssistError, AssistInput, AssistOutput, Directions, MovingAvoidance, ObjectKey, ObstaclePoint,
+    SepfFrame, SepfShape, Shell, ShellRole,
+};
+
+/// A static SEPF in use this cycle, with its magnitude.
+#[derive(Clone, Copy)]
+struct StaticSepf {
+    prepared: PreparedSepf,
+    mu_bar: f64,
+}
+
+/// A moving point set aside in the first pass.
+#[derive(Clone, Copy)]
+struct MovingEntry {
+    index: usize,
+    group: usize,
+    counted_active: bool,
+    counted_inner: bool,
+}
+
+/// One moving object's nearest approaching point.
+#[derive(Clone, Copy)]
+struct Group {
+    key: ObjectKey,
+    nearest_offset_m: Vector3<f64>,
+    nearest_norm_m: f64,
+    nearest_closing_mps: f64,
+}
+
+/// The SEPF assist. Holds its configuration and scratch buffers reused across cycles.
+#[derive(Clone)]
+pub struct Assist {
+    config: AssistConfig,
+    moving: Vec<MovingEntry>,
+    groups: Vec<Group>,
+    group_index: HashMap<ObjectKey, usize>,
+}
+
+impl std::fmt::Debug for Assist {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Assist").field("config", &self.config).finish_non_exhaustive()
+    }
+}
+
+fn is_finite(v: &Vector3<f64>) -> bool {
+    v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
+}
+
+fn finite_or_zero(v: Vector3<f64>) -> Vector3<f64> {
+    if is_finite(&v) {
+        v
+    } else {
+        Vector3::zeros()
+    }
+}
+
+fn object_key(point: &ObstaclePoint, velocity: &Vector3<f64>) -> ObjectKey {
+    match point.object_id {
+        Some(id) => ObjectKey::Id(id),
+        None => ObjectKey::Velocity([
+            (velocity.x * 1000.0).round() as i64,
+            (velocity.y * 1000.0).round() as i64,
+            (velocity.z * 1000.0).round() as i64,
+        ]),
+    }
+}
+
+impl Assist {
+    /// An assist with a validated configuration.
+    pub fn new(config: AssistConfig) -> Result<Self, AssistError> {
+        config.validate()?;
+        Ok(Self { config, moving: Vec::new(), groups: Vec::new(), group_index: HashMap::new() })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &AssistConfig {
+        &self.config
+    }
+
+    /// Runs one control cycle. A non-finite command or velocity is treated as zero.
+    pub fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
+        let command = finite_or_zero(input.command.vector());
+        let velocity = finite_or_zero(input.vehicle_velocity_mps);
+        let units = input.command.units_per_mps(self.config.angle_per_mps);
+        let moving_threshold_mps = self.config.moving_threshold_mps;
+        let mut out = AssistOutput::default();
+
+        let (sepfs, count) = self.static_sepfs(&command, &velocity, units, &mut out);
+        let sepfs = &sepfs[..count];
+        let mut combiner = Combiner::new(self.config.combine);
+        self.moving.clear();
+        self.groups.clear();
+        self.group_index.clear();
+
+        for (index, point) in input.points.iter().enumerate() {
+            let p = point.offset_m;
+            if !is_finite(&p) || p.norm_squared() < 1e-18 {
+                out.skipped_points += 1;
+                continue;
+            }
+            let point_velocity = match point.velocity_mps {
+                Some(v) if !is_finite(&v) => {
+                    out.skipped_points += 1;
+                    continue;
+                }
+                other => other,
+            };
+            let mut active = false;
+            let mut inner = false;
+            for sepf in sepfs {
+                if let Some(sample) = sepf.prepared.sample(&p) {
+                    active = true;
+                    inner |= sample.inside_inner;
+                    combiner.add(&static_vector(&p, &sample, sepf.mu_bar));
+                }
+            }
+            out.active_points += usize::from(active);
+            out.inner_points += usize::from(inner);
+            if let Some(v_o) = point_velocity {
+                if v_o.norm() > moving_threshold_mps {
+                    self.set_aside(index, point, &p, &(velocity - v_o), &v_o, active, inner);
+                }
+            }
+        }
+        out.static_avoidance = combiner.finish();
+        self.moving_pass(input.points, &velocity, units, &mut out);
+        out.reference = command - out.static_avoidance - out.moving_avoidance();
+        out
+    }
+
+    /// Step 1: the static SEPFs and their shells.
+    fn static_sepfs(
+        &self,
+        command: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        units: f64,
+        out: &mut AssistOutput,
+    ) -> ([StaticSepf; 2], usize) {
+        let config = &self.config;
+        let command_norm = command.norm();
+        let speed = velocity.norm();
+        let commanded = command_norm > config.command_threshold;
+        let mut wanted: [Option<(ShellRole, Vector3<f64>, f64)>; 2] = [None, None];
+        if commanded && config.directions != Directions::Motion {
+            wanted[0] = Some((ShellRole::Command, *command, command_norm));
+        }
+        if speed > config.motion_threshold_mps && config.directions != Directions::Command {
+            wanted[1] = Some((ShellRole::Motion, *velocity, speed * units));
+        }
+        let shape = SepfShape::static_case(config, speed, commanded);
+        let placeholder =
+            StaticSepf { prepared: PreparedSepf::new(SepfFrame::along(&Vector3::x()), &shape), mu_bar: 0.0 };
+        let mut sepfs = [placeholder; 2];
+        let mut count = 0;
+        for (role, direction, mu_bar) in wanted.into_iter().flatten() {
+            let frame = SepfFrame::along(&direction);
+            sepfs[count] = StaticSepf { prepared: PreparedSepf::new(frame, &shape), mu_bar };
+            count += 1;
+            out.inner_clamped |= shape.inner_clamped;
+            out.shells.push(Shell { role, world_from_local: frame.world_from_local(), shape });
+        }
+        (sepfs, count)
+    }
+
+    /// Step 2's second half: remember an approaching moving point and its object's nearest one.
+    #[allow(clippy::too_many_arguments)]
+    fn set_aside(
+        &mut self,
+        index: usize,
+        point: &ObstaclePoint,
+        p: &Vector3<f64>,
+        v_rel: &Vector3<f64>,
+        v_o: &Vector3<f64>,
+        counted_active: bool,
+        counted_inner: bool,
+    ) {
+        let norm = p.norm();
+        let closing = v_rel.dot(p) / norm;
+        if !(closing > 0.0) {
+            return;
+        }
+        let key = object_key(point, v_o);
+        let groups = &mut self.groups;
+        let group = *self.group_index.entry(key).or_insert_with(|| {
+            groups.push(Group { key, nearest_offset_m: *p, nearest_norm_m: norm, nearest_closing_mps: closing });
+            groups.len() - 1
+        });
+        let g = &mut self.groups[group];
+        if norm < g.nearest_norm_m {
+            g.nearest_offset_m = *p;
+            g.nearest_norm_m = norm;
+            g.nearest_closing_mps = closing;
+        }
+        self.moving.push(MovingEntry { index, group, counted_active, counted_inner });
+    }
+
+    /// Step 3: one SEPF per moving object, its points' `V_Dca` combined, one entry per object.
+    fn moving_pass(&self, points: &[ObstaclePoint], velocity: &Vector3<f64>, units: f64, out: &mut AssistOutput) {
+        let config = &self.config;
+        let frames: Vec<SepfFrame> = self.groups.iter().map(|g| SepfFrame::along(&g.nearest_offset_m)).collect();
+        let mut combiners = vec![Combiner::new(config.combine); self.groups.len()];
+        for entry in &self.moving {
+            let MovingEntry { index, group, counted_active, counted_inner } = *entry;
+            let point = &points[index];
+            let v_o = point.velocity_mps.unwrap_or_else(Vector3::zeros);
+            let Some(mv) = moving_vector(config, &frames[group], &point.offset_m, &(velocity - v_o)) else {
+                continue;
+            };
+            combiners[group].add(&(mv.total() * units));
+            out.active_points += usize::from(!counted_active);
+            out.inner_points += usize::from(mv.sample.inside_inner && !counted_inner);
+        }
+        for ((group, frame), combiner) in self.groups.iter().zip(&frames).zip(&combiners) {
+            let g = *group;
+            let shape = SepfShape::moving_case(config, g.nearest_closing_mps);
+            out.inner_clamped |= shape.inner_clamped;
+            out.shells.push(Shell {
+                role: ShellRole::Moving(g.key),
+                world_from_local: frame.world_from_local(),
+                shape,
+            });
+            out.moving.push(MovingAvoidance {
+                object: g.key,
+                vector: combiner.finish(),
+                closing_speed_mps: g.nearest_closing_mps,
+                active_points: combiner.count(),
+            });
+        }
+    }
+}

@@ -1,0 +1,240 @@
+//! The assist's parameters, with defaults for a small indoor quadrotor (about 0.7 m across,
+//! 2 m/s top speed, 1 m/s² braking, a 5 m range sensor), and their validation.
+//!
+//! Field names are the keys a scene's `[assist]` table may override (`spec/scenes.md`). The
+//! vehicle's radius, braking limit and the sensor range normally come from the scene's
+//! `[vehicle]` and `[sensor]` tables; the loader copies them in.
+
+use serde::{Deserialize, Serialize};
+
+use crate::AssistError;
+
+/// Which SEPFs the static case builds (section 3.3.3). `Both` is the thesis's method; the
+/// others exist to run its ablations (Figs. 4.4a and 4.5a).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Directions {
+    /// One SEPF on the command direction and one on the motion direction.
+    #[default]
+    Both,
+    /// Only the SEPF on the operator's command direction.
+    Command,
+    /// Only the SEPF on the vehicle's motion direction.
+    Motion,
+}
+
+/// How the per-point vectors are combined into one (section 3.3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Combine {
+    /// Per axis: largest positive component plus most negative component. The thesis's choice.
+    #[default]
+    MaxMin,
+    /// Sum of all vectors.
+    Sum,
+    /// Mean of all non-zero vectors.
+    Mean,
+}
+
+/// Every parameter of the assist. See `spec/sepf.md` for the symbols.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AssistConfig {
+    /// `R_U`: radius of the smallest sphere around the vehicle. Default 0.35 m.
+    pub vehicle_radius_m: f64,
+    /// `d_s`: the clearance the assist keeps to obstacles. Default 0.3 m.
+    pub safety_distance_m: f64,
+    /// `a_max`: braking the stopping distance (3.1.1) assumes. Default 1 m/s².
+    pub max_decel_mps2: f64,
+    /// `R_s`: sensor range, the outer front length while the operator commands. Default 5 m.
+    pub sensor_range_m: f64,
+    /// `b_fo = b_bo = a_bo`: outer semi-width, and the outer length with no command. Default 1.5 m.
+    pub outer_width_m: f64,
+    /// `c_fo = c_bo`: outer semi-height. Default 1.0 m.
+    pub outer_height_m: f64,
+    /// `b_fi = b_bi = a_bi`: inner semi-width; unset means `R_U + d_s`.
+    pub inner_width_m: Option<f64>,
+    /// `c_fi = c_bi`: inner semi-height; unset means `R_U + d_s`.
+    pub inner_height_m: Option<f64>,
+    /// `n_f`: exponent of the front halves (thesis: above 2). Default 4.
+    pub front_exponent: f64,
+    /// `n_b`: exponent of the back halves. Default 4, which keeps the halves continuous.
+    pub back_exponent: f64,
+    /// Smallest gap kept between the inner and outer front lengths; `a_fi` is clamped to
+    /// `a_fo - margin` and the clamp is reported. Default 0.25 m.
+    pub inner_margin_m: f64,
+    /// `mu` of the moving-obstacle potential (3.2.3), in m²/s. Default 2.
+    pub moving_mu: f64,
+    /// Which SEPFs the static case builds.
+    pub directions: Directions,
+    /// How per-point vectors are combined.
+    pub combine: Combine,
+    /// Command magnitudes at or below this count as "no command" (command units). Default 0.02.
+    pub command_threshold: f64,
+    /// Vehicle speeds at or below this build no motion SEPF. Default 0.05 m/s.
+    pub motion_threshold_mps: f64,
+    /// Points whose velocity is at or below this are static. Default 0.05 m/s.
+    pub moving_threshold_mps: f64,
+    /// Angle mode: command fraction per m/s of vehicle or closing speed, which turns the
+    /// motion and moving-obstacle vectors into angle units. Default 0.5 (full tilt at 2 m/s).
+    pub angle_per_mps: f64,
+}
+
+impl Default for AssistConfig {
+    fn default() -> Self {
+        Self {
+            vehicle_radius_m: 0.35,
+            safety_distance_m: 0.3,
+            max_decel_mps2: 1.0,
+            sensor_range_m: 5.0,
+            outer_width_m: 1.5,
+            outer_height_m: 1.0,
+            inner_width_m: None,
+            inner_height_m: None,
+            front_exponent: 4.0,
+            back_exponent: 4.0,
+            inner_margin_m: 0.25,
+            moving_mu: 2.0,
+            directions: Directions::Both,
+            combine: Combine::MaxMin,
+            command_threshold: 0.02,
+            motion_threshold_mps: 0.05,
+            moving_threshold_mps: 0.05,
+            angle_per_mps: 0.5,
+        }
+    }
+}
+
+fn invalid(key: &'static str, reason: String) -> AssistError {
+    AssistError::InvalidConfig { key, reason }
+}
+
+fn positive(key: &'static str, value: f64) -> Result<(), AssistError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must be a finite number above 0, got {value}")))
+    }
+}
+
+fn non_negative(key: &'static str, value: f64) -> Result<(), AssistError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must be a finite number at or above 0, got {value}")))
+    }
+}
+
+impl AssistConfig {
+    /// `b_fi`, resolved.
+    pub fn inner_width(&self) -> f64 {
+        self.inner_width_m.unwrap_or(self.vehicle_radius_m + self.safety_distance_m)
+    }
+
+    /// `c_fi`, resolved.
+    pub fn inner_height(&self) -> f64 {
+        self.inner_height_m.unwrap_or(self.vehicle_radius_m + self.safety_distance_m)
+    }
+
+    /// Checks every rule of section 3.1 and `spec/sepf.md`; the error names the field.
+    pub fn validate(&self) -> Result<(), AssistError> {
+        positive("vehicle_radius_m", self.vehicle_radius_m)?;
+        non_negative("safety_distance_m", self.safety_distance_m)?;
+        positive("max_decel_mps2", self.max_decel_mps2)?;
+        positive("sensor_range_m", self.sensor_range_m)?;
+        positive("outer_width_m", self.outer_width_m)?;
+        positive("outer_height_m", self.outer_height_m)?;
+        positive("inner_width_m", self.inner_width())?;
+        positive("inner_height_m", self.inner_height())?;
+        positive("inner_margin_m", self.inner_margin_m)?;
+        positive("moving_mu", self.moving_mu)?;
+        non_negative("command_threshold", self.command_threshold)?;
+        non_negative("motion_threshold_mps", self.motion_threshold_mps)?;
+        non_negative("moving_threshold_mps", self.moving_threshold_mps)?;
+        positive("angle_per_mps", self.angle_per_mps)?;
+        let r_u = self.vehicle_radius_m;
+        if self.outer_width_m < 2.0 * r_u {
+            return Err(invalid("outer_width_m", format!("{} is below 2 R_U = {}", self.outer_width_m, 2.0 * r_u)));
+        }
+        if self.outer_height_m < 2.0 * r_u {
+            return Err(invalid("outer_height_m", format!("{} is below 2 R_U = {}", self.outer_height_m, 2.0 * r_u)));
+        }
+        let (b_fi, c_fi) = (self.inner_width(), self.inner_height());
+        if b_fi <= r_u || b_fi >= self.outer_width_m {
+            return Err(invalid(
+                "inner_width_m",
+                format!("{b_fi} must lie between R_U = {r_u} and outer_width_m = {}", self.outer_width_m),
+            ));
+        }
+        if c_fi <= r_u || c_fi >= self.outer_height_m {
+            return Err(invalid(
+                "inner_height_m",
+                format!("{c_fi} must lie between R_U = {r_u} and outer_height_m = {}", self.outer_height_m),
+            ));
+        }
+        if !(self.front_exponent.is_finite() && self.front_exponent > 2.0) {
+            return Err(invalid(
+                "front_exponent",
+                format!("must be above 2 (section 3.1), got {}", self.front_exponent),
+            ));
+        }
+        if !(self.back_exponent.is_finite() && self.back_exponent >= 2.0) {
+            return Err(invalid("back_exponent", format!("must be at least 2, got {}", self.back_exponent)));
+        }
+        if self.outer_width_m + self.inner_margin_m > self.sensor_range_m {
+            return Err(invalid(
+                "sensor_range_m",
+                format!("{} leaves no room for outer_width_m + inner_margin_m", self.sensor_range_m),
+            ));
+        }
+        let a_fi_rest = r_u + self.safety_distance_m;
+        if a_fi_rest + self.inner_margin_m > self.outer_width_m {
+            return Err(invalid(
+                "safety_distance_m",
+                format!(
+                    "R_U + d_s = {a_fi_rest} plus inner_margin_m must stay within outer_width_m = {}",
+                    self.outer_width_m
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        AssistConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn invalid_values_name_their_key() {
+        let cases: Vec<(AssistConfig, &str)> = vec![
+            (AssistConfig { vehicle_radius_m: -1.0, ..Default::default() }, "vehicle_radius_m"),
+            (AssistConfig { max_decel_mps2: f64::NAN, ..Default::default() }, "max_decel_mps2"),
+            (AssistConfig { outer_width_m: 0.5, ..Default::default() }, "outer_width_m"),
+            (AssistConfig { inner_width_m: Some(1.6), ..Default::default() }, "inner_width_m"),
+            (AssistConfig { inner_height_m: Some(0.2), ..Default::default() }, "inner_height_m"),
+            (AssistConfig { front_exponent: 2.0, ..Default::default() }, "front_exponent"),
+            (AssistConfig { sensor_range_m: 1.6, ..Default::default() }, "sensor_range_m"),
+            (
+                AssistConfig {
+                    safety_distance_m: 1.0,
+                    inner_width_m: Some(0.65),
+                    inner_height_m: Some(0.65),
+                    ..Default::default()
+                },
+                "safety_distance_m",
+            ),
+        ];
+        for (config, key) in cases {
+            match config.validate() {
+                Err(AssistError::InvalidConfig { key: got, .. }) => assert_eq!(got, key),
+                other => panic!("{key}: expected an error, got {other:?}"),
+            }
+        }
+    }
+}

@@ -1,0 +1,15 @@
+//! The assist crate's one error type.
+
+/// What can go wrong when building an [`crate::Assist`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AssistError {
+    /// A configuration value is out of its allowed range; `key` is the field name as it
+    /// appears in a scene's `[assist]` table.
+    #[error("invalid assist config: `{key}` {reason}")]
+    InvalidConfig {
+        /// Name of the offending field.
+        key: &'static str,
+        /// Why the value was rejected, with the value itself.
+        reason: String,
+    },
+}

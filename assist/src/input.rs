@@ -1,0 +1,61 @@
+//! What the assist reads each control cycle.
+
+use nalgebra::Vector3;
+
+/// One obstacle point from the range sensor, relative to the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstaclePoint {
+    /// `p_ro`: vehicle centre to the point, in world-aligned axes (z up), metres.
+    pub offset_m: Vector3<f64>,
+    /// The point's velocity in the world frame, when the source knows it (the simulator and
+    /// virtual obstacles do; a real sensor does not).
+    pub velocity_mps: Option<Vector3<f64>>,
+    /// Which object the point belongs to, when the source knows it. Moving points without an id
+    /// are grouped by velocity.
+    pub object_id: Option<u32>,
+}
+
+impl ObstaclePoint {
+    /// A static point with no object id.
+    pub fn fixed(offset_m: Vector3<f64>) -> Self {
+        Self { offset_m, velocity_mps: None, object_id: None }
+    }
+}
+
+/// The operator's command, in one of the two modes of section 3.3.1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// `V_in`: desired velocity in world axes, m/s (the simulation case, 3.3.1, 3.3.3).
+    Velocity(Vector3<f64>),
+    /// `A_in`: attitude command in world-aligned axes as fractions of the maximum tilt, with the
+    /// vertical part a fraction of the maximum climb rate (the AR.Drone case, 3.3.2, 3.3.4).
+    Angle(Vector3<f64>),
+}
+
+impl Command {
+    /// The command vector, whatever its units.
+    pub fn vector(&self) -> Vector3<f64> {
+        match self {
+            Self::Velocity(v) | Self::Angle(v) => *v,
+        }
+    }
+
+    /// Command units per m/s of vehicle or closing speed: 1 for velocity mode.
+    pub(crate) fn units_per_mps(&self, angle_per_mps: f64) -> f64 {
+        match self {
+            Self::Velocity(_) => 1.0,
+            Self::Angle(_) => angle_per_mps,
+        }
+    }
+}
+
+/// Everything one [`crate::Assist::step`] reads.
+#[derive(Debug, Clone, Copy)]
+pub struct AssistInput<'a> {
+    /// The operator's command.
+    pub command: Command,
+    /// `v_r`: the vehicle's velocity in the world frame.
+    pub vehicle_velocity_mps: Vector3<f64>,
+    /// The latest sensor points.
+    pub points: &'a [ObstaclePoint],
+}

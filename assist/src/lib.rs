@@ -1,0 +1,37 @@
+//! The SEPF collision-avoidance assist: super-ellipsoidal potential functions around the
+//! vehicle turn the sensor's obstacle points into avoidance vectors that are subtracted from the
+//! operator's command (thesis chapter 3, as corrected in `spec/sepf.md`).
+//!
+//! Pure computation on nalgebra types: no I/O, no threads. Call [`Assist::step`] once per
+//! control cycle with the command, the vehicle's velocity and the latest points; it returns
+//! the reference command and everything a display needs to show why.
+//!
+//! - [`SuperEllipsoid`]: one half-shell and its radius (3.1.6).
+//! - [`SepfShape`]: the four halves of one SEPF and the sizing rules of section 3.1.
+//! - `sepf`, `repulsion`: where a point lies between the shells and the vector it yields,
+//!   static (3.1.8) and moving (3.2.16).
+//! - `combine`: the per-axis max+min rule of 3.3.2 and its alternatives.
+//! - [`naive`]: the formulas transcribed literally, the benchmark's baseline.
+
+mod assist;
+mod combine;
+mod config;
+mod error;
+mod frame;
+mod input;
+pub mod naive;
+mod output;
+pub mod repulsion;
+pub mod sepf;
+mod shape;
+mod superellipsoid;
+
+pub use crate::assist::Assist;
+pub use crate::combine::Combiner;
+pub use crate::config::{AssistConfig, Combine, Directions};
+pub use crate::error::AssistError;
+pub use crate::frame::SepfFrame;
+pub use crate::input::{AssistInput, Command, ObstaclePoint};
+pub use crate::output::{AssistOutput, MovingAvoidance, ObjectKey, Shell, ShellRole};
+pub use crate::shape::{inner_front_length_m, stopping_distance_m, SepfShape};
+pub use crate::superellipsoid::{Prepared, SuperEllipsoid};

@@ -1,0 +1,83 @@
+//! What the assist produces each control cycle: the reference command, the avoidance vectors
+//! and the shells it used, so a display can draw them.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::SepfShape;
+
+/// Which direction an SEPF was built on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShellRole {
+    /// The operator's command direction.
+    Command,
+    /// The vehicle's motion direction.
+    Motion,
+    /// Toward a moving obstacle's nearest approaching point.
+    Moving(ObjectKey),
+}
+
+/// How moving points are told apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ObjectKey {
+    /// The source's object id.
+    Id(u32),
+    /// No id: the velocity, quantised to millimetres per second.
+    Velocity([i64; 3]),
+}
+
+/// One SEPF that was in use this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shell {
+    /// What it was built on.
+    pub role: ShellRole,
+    /// Columns are the SEPF's local axes in world axes (x is its direction).
+    pub world_from_local: Matrix3<f64>,
+    /// Its four halves.
+    pub shape: SepfShape,
+}
+
+/// The avoidance vector of one moving obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MovingAvoidance {
+    /// Which obstacle.
+    pub object: ObjectKey,
+    /// `V_Dca_i` (command units).
+    pub vector: Vector3<f64>,
+    /// Closing speed of its nearest approaching point, m/s.
+    pub closing_speed_mps: f64,
+    /// Points of this obstacle inside its outer shell.
+    pub active_points: usize,
+}
+
+/// The result of one [`crate::Assist::step`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AssistOutput {
+    /// `V_ref = V_in - V_Sca - sum V_Dca` (3.3.3), or `A_ref` (3.3.4) in angle mode.
+    pub reference: Vector3<f64>,
+    /// `V_Sca`: the combined static avoidance vector.
+    pub static_avoidance: Vector3<f64>,
+    /// One entry per approaching moving obstacle.
+    pub moving: Vec<MovingAvoidance>,
+    /// The SEPFs used this cycle.
+    pub shells: Vec<Shell>,
+    /// Points inside at least one outer shell.
+    pub active_points: usize,
+    /// Points inside at least one inner (forbidden) shell.
+    pub inner_points: usize,
+    /// Points skipped because a coordinate was NaN or infinite, or the point sat on the centre.
+    pub skipped_points: usize,
+    /// True when some SEPF's inner front length had to be clamped below its outer front.
+    pub inner_clamped: bool,
+}
+
+impl AssistOutput {
+    /// True when any point lay inside an inner shell.
+    pub fn inner_intrusion(&self) -> bool {
+        self.inner_points > 0
+    }
+
+    /// `sum V_Dca`.
+    pub fn moving_avoidance(&self) -> Vector3<f64> {
+        self.moving.iter().map(|m| m.vector).sum()
+    }
+}

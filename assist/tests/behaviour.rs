@@ -1,0 +1,240 @@
+//! Behaviour of `Assist::step` that the thesis's argument rests on (sections 3.1-3.3).
+
+use assist::{Assist, AssistConfig, AssistInput, Combine, Command, Directions, ObstaclePoint, ShellRole};
+use nalgebra::Vector3;
+use proptest::prelude::*;
+
+fn assist() -> Assist {
+    Assist::new(AssistConfig::default()).unwrap()
+}
+
+fn step(
+    assist: &mut Assist,
+    command: Vector3<f64>,
+    velocity: Vector3<f64>,
+    points: &[ObstaclePoint],
+) -> assist::AssistOutput {
+    assist.step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points })
+}
+
+fn fixed(points: &[Vector3<f64>]) -> Vec<ObstaclePoint> {
+    points.iter().copied().map(ObstaclePoint::fixed).collect()
+}
+
+/// A wall at `x = distance`, sampled on a grid symmetric about the vehicle.
+fn wall(distance_m: f64) -> Vec<ObstaclePoint> {
+    let mut points = Vec::new();
+    for i in -20..=20 {
+        for k in -10..=10 {
+            points.push(ObstaclePoint::fixed(Vector3::new(distance_m, i as f64 * 0.1, k as f64 * 0.1)));
+        }
+    }
+    points
+}
+
+/// Avoidance along +x for one point straight ahead at `distance`, vehicle at `speed`.
+fn ahead(distance_m: f64, command_mps: f64, speed_mps: f64) -> f64 {
+    let out = step(
+        &mut assist(),
+        Vector3::new(command_mps, 0.0, 0.0),
+        Vector3::new(speed_mps, 0.0, 0.0),
+        &fixed(&[Vector3::new(distance_m, 0.0, 0.0)]),
+    );
+    out.static_avoidance.x
+}
+
+#[test]
+fn zero_outside_the_outer_shell_and_reference_equals_command() {
+    let mut a = assist();
+    let command = Vector3::new(1.3, 0.4, -0.1);
+    let velocity = Vector3::new(0.8, 0.2, 0.0);
+    // Behind and beside the vehicle beyond the outer width, and beyond the sensor range ahead.
+    let points = fixed(&[
+        Vector3::new(-1.6, 0.0, 0.0),
+        Vector3::new(0.0, 1.6, 0.0),
+        Vector3::new(0.0, 0.0, -1.1),
+        Vector3::new(5.5, 0.0, 0.0),
+    ]);
+    let out = step(&mut a, command, velocity, &points);
+    assert_eq!(out.active_points, 0);
+    assert_eq!(out.static_avoidance, Vector3::zeros());
+    assert_eq!(out.reference, command, "V_ref must equal V_in exactly");
+}
+
+#[test]
+fn continuous_at_both_shells_and_maximal_at_the_inner() {
+    let (command, speed) = (2.0, 1.0);
+    let config = AssistConfig::default();
+    let r_o = config.sensor_range_m;
+    let r_i = assist::inner_front_length_m(&config, speed);
+    let eps = 1e-6;
+    assert!(ahead(r_o + eps, command, speed).abs() < 1e-12);
+    assert!(ahead(r_o - eps, command, speed).abs() < 1e-5);
+    assert!((ahead(r_i + eps, command, speed) - command).abs() < 1e-5);
+    assert!((ahead(r_i - eps, command, speed) - command).abs() < 1e-12);
+    assert!((ahead(r_i * 0.5, command, speed) - command).abs() < 1e-12, "inside the inner shell: mu_bar");
+    // In between it grows monotonically toward the obstacle.
+    let mut last = 0.0;
+    for k in 1..20 {
+        let d = r_o - (r_o - r_i) * k as f64 / 20.0;
+        let v = ahead(d, command, speed);
+        assert!(v > last && v <= command, "{d}: {v}");
+        last = v;
+    }
+}
+
+#[test]
+fn magnitude_follows_the_command_and_the_speed() {
+    // Command SEPF: mu_bar = |V_in|; the motion SEPF sees the point too, with mu_bar = |v_r|.
+    assert!((ahead(0.5, 0.7, 0.0) - 0.7).abs() < 1e-12);
+    assert!((ahead(0.5, 0.7, 1.2) - 1.2).abs() < 1e-12);
+}
+
+#[test]
+fn at_rest_without_command_next_to_any_static_obstacle_hovers() {
+    let mut a = assist();
+    for points in [wall(0.5), wall(-0.4), fixed(&[Vector3::new(0.2, 0.1, 0.0), Vector3::new(0.0, 0.0, -0.5)])] {
+        let out = step(&mut a, Vector3::zeros(), Vector3::zeros(), &points);
+        assert_eq!(out.reference, Vector3::zeros());
+        assert!(out.shells.is_empty());
+    }
+}
+
+#[test]
+fn symmetric_wall_cancels_tangential_components() {
+    let mut a = assist();
+    let out = step(&mut a, Vector3::new(2.0, 0.0, 0.0), Vector3::new(2.0, 0.0, 0.0), &wall(2.0));
+    assert!(out.active_points > 0);
+    assert!(out.static_avoidance.x > 0.5);
+    assert!(out.static_avoidance.y.abs() < 1e-9 && out.static_avoidance.z.abs() < 1e-9, "{}", out.static_avoidance);
+    // Sum would not cancel less, but it would grow with the cloud: max+min does not.
+    let mut dense = wall(2.0);
+    dense.extend(wall(2.0));
+    let again = step(&mut a, Vector3::new(2.0, 0.0, 0.0), Vector3::new(2.0, 0.0, 0.0), &dense);
+    assert_eq!(again.static_avoidance, out.static_avoidance);
+}
+
+#[test]
+fn combination_rules_differ_as_the_thesis_says() {
+    let rule = |combine| {
+        let mut a = Assist::new(AssistConfig { combine, ..Default::default() }).unwrap();
+        step(&mut a, Vector3::new(2.0, 0.0, 0.0), Vector3::new(2.0, 0.0, 0.0), &wall(2.0)).static_avoidance.x
+    };
+    let (max_min, sum, mean) = (rule(Combine::MaxMin), rule(Combine::Sum), rule(Combine::Mean));
+    assert!(sum > 10.0 * max_min, "sum grows with the cloud: {sum} vs {max_min}");
+    assert!(mean < max_min, "mean dilutes: {mean} vs {max_min}");
+}
+
+#[test]
+fn directions_select_the_sepfs() {
+    let roles = |directions| {
+        let mut a = Assist::new(AssistConfig { directions, ..Default::default() }).unwrap();
+        let out = step(&mut a, Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0), &[]);
+        out.shells.iter().map(|s| s.role).collect::<Vec<_>>()
+    };
+    assert_eq!(roles(Directions::Both), vec![ShellRole::Command, ShellRole::Motion]);
+    assert_eq!(roles(Directions::Command), vec![ShellRole::Command]);
+    assert_eq!(roles(Directions::Motion), vec![ShellRole::Motion]);
+}
+
+#[test]
+fn non_finite_points_are_skipped_and_counted() {
+    let mut a = assist();
+    let mut points = wall(2.0);
+    let clean = step(&mut a, Vector3::new(2.0, 0.0, 0.0), Vector3::new(2.0, 0.0, 0.0), &points);
+    points.push(ObstaclePoint::fixed(Vector3::new(f64::NAN, 0.0, 0.0)));
+    points.push(ObstaclePoint::fixed(Vector3::new(1.0, f64::INFINITY, 0.0)));
+    points.push(ObstaclePoint {
+        velocity_mps: Some(Vector3::new(f64::NAN, 0.0, 0.0)),
+        ..ObstaclePoint::fixed(Vector3::x())
+    });
+    points.push(ObstaclePoint::fixed(Vector3::zeros()));
+    let out = step(&mut a, Vector3::new(2.0, 0.0, 0.0), Vector3::new(2.0, 0.0, 0.0), &points);
+    assert_eq!(out.skipped_points, 4);
+    assert_eq!(out.reference, clean.reference);
+    assert!(out.reference.iter().all(|c| c.is_finite()));
+}
+
+#[test]
+fn inner_intrusion_is_reported() {
+    let mut a = assist();
+    let out = step(&mut a, Vector3::new(1.0, 0.0, 0.0), Vector3::zeros(), &wall(0.5));
+    assert!(out.inner_intrusion());
+    let out = step(&mut a, Vector3::new(1.0, 0.0, 0.0), Vector3::zeros(), &wall(2.0));
+    assert!(!out.inner_intrusion());
+}
+
+#[test]
+fn approaching_moving_obstacle_pushes_a_hovering_vehicle_away() {
+    let mut a = assist();
+    let points: Vec<ObstaclePoint> = wall(2.0)
+        .into_iter()
+        .map(|p| ObstaclePoint { velocity_mps: Some(Vector3::new(-1.0, 0.0, 0.0)), object_id: Some(3), ..p })
+        .collect();
+    let out = step(&mut a, Vector3::zeros(), Vector3::zeros(), &points);
+    assert_eq!(out.moving.len(), 1);
+    assert!(out.reference.x < -0.05, "pushed back: {}", out.reference);
+    assert!(out.shells.iter().any(|s| s.role == ShellRole::Moving(assist::ObjectKey::Id(3))));
+    // The same obstacle moving away contributes nothing.
+    let receding: Vec<ObstaclePoint> =
+        points.iter().map(|p| ObstaclePoint { velocity_mps: Some(Vector3::new(1.0, 0.0, 0.0)), ..*p }).collect();
+    let out = step(&mut a, Vector3::zeros(), Vector3::zeros(), &receding);
+    assert!(out.moving.is_empty());
+    assert_eq!(out.reference, Vector3::zeros());
+}
+
+#[test]
+fn moving_obstacles_are_grouped_by_id_and_summed() {
+    let mut a = assist();
+    let make = |id, y| ObstaclePoint {
+        offset_m: Vector3::new(2.0, y, 0.0),
+        velocity_mps: Some(Vector3::new(-1.0, 0.0, 0.0)),
+        object_id: Some(id),
+    };
+    let one = step(&mut a, Vector3::zeros(), Vector3::zeros(), &[make(1, 0.3)]);
+    let two = step(&mut a, Vector3::zeros(), Vector3::zeros(), &[make(1, 0.3), make(2, -0.3)]);
+    assert_eq!(two.moving.len(), 2);
+    assert!((two.moving_avoidance() - two.moving.iter().map(|m| m.vector).sum::<Vector3<f64>>()).norm() < 1e-12);
+    assert!(two.reference.x < one.reference.x, "two obstacles push harder than one");
+}
+
+#[test]
+fn angle_mode_uses_the_command_magnitude() {
+    let mut a = assist();
+    let points = fixed(&[Vector3::new(0.5, 0.0, 0.0)]);
+    let out = a.step(&AssistInput {
+        command: Command::Angle(Vector3::new(0.4, 0.0, 0.0)),
+        vehicle_velocity_mps: Vector3::zeros(),
+        points: &points,
+    });
+    // A point inside the inner shell cancels the tilt toward it exactly: A_ref = A_in - A_Sca.
+    assert!((out.static_avoidance.x - 0.4).abs() < 1e-12);
+    assert!(out.reference.norm() < 1e-12);
+    // Moving at 1 m/s adds a motion SEPF whose magnitude is 1 m/s in angle units.
+    let config = AssistConfig::default();
+    let out = a.step(&AssistInput {
+        command: Command::Angle(Vector3::new(0.1, 0.0, 0.0)),
+        vehicle_velocity_mps: Vector3::new(1.0, 0.0, 0.0),
+        points: &points,
+    });
+    assert!((out.static_avoidance.x - config.angle_per_mps).abs() < 1e-12);
+}
+
+proptest! {
+    #[test]
+    fn fast_path_matches_the_literal_transcription(
+        cmd in prop::array::uniform3(-2.0f64..2.0),
+        vel in prop::array::uniform3(-2.0f64..2.0),
+        pts in prop::collection::vec(prop::array::uniform3(-5.0f64..5.0), 1..200),
+        rule in prop::sample::select(vec![Combine::MaxMin, Combine::Sum, Combine::Mean]),
+    ) {
+        let config = AssistConfig { combine: rule, ..Default::default() };
+        let (command, velocity) = (Vector3::from(cmd), Vector3::from(vel));
+        let positions: Vec<Vector3<f64>> = pts.into_iter().map(Vector3::from).collect();
+        let (naive, naive_active) = assist::naive::static_avoidance(&config, &command, &velocity, &positions);
+        let mut a = Assist::new(config).unwrap();
+        let out = step(&mut a, command, velocity, &fixed(&positions));
+        prop_assert_eq!(out.active_points, naive_active);
+        prop_assert!((out.static_avoidance - naive).norm() < 1e-9, "{} vs {}", out.static_avoidance, naive);
+    }
+}
