@@ -1,1 +1,15 @@
-//! placeholder
+//! Vehicles for the ground station. This crate holds the internal simulator ([`sim`]): a
+//! quadrotor with attitude and thrust dynamics, its on-board velocity and attitude
+//! controllers, a 3-D range sensor and moving obstacles, all built from a scene file
+//! ([`scene`], `spec/scenes.md`). The AR.Drone client and log replay join it later behind a
+//! common link abstraction; they share the [`frame`] types.
+
+pub mod error;
+pub mod frame;
+pub mod scene;
+pub mod sim;
+
+pub use error::LinkError;
+pub use frame::{Scan, ScanPoint, VehicleCommand, VehicleState};
+pub use scene::Scene;
+pub use sim::Simulator;

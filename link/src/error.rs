@@ -1,0 +1,45 @@
+//! The link crate's one error type.
+
+use std::path::PathBuf;
+
+/// What can go wrong loading a scene or driving a vehicle.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The scene file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        /// The scene file.
+        file: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The scene file is not valid TOML for the scene format (a missing or unknown key, a value
+    /// of the wrong type); the message names the key, line and column.
+    #[error("{file}: {message}")]
+    Parse {
+        /// The scene file.
+        file: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value parsed but is out of range.
+    #[error("{file}: `{key}` {reason}")]
+    Invalid {
+        /// The scene file.
+        file: PathBuf,
+        /// The offending key, as a path (`obstacle[2].size`).
+        key: String,
+        /// Why, with the value.
+        reason: String,
+    },
+    /// The scene lacks something this use of it needs.
+    #[error("{file}: `{key}` is required {reason}")]
+    Missing {
+        /// The scene file.
+        file: PathBuf,
+        /// The missing key.
+        key: String,
+        /// For what.
+        reason: String,
+    },
+}

@@ -1,0 +1,78 @@
+//! What every link delivers: the vehicle's state each control cycle and its range scans.
+
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+/// One sensor return.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanPoint {
+    /// The point in the body frame at capture time.
+    pub position_body_m: Vector3<f64>,
+    /// Velocity of the surface hit, world frame (zero for static surfaces).
+    pub velocity_world_mps: Vector3<f64>,
+    /// The obstacle's index in the scene, `None` for the ground.
+    pub object_id: Option<u32>,
+}
+
+/// One range scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scan {
+    /// When it was captured (vehicle clock).
+    pub capture_time_s: f64,
+    /// Vehicle position at capture, world frame.
+    pub world_from_body_position_m: Point3<f64>,
+    /// Vehicle attitude at capture, `world_from_body`.
+    pub world_from_body_rotation: UnitQuaternion<f64>,
+    /// The returns.
+    pub points: Vec<ScanPoint>,
+}
+
+impl Scan {
+    /// Where a return lies in the world.
+    pub fn world_point(&self, point: &ScanPoint) -> Point3<f64> {
+        self.world_from_body_position_m + self.world_from_body_rotation * point.position_body_m
+    }
+}
+
+/// The vehicle's state at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Vehicle clock.
+    pub time_s: f64,
+    /// Position, world frame.
+    pub position_m: Point3<f64>,
+    /// `world_from_body`.
+    pub attitude: UnitQuaternion<f64>,
+    /// Velocity, world frame.
+    pub velocity_mps: Vector3<f64>,
+}
+
+impl VehicleState {
+    /// Heading, radians about world z.
+    pub fn yaw_rad(&self) -> f64 {
+        self.attitude.euler_angles().2
+    }
+}
+
+/// What a link is told to do for the next control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum VehicleCommand {
+    /// Track a world-frame velocity (the simulation case).
+    Velocity {
+        /// `V_ref`, world frame.
+        velocity_mps: Vector3<f64>,
+        /// Yaw rate.
+        yaw_rate_rps: f64,
+    },
+    /// Hold an attitude and climb rate (what the AR.Drone takes).
+    Attitude {
+        /// Roll about the body x axis (radians); positive lowers the right side and accelerates
+        /// to the right.
+        roll_rad: f64,
+        /// Pitch about the body y axis (radians); positive lowers the nose and accelerates forward.
+        pitch_rad: f64,
+        /// Yaw rate.
+        yaw_rate_rps: f64,
+        /// Climb rate.
+        climb_rate_mps: f64,
+    },
+}

@@ -1,0 +1,418 @@
+//! The scene file of `spec/scenes.md`: world, vehicle, sensor, scripted operator and
+//! obstacles, loaded with serde + toml.
+//!
+//! Every table rejects unknown keys; after parsing, [`Scene::validate`] checks ranges (finite,
+//! positive sizes and rates, one of `velocity`/`toward` per operator entry) and names the key
+//! that failed. Optional keys beyond the spec's have defaults and only refine the vehicle model.
+
+use std::path::Path;
+
+use assist::AssistConfig;
+use serde::Deserialize;
+
+use crate::LinkError;
+
+/// A whole scene.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// The scene's name.
+    pub name: String,
+    /// Simulated time of a headless run.
+    pub duration_s: Option<f64>,
+    /// Seed of the sensor noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// Ground plane.
+    #[serde(default)]
+    pub world: World,
+    /// The vehicle.
+    #[serde(default)]
+    pub vehicle: Vehicle,
+    /// The range sensor.
+    #[serde(default)]
+    pub sensor: Sensor,
+    /// Assist overrides.
+    #[serde(default)]
+    pub assist: AssistSection,
+    /// The scripted stick, piecewise in time.
+    #[serde(default)]
+    pub operator: Vec<OperatorEntry>,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacle: Vec<Obstacle>,
+}
+
+/// `[world]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct World {
+    /// The plane z = 0 is sensed and collidable.
+    pub ground: bool,
+}
+
+impl Default for World {
+    fn default() -> Self {
+        Self { ground: true }
+    }
+}
+
+/// `[vehicle]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Vehicle {
+    /// Start position, world frame (x forward, y left, z up), metres.
+    pub start: [f64; 3],
+    /// Start heading.
+    pub yaw_deg: f64,
+    /// `R_U`.
+    pub radius_m: f64,
+    /// Largest commanded speed.
+    pub max_speed_mps: f64,
+    /// `a_max`: the braking the vehicle can do, and the acceleration limit of its velocity
+    /// controller.
+    pub max_decel_mps2: f64,
+    /// Largest tilt the attitude controller will command (extension, default 25°).
+    pub max_tilt_deg: f64,
+    /// Attitude response time constant (extension, default 0.12 s).
+    pub attitude_time_constant_s: f64,
+    /// Linear drag per unit mass (extension, default 0.35 1/s).
+    pub drag_per_s: f64,
+}
+
+impl Default for Vehicle {
+    fn default() -> Self {
+        Self {
+            start: [0.0, 0.0, 1.5],
+            yaw_deg: 0.0,
+            radius_m: 0.35,
+            max_speed_mps: 2.0,
+            max_decel_mps2: 1.0,
+            max_tilt_deg: 25.0,
+            attitude_time_constant_s: 0.12,
+            drag_per_s: 0.35,
+        }
+    }
+}
+
+/// `[sensor]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Sensor {
+    /// `R_s`.
+    pub range_m: f64,
+    /// Horizontal field of view, centred on the heading.
+    pub horizontal_fov_deg: f64,
+    /// Vertical field of view, centred on the body's x-y plane.
+    pub vertical_fov_deg: f64,
+    /// Rays across the horizontal field.
+    pub horizontal_rays: u32,
+    /// Rays across the vertical field.
+    pub vertical_rays: u32,
+    /// Scans per second.
+    pub rate_hz: f64,
+    /// Standard deviation of the range noise.
+    pub noise_std_m: f64,
+    /// Delay from capture to delivery.
+    pub latency_s: f64,
+}
+
+impl Default for Sensor {
+    fn default() -> Self {
+        Self {
+            range_m: 5.0,
+            horizontal_fov_deg: 360.0,
+            vertical_fov_deg: 180.0,
+            horizontal_rays: 180,
+            vertical_rays: 90,
+            rate_hz: 20.0,
+            noise_std_m: 0.0,
+            latency_s: 0.0,
+        }
+    }
+}
+
+/// `[assist]`: `enabled` plus any field of [`AssistConfig`], kept as a table until
+/// [`Scene::assist_config`] merges it with the vehicle and sensor.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(transparent)]
+pub struct AssistSection(pub toml::Table);
+
+/// One `[[operator]]` entry.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorEntry {
+    /// From this time on.
+    pub t: f64,
+    /// Body-frame velocity (forward, left, up), m/s.
+    pub velocity: Option<[f64; 3]>,
+    /// Or push toward this world point...
+    pub toward: Option<[f64; 3]>,
+    /// ... at this speed.
+    pub speed_mps: Option<f64>,
+    /// Yaw rate.
+    #[serde(default)]
+    pub yaw_rate_dps: f64,
+}
+
+/// Obstacle shapes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    /// `size` = full extents.
+    Box,
+    /// `size[0]` = radius.
+    Sphere,
+    /// `size[0]` = radius, `size[2]` = height, axis along local z.
+    Cylinder,
+}
+
+/// How an obstacle moves.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Motion {
+    /// Fixed.
+    #[default]
+    None,
+    /// Constant velocity.
+    Linear {
+        /// m/s, world frame.
+        velocity: [f64; 3],
+    },
+    /// `center + axis_unit * amplitude * sin(2 pi t / period)`.
+    Oscillate {
+        /// Direction of motion.
+        axis: [f64; 3],
+        /// Amplitude.
+        amplitude_m: f64,
+        /// Period.
+        period_s: f64,
+    },
+}
+
+/// One `[[obstacle]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    /// Shape.
+    pub shape: ShapeKind,
+    /// Centre at t = 0.
+    pub center: [f64; 3],
+    /// Size, by shape.
+    pub size: [f64; 3],
+    /// Roll, pitch, yaw.
+    #[serde(default)]
+    pub rotation_deg: [f64; 3],
+    /// Motion.
+    #[serde(default)]
+    pub motion: Motion,
+}
+
+/// Keys of [`AssistConfig`] that the scene sets from elsewhere.
+const DERIVED_ASSIST_KEYS: [(&str, &str); 3] = [
+    ("vehicle_radius_m", "vehicle.radius_m"),
+    ("max_decel_mps2", "vehicle.max_decel_mps2"),
+    ("sensor_range_m", "sensor.range_m"),
+];
+
+impl Scene {
+    /// Reads, parses and validates a scene file.
+    pub fn load(path: &Path) -> Result<Self, LinkError> {
+        let text = std::fs::read_to_string(path).map_err(|source| LinkError::Read { file: path.to_owned(), source })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates scene text; `file` only labels errors.
+    pub fn parse(text: &str, file: &Path) -> Result<Self, LinkError> {
+        let mut scene: Scene =
+            toml::from_str(text).map_err(|e| LinkError::Parse { file: file.to_owned(), message: e.to_string() })?;
+        scene.validate(file)?;
+        scene.operator.sort_by(|a, b| a.t.total_cmp(&b.t));
+        Ok(scene)
+    }
+
+    /// Whether the scene asks for the assist (`[assist] enabled`, default true).
+    pub fn assist_enabled(&self) -> bool {
+        self.assist.0.get("enabled").and_then(toml::Value::as_bool).unwrap_or(true)
+    }
+
+    /// The assist configuration: defaults, then the vehicle and sensor, then `[assist]`.
+    pub fn assist_config(&self, file: &Path) -> Result<AssistConfig, LinkError> {
+        let mut table = self.assist.0.clone();
+        table.remove("enabled");
+        for (key, source) in DERIVED_ASSIST_KEYS {
+            if table.contains_key(key) {
+                return Err(invalid(file, format!("assist.{key}"), format!("is set by `{source}`")));
+            }
+        }
+        let mut config: AssistConfig = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
+            LinkError::Parse { file: file.to_owned(), message: format!("[assist]: {e}") }
+        })?;
+        config.vehicle_radius_m = self.vehicle.radius_m;
+        config.max_decel_mps2 = self.vehicle.max_decel_mps2;
+        config.sensor_range_m = self.sensor.range_m;
+        config.validate().map_err(|e| match e {
+            assist::AssistError::InvalidConfig { key, reason } => invalid(file, format!("assist.{key}"), reason),
+        })?;
+        Ok(config)
+    }
+
+    /// The duration, or an error saying a headless run needs it.
+    pub fn duration(&self, file: &Path) -> Result<f64, LinkError> {
+        self.duration_s.ok_or_else(|| LinkError::Missing {
+            file: file.to_owned(),
+            key: "duration_s".into(),
+            reason: "for a headless run".into(),
+        })
+    }
+
+    /// Range checks of every value; the error names the key.
+    pub fn validate(&self, file: &Path) -> Result<(), LinkError> {
+        let mut c = Checker { file };
+        if let Some(d) = self.duration_s {
+            c.positive("duration_s", d)?;
+        }
+        if let Some(enabled) = self.assist.0.get("enabled") {
+            if !enabled.is_bool() {
+                return Err(invalid(file, "assist.enabled".into(), format!("must be true or false, got {enabled}")));
+            }
+        }
+        let v = &self.vehicle;
+        c.finite3("vehicle.start", &v.start)?;
+        c.finite("vehicle.yaw_deg", v.yaw_deg)?;
+        c.positive("vehicle.radius_m", v.radius_m)?;
+        c.positive("vehicle.max_speed_mps", v.max_speed_mps)?;
+        c.positive("vehicle.max_decel_mps2", v.max_decel_mps2)?;
+        c.positive("vehicle.attitude_time_constant_s", v.attitude_time_constant_s)?;
+        c.non_negative("vehicle.drag_per_s", v.drag_per_s)?;
+        if !(v.max_tilt_deg.is_finite() && v.max_tilt_deg > 0.0 && v.max_tilt_deg < 80.0) {
+            return Err(invalid(
+                file,
+                "vehicle.max_tilt_deg".into(),
+                format!("must lie in (0, 80), got {}", v.max_tilt_deg),
+            ));
+        }
+        let s = &self.sensor;
+        c.positive("sensor.range_m", s.range_m)?;
+        c.positive("sensor.rate_hz", s.rate_hz)?;
+        c.non_negative("sensor.noise_std_m", s.noise_std_m)?;
+        c.non_negative("sensor.latency_s", s.latency_s)?;
+        c.within("sensor.horizontal_fov_deg", s.horizontal_fov_deg, 360.0)?;
+        c.within("sensor.vertical_fov_deg", s.vertical_fov_deg, 180.0)?;
+        for (key, rays) in [("sensor.horizontal_rays", s.horizontal_rays), ("sensor.vertical_rays", s.vertical_rays)] {
+            if rays == 0 {
+                return Err(invalid(file, key.into(), "must be at least 1".into()));
+            }
+        }
+        for (i, entry) in self.operator.iter().enumerate() {
+            c.operator(i, entry)?;
+        }
+        for (i, obstacle) in self.obstacle.iter().enumerate() {
+            c.obstacle(i, obstacle)?;
+        }
+        self.assist_config(file).map(|_| ())
+    }
+}
+
+fn invalid(file: &Path, key: String, reason: String) -> LinkError {
+    LinkError::Invalid { file: file.to_owned(), key, reason }
+}
+
+/// Range checks that name the file and key.
+struct Checker<'a> {
+    file: &'a Path,
+}
+
+impl Checker<'_> {
+    fn fail(&self, key: impl Into<String>, reason: String) -> Result<(), LinkError> {
+        Err(invalid(self.file, key.into(), reason))
+    }
+
+    fn finite(&mut self, key: impl Into<String>, value: f64) -> Result<(), LinkError> {
+        if value.is_finite() {
+            Ok(())
+        } else {
+            self.fail(key, format!("must be a finite number, got {value}"))
+        }
+    }
+
+    fn finite3(&mut self, key: &str, value: &[f64; 3]) -> Result<(), LinkError> {
+        for (i, v) in value.iter().enumerate() {
+            self.finite(format!("{key}[{i}]"), *v)?;
+        }
+        Ok(())
+    }
+
+    fn positive(&mut self, key: impl Into<String>, value: f64) -> Result<(), LinkError> {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            self.fail(key, format!("must be a finite number above 0, got {value}"))
+        }
+    }
+
+    fn non_negative(&mut self, key: impl Into<String>, value: f64) -> Result<(), LinkError> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(())
+        } else {
+            self.fail(key, format!("must be a finite number at or above 0, got {value}"))
+        }
+    }
+
+    fn within(&mut self, key: &str, value: f64, max: f64) -> Result<(), LinkError> {
+        if value.is_finite() && value > 0.0 && value <= max {
+            Ok(())
+        } else {
+            self.fail(key, format!("must lie in (0, {max}], got {value}"))
+        }
+    }
+
+    fn operator(&mut self, i: usize, entry: &OperatorEntry) -> Result<(), LinkError> {
+        let key = |k: &str| format!("operator[{i}].{k}");
+        self.non_negative(key("t"), entry.t)?;
+        self.finite(key("yaw_rate_dps"), entry.yaw_rate_dps)?;
+        match (&entry.velocity, &entry.toward) {
+            (Some(v), None) => {
+                if entry.speed_mps.is_some() {
+                    return self.fail(key("speed_mps"), "goes with `toward`, not `velocity`".into());
+                }
+                self.finite3(&key("velocity"), v)
+            }
+            (None, Some(p)) => {
+                self.finite3(&key("toward"), p)?;
+                match entry.speed_mps {
+                    Some(s) => self.non_negative(key("speed_mps"), s),
+                    None => self.fail(key("speed_mps"), "is required with `toward`".into()),
+                }
+            }
+            (Some(_), Some(_)) => self.fail(key("toward"), "give either `velocity` or `toward`, not both".into()),
+            (None, None) => self.fail(key("velocity"), "give either `velocity` or `toward`".into()),
+        }
+    }
+
+    fn obstacle(&mut self, i: usize, o: &Obstacle) -> Result<(), LinkError> {
+        let key = |k: &str| format!("obstacle[{i}].{k}");
+        self.finite3(&key("center"), &o.center)?;
+        self.finite3(&key("rotation_deg"), &o.rotation_deg)?;
+        let used: &[usize] = match o.shape {
+            ShapeKind::Box => &[0, 1, 2],
+            ShapeKind::Sphere => &[0],
+            ShapeKind::Cylinder => &[0, 2],
+        };
+        for &j in used {
+            self.positive(format!("{}[{j}]", key("size")), o.size[j])?;
+        }
+        match o.motion {
+            Motion::None => Ok(()),
+            Motion::Linear { velocity } => self.finite3(&key("motion.velocity"), &velocity),
+            Motion::Oscillate { axis, amplitude_m, period_s } => {
+                self.finite3(&key("motion.axis"), &axis)?;
+                if axis.iter().map(|a| a * a).sum::<f64>() < 1e-12 {
+                    return self.fail(key("motion.axis"), "must not be zero".into());
+                }
+                self.non_negative(key("motion.amplitude_m"), amplitude_m)?;
+                self.positive(key("motion.period_s"), period_s)
+            }
+        }
+    }
+}
