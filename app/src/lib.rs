@@ -1,1 +1,7 @@
-//! placeholder
+//! The `groundstation` application: command-line subcommands over the link and assist crates.
+//! [`cli::run`] is the whole program; `main.rs` only sets up logging and the exit status.
+//! [`runner`] flies a scene headless and builds the [`report::Report`] of `spec/scenes.md`.
+
+pub mod cli;
+pub mod report;
+pub mod runner;

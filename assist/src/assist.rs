@@ -10,6 +10,8 @@
 //! 3. Each moving object gets an SEPF on the direction of its nearest approaching point
 //!    (3.2); its points' `V_Dca` (3.2.16) are combined per object and summed over objects.
 //! 4. `V_ref = V_in - V_Sca - sum V_Dca` (3.3.3), or the `A_ref` of (3.3.4).
+//! 5. Our addition (`forbidden_guard`): the reference loses any component toward a point
+//!    that lies inside an inner shell (the nearest such vector, see `guard.rs`).
 
 use std::collections::HashMap;
 
@@ -53,6 +55,7 @@ struct Group {
 pub struct Assist {
     config: AssistConfig,
     moving: Vec<MovingEntry>,
+    forbidden: Vec<Vector3<f64>>,
     groups: Vec<Group>,
     group_index: HashMap<ObjectKey, usize>,
 }
@@ -90,7 +93,7 @@ impl Assist {
     /// An assist with a validated configuration.
     pub fn new(config: AssistConfig) -> Result<Self, AssistError> {
         config.validate()?;
-        Ok(Self { config, moving: Vec::new(), groups: Vec::new(), group_index: HashMap::new() })
+        Ok(Self { config, moving: Vec::new(), forbidden: Vec::new(), groups: Vec::new(), group_index: HashMap::new() })
     }
 
     /// The configuration in use.
@@ -110,6 +113,7 @@ impl Assist {
         let sepfs = &sepfs[..count];
         let mut combiner = Combiner::new(self.config.combine);
         self.moving.clear();
+        self.forbidden.clear();
         self.groups.clear();
         self.group_index.clear();
 
@@ -137,6 +141,9 @@ impl Assist {
             }
             out.active_points += usize::from(active);
             out.inner_points += usize::from(inner);
+            if inner {
+                self.forbidden.push(p);
+            }
             if let Some(v_o) = point_velocity {
                 if v_o.norm() > moving_threshold_mps {
                     self.set_aside(index, point, &p, &(velocity - v_o), &v_o, active, inner);
@@ -145,8 +152,21 @@ impl Assist {
         }
         out.static_avoidance = combiner.finish();
         self.moving_pass(input.points, &velocity, units, &mut out);
-        out.reference = command - out.static_avoidance - out.moving_avoidance();
+        let reference = command - out.static_avoidance - out.moving_avoidance();
+        out.reference = if self.config.forbidden_guard { self.guard(reference) } else { reference };
+        out.guard_removed = reference - out.reference;
         out
+    }
+
+    /// Step 5: the nearest reference with no component toward a forbidden point.
+    fn guard(&mut self, reference: Vector3<f64>) -> Vector3<f64> {
+        if self.forbidden.is_empty() {
+            return reference;
+        }
+        for p in &mut self.forbidden {
+            *p /= p.norm();
+        }
+        crate::guard::project_out(&reference, &self.forbidden)
     }
 
     /// Step 1: the static SEPFs and their shells.

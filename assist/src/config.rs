@@ -75,6 +75,12 @@ pub struct AssistConfig {
     pub motion_threshold_mps: f64,
     /// Points whose velocity is at or below this are static. Default 0.05 m/s.
     pub moving_threshold_mps: f64,
+    /// Our addition, not the thesis's: after (3.3.3), remove from the reference any component
+    /// toward a point inside an inner (forbidden) shell, so the reference never drives the
+    /// vehicle deeper into that region. The thesis's max+min rule alone can let one obstacle's
+    /// points cancel another's push (a side wall behind the vehicle against a wall ahead, in a
+    /// corner). `false` runs the method exactly as printed. Default true.
+    pub forbidden_guard: bool,
     /// Angle mode: command fraction per m/s of vehicle or closing speed, which turns the
     /// motion and moving-obstacle vectors into angle units. Default 0.5 (full tilt at 2 m/s).
     pub angle_per_mps: f64,
@@ -100,6 +106,7 @@ impl Default for AssistConfig {
             command_threshold: 0.02,
             motion_threshold_mps: 0.05,
             moving_threshold_mps: 0.05,
+            forbidden_guard: true,
             angle_per_mps: 0.5,
         }
     }

@@ -18,6 +18,7 @@ mod combine;
 mod config;
 mod error;
 mod frame;
+pub mod guard;
 mod input;
 pub mod naive;
 mod output;

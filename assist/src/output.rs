@@ -66,6 +66,8 @@ pub struct AssistOutput {
     pub inner_points: usize,
     /// Points skipped because a coordinate was NaN or infinite, or the point sat on the centre.
     pub skipped_points: usize,
+    /// What the forbidden-region guard removed from the reference (zero when it did nothing).
+    pub guard_removed: Vector3<f64>,
     /// True when some SEPF's inner front length had to be clamped below its outer front.
     pub inner_clamped: bool,
 }

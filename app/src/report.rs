@@ -1,0 +1,79 @@
+//! The headless run report of `spec/scenes.md`, and the running statistics behind it.
+
+use serde::Serialize;
+
+/// One run's report; the spec's keys first, extras after.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// The scene's name.
+    pub scene: String,
+    /// Simulated time.
+    pub duration_s: f64,
+    /// Whether the vehicle's sphere ever overlapped a surface.
+    pub collided: bool,
+    /// Time of the first overlap.
+    pub first_collision_s: Option<f64>,
+    /// Smallest distance from the sphere to any surface (ground included).
+    pub min_clearance_m: f64,
+    /// Control cycles with a point inside an inner shell.
+    pub inner_intrusions: u64,
+    /// Position at the end.
+    pub final_position: [f64; 3],
+    /// Distance flown.
+    pub path_length_m: f64,
+    /// Mean of |V_in|.
+    pub mean_command_speed_mps: f64,
+    /// Mean of |v_r - V_in|.
+    pub mean_tracking_error_mps: f64,
+    /// Largest |v_r|.
+    pub max_speed_mps: f64,
+    /// Mean wall time of one assist step.
+    pub assist_mean_us: f64,
+    /// 99th percentile wall time of one assist step.
+    pub assist_p99_us: f64,
+    /// Mean number of sensor points fed to the assist.
+    pub points_per_step: f64,
+    /// Extra: whether the assist ran.
+    pub assist: bool,
+    /// Extra: which SEPFs the static case used.
+    pub directions: String,
+    /// Extra: the combination rule.
+    pub combine: String,
+    /// Extra: what the smallest clearance was to (`ground` or `obstacle[i]`).
+    pub closest: String,
+    /// Extra: |v_r| at the end.
+    pub final_speed_mps: f64,
+    /// Extra: mean of |v_r - V_ref|, how well the vehicle followed the assist.
+    pub mean_reference_error_mps: f64,
+    /// Extra: control cycles in which the inner front length was clamped.
+    pub inner_clamped_cycles: u64,
+    /// Extra: points skipped as non-finite.
+    pub skipped_points: u64,
+    /// Extra: simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+}
+
+/// Mean and 99th percentile of a set of samples.
+pub fn mean_and_p99(samples: &mut [f64]) -> (f64, f64) {
+    if samples.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+    samples.sort_by(f64::total_cmp);
+    let rank = ((samples.len() as f64) * 0.99).ceil() as usize;
+    (mean, samples[rank.clamp(1, samples.len()) - 1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn p99_is_the_sample_below_which_99_percent_lie() {
+        let mut v: Vec<f64> = (1..=200).map(f64::from).rev().collect();
+        let (mean, p99) = mean_and_p99(&mut v);
+        assert_eq!(mean, 100.5);
+        assert_eq!(p99, 198.0);
+        assert_eq!(mean_and_p99(&mut []), (0.0, 0.0));
+    }
+}

@@ -1,0 +1,205 @@
+//! The headless scenario runner: the simulator, the scripted operator and the assist in one
+//! closed loop at a fixed control rate, as fast as the machine allows.
+//!
+//! Each 10 ms cycle: take the newest delivered scan (points move to the world frame with the
+//! pose they were captured at, then are carried forward by their known velocity), read the
+//! operator's `V_in`, run one assist step on the points relative to the vehicle, send `V_ref`
+//! (or `V_in` with the assist off) to the vehicle, and advance the simulator.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+use assist::{Assist, AssistConfig, AssistInput, Combine, Command, Directions, ObstaclePoint};
+use link::sim::operator::ScriptedOperator;
+use link::{Scan, Scene, Simulator, VehicleCommand};
+use nalgebra::{Point3, Vector3};
+
+use crate::report::{mean_and_p99, Report};
+
+/// Control period of the loop.
+pub const CONTROL_PERIOD_S: f64 = 0.01;
+
+/// Command-line overrides of the scene.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunOptions {
+    /// Assist on or off.
+    pub assist: Option<bool>,
+    /// Which static SEPFs.
+    pub directions: Option<Directions>,
+    /// Combination rule.
+    pub combine: Option<Combine>,
+}
+
+/// One control cycle, for tests and plots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceSample {
+    /// Time.
+    pub time_s: f64,
+    /// Position.
+    pub position_m: Point3<f64>,
+    /// Velocity.
+    pub velocity_mps: Vector3<f64>,
+    /// `V_in`.
+    pub command_mps: Vector3<f64>,
+    /// `V_ref` sent.
+    pub reference_mps: Vector3<f64>,
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// The report.
+    pub report: Report,
+    /// Every control cycle.
+    pub trace: Vec<TraceSample>,
+}
+
+/// A sensor point held in the world frame.
+#[derive(Debug, Clone, Copy)]
+struct WorldPoint {
+    position_m: Point3<f64>,
+    velocity_mps: Vector3<f64>,
+    object_id: Option<u32>,
+}
+
+fn world_points(scan: &Scan, into: &mut Vec<WorldPoint>) {
+    into.clear();
+    into.extend(scan.points.iter().map(|p| WorldPoint {
+        position_m: scan.world_point(p),
+        velocity_mps: p.velocity_world_mps,
+        object_id: p.object_id,
+    }));
+}
+
+/// The assist configuration of a scene with the command-line overrides applied.
+pub fn assist_config(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<AssistConfig> {
+    let mut config = scene.assist_config(file)?;
+    if let Some(d) = options.directions {
+        config.directions = d;
+    }
+    if let Some(c) = options.combine {
+        config.combine = c;
+    }
+    Ok(config)
+}
+
+/// Running sums for the report.
+#[derive(Default)]
+struct Tally {
+    cycles: u64,
+    path_length_m: f64,
+    command_speed: f64,
+    tracking_error: f64,
+    reference_error: f64,
+    max_speed: f64,
+    points: f64,
+    inner_intrusions: u64,
+    inner_clamped: u64,
+    skipped: u64,
+    step_us: Vec<f64>,
+}
+
+/// Runs a scene headless for its `duration_s`.
+pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<Run> {
+    let duration_s = scene.duration(file)?;
+    let config = assist_config(scene, file, options)?;
+    let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
+    let (directions, combine) = (config.directions, config.combine);
+    let mut assist = Assist::new(config).with_context(|| format!("{}: [assist]", file.display()))?;
+    let operator = ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps);
+    let mut sim = Simulator::new(scene);
+    let started = Instant::now();
+    let cycles = (duration_s / CONTROL_PERIOD_S).round() as u64;
+    let mut held: Vec<WorldPoint> = Vec::new();
+    let mut held_time_s = 0.0;
+    let mut points: Vec<ObstaclePoint> = Vec::new();
+    let mut tally = Tally { step_us: Vec::with_capacity(cycles as usize), ..Default::default() };
+    let mut trace = Vec::with_capacity(cycles as usize);
+
+    for _ in 0..cycles {
+        let state = sim.state();
+        if let Some(scan) = sim.take_scan() {
+            world_points(&scan, &mut held);
+            held_time_s = scan.capture_time_s;
+        }
+        let stick = operator.command(state.time_s, &state.position_m, state.yaw_rad());
+        let age_s = state.time_s - held_time_s;
+        points.clear();
+        points.extend(held.iter().map(|p| ObstaclePoint {
+            offset_m: (p.position_m + p.velocity_mps * age_s) - state.position_m,
+            velocity_mps: Some(p.velocity_mps),
+            object_id: p.object_id,
+        }));
+        let input = AssistInput {
+            command: Command::Velocity(stick.velocity_mps),
+            vehicle_velocity_mps: state.velocity_mps,
+            points: &points,
+        };
+        let t0 = Instant::now();
+        let out = assist.step(&input);
+        tally.step_us.push(t0.elapsed().as_secs_f64() * 1e6);
+        let reference = if enabled { out.reference } else { stick.velocity_mps };
+
+        tally.cycles += 1;
+        tally.command_speed += stick.velocity_mps.norm();
+        tally.tracking_error += (state.velocity_mps - stick.velocity_mps).norm();
+        tally.reference_error += (state.velocity_mps - reference).norm();
+        tally.max_speed = tally.max_speed.max(state.velocity_mps.norm());
+        tally.points += points.len() as f64;
+        tally.inner_intrusions += u64::from(out.inner_intrusion());
+        tally.inner_clamped += u64::from(out.inner_clamped);
+        tally.skipped += out.skipped_points as u64;
+        trace.push(TraceSample {
+            time_s: state.time_s,
+            position_m: state.position_m,
+            velocity_mps: state.velocity_mps,
+            command_mps: stick.velocity_mps,
+            reference_mps: reference,
+        });
+
+        sim.step(
+            &VehicleCommand::Velocity { velocity_mps: reference, yaw_rate_rps: stick.yaw_rate_rps },
+            CONTROL_PERIOD_S,
+        );
+        tally.path_length_m += (sim.state().position_m - state.position_m).norm();
+    }
+
+    let wall_s = started.elapsed().as_secs_f64();
+    let end = sim.state();
+    let contacts = sim.contacts();
+    let n = tally.cycles.max(1) as f64;
+    let (assist_mean_us, assist_p99_us) = mean_and_p99(&mut tally.step_us);
+    let report = Report {
+        scene: scene.name.clone(),
+        duration_s: end.time_s,
+        collided: contacts.first_collision_s.is_some(),
+        first_collision_s: contacts.first_collision_s,
+        min_clearance_m: contacts.min_clearance.map_or(f64::INFINITY, |c| c.distance_m),
+        inner_intrusions: tally.inner_intrusions,
+        final_position: [end.position_m.x, end.position_m.y, end.position_m.z],
+        path_length_m: tally.path_length_m,
+        mean_command_speed_mps: tally.command_speed / n,
+        mean_tracking_error_mps: tally.tracking_error / n,
+        max_speed_mps: tally.max_speed,
+        assist_mean_us,
+        assist_p99_us,
+        points_per_step: tally.points / n,
+        assist: enabled,
+        directions: format!("{directions:?}").to_lowercase(),
+        combine: match combine {
+            Combine::MaxMin => "max-min".into(),
+            other => format!("{other:?}").to_lowercase(),
+        },
+        closest: match contacts.min_clearance.and_then(|c| c.obstacle) {
+            Some(i) => format!("obstacle[{i}]"),
+            None => "ground".into(),
+        },
+        final_speed_mps: end.velocity_mps.norm(),
+        mean_reference_error_mps: tally.reference_error / n,
+        inner_clamped_cycles: tally.inner_clamped,
+        skipped_points: tally.skipped,
+        realtime_factor: if wall_s > 0.0 { end.time_s / wall_s } else { f64::INFINITY },
+    };
+    Ok(Run { report, trace })
+}
