@@ -1,0 +1,85 @@
+//! The `groundstation` binary: exit status and output of `sim --headless`.
+
+use std::process::Command;
+
+fn groundstation() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_groundstation"))
+}
+
+fn scene(name: &str) -> String {
+    format!("{}/../assets/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn headless_json_prints_the_report_with_every_spec_key() {
+    let out = groundstation().args(["sim", &scene("wall-ahead"), "--headless", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    for key in [
+        "scene",
+        "duration_s",
+        "collided",
+        "first_collision_s",
+        "min_clearance_m",
+        "inner_intrusions",
+        "final_position",
+        "path_length_m",
+        "mean_command_speed_mps",
+        "mean_tracking_error_mps",
+        "max_speed_mps",
+        "assist_mean_us",
+        "assist_p99_us",
+        "points_per_step",
+    ] {
+        assert!(report.get(key).is_some(), "missing `{key}` in {report}");
+    }
+    assert_eq!(report["scene"], "wall-ahead");
+    assert_eq!(report["collided"], false);
+}
+
+#[test]
+fn overrides_change_the_run_and_a_collision_still_exits_zero() {
+    let out = groundstation()
+        .args(["sim", &scene("wall-ahead"), "--headless", "--json", "--assist", "off"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "a run that collides still finished");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["collided"], true);
+    assert_eq!(report["assist"], false);
+    let out = groundstation()
+        .args(["sim", &scene("corner"), "--headless", "--json", "--directions", "motion", "--combine", "sum"])
+        .output()
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["directions"], "motion");
+    assert_eq!(report["combine"], "sum");
+}
+
+#[test]
+fn a_bad_scene_exits_non_zero_naming_file_and_key() {
+    let dir = std::env::temp_dir().join(format!("gs-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "name = \"x\"\nduration_s = 1.0\n[[obstacle]]\nshape = \"box\"\ncenter = [1.0, 0.0, 1.0]\nsize = [1.0, -2.0, 1.0]\n").unwrap();
+    let out = groundstation().args(["sim", path.to_str().unwrap(), "--headless", "--json"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty(), "no report for a scene that could not run");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("bad.toml") && stderr.contains("obstacle[0].size[1]"), "{stderr}");
+    let out = groundstation().args(["sim", "/nonexistent.toml", "--headless"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+}
+
+#[test]
+fn trace_writes_one_row_per_control_cycle() {
+    let path = std::env::temp_dir().join(format!("gs-trace-{}.csv", std::process::id()));
+    let out = groundstation()
+        .args(["sim", &scene("wall-ahead"), "--headless", "--trace", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(text.lines().count(), 1 + 2000, "header plus 20 s at 100 Hz");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("collided        no"));
+}
