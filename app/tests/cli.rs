@@ -1,5 +1,7 @@
 //! The `groundstation` binary: exit status and output of `sim --headless`.
 
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
 use std::process::Command;
 
 fn groundstation() -> Command {

@@ -1,1 +1,142 @@
-fn main() {}
+//! `assist_step` at 1k-300k points with both static SEPFs active, next to the literal
+//! transcription of the thesis's formulas (`assist::naive`: spherical angles by `atan2`/`acos`,
+//! radii by `powf`) on the same points in the same run.
+//!
+//! Two clouds, both seeded: `ball`, points uniform in the sensor's 5 m ball (most of a real
+//! scan lies outside the narrow shells), and `near`, every point within 1.5 m (inside the outer
+//! shells: the fast path's worst case). After criterion's own report the bench prints a table of
+//! ns/point and the speed-up over the baseline, timed again on the same data.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use assist::{Assist, AssistConfig, AssistInput, Command, ObstaclePoint};
+use criterion::{BenchmarkId, Criterion, Throughput};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const SIZES: [usize; 4] = [1_000, 10_000, 100_000, 300_000];
+
+fn cloud(n: usize, radius_m: f64, seed: u64) -> Vec<Vector3<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut points = Vec::with_capacity(n);
+    while points.len() < n {
+        let p = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let r2 = p.norm_squared();
+        if r2 <= 1.0 && r2 > 1e-6 {
+            points.push(p * radius_m);
+        }
+    }
+    points
+}
+
+fn command() -> Vector3<f64> {
+    Vector3::new(2.0, 0.0, 0.0)
+}
+
+fn velocity() -> Vector3<f64> {
+    Vector3::new(1.2, 0.6, 0.1)
+}
+
+fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
+    let out =
+        assist.step(&AssistInput { command: Command::Velocity(command()), vehicle_velocity_mps: velocity(), points });
+    debug_assert_eq!(out.shells.len(), 2);
+    out.reference
+}
+
+fn naive(config: &AssistConfig, points: &[Vector3<f64>]) -> Vector3<f64> {
+    command() - assist::naive::static_avoidance(config, &command(), &velocity(), points).0
+}
+
+struct Case {
+    name: &'static str,
+    radius_m: f64,
+}
+
+const CASES: [Case; 2] = [Case { name: "ball", radius_m: 5.0 }, Case { name: "near", radius_m: 1.5 }];
+
+fn bench(c: &mut Criterion) {
+    let config = AssistConfig::default();
+    for case in &CASES {
+        let mut group = c.benchmark_group(format!("assist_step/{}", case.name));
+        group.sample_size(10);
+        for &n in &SIZES {
+            let positions = cloud(n, case.radius_m, n as u64);
+            let points: Vec<ObstaclePoint> = positions.iter().copied().map(ObstaclePoint::fixed).collect();
+            let mut assist = Assist::new(config.clone()).expect("default config is valid");
+            group.throughput(Throughput::Elements(n as u64));
+            group.bench_with_input(BenchmarkId::new("fast", n), &points, |b, p| {
+                b.iter(|| fast(&mut assist, black_box(p)))
+            });
+            group.bench_with_input(BenchmarkId::new("naive", n), &positions, |b, p| {
+                b.iter(|| naive(&config, black_box(p)))
+            });
+        }
+        group.finish();
+    }
+}
+
+/// Median seconds of `runs` calls of `f`.
+fn median_s(runs: usize, mut f: impl FnMut()) -> f64 {
+    let mut times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[runs / 2]
+}
+
+fn summary() {
+    let config = AssistConfig::default();
+    println!("\nassist_step summary (median of repeated runs, one core, both SEPFs, guard on)");
+    println!(
+        "{:>6} {:>8} {:>12} {:>12} {:>12} {:>10} {:>8}",
+        "cloud", "points", "fast ms", "fast ns/pt", "naive ns/pt", "speed-up", "active"
+    );
+    for case in &CASES {
+        for &n in &SIZES {
+            let positions = cloud(n, case.radius_m, n as u64);
+            let points: Vec<ObstaclePoint> = positions.iter().copied().map(ObstaclePoint::fixed).collect();
+            let mut assist = Assist::new(config.clone()).expect("default config is valid");
+            let out = assist.step(&AssistInput {
+                command: Command::Velocity(command()),
+                vehicle_velocity_mps: velocity(),
+                points: &points,
+            });
+            let naive_ref = naive(&config, &positions);
+            assert!(
+                (out.reference - naive_ref).norm() < 1e-6 || out.guard_removed.norm() > 0.0,
+                "fast and naive disagree"
+            );
+            let runs = if n >= 100_000 { 15 } else { 101 };
+            let fast_s = median_s(runs, || {
+                black_box(fast(&mut assist, black_box(&points)));
+            });
+            let naive_s = median_s(runs.min(15), || {
+                black_box(naive(&config, black_box(&positions)));
+            });
+            println!(
+                "{:>6} {:>8} {:>12.3} {:>12.2} {:>12.2} {:>9.1}x {:>8}",
+                case.name,
+                n,
+                fast_s * 1e3,
+                fast_s * 1e9 / n as f64,
+                naive_s * 1e9 / n as f64,
+                naive_s / fast_s,
+                out.active_points
+            );
+        }
+    }
+}
+
+fn main() {
+    let mut criterion = Criterion::default().configure_from_args();
+    bench(&mut criterion);
+    criterion.final_summary();
+    summary();
+}

@@ -18,6 +18,7 @@ use std::collections::HashMap;
 use nalgebra::Vector3;
 
 use crate::combine::Combiner;
+use crate::prefilter::{Lanes, OuterTest};
 use crate::repulsion::{moving_vector, static_vector};
 use crate::sepf::PreparedSepf;
 use crate::{
@@ -25,6 +26,10 @@ use crate::{
     SepfFrame, SepfShape, Shell, ShellRole,
 };
 
+/// Points per lane test.
+const LANES: usize = 4;
+/// Mask with every lane set, for SEPFs the lane test cannot handle.
+const ALL_LANES: i32 = (1 << LANES) - 1;
 /// A static SEPF in use this cycle, with its magnitude.
 #[derive(Clone, Copy)]
 struct StaticSepf {
@@ -106,49 +111,19 @@ impl Assist {
         let command = finite_or_zero(input.command.vector());
         let velocity = finite_or_zero(input.vehicle_velocity_mps);
         let units = input.command.units_per_mps(self.config.angle_per_mps);
-        let moving_threshold_mps = self.config.moving_threshold_mps;
         let mut out = AssistOutput::default();
 
         let (sepfs, count) = self.static_sepfs(&command, &velocity, units, &mut out);
         let sepfs = &sepfs[..count];
+        let tests = [0, 1].map(|j| sepfs.get(j).and_then(|s| OuterTest::new(&s.prepared)));
         let mut combiner = Combiner::new(self.config.combine);
         self.moving.clear();
         self.forbidden.clear();
         self.groups.clear();
         self.group_index.clear();
 
-        for (index, point) in input.points.iter().enumerate() {
-            let p = point.offset_m;
-            if !is_finite(&p) || p.norm_squared() < 1e-18 {
-                out.skipped_points += 1;
-                continue;
-            }
-            let point_velocity = match point.velocity_mps {
-                Some(v) if !is_finite(&v) => {
-                    out.skipped_points += 1;
-                    continue;
-                }
-                other => other,
-            };
-            let mut active = false;
-            let mut inner = false;
-            for sepf in sepfs {
-                if let Some(sample) = sepf.prepared.sample(&p) {
-                    active = true;
-                    inner |= sample.inside_inner;
-                    combiner.add(&static_vector(&p, &sample, sepf.mu_bar));
-                }
-            }
-            out.active_points += usize::from(active);
-            out.inner_points += usize::from(inner);
-            if inner {
-                self.forbidden.push(p);
-            }
-            if let Some(v_o) = point_velocity {
-                if v_o.norm() > moving_threshold_mps {
-                    self.set_aside(index, point, &p, &(velocity - v_o), &v_o, active, inner);
-                }
-            }
+        for (c, chunk) in input.points.chunks(LANES).enumerate() {
+            self.static_chunk(c * LANES, chunk, sepfs, &tests, &mut combiner, &velocity, &mut out);
         }
         out.static_avoidance = combiner.finish();
         self.moving_pass(input.points, &velocity, units, &mut out);
@@ -167,6 +142,78 @@ impl Assist {
             *p /= p.norm();
         }
         crate::guard::project_out(&reference, &self.forbidden)
+    }
+
+    /// Step 2 for up to four points starting at `base`: validity and the outer-shell tests
+    /// run four-wide, the exact evaluation only where a test passed; then each point is
+    /// counted and, if it moves toward the vehicle, set aside.
+    #[allow(clippy::too_many_arguments)]
+    fn static_chunk(
+        &mut self,
+        base: usize,
+        chunk: &[ObstaclePoint],
+        sepfs: &[StaticSepf],
+        tests: &[Option<OuterTest>; 2],
+        combiner: &mut Combiner,
+        velocity: &Vector3<f64>,
+        out: &mut AssistOutput,
+    ) {
+        let lanes = Lanes::new(chunk);
+        let mut valid = (1 << chunk.len()) - 1;
+        let plainly = lanes.plainly_valid() & valid;
+        let mut any_velocity = false;
+        for (k, point) in chunk.iter().enumerate() {
+            let position_ok =
+                plainly & (1 << k) != 0 || (is_finite(&point.offset_m) && point.offset_m.norm_squared() >= 1e-18);
+            let velocity_ok = match point.velocity_mps {
+                None => true,
+                Some(v) => {
+                    any_velocity = true;
+                    is_finite(&v)
+                }
+            };
+            if !(position_ok && velocity_ok) {
+                valid &= !(1 << k);
+            }
+        }
+        out.skipped_points += chunk.len() - valid.count_ones() as usize;
+        let mut active = [false; LANES];
+        let mut inner = [false; LANES];
+        let mut any = false;
+        for (sepf, test) in sepfs.iter().zip(tests) {
+            let mut mask = valid & test.map_or(ALL_LANES, |t| t.mask(&lanes));
+            while mask != 0 {
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let point = &chunk[k];
+                if let Some(sample) = sepf.prepared.sample(&point.offset_m) {
+                    active[k] = true;
+                    inner[k] |= sample.inside_inner;
+                    any = true;
+                    combiner.add(&static_vector(&point.offset_m, &sample, sepf.mu_bar));
+                }
+            }
+        }
+        if !any && !any_velocity {
+            return;
+        }
+        let threshold2 = self.config.moving_threshold_mps * self.config.moving_threshold_mps;
+        for (k, point) in chunk.iter().enumerate() {
+            if valid & (1 << k) == 0 {
+                continue;
+            }
+            out.active_points += usize::from(active[k]);
+            out.inner_points += usize::from(inner[k]);
+            if inner[k] {
+                self.forbidden.push(point.offset_m);
+            }
+            if let Some(v_o) = point.velocity_mps {
+                if v_o.norm_squared() > threshold2 {
+                    let p = point.offset_m;
+                    self.set_aside(base + k, point, &p, &(velocity - v_o), &v_o, active[k], inner[k]);
+                }
+            }
+        }
     }
 
     /// Step 1: the static SEPFs and their shells.
@@ -217,7 +264,7 @@ impl Assist {
     ) {
         let norm = p.norm();
         let closing = v_rel.dot(p) / norm;
-        if !(closing > 0.0) {
+        if closing.is_nan() || closing <= 0.0 {
             return;
         }
         let key = object_key(point, v_o);

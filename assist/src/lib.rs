@@ -22,6 +22,7 @@ pub mod guard;
 mod input;
 pub mod naive;
 mod output;
+mod prefilter;
 pub mod repulsion;
 pub mod sepf;
 mod shape;

@@ -63,7 +63,7 @@ pub fn moving_vector(
     v_rel: &Vector3<f64>,
 ) -> Option<MovingVector> {
     let v_ro = closing_speed_mps(p_ro, v_rel);
-    if !(v_ro > 0.0) {
+    if v_ro.is_nan() || v_ro <= 0.0 {
         return None;
     }
     let shape = SepfShape::moving_case(config, v_ro);

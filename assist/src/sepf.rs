@@ -54,6 +54,11 @@ impl PreparedSepf {
         }
     }
 
+    /// The outer halves (front, back).
+    pub(crate) fn outer(&self) -> (&Prepared, &Prepared) {
+        (&self.outer_front, &self.outer_back)
+    }
+
     /// Evaluates a point `p_ro` (vehicle centre to obstacle point, world axes). `None` when the
     /// point is on or outside the outer shell.
     #[inline(always)]

@@ -94,6 +94,20 @@ impl SuperEllipsoid {
 }
 
 impl Prepared {
+    /// `(1/a, 1/b, 1/c)`.
+    pub(crate) fn inverse_axes(&self) -> [f64; 3] {
+        [self.inv_a, self.inv_b, self.inv_c]
+    }
+
+    /// The exponent when it is one of the two evaluated by multiplication.
+    pub(crate) fn small_exponent(&self) -> Option<u8> {
+        match self.exponent {
+            Exponent::Two => Some(2),
+            Exponent::Four => Some(4),
+            Exponent::Other(_) => None,
+        }
+    }
+
     /// The implicit function `F(p) = |p_x/a|^n + |p_y/b|^n + |p_z/c|^n`; `< 1` inside.
     #[inline(always)]
     pub fn implicit(&self, p: &Vector3<f64>) -> f64 {

@@ -1,5 +1,7 @@
 //! Behaviour of `Assist::step` that the thesis's argument rests on (sections 3.1-3.3).
 
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
 use assist::{Assist, AssistConfig, AssistInput, Combine, Command, Directions, ObstaclePoint, ShellRole};
 use nalgebra::Vector3;
 use proptest::prelude::*;
@@ -237,4 +239,37 @@ proptest! {
         prop_assert_eq!(out.active_points, naive_active);
         prop_assert!((out.static_avoidance - naive).norm() < 1e-9, "{} vs {}", out.static_avoidance, naive);
     }
+}
+
+/// A corner: a wall ahead at `ahead_m` and a wall on the right at `right_m`, both sampled
+/// around the vehicle (the right wall also behind it).
+fn corner(ahead_m: f64, right_m: f64) -> Vec<ObstaclePoint> {
+    let mut points = Vec::new();
+    for i in -30..=30 {
+        for k in -6..=6 {
+            let (s, z) = (i as f64 * 0.1, k as f64 * 0.1);
+            points.push(ObstaclePoint::fixed(Vector3::new(ahead_m, s, z)));
+            points.push(ObstaclePoint::fixed(Vector3::new(s, -right_m, z)));
+        }
+    }
+    points
+}
+
+#[test]
+fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
+    let (command, velocity) = (Vector3::new(1.88, -0.68, 0.0), Vector3::new(0.3, -0.2, 0.0));
+    let points = corner(0.6, 0.9);
+    let literal = Assist::new(AssistConfig { forbidden_guard: false, ..Default::default() })
+        .unwrap()
+        .step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points: &points });
+    assert!(literal.inner_intrusion());
+    assert!(literal.reference.x > 0.05, "as printed, the side wall cancels the push: {}", literal.reference);
+    let guarded = assist().step(&AssistInput {
+        command: Command::Velocity(command),
+        vehicle_velocity_mps: velocity,
+        points: &points,
+    });
+    assert!(guarded.reference.x <= 1e-9, "no motion toward the wall ahead: {}", guarded.reference);
+    assert!(guarded.reference.z.abs() < 1e-9, "and no spurious climb: {}", guarded.reference);
+    assert!((guarded.guard_removed - (literal.reference - guarded.reference)).norm() < 1e-12);
 }

@@ -1,5 +1,7 @@
 //! Bad scene files fail with the file, the key and the reason.
 
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
 use std::path::Path;
 
 use link::{LinkError, Scene};

@@ -3,6 +3,8 @@
 //! (Figs. 4.4a, 4.5a) assert what our simulator does; where that differs from the thesis the
 //! test says so.
 
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
 use app::report::Report;
 use app::runner::{Run, RunOptions};
 use e2e::{fly, fly_with};
