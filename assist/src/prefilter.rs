@@ -46,8 +46,9 @@ impl Lanes {
     /// bit only means "check exactly": single precision overflows and underflows sooner.
     #[inline(always)]
     pub fn plainly_valid(&self) -> i32 {
-        // `v - v` is 0 for finite `v` and NaN otherwise.
-        let finite = ((self.x - self.x) + (self.y - self.y) + (self.z - self.z)).cmp_eq(f32x4::ZERO);
+        // `0 v` is 0 for finite `v` and NaN for infinite or NaN `v`.
+        let zero = f32x4::ZERO;
+        let finite = (self.x * zero + self.y * zero + self.z * zero).cmp_eq(zero);
         let off_centre = (self.x * self.x + self.y * self.y + self.z * self.z).cmp_ge(f32x4::splat(1e-12));
         (finite & off_centre).move_mask()
     }
