@@ -84,3 +84,27 @@ impl PreparedSepf {
         Some(Sample { local, norm_m, rho, inner_radius_m, outer_radius_m, inside_inner, front })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::AssistConfig;
+
+    #[test]
+    fn front_and_back_halves_are_selected_by_the_sign_along_the_direction() {
+        let config = AssistConfig::default();
+        let shape = SepfShape::static_case(&config, 1.0, true);
+        let direction = Vector3::new(0.0, 1.0, 0.0);
+        let sepf = PreparedSepf::new(SepfFrame::along(&direction), &shape);
+        // 2 m along +y is inside the 5 m front half; 2 m along -y is outside the 1.5 m back half.
+        let ahead = sepf.sample(&Vector3::new(0.0, 2.0, 0.0)).expect("inside the front half");
+        assert!(ahead.front);
+        assert!((ahead.outer_radius_m - shape.outer_front.a_m).abs() < 1e-12);
+        assert!((ahead.inner_radius_m - shape.inner_front.a_m).abs() < 1e-12);
+        assert!(sepf.sample(&Vector3::new(0.0, -2.0, 0.0)).is_none());
+        let behind = sepf.sample(&Vector3::new(0.0, -1.0, 0.0)).expect("inside the back half");
+        assert!(!behind.front);
+        assert!((behind.outer_radius_m - shape.outer_back.a_m).abs() < 1e-12);
+        assert!((behind.rho - (1.0 - 1.5) / (1.5 - 0.65)).abs() < 1e-12);
+    }
+}

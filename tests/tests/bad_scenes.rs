@@ -124,3 +124,20 @@ fn every_shipped_scene_loads() {
     }
     assert!(count >= 11, "one scene per behaviour of Figs. 4.2-4.10 plus two ablations: {count}");
 }
+
+#[test]
+fn motion_tables_reject_unknown_keys_and_kinds() {
+    let moving =
+        |motion: &str| GOOD.replace("size = [0.5, 0.0, 0.0]", &format!("size = [0.5, 0.0, 0.0]\nmotion = {motion}"));
+    Scene::parse(&moving("{ kind = \"linear\", velocity = [0.0, 1.0, 0.0] }"), Path::new("ok.toml")).unwrap();
+    expect(&moving("{ kind = \"linear\", velocity = [0.0, 1.0, 0.0], speed = 2.0 }"), &["unknown field `speed`"]);
+    expect(&moving("{ kind = \"spiral\" }"), &["unknown variant `spiral`"]);
+    expect(
+        &moving("{ kind = \"oscillate\", axis = [0.0, 0.0, 0.0], amplitude_m = 1.0, period_s = 2.0 }"),
+        &["obstacle[0].motion.axis", "zero"],
+    );
+    expect(
+        &moving("{ kind = \"oscillate\", axis = [0.0, 0.0, 1.0], amplitude_m = 1.0, period_s = 0.0 }"),
+        &["obstacle[0].motion.period_s"],
+    );
+}
