@@ -18,6 +18,7 @@ use std::collections::HashMap;
 use nalgebra::Vector3;
 
 use crate::combine::Combiner;
+use crate::exact::{ExactLanes, ExactSepf};
 use crate::prefilter::{Lanes, OuterTest};
 use crate::repulsion::{moving_vector, static_vector};
 use crate::sepf::PreparedSepf;
@@ -30,6 +31,21 @@ use crate::{
 const LANES: usize = 4;
 /// Mask with every lane set, for SEPFs the lane test cannot handle.
 const ALL_LANES: i32 = (1 << LANES) - 1;
+/// A static SEPF's four-wide evaluators: the single-precision filter and the exact pass.
+#[derive(Clone, Copy)]
+struct LaneSepf {
+    outer: OuterTest,
+    exact: ExactSepf,
+}
+
+impl LaneSepf {
+    /// `None` for shapes the four-wide code does not handle (other exponents): those points
+    /// take the scalar path.
+    fn new(sepf: &PreparedSepf) -> Option<Self> {
+        Some(Self { outer: OuterTest::new(sepf)?, exact: ExactSepf::new(sepf)? })
+    }
+}
+
 /// A static SEPF in use this cycle, with its magnitude.
 #[derive(Clone, Copy)]
 struct StaticSepf {
@@ -115,7 +131,7 @@ impl Assist {
 
         let (sepfs, count) = self.static_sepfs(&command, &velocity, units, &mut out);
         let sepfs = &sepfs[..count];
-        let tests = [0, 1].map(|j| sepfs.get(j).and_then(|s| OuterTest::new(&s.prepared)));
+        let lane_sepfs = [0, 1].map(|j| sepfs.get(j).and_then(|s| LaneSepf::new(&s.prepared)));
         let mut combiner = Combiner::new(self.config.combine);
         self.moving.clear();
         self.forbidden.clear();
@@ -123,7 +139,7 @@ impl Assist {
         self.group_index.clear();
 
         for (c, chunk) in input.points.chunks(LANES).enumerate() {
-            self.static_chunk(c * LANES, chunk, sepfs, &tests, &mut combiner, &velocity, &mut out);
+            self.static_chunk(c * LANES, chunk, sepfs, &lane_sepfs, &mut combiner, &velocity, &mut out);
         }
         out.static_avoidance = combiner.finish();
         self.moving_pass(input.points, &velocity, units, &mut out);
@@ -153,7 +169,7 @@ impl Assist {
         base: usize,
         chunk: &[ObstaclePoint],
         sepfs: &[StaticSepf],
-        tests: &[Option<OuterTest>; 2],
+        lanes_sepfs: &[Option<LaneSepf>; 2],
         combiner: &mut Combiner,
         velocity: &Vector3<f64>,
         out: &mut AssistOutput,
@@ -180,17 +196,38 @@ impl Assist {
         let mut active = [false; LANES];
         let mut inner = [false; LANES];
         let mut any = false;
-        for (sepf, test) in sepfs.iter().zip(tests) {
-            let mut mask = valid & test.map_or(ALL_LANES, |t| t.mask(&lanes));
+        let mut exact_lanes: Option<ExactLanes> = None;
+        for (sepf, lane) in sepfs.iter().zip(lanes_sepfs) {
+            let mut mask = valid & lane.as_ref().map_or(ALL_LANES, |l| l.outer.mask(&lanes));
+            if mask == 0 {
+                continue;
+            }
+            // The four-wide pass pays for all four lanes: worth it only when most are in.
+            let exact = lane.as_ref().map(|l| &l.exact).filter(|_| mask.count_ones() >= 3);
+            let Some(exact) = exact else {
+                while mask != 0 {
+                    let k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let p = &chunk[k].offset_m;
+                    if let Some(sample) = sepf.prepared.sample(p) {
+                        active[k] = true;
+                        inner[k] |= sample.inside_inner;
+                        any = true;
+                        combiner.add(&static_vector(p, &sample, sepf.mu_bar));
+                    }
+                }
+                continue;
+            };
+            let points = exact_lanes.get_or_insert_with(|| ExactLanes::new(chunk));
+            let samples = exact.evaluate(points);
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let point = &chunk[k];
-                if let Some(sample) = sepf.prepared.sample(&point.offset_m) {
+                if samples.outer_implicit[k] < 1.0 {
                     active[k] = true;
-                    inner[k] |= sample.inside_inner;
+                    inner[k] |= samples.inner_implicit[k] <= 1.0;
                     any = true;
-                    combiner.add(&static_vector(&point.offset_m, &sample, sepf.mu_bar));
+                    combiner.add(&(chunk[k].offset_m * (-sepf.mu_bar * samples.rho[k] * points.inv_norm[k])));
                 }
             }
         }

@@ -30,8 +30,14 @@ impl Combiner {
     pub fn add(&mut self, v: &Vector3<f64>) {
         match self.rule {
             Combine::MaxMin => {
-                self.max_positive = self.max_positive.sup(v);
-                self.min_negative = self.min_negative.inf(v);
+                // Per component by hand: nalgebra's generic `sup`/`inf` cost several times more.
+                let (hi, lo) = (&mut self.max_positive, &mut self.min_negative);
+                hi.x = if v.x > hi.x { v.x } else { hi.x };
+                hi.y = if v.y > hi.y { v.y } else { hi.y };
+                hi.z = if v.z > hi.z { v.z } else { hi.z };
+                lo.x = if v.x < lo.x { v.x } else { lo.x };
+                lo.y = if v.y < lo.y { v.y } else { lo.y };
+                lo.z = if v.z < lo.z { v.z } else { lo.z };
             }
             Combine::Sum | Combine::Mean => self.sum += v,
         }

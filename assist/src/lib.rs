@@ -17,6 +17,7 @@ mod assist;
 mod combine;
 mod config;
 mod error;
+mod exact;
 mod frame;
 pub mod guard;
 mod input;

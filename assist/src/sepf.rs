@@ -59,6 +59,11 @@ impl PreparedSepf {
         (&self.outer_front, &self.outer_back)
     }
 
+    /// The inner halves (front, back).
+    pub(crate) fn inner(&self) -> (&Prepared, &Prepared) {
+        (&self.inner_front, &self.inner_back)
+    }
+
     /// Evaluates a point `p_ro` (vehicle centre to obstacle point, world axes). `None` when the
     /// point is on or outside the outer shell.
     #[inline(always)]

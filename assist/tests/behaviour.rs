@@ -229,8 +229,11 @@ proptest! {
         vel in prop::array::uniform3(-2.0f64..2.0),
         pts in prop::collection::vec(prop::array::uniform3(-5.0f64..5.0), 1..200),
         rule in prop::sample::select(vec![Combine::MaxMin, Combine::Sum, Combine::Mean]),
+        // (4, 4) takes the four-wide path; (3, 3) and (4, 2) the scalar one.
+        exponents in prop::sample::select(vec![(4.0, 4.0), (3.0, 3.0), (4.0, 2.0)]),
     ) {
-        let config = AssistConfig { combine: rule, ..Default::default() };
+        let (front_exponent, back_exponent) = exponents;
+        let config = AssistConfig { combine: rule, front_exponent, back_exponent, ..Default::default() };
         let (command, velocity) = (Vector3::from(cmd), Vector3::from(vel));
         let positions: Vec<Vector3<f64>> = pts.into_iter().map(Vector3::from).collect();
         let (naive, naive_active) = assist::naive::static_avoidance(&config, &command, &velocity, &positions);
