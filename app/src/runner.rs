@@ -12,7 +12,7 @@ use std::time::Instant;
 use anyhow::Context;
 use assist::{Assist, AssistConfig, AssistInput, Combine, Command, Directions, ObstaclePoint};
 use link::sim::operator::ScriptedOperator;
-use link::{Scan, Scene, Simulator, VehicleCommand};
+use link::{Link, Scan, Scene, Simulator, VehicleCommand};
 use nalgebra::{Point3, Vector3};
 
 use crate::report::{mean_and_p99, Report};
@@ -100,33 +100,28 @@ struct Tally {
     step_us: Vec<f64>,
 }
 
-/// Runs a scene headless for its `duration_s`.
-pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<Run> {
-    let duration_s = scene.duration(file)?;
-    let config = assist_config(scene, file, options)?;
-    let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
-    let (directions, combine) = (config.directions, config.combine);
-    let mut assist = Assist::new(config).with_context(|| format!("{}: [assist]", file.display()))?;
-    let operator = ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps);
-    let mut sim = Simulator::new(scene);
-    let started = Instant::now();
-    let cycles = (duration_s / CONTROL_PERIOD_S).round() as u64;
-    let mut held: Vec<WorldPoint> = Vec::new();
-    let mut held_time_s = 0.0;
-    let mut points: Vec<ObstaclePoint> = Vec::new();
-    let mut tally = Tally { step_us: Vec::with_capacity(cycles as usize), ..Default::default() };
-    let mut trace = Vec::with_capacity(cycles as usize);
+/// The operator, the assist and the points they act on, for one control cycle at a time.
+struct ClosedLoop {
+    assist: Assist,
+    enabled: bool,
+    operator: ScriptedOperator,
+    held: Vec<WorldPoint>,
+    held_time_s: f64,
+    points: Vec<ObstaclePoint>,
+}
 
-    for _ in 0..cycles {
-        let state = sim.state();
-        if let Some(scan) = sim.take_scan() {
-            world_points(&scan, &mut held);
-            held_time_s = scan.capture_time_s;
+impl ClosedLoop {
+    /// One control cycle on any link: read, decide, command.
+    fn cycle(&mut self, link: &mut dyn Link, tally: &mut Tally) -> anyhow::Result<TraceSample> {
+        let state = link.state();
+        if let Some(scan) = link.take_scan() {
+            world_points(&scan, &mut self.held);
+            self.held_time_s = scan.capture_time_s;
         }
-        let stick = operator.command(state.time_s, &state.position_m, state.yaw_rad());
-        let age_s = state.time_s - held_time_s;
-        points.clear();
-        points.extend(held.iter().map(|p| ObstaclePoint {
+        let stick = self.operator.command(state.time_s, &state.position_m, state.yaw_rad());
+        let age_s = state.time_s - self.held_time_s;
+        self.points.clear();
+        self.points.extend(self.held.iter().map(|p| ObstaclePoint {
             offset_m: (p.position_m + p.velocity_mps * age_s) - state.position_m,
             velocity_mps: Some(p.velocity_mps),
             object_id: p.object_id,
@@ -134,35 +129,58 @@ pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Re
         let input = AssistInput {
             command: Command::Velocity(stick.velocity_mps),
             vehicle_velocity_mps: state.velocity_mps,
-            points: &points,
+            points: &self.points,
         };
         let t0 = Instant::now();
-        let out = assist.step(&input);
+        let out = self.assist.step(&input);
         tally.step_us.push(t0.elapsed().as_secs_f64() * 1e6);
-        let reference = if enabled { out.reference } else { stick.velocity_mps };
+        let reference = if self.enabled { out.reference } else { stick.velocity_mps };
 
         tally.cycles += 1;
         tally.command_speed += stick.velocity_mps.norm();
         tally.tracking_error += (state.velocity_mps - stick.velocity_mps).norm();
         tally.reference_error += (state.velocity_mps - reference).norm();
         tally.max_speed = tally.max_speed.max(state.velocity_mps.norm());
-        tally.points += points.len() as f64;
+        tally.points += self.points.len() as f64;
         tally.inner_intrusions += u64::from(out.inner_intrusion());
         tally.inner_clamped += u64::from(out.inner_clamped);
         tally.skipped += out.skipped_points as u64;
-        trace.push(TraceSample {
+
+        let command = VehicleCommand::Velocity { velocity_mps: reference, yaw_rate_rps: stick.yaw_rate_rps };
+        link.command(&command, CONTROL_PERIOD_S)?;
+        tally.path_length_m += (link.state().position_m - state.position_m).norm();
+        Ok(TraceSample {
             time_s: state.time_s,
             position_m: state.position_m,
             velocity_mps: state.velocity_mps,
             command_mps: stick.velocity_mps,
             reference_mps: reference,
-        });
+        })
+    }
+}
 
-        sim.step(
-            &VehicleCommand::Velocity { velocity_mps: reference, yaw_rate_rps: stick.yaw_rate_rps },
-            CONTROL_PERIOD_S,
-        );
-        tally.path_length_m += (sim.state().position_m - state.position_m).norm();
+/// Runs a scene headless for its `duration_s`.
+pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<Run> {
+    let duration_s = scene.duration(file)?;
+    let config = assist_config(scene, file, options)?;
+    let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
+    let (directions, combine) = (config.directions, config.combine);
+    let assist = Assist::new(config).with_context(|| format!("{}: [assist]", file.display()))?;
+    let mut closed_loop = ClosedLoop {
+        assist,
+        enabled,
+        operator: ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps),
+        held: Vec::new(),
+        held_time_s: 0.0,
+        points: Vec::new(),
+    };
+    let mut sim = Simulator::new(scene);
+    let started = Instant::now();
+    let cycles = (duration_s / CONTROL_PERIOD_S).round() as u64;
+    let mut tally = Tally { step_us: Vec::with_capacity(cycles as usize), ..Default::default() };
+    let mut trace = Vec::with_capacity(cycles as usize);
+    for _ in 0..cycles {
+        trace.push(closed_loop.cycle(&mut sim, &mut tally)?);
     }
 
     let wall_s = started.elapsed().as_secs_f64();

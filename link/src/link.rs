@@ -1,0 +1,41 @@
+//! The abstraction every vehicle sits behind: the simulator now, the AR.Drone client and log
+//! replay later. A control loop reads the state and the newest scan, then sends one command per
+//! control period; it never needs to know which vehicle it flies.
+
+use crate::frame::{Scan, VehicleCommand, VehicleState};
+use crate::LinkError;
+
+/// One vehicle, driven one control period at a time.
+pub trait Link {
+    /// A short name for status displays.
+    fn name(&self) -> &str;
+
+    /// The vehicle's latest state.
+    fn state(&self) -> VehicleState;
+
+    /// The newest scan delivered since the last call, if any.
+    fn take_scan(&mut self) -> Option<Scan>;
+
+    /// Sends the command for the next `period_s`. A simulated vehicle advances its clock by
+    /// that much; a real one transmits and returns.
+    fn command(&mut self, command: &VehicleCommand, period_s: f64) -> Result<(), LinkError>;
+}
+
+impl Link for crate::Simulator {
+    fn name(&self) -> &str {
+        "simulator"
+    }
+
+    fn state(&self) -> VehicleState {
+        crate::Simulator::state(self)
+    }
+
+    fn take_scan(&mut self) -> Option<Scan> {
+        crate::Simulator::take_scan(self)
+    }
+
+    fn command(&mut self, command: &VehicleCommand, period_s: f64) -> Result<(), LinkError> {
+        self.step(command, period_s);
+        Ok(())
+    }
+}
