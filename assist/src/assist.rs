@@ -13,18 +13,17 @@
 //! 5. Our addition (`forbidden_guard`): the reference loses any component toward a point
 //!    that lies inside an inner shell (the nearest such vector, see `guard.rs`).
 
-use std::collections::HashMap;
-
 use nalgebra::Vector3;
 
 use crate::combine::Combiner;
 use crate::exact::{ExactLanes, ExactSepf};
+use crate::moving::MovingObstacles;
 use crate::prefilter::{Lanes, OuterTest};
-use crate::repulsion::{moving_vector, static_vector};
+use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
-    AssistConfig, AssistError, AssistInput, AssistOutput, Directions, MovingAvoidance, ObjectKey, ObstaclePoint,
-    SepfFrame, SepfShape, Shell, ShellRole,
+    AssistConfig, AssistError, AssistInput, AssistOutput, Directions, ObstaclePoint, SepfFrame, SepfShape, Shell,
+    ShellRole,
 };
 
 /// Points per lane test.
@@ -53,32 +52,12 @@ struct StaticSepf {
     mu_bar: f64,
 }
 
-/// A moving point set aside in the first pass.
-#[derive(Clone, Copy)]
-struct MovingEntry {
-    index: usize,
-    group: usize,
-    counted_active: bool,
-    counted_inner: bool,
-}
-
-/// One moving object's nearest approaching point.
-#[derive(Clone, Copy)]
-struct Group {
-    key: ObjectKey,
-    nearest_offset_m: Vector3<f64>,
-    nearest_norm_m: f64,
-    nearest_closing_mps: f64,
-}
-
 /// The SEPF assist. Holds its configuration and scratch buffers reused across cycles.
 #[derive(Clone)]
 pub struct Assist {
     config: AssistConfig,
-    moving: Vec<MovingEntry>,
+    moving: MovingObstacles,
     forbidden: Vec<Vector3<f64>>,
-    groups: Vec<Group>,
-    group_index: HashMap<ObjectKey, usize>,
 }
 
 impl std::fmt::Debug for Assist {
@@ -87,7 +66,8 @@ impl std::fmt::Debug for Assist {
     }
 }
 
-fn is_finite(v: &Vector3<f64>) -> bool {
+/// All three components finite.
+pub(crate) fn is_finite(v: &Vector3<f64>) -> bool {
     v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
 }
 
@@ -99,22 +79,11 @@ fn finite_or_zero(v: Vector3<f64>) -> Vector3<f64> {
     }
 }
 
-fn object_key(point: &ObstaclePoint, velocity: &Vector3<f64>) -> ObjectKey {
-    match point.object_id {
-        Some(id) => ObjectKey::Id(id),
-        None => ObjectKey::Velocity([
-            (velocity.x * 1000.0).round() as i64,
-            (velocity.y * 1000.0).round() as i64,
-            (velocity.z * 1000.0).round() as i64,
-        ]),
-    }
-}
-
 impl Assist {
     /// An assist with a validated configuration.
     pub fn new(config: AssistConfig) -> Result<Self, AssistError> {
         config.validate()?;
-        Ok(Self { config, moving: Vec::new(), forbidden: Vec::new(), groups: Vec::new(), group_index: HashMap::new() })
+        Ok(Self { config, moving: MovingObstacles::default(), forbidden: Vec::new() })
     }
 
     /// The configuration in use.
@@ -135,14 +104,12 @@ impl Assist {
         let mut combiner = Combiner::new(self.config.combine);
         self.moving.clear();
         self.forbidden.clear();
-        self.groups.clear();
-        self.group_index.clear();
 
         for (c, chunk) in input.points.chunks(LANES).enumerate() {
             self.static_chunk(c * LANES, chunk, sepfs, &lane_sepfs, &mut combiner, &velocity, &mut out);
         }
         out.static_avoidance = combiner.finish();
-        self.moving_pass(input.points, &velocity, units, &mut out);
+        self.moving.evaluate(&self.config, input.points, &velocity, units, &mut out, &mut self.forbidden);
         let reference = command - out.static_avoidance - out.moving_avoidance();
         out.reference = if self.config.forbidden_guard { self.guard(reference) } else { reference };
         out.guard_removed = reference - out.reference;
@@ -246,8 +213,7 @@ impl Assist {
             }
             if let Some(v_o) = point.velocity_mps {
                 if v_o.norm_squared() > threshold2 {
-                    let p = point.offset_m;
-                    self.set_aside(base + k, point, &p, &(velocity - v_o), &v_o, active[k], inner[k]);
+                    self.moving.set_aside(base + k, point, velocity, active[k], inner[k]);
                 }
             }
         }
@@ -285,71 +251,5 @@ impl Assist {
             out.shells.push(Shell { role, world_from_local: frame.world_from_local(), shape });
         }
         (sepfs, count)
-    }
-
-    /// Step 2's second half: remember an approaching moving point and its object's nearest one.
-    #[allow(clippy::too_many_arguments)]
-    fn set_aside(
-        &mut self,
-        index: usize,
-        point: &ObstaclePoint,
-        p: &Vector3<f64>,
-        v_rel: &Vector3<f64>,
-        v_o: &Vector3<f64>,
-        counted_active: bool,
-        counted_inner: bool,
-    ) {
-        let norm = p.norm();
-        let closing = v_rel.dot(p) / norm;
-        if closing.is_nan() || closing <= 0.0 {
-            return;
-        }
-        let key = object_key(point, v_o);
-        let groups = &mut self.groups;
-        let group = *self.group_index.entry(key).or_insert_with(|| {
-            groups.push(Group { key, nearest_offset_m: *p, nearest_norm_m: norm, nearest_closing_mps: closing });
-            groups.len() - 1
-        });
-        let g = &mut self.groups[group];
-        if norm < g.nearest_norm_m {
-            g.nearest_offset_m = *p;
-            g.nearest_norm_m = norm;
-            g.nearest_closing_mps = closing;
-        }
-        self.moving.push(MovingEntry { index, group, counted_active, counted_inner });
-    }
-
-    /// Step 3: one SEPF per moving object, its points' `V_Dca` combined, one entry per object.
-    fn moving_pass(&self, points: &[ObstaclePoint], velocity: &Vector3<f64>, units: f64, out: &mut AssistOutput) {
-        let config = &self.config;
-        let frames: Vec<SepfFrame> = self.groups.iter().map(|g| SepfFrame::along(&g.nearest_offset_m)).collect();
-        let mut combiners = vec![Combiner::new(config.combine); self.groups.len()];
-        for entry in &self.moving {
-            let MovingEntry { index, group, counted_active, counted_inner } = *entry;
-            let point = &points[index];
-            let v_o = point.velocity_mps.unwrap_or_else(Vector3::zeros);
-            let Some(mv) = moving_vector(config, &frames[group], &point.offset_m, &(velocity - v_o)) else {
-                continue;
-            };
-            combiners[group].add(&(mv.total() * units));
-            out.active_points += usize::from(!counted_active);
-            out.inner_points += usize::from(mv.sample.inside_inner && !counted_inner);
-        }
-        for ((group, frame), combiner) in self.groups.iter().zip(&frames).zip(&combiners) {
-            let g = *group;
-            let shape = SepfShape::moving_case(config, g.nearest_closing_mps);
-            out.inner_clamped |= shape.inner_clamped;
-            out.shells.push(Shell {
-                role: ShellRole::Moving(g.key),
-                world_from_local: frame.world_from_local(),
-                shape,
-            });
-            out.moving.push(MovingAvoidance {
-                object: g.key,
-                vector: combiner.finish(),
-                closing_speed_mps: g.nearest_closing_mps,
-                active_points: combiner.count(),
-            });
-        }
     }
 }

@@ -11,6 +11,9 @@
 //! - `sepf`, `repulsion`: where a point lies between the shells and the vector it yields,
 //!   static (3.1.8) and moving (3.2.16).
 //! - `combine`: the per-axis max+min rule of 3.3.2 and its alternatives.
+//! - `moving`: per-object SEPFs for approaching moving obstacles (3.2).
+//! - `guard`: our forbidden-region guard on the reference.
+//! - `prefilter`, `exact`: the four-wide evaluation of the static SEPFs.
 //! - [`naive`]: the formulas transcribed literally, the benchmark's baseline.
 
 mod assist;
@@ -21,6 +24,7 @@ mod exact;
 mod frame;
 pub mod guard;
 mod input;
+mod moving;
 pub mod naive;
 mod output;
 mod prefilter;
