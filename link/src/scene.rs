@@ -208,6 +208,9 @@ pub struct Obstacle {
     pub motion: Motion,
 }
 
+/// Largest scan the simulator will cast (a 0.1° grid over the whole sphere is 6.5M).
+pub const MAX_RAYS_PER_SCAN: u64 = 4_000_000;
+
 /// Keys of [`AssistConfig`] that the scene sets from elsewhere.
 const DERIVED_ASSIST_KEYS: [(&str, &str); 3] = [
     ("vehicle_radius_m", "vehicle.radius_m"),
@@ -303,6 +306,14 @@ impl Scene {
             if rays == 0 {
                 return Err(invalid(file, key.into(), "must be at least 1".into()));
             }
+        }
+        let rays = u64::from(s.horizontal_rays) * u64::from(s.vertical_rays);
+        if rays > MAX_RAYS_PER_SCAN {
+            return Err(invalid(
+                file,
+                "sensor.vertical_rays".into(),
+                format!("gives {rays} rays per scan with sensor.horizontal_rays; at most {MAX_RAYS_PER_SCAN}"),
+            ));
         }
         for (i, entry) in self.operator.iter().enumerate() {
             c.operator(i, entry)?;

@@ -141,3 +141,15 @@ fn motion_tables_reject_unknown_keys_and_kinds() {
         &["obstacle[0].motion.period_s"],
     );
 }
+
+#[test]
+fn absurd_ray_counts_are_refused() {
+    expect(
+        &GOOD.replace("radius_m = 0.35", "radius_m = 0.35\n[sensor]\nhorizontal_rays = 100000\nvertical_rays = 100000"),
+        &["sensor.vertical_rays", "rays per scan"],
+    );
+    expect(
+        &GOOD.replace("radius_m = 0.35", "radius_m = 0.35\n[sensor]\nhorizontal_rays = 0"),
+        &["sensor.horizontal_rays", "at least 1"],
+    );
+}
