@@ -59,18 +59,40 @@ fn overrides_change_the_run_and_a_collision_still_exits_zero() {
 }
 
 #[test]
-fn a_bad_scene_exits_non_zero_naming_file_and_key() {
+fn bad_scenes_exit_non_zero_naming_file_key_and_reason() {
     let dir = std::env::temp_dir().join(format!("gs-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("bad.toml");
-    std::fs::write(&path, "name = \"x\"\nduration_s = 1.0\n[[obstacle]]\nshape = \"box\"\ncenter = [1.0, 0.0, 1.0]\nsize = [1.0, -2.0, 1.0]\n").unwrap();
-    let out = groundstation().args(["sim", path.to_str().unwrap(), "--headless", "--json"]).output().unwrap();
-    assert!(!out.status.success());
-    assert!(out.stdout.is_empty(), "no report for a scene that could not run");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("bad.toml") && stderr.contains("obstacle[0].size[1]"), "{stderr}");
+    let good = "name = \"x\"\nduration_s = 1.0\n[[obstacle]]\nshape = \"box\"\ncenter = [1.0, 0.0, 1.0]\nsize = [1.0, 2.0, 1.0]\n";
+    let cases = [
+        ("missing-key", good.replace("name = \"x\"\n", ""), vec!["missing field `name`"]),
+        ("unknown-key", good.replace("size =", "colour = 3\nsize ="), vec!["unknown field `colour`"]),
+        (
+            "negative-radius",
+            good.replace("size = [1.0, 2.0, 1.0]", "size = [1.0, -2.0, 1.0]"),
+            vec!["obstacle[0].size[1]", "above 0"],
+        ),
+        (
+            "nan",
+            good.replace("center = [1.0, 0.0, 1.0]", "center = [1.0, nan, 1.0]"),
+            vec!["obstacle[0].center[1]", "finite"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = groundstation().args(["sim", path.to_str().unwrap(), "--headless", "--json"]).output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{name}");
+        assert!(out.stdout.is_empty(), "{name}: no report for a scene that could not run");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(&format!("{name}.toml")), "{name}: names the file: {stderr}");
+        for n in needles {
+            assert!(stderr.contains(n), "{name}: `{n}` missing from {stderr}");
+        }
+    }
     let out = groundstation().args(["sim", "/nonexistent.toml", "--headless"]).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
+    let out = groundstation().args(["sim", "--bogus"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "bad arguments");
 }
 
 #[test]
