@@ -171,3 +171,19 @@ fn runs_are_deterministic_and_faster_than_real_time() {
     assert_eq!(a.min_clearance_m, b.min_clearance_m);
     assert!(a.realtime_factor > 1.0, "{} x real time", a.realtime_factor);
 }
+
+#[test]
+fn stops_hold_with_a_noisy_late_coarse_sensor() {
+    for name in ["wall-ahead", "corner", "moving-two"] {
+        let path = e2e::scene_path(name);
+        let mut scene = link::Scene::load(&path).unwrap();
+        scene.sensor.noise_std_m = 0.03;
+        scene.sensor.latency_s = 0.1;
+        scene.sensor.horizontal_rays = 120;
+        scene.sensor.vertical_rays = 60;
+        let r = app::runner::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+        no_collision(&r);
+        stopped(&r);
+        assert!(r.min_clearance_m > 0.2, "{name}: clearance {}", r.min_clearance_m);
+    }
+}
