@@ -4,6 +4,10 @@
 //! the body at a fixed 2 ms step (the on-board controller runs every step), checking the
 //! vehicle's sphere against every surface after each step, and capturing scans at the sensor
 //! rate. Everything is deterministic for a given scene and seed.
+//!
+//! The ground holds the vehicle up. Touching it at up to [`TOUCHDOWN_MPS`] vertically and
+//! sideways is resting or landing, not a collision (`spec/scenes.md`); faster is a crash. While
+//! resting the ground does not count toward the clearance.
 
 pub mod controller;
 pub mod operator;
@@ -22,6 +26,9 @@ use world::{Clearance, World};
 
 /// Physics step.
 pub const PHYSICS_DT_S: f64 = 0.002;
+
+/// Fastest ground contact, vertical or sideways, that is a landing rather than a crash.
+pub const TOUCHDOWN_MPS: f64 = 0.5;
 
 /// Contact bookkeeping over a run.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -44,6 +51,7 @@ pub struct Simulator {
     radius_m: f64,
     time_s: f64,
     contacts: ContactLog,
+    on_ground: bool,
 }
 
 impl Simulator {
@@ -70,7 +78,9 @@ impl Simulator {
             radius_m: v.radius_m,
             time_s: 0.0,
             contacts: ContactLog::default(),
+            on_ground: false,
         };
+        sim.ground_contact();
         sim.check_contacts();
         sim.capture();
         sim
@@ -108,6 +118,7 @@ impl Simulator {
             let setpoint = self.controller.setpoint(&self.quad, command);
             self.quad.step(&setpoint, PHYSICS_DT_S);
             self.time_s += PHYSICS_DT_S;
+            self.ground_contact();
             self.check_contacts();
         }
         self.capture();
@@ -123,14 +134,86 @@ impl Simulator {
         self.sensor.capture_if_due(&self.world, t, &p, &q);
     }
 
+    /// Whether the vehicle rests on the ground.
+    pub fn on_ground(&self) -> bool {
+        self.on_ground
+    }
+
+    /// The ground's reaction: the sphere cannot sink below it. A hard or skidding contact is
+    /// recorded as a collision.
+    fn ground_contact(&mut self) {
+        let floor_m = self.radius_m;
+        if !self.world.ground || self.quad.position_m.z > floor_m {
+            self.on_ground = false;
+            return;
+        }
+        let v = &mut self.quad.velocity_mps;
+        let impact = (-v.z).max(0.0);
+        let skid = v.xy().norm();
+        self.quad.position_m.z = floor_m;
+        v.z = v.z.max(0.0);
+        if impact > TOUCHDOWN_MPS || skid > TOUCHDOWN_MPS {
+            self.record_collision();
+        }
+        self.on_ground = true;
+    }
+
+    fn record_collision(&mut self) {
+        self.contacts.colliding_steps += 1;
+        self.contacts.first_collision_s.get_or_insert(self.time_s);
+    }
+
     fn check_contacts(&mut self) {
-        let Some(c) = self.world.at(self.time_s).clearance(&self.quad.position_m, self.radius_m) else { return };
+        let at = self.world.at(self.time_s);
+        let Some(c) = at.clearance(&self.quad.position_m, self.radius_m, !self.on_ground) else { return };
         if c.distance_m < 0.0 {
-            self.contacts.colliding_steps += 1;
-            self.contacts.first_collision_s.get_or_insert(self.time_s);
+            self.record_collision();
         }
         if self.contacts.min_clearance.is_none_or(|m| c.distance_m < m.distance_m) {
             self.contacts.min_clearance = Some(c);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use std::path::Path;
+
+    fn sim(start_z: f64) -> Simulator {
+        let text = format!("name = \"g\"\n[vehicle]\nstart = [0.0, 0.0, {start_z}]\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n");
+        Simulator::new(&Scene::parse(&text, Path::new("g.toml")).unwrap())
+    }
+
+    fn fly(sim: &mut Simulator, velocity: Vector3<f64>, seconds: f64) {
+        let command = VehicleCommand::Velocity { velocity_mps: velocity, yaw_rate_rps: 0.0 };
+        for _ in 0..(seconds / 0.01) as usize {
+            sim.step(&command, 0.01);
+        }
+    }
+
+    #[test]
+    fn resting_on_the_ground_is_not_a_collision_and_takeoff_works() {
+        let mut s = sim(0.0);
+        assert!(s.on_ground());
+        fly(&mut s, Vector3::zeros(), 2.0);
+        assert!(s.contacts().first_collision_s.is_none());
+        assert!((s.state().position_m.z - 0.35).abs() < 1e-9);
+        fly(&mut s, Vector3::new(0.0, 0.0, 0.5), 3.0);
+        assert!(!s.on_ground() && s.state().position_m.z > 1.0);
+        assert!(s.contacts().first_collision_s.is_none());
+    }
+
+    #[test]
+    fn a_gentle_descent_lands_and_a_fast_one_crashes() {
+        let mut gentle = sim(1.5);
+        fly(&mut gentle, Vector3::new(0.0, 0.0, -0.3), 8.0);
+        assert!(gentle.on_ground());
+        assert!(gentle.contacts().first_collision_s.is_none(), "{:?}", gentle.contacts());
+        let mut fast = sim(1.5);
+        fly(&mut fast, Vector3::new(0.0, 0.0, -2.0), 3.0);
+        assert!(fast.contacts().first_collision_s.is_some());
+        assert!(fast.state().position_m.z >= 0.35 - 1e-9, "the ground holds the vehicle up");
     }
 }

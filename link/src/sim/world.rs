@@ -169,9 +169,11 @@ impl WorldAt<'_> {
         best
     }
 
-    /// Distance from a sphere to the nearest surface (0 when touching, negative inside ground).
-    pub fn clearance(&self, center: &Point3<f64>, radius_m: f64) -> Option<Clearance> {
-        let mut best = self.world.ground.then(|| Clearance { distance_m: center.z - radius_m, obstacle: None });
+    /// Distance from a sphere to the nearest surface (0 when touching, negative when
+    /// overlapping); the ground counts only when `with_ground`.
+    pub fn clearance(&self, center: &Point3<f64>, radius_m: f64, with_ground: bool) -> Option<Clearance> {
+        let ground = self.world.ground && with_ground;
+        let mut best = ground.then(|| Clearance { distance_m: center.z - radius_m, obstacle: None });
         for (i, (o, pose)) in self.world.obstacles.iter().zip(&self.poses).enumerate() {
             let d = o.shape.distance_to_point(pose, center, true) - radius_m;
             if best.is_none_or(|b| d < b.distance_m) {
@@ -215,7 +217,7 @@ mod tests {
     #[test]
     fn clearance_is_exact_for_rotated_boxes() {
         let world = World::new(&[obstacle(ShapeKind::Box, [3.0, 0.0, 1.0], [0.2, 10.0, 4.0], [0.0, 0.0, 45.0])], false);
-        let c = world.at(0.0).clearance(&Point3::new(0.0, 0.0, 1.0), 0.35).unwrap();
+        let c = world.at(0.0).clearance(&Point3::new(0.0, 0.0, 1.0), 0.35, true).unwrap();
         let expected = 3.0 / 2f64.sqrt() - 0.1 - 0.35;
         assert!((c.distance_m - expected).abs() < 1e-9, "{c:?}");
     }
