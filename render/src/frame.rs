@@ -1,0 +1,31 @@
+//! The uniforms every primitive reads from bind group 0: the camera and the viewport.
+
+use bytemuck::{Pod, Zeroable};
+
+/// Per-frame uniforms, shared by every pipeline (group 0, binding 0).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct FrameUniforms {
+    /// `clip_from_world`, column-major.
+    pub clip_from_world: [[f32; 4]; 4],
+    /// Camera position in world, w = 1.
+    pub camera_position: [f32; 4],
+    /// Viewport width, height in pixels, and their reciprocals.
+    pub viewport: [f32; 4],
+    /// x: time in seconds (for fading by age), y: point size in pixels, z: 1 when point size
+    /// is in metres, w: unused.
+    pub params: [f32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 112);
+
+/// The WGSL declaration every shader includes, kept next to the struct it mirrors.
+pub const FRAME_WGSL: &str = "
+struct Frame {
+    clip_from_world: mat4x4<f32>,
+    camera_position: vec4<f32>,
+    viewport: vec4<f32>,
+    params: vec4<f32>,
+};
+@group(0) @binding(0) var<uniform> frame: Frame;
+";

@@ -1,0 +1,29 @@
+//! The 3-D view, in wgpu. [`Renderer::draw`] records a frame of a [`SceneFrame`] (plain data:
+//! points, voxels, SEPF shells, arrows, path, obstacles, grid and vehicle) seen by a [`Camera`]
+//! into any colour view, so one code path serves the window, an egui paint callback and
+//! [`render_to_image`] for off-screen pictures.
+//!
+//! One primitive is one Rust file and one WGSL file (`shaders/`); every pipeline reads the
+//! frame uniforms in bind group 0 ([`frame`]) and is built by `pipeline.rs`.
+
+pub mod camera;
+mod context;
+mod error;
+pub mod frame;
+pub mod geometry;
+pub mod lines;
+pub mod mesh;
+mod offscreen;
+pub mod pipeline;
+pub mod points;
+mod renderer;
+pub mod scene;
+pub mod shells;
+pub mod voxels;
+
+pub use camera::{Camera, CameraMode};
+pub use context::{RenderContext, DEPTH_FORMAT, OFFSCREEN_FORMAT};
+pub use error::RenderError;
+pub use offscreen::render_to_image;
+pub use renderer::{add_arrow, add_vehicle, Renderer, Target};
+pub use scene::SceneFrame;

@@ -1,0 +1,188 @@
+//! [`Renderer`]: every primitive, and the order a frame is drawn in. The caller fills a
+//! [`SceneFrame`] and a [`Camera`]; [`Renderer::draw`] uploads what the frame needs and records
+//! one render pass into any colour view with a matching depth view: opaque lines, points,
+//! voxels and meshes first, then translucent obstacles (back to front) and the SEPF shells.
+
+use nalgebra::{Matrix4, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::camera::Camera;
+use crate::frame::FrameUniforms;
+use crate::lines::{LineBatch, LineRenderer};
+use crate::mesh::{MeshBatch, MeshKind, MeshRenderer};
+use crate::points::PointRenderer;
+use crate::scene::{Arrow, SceneFrame, SolidShape, Vehicle};
+use crate::shells::ShellRenderer;
+use crate::voxels::VoxelRenderer;
+use crate::RenderContext;
+
+/// All primitives' pipelines.
+pub struct Renderer {
+    lines: LineRenderer,
+    points: PointRenderer,
+    voxels: VoxelRenderer,
+    meshes: MeshRenderer,
+    shells: ShellRenderer,
+}
+
+/// The targets of one draw.
+pub struct Target<'a> {
+    /// Colour view (format `ctx.color_format`).
+    pub color: &'a wgpu::TextureView,
+    /// Depth view (format `ctx.depth_format`, same size).
+    pub depth: &'a wgpu::TextureView,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+}
+
+fn scale(x: f64, y: f64, z: f64) -> Matrix4<f64> {
+    Matrix4::new_nonuniform_scaling(&Vector3::new(x, y, z))
+}
+
+/// Rotation taking +z to `dir`.
+fn z_to(dir: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&Vector3::z(), dir)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+}
+
+/// Adds an arrow: a shaft and a cone head; length = |vector| metres. Zero-length or
+/// non-finite arrows draw nothing.
+pub fn add_arrow(batch: &mut MeshBatch, arrow: &Arrow) {
+    let length = arrow.vector.norm();
+    if !(length.is_finite() && length > 1e-4 && arrow.origin.iter().all(|v| v.is_finite())) {
+        return;
+    }
+    let dir = arrow.vector / length;
+    let rotation = z_to(&dir).to_homogeneous();
+    let head = (0.3 * length).min(0.25);
+    let shaft = length - head;
+    let at = |p: Point3<f64>| Translation3::from(p.coords).to_homogeneous();
+    batch.push(
+        MeshKind::Cylinder,
+        &(at(arrow.origin + dir * (shaft / 2.0)) * rotation * scale(0.025, 0.025, shaft / 2.0)),
+        arrow.color,
+    );
+    batch.push(MeshKind::Cone, &(at(arrow.origin + dir * shaft) * rotation * scale(0.07, 0.07, head)), arrow.color);
+}
+
+/// Adds the vehicle model: body, four rotor discs and a heading mark, sized by its radius.
+pub fn add_vehicle(batch: &mut MeshBatch, v: &Vehicle) {
+    let r = v.radius_m;
+    let world_from_body = (Translation3::from(v.position.coords) * v.attitude).to_homogeneous();
+    batch.push(MeshKind::Sphere, &(world_from_body * scale(0.32 * r, 0.32 * r, 0.14 * r)), [0.78, 0.8, 0.84, 1.0]);
+    for (x, y) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+        let hub = Translation3::new(0.5 * r * x, 0.5 * r * y, 0.06 * r).to_homogeneous();
+        batch.push(
+            MeshKind::Cylinder,
+            &(world_from_body * hub * scale(0.3 * r, 0.3 * r, 0.015 * r)),
+            [0.25, 0.27, 0.3, 1.0],
+        );
+    }
+    let nose = Translation3::new(0.3 * r, 0.0, 0.0).to_homogeneous() * z_to(&Vector3::x()).to_homogeneous();
+    batch.push(MeshKind::Cone, &(world_from_body * nose * scale(0.08 * r, 0.08 * r, 0.35 * r)), [1.0, 0.45, 0.05, 1.0]);
+}
+
+fn solid_transform(shape: &SolidShape) -> (MeshKind, Matrix4<f64>) {
+    match *shape {
+        SolidShape::Box { half_extents_m: h } => (MeshKind::Cube, scale(h.x, h.y, h.z)),
+        SolidShape::Sphere { radius_m } => (MeshKind::Sphere, scale(radius_m, radius_m, radius_m)),
+        SolidShape::Cylinder { radius_m, half_height_m } => {
+            (MeshKind::Cylinder, scale(radius_m, radius_m, half_height_m))
+        }
+    }
+}
+
+impl Renderer {
+    /// Builds every pipeline for `ctx`'s formats.
+    pub fn new(ctx: &RenderContext) -> Self {
+        Self {
+            lines: LineRenderer::new(ctx),
+            points: PointRenderer::new(ctx),
+            voxels: VoxelRenderer::new(ctx),
+            meshes: MeshRenderer::new(ctx),
+            shells: ShellRenderer::new(ctx),
+        }
+    }
+
+    /// Records and submits one frame of `scene` seen by `camera` into `target`. A zero-size
+    /// target draws nothing.
+    pub fn draw(&self, ctx: &RenderContext, scene: &SceneFrame, camera: &Camera, target: &Target<'_>) {
+        if target.width == 0 || target.height == 0 {
+            return;
+        }
+        let (w, h) = (target.width as f64, target.height as f64);
+        let clip_from_world = camera.clip_from_world(w / h);
+        let focal = 1.0 / (camera.fov_y_rad / 2.0).tan();
+        let m = clip_from_world.cast::<f32>();
+        ctx.write_frame(&FrameUniforms {
+            clip_from_world: [0, 1, 2, 3].map(|c| [m[(0, c)], m[(1, c)], m[(2, c)], m[(3, c)]]),
+            camera_position: [camera.eye.x as f32, camera.eye.y as f32, camera.eye.z as f32, 1.0],
+            viewport: [w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32],
+            params: [scene.time_s, 0.0, 0.0, focal as f32],
+        });
+
+        let mut lines = LineBatch::default();
+        if let Some(grid) = &scene.grid {
+            lines.grid(grid);
+        }
+        lines.polyline(&scene.path, [0.95, 0.95, 0.95, 1.0]);
+        let shells = self.shells.prepare(ctx, &scene.shells, scene.shell_wireframe, &mut lines);
+        let mut meshes = MeshBatch::default();
+        for solid in &scene.solids {
+            let (kind, local) = solid_transform(&solid.shape);
+            meshes.push(kind, &(solid.pose.to_homogeneous() * local), solid.color);
+        }
+        if let Some(vehicle) = &scene.vehicle {
+            add_vehicle(&mut meshes, vehicle);
+        }
+        for arrow in &scene.arrows {
+            add_arrow(&mut meshes, arrow);
+        }
+        let lines = self.lines.prepare(ctx, &lines);
+        let points = self.points.prepare(ctx, &scene.points, scene.point_coloring, scene.point_size, scene.background);
+        let voxels = self.voxels.prepare(ctx, &scene.voxels, scene.voxel_z_range_m);
+        let meshes = self.meshes.prepare(ctx, &meshes, &camera.eye);
+
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        {
+            let [r, g, b, a] = scene.background.map(f64::from);
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("frame"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target.color,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: target.depth,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &ctx.frame_bind_group, &[]);
+            if let Some(l) = &lines {
+                self.lines.draw(&mut pass, l);
+            }
+            if let Some(p) = &points {
+                self.points.draw(&mut pass, p);
+            }
+            if let Some(v) = &voxels {
+                self.voxels.draw(&mut pass, v);
+            }
+            self.meshes.draw_opaque(&mut pass, &meshes);
+            self.meshes.draw_translucent(&mut pass, &meshes);
+            if let Some(s) = &shells {
+                self.shells.draw(&mut pass, s);
+            }
+        }
+        ctx.queue.submit([encoder.finish()]);
+    }
+}

@@ -1,0 +1,140 @@
+//! Off-screen rendering on whatever adapter the machine has (lavapipe in CI). A missing
+//! adapter fails with the reason, it does not skip.
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
+use render::scene::{
+    Arrow, HalfShell, Point, PointColoring, PointSize, ShellGeometry, ShellKind, Solid, SolidShape, Vehicle, Voxel,
+};
+use render::{render_to_image, Camera, CameraMode, RenderContext, Renderer, SceneFrame};
+
+fn setup() -> (RenderContext, Renderer) {
+    let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
+    let renderer = Renderer::new(&ctx);
+    (ctx, renderer)
+}
+
+fn camera() -> Camera {
+    Camera::place(
+        CameraMode::Orbit { target: Point3::new(2.0, 0.0, 1.0), yaw_rad: -2.4, pitch_rad: 0.45, distance_m: 9.0 },
+        Point3::origin(),
+        0.0,
+    )
+}
+
+fn differs_from_background(img: &image::RgbaImage, scene: &SceneFrame) -> usize {
+    let bg = scene.background.map(|c| {
+        // sRGB encode, as the target stores it.
+        let c = if c <= 0.0031308 { c * 12.92 } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+        (c * 255.0).round() as i32
+    });
+    img.pixels().filter(|p| (0..3).any(|k| (p.0[k] as i32 - bg[k]).abs() > 8)).count()
+}
+
+#[test]
+fn an_empty_scene_is_the_background_and_a_grid_is_not() {
+    let (ctx, renderer) = setup();
+    let empty = SceneFrame { grid: None, ..Default::default() };
+    let img = render_to_image(&ctx, &renderer, &empty, &camera(), 64, 48).unwrap();
+    assert_eq!((img.width(), img.height()), (64, 48));
+    assert_eq!(differs_from_background(&img, &empty), 0);
+    let grid = SceneFrame::default();
+    let img = render_to_image(&ctx, &renderer, &grid, &camera(), 64, 48).unwrap();
+    assert!(differs_from_background(&img, &grid) > 50);
+}
+
+fn shell() -> ShellGeometry {
+    let half = |a, b, c| HalfShell { a_m: a, b_m: b, c_m: c, n: 4.0 };
+    ShellGeometry {
+        kind: ShellKind::Command,
+        center: Point3::new(0.0, 0.0, 1.5),
+        world_from_local: Matrix3::identity(),
+        inner_front: half(1.2, 0.65, 0.65),
+        inner_back: half(0.65, 0.65, 0.65),
+        outer_front: half(5.0, 1.5, 1.0),
+        outer_back: half(1.5, 1.5, 1.0),
+    }
+}
+
+fn busy_scene() -> SceneFrame {
+    let points = (0..2000)
+        .map(|i| {
+            let t = i as f32 * 0.01;
+            Point { position: [4.0, t.sin() * 3.0, 1.0 + t.cos()], value: 0.0 }
+        })
+        .collect();
+    SceneFrame {
+        points,
+        voxels: vec![Voxel { center: [5.0, 2.0, 0.5], size_m: 0.5 }],
+        shells: vec![shell()],
+        shell_wireframe: true,
+        arrows: vec![Arrow {
+            origin: Point3::new(0.0, 0.0, 1.5),
+            vector: Vector3::new(2.0, 0.0, 0.0),
+            color: [1.0, 0.0, 0.0, 1.0],
+        }],
+        path: vec![Point3::new(-2.0, 0.0, 1.5), Point3::new(0.0, 0.0, 1.5)],
+        solids: vec![Solid {
+            shape: SolidShape::Box { half_extents_m: Vector3::new(0.1, 3.0, 2.0) },
+            pose: Isometry3::translation(6.0, 0.0, 2.0),
+            color: [0.6, 0.6, 0.7, 0.5],
+        }],
+        vehicle: Some(Vehicle {
+            position: Point3::new(0.0, 0.0, 1.5),
+            attitude: UnitQuaternion::identity(),
+            radius_m: 0.35,
+        }),
+        ..Default::default()
+    }
+}
+
+#[test]
+fn every_primitive_draws_and_rendering_is_repeatable() {
+    let (ctx, renderer) = setup();
+    let scene = busy_scene();
+    let a = render_to_image(&ctx, &renderer, &scene, &camera(), 160, 120).unwrap();
+    let b = render_to_image(&ctx, &renderer, &scene, &camera(), 160, 120).unwrap();
+    assert_eq!(a, b, "deterministic settings give identical pictures");
+    let bare = SceneFrame::default();
+    let plain = render_to_image(&ctx, &renderer, &bare, &camera(), 160, 120).unwrap();
+    assert!(differs_from_background(&a, &scene) > differs_from_background(&plain, &bare) + 500);
+}
+
+#[test]
+fn bad_input_renders_without_panics_or_validation_errors() {
+    let (ctx, renderer) = setup();
+    let nan = f64::NAN;
+    let mut degenerate = shell();
+    degenerate.inner_front.a_m = 0.0;
+    degenerate.outer_back.n = nan;
+    let mut broken_frame = shell();
+    broken_frame.world_from_local[(0, 0)] = nan;
+    let scene = SceneFrame {
+        points: vec![
+            Point { position: [f32::NAN, 0.0, 1.0], value: 0.0 },
+            Point { position: [1.0, f32::INFINITY, 0.0], value: 0.0 },
+        ],
+        point_coloring: PointColoring::Age { color: [1.0; 4], decay_s: 0.0 },
+        point_size: PointSize::Metres(-1.0),
+        voxels: vec![Voxel { center: [f32::NAN, 0.0, 0.0], size_m: 0.2 }],
+        shells: vec![degenerate, broken_frame],
+        arrows: vec![
+            Arrow { origin: Point3::origin(), vector: Vector3::zeros(), color: [1.0; 4] },
+            Arrow { origin: Point3::new(nan, 0.0, 0.0), vector: Vector3::x(), color: [1.0; 4] },
+        ],
+        path: vec![Point3::new(nan, 0.0, 0.0), Point3::origin()],
+        vehicle: Some(Vehicle {
+            position: Point3::new(nan, 0.0, 0.0),
+            attitude: UnitQuaternion::identity(),
+            radius_m: 0.0,
+        }),
+        ..Default::default()
+    };
+    for (w, h) in [(0, 0), (0, 10), (10, 0), (1, 1), (33, 17)] {
+        let img = render_to_image(&ctx, &renderer, &scene, &camera(), w, h).unwrap();
+        assert_eq!((img.width(), img.height()), (w, h));
+    }
+    let empty = SceneFrame { points: Vec::new(), ..Default::default() };
+    render_to_image(&ctx, &renderer, &empty, &camera(), 8, 8).unwrap();
+}
