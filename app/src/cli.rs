@@ -9,7 +9,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use link::Scene;
 
 use crate::report::Report;
-use crate::runner::{run_scene, RunOptions, TraceSample};
+use crate::runner::{fly, run_scene, Flight, RunOptions, TraceSample};
+use crate::view::{self, CameraChoice};
 
 /// Ground station for teleoperated quadrotors with the SEPF collision-avoidance assist.
 #[derive(Debug, Parser)]
@@ -25,6 +26,46 @@ pub struct Cli {
 pub enum Commands {
     /// Fly a scene in the internal simulator.
     Sim(SimArgs),
+    /// Fly a scene headless to a time and write the 3-D view then as a PNG.
+    Render(RenderArgs),
+}
+
+/// `groundstation render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Simulated time of the picture, seconds.
+    #[arg(long, default_value_t = 5.0)]
+    pub at: f64,
+    /// Output PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: PathBuf,
+    /// Width in pixels.
+    #[arg(long, default_value_t = 1280)]
+    pub width: u32,
+    /// Height in pixels.
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+    /// Camera.
+    #[arg(long, value_enum, default_value = "orbit")]
+    pub camera: CameraArg,
+    /// Also draw the map: every scan so far accumulated into voxels of this edge, metres.
+    #[arg(long, value_name = "METRES")]
+    pub map: Option<f64>,
+}
+
+/// [`CameraChoice`] on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CameraArg {
+    /// Orbit around the vehicle.
+    Orbit,
+    /// Behind the vehicle.
+    Follow,
+    /// Top-down.
+    Top,
+    /// First person.
+    Fpv,
 }
 
 /// `groundstation sim`.
@@ -97,6 +138,7 @@ impl SimArgs {
                 CombineArg::Sum => assist::Combine::Sum,
                 CombineArg::Mean => assist::Combine::Mean,
             }),
+            map_voxel_m: None,
         }
     }
 }
@@ -106,7 +148,50 @@ pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> any
     let cli = Cli::try_parse_from(args)?;
     match cli.command {
         Commands::Sim(args) => sim(&args, out),
+        Commands::Render(args) => render_picture(&args, out),
     }
+}
+
+fn render_picture(args: &RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    if !(args.at.is_finite() && args.at >= 0.0) {
+        bail!("--at must be a time at or after 0 s, got {}", args.at);
+    }
+    let scene = Scene::load(&args.scene)?;
+    let options = RunOptions { map_voxel_m: args.map, ..Default::default() };
+    let flight = fly(&scene, &args.scene, &options, args.at)?;
+    let choice = match args.camera {
+        CameraArg::Orbit => CameraChoice::Orbit,
+        CameraArg::Follow => CameraChoice::Follow,
+        CameraArg::Top => CameraChoice::Top,
+        CameraArg::Fpv => CameraChoice::FirstPerson,
+    };
+    let image = picture(&scene, &flight, choice, args.width, args.height)?;
+    image.save(&args.out).with_context(|| format!("{}: writing the picture", args.out.display()))?;
+    writeln!(
+        out,
+        "{}: {} at {:.2} s, {}x{}",
+        args.out.display(),
+        scene.name,
+        flight.sim.state().time_s,
+        args.width,
+        args.height
+    )?;
+    Ok(())
+}
+
+/// The 3-D view of a flight at its last cycle, off-screen.
+pub fn picture(
+    scene: &Scene,
+    flight: &Flight,
+    choice: CameraChoice,
+    width: u32,
+    height: u32,
+) -> anyhow::Result<image::RgbaImage> {
+    let ctx = render::RenderContext::headless()?;
+    let renderer = render::Renderer::new(&ctx);
+    let state = flight.sim.state();
+    let camera = view::camera(choice, state.position_m, state.yaw_rad());
+    Ok(render::render_to_image(&ctx, &renderer, &view::scene_frame(scene, flight), &camera, width, height)?)
 }
 
 fn sim(args: &SimArgs, out: &mut dyn Write) -> anyhow::Result<()> {

@@ -10,9 +10,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use assist::{Assist, AssistConfig, AssistInput, Combine, Command, Directions, ObstaclePoint};
+use assist::{Assist, AssistConfig, AssistInput, AssistOutput, Combine, Command, Directions, ObstaclePoint};
 use link::sim::operator::ScriptedOperator;
-use link::{Link, Scan, Scene, Simulator, VehicleCommand};
+use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use crate::report::{mean_and_p99, Report};
@@ -29,6 +29,8 @@ pub struct RunOptions {
     pub directions: Option<Directions>,
     /// Combination rule.
     pub combine: Option<Combine>,
+    /// Accumulate every scan into voxels of this edge (a stand-in for the occupancy map).
+    pub map_voxel_m: Option<f64>,
 }
 
 /// One control cycle, for tests and plots.
@@ -108,6 +110,36 @@ struct ClosedLoop {
     held: Vec<WorldPoint>,
     held_time_s: f64,
     points: Vec<ObstaclePoint>,
+    last: Option<LastCycle>,
+    map: Option<(f64, std::collections::HashSet<[i64; 3]>)>,
+}
+
+/// What the last control cycle saw and decided, for drawing it.
+#[derive(Debug, Clone)]
+pub struct LastCycle {
+    /// The vehicle's state the cycle read.
+    pub state: VehicleState,
+    /// The points fed to the assist (offsets from the vehicle, world axes).
+    pub points: Vec<ObstaclePoint>,
+    /// The assist's output.
+    pub output: AssistOutput,
+    /// `V_in`.
+    pub command_mps: Vector3<f64>,
+    /// The reference sent.
+    pub reference_mps: Vector3<f64>,
+}
+
+/// A flight stopped at some time: its report and trace so far, the simulator as it is then, and
+/// the last control cycle.
+pub struct Flight {
+    /// Report and trace up to now.
+    pub run: Run,
+    /// The simulator now.
+    pub sim: Simulator,
+    /// The last control cycle, if any ran.
+    pub last: Option<LastCycle>,
+    /// Centres of the accumulated map's voxels and their edge, when asked for.
+    pub map: Option<(f64, Vec<Point3<f64>>)>,
 }
 
 impl ClosedLoop {
@@ -117,6 +149,11 @@ impl ClosedLoop {
         if let Some(scan) = link.take_scan() {
             world_points(&scan, &mut self.held);
             self.held_time_s = scan.capture_time_s;
+            if let Some((size, cells)) = &mut self.map {
+                let key =
+                    |p: &WorldPoint| -> [i64; 3] { p.position_m.coords.map(|c| (c / *size).floor() as i64).into() };
+                cells.extend(self.held.iter().map(key));
+            }
         }
         let stick = self.operator.command(state.time_s, &state.position_m, state.yaw_rad());
         let age_s = state.time_s - self.held_time_s;
@@ -135,6 +172,8 @@ impl ClosedLoop {
         let out = self.assist.step(&input);
         tally.step_us.push(t0.elapsed().as_secs_f64() * 1e6);
         let reference = if self.enabled { out.reference } else { stick.velocity_mps };
+        let inner_intrusion = out.inner_intrusion();
+        let (inner_clamped, skipped_points) = (out.inner_clamped, out.skipped_points);
 
         tally.cycles += 1;
         tally.command_speed += stick.velocity_mps.norm();
@@ -142,9 +181,16 @@ impl ClosedLoop {
         tally.reference_error += (state.velocity_mps - reference).norm();
         tally.max_speed = tally.max_speed.max(state.velocity_mps.norm());
         tally.points += self.points.len() as f64;
-        tally.inner_intrusions += u64::from(out.inner_intrusion());
-        tally.inner_clamped += u64::from(out.inner_clamped);
-        tally.skipped += out.skipped_points as u64;
+        tally.inner_intrusions += u64::from(inner_intrusion);
+        tally.inner_clamped += u64::from(inner_clamped);
+        tally.skipped += skipped_points as u64;
+        self.last = Some(LastCycle {
+            state,
+            points: Vec::new(),
+            output: out,
+            command_mps: stick.velocity_mps,
+            reference_mps: reference,
+        });
 
         let command = VehicleCommand::Velocity { velocity_mps: reference, yaw_rate_rps: stick.yaw_rate_rps };
         link.command(&command, CONTROL_PERIOD_S)?;
@@ -161,7 +207,11 @@ impl ClosedLoop {
 
 /// Runs a scene headless for its `duration_s`.
 pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<Run> {
-    let duration_s = scene.duration(file)?;
+    Ok(fly(scene, file, options, scene.duration(file)?)?.run)
+}
+
+/// Flies a scene headless for `duration_s` and keeps the simulator and the last cycle.
+pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) -> anyhow::Result<Flight> {
     let config = assist_config(scene, file, options)?;
     let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
     let (directions, combine) = (config.directions, config.combine);
@@ -173,6 +223,8 @@ pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Re
         held: Vec::new(),
         held_time_s: 0.0,
         points: Vec::new(),
+        last: None,
+        map: options.map_voxel_m.filter(|s| *s > 0.0).map(|s| (s, Default::default())),
     };
     let mut sim = Simulator::new(scene);
     let started = Instant::now();
@@ -219,5 +271,16 @@ pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Re
         skipped_points: tally.skipped,
         realtime_factor: if wall_s > 0.0 { end.time_s / wall_s } else { f64::INFINITY },
     };
-    Ok(Run { report, trace })
+    let last = closed_loop.last.take().map(|mut last| {
+        // The points buffer holds the last cycle's input; hand it over instead of copying it
+        // every cycle.
+        last.points = std::mem::take(&mut closed_loop.points);
+        last
+    });
+    let map = closed_loop.map.take().map(|(size, cells)| {
+        let mut centres: Vec<[i64; 3]> = cells.into_iter().collect();
+        centres.sort_unstable();
+        (size, centres.into_iter().map(|k| Point3::from(k.map(|i| (i as f64 + 0.5) * size))).collect())
+    });
+    Ok(Flight { run: Run { report, trace }, sim, last, map })
 }

@@ -107,3 +107,36 @@ fn trace_writes_one_row_per_control_cycle() {
     assert_eq!(text.lines().count(), 1 + 2000, "header plus 20 s at 100 Hz");
     assert!(String::from_utf8_lossy(&out.stdout).contains("collided        no"));
 }
+
+#[test]
+fn render_writes_a_png_of_the_requested_size() {
+    let path = std::env::temp_dir().join(format!("gs-render-{}.png", std::process::id()));
+    let out = groundstation()
+        .args([
+            "render",
+            &scene("corner"),
+            "--at",
+            "2",
+            "--out",
+            path.to_str().unwrap(),
+            "--width",
+            "96",
+            "--height",
+            "64",
+            "--camera",
+            "top",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    // IHDR: width and height, big-endian, at bytes 16..24.
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 96);
+    assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().unwrap()), 64);
+    let bad = groundstation()
+        .args(["render", &scene("corner"), "--at=-1", "--out", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+}

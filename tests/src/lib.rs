@@ -1,4 +1,7 @@
-//! Helpers for the workspace's end-to-end tests: where the assets are, and flying a scene.
+//! Helpers for the workspace's end-to-end tests: where the assets are, flying a scene, and
+//! comparing pictures with their goldens ([`snapshot`]).
+
+pub mod snapshot;
 
 use std::path::{Path, PathBuf};
 

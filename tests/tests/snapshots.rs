@@ -1,0 +1,63 @@
+//! Off-screen pictures of thesis scenarios, held against goldens in `tests/snapshots/`. They run
+//! on whatever adapter the machine has (Mesa's lavapipe in CI); a missing adapter fails.
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+use app::cli::picture;
+use app::runner::{fly, RunOptions};
+use app::view::{self, CameraChoice};
+use e2e::snapshot::assert_snapshot;
+use link::Scene;
+use render::{CameraMode, RenderContext, Renderer};
+
+const WIDTH: u32 = 320;
+const HEIGHT: u32 = 180;
+
+fn shot(name: &str, scene_name: &str, at_s: f64, camera: CameraChoice, options: RunOptions) {
+    let path = e2e::scene_path(scene_name);
+    let scene = Scene::load(&path).unwrap();
+    let flight = fly(&scene, &path, &options, at_s).unwrap();
+    let image = picture(&scene, &flight, camera, WIDTH, HEIGHT).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_snapshot(name, &image);
+}
+
+#[test]
+fn wall_ahead_mid_flight_with_shells_and_arrows() {
+    shot("wall-ahead-4s-orbit", "wall-ahead", 4.0, CameraChoice::Orbit, RunOptions::default());
+}
+
+#[test]
+fn corner_from_above() {
+    shot("corner-12s-top", "corner", 12.0, CameraChoice::Top, RunOptions::default());
+}
+
+#[test]
+fn moving_obstacle_from_behind() {
+    shot("moving-crossing-4s-follow", "moving-crossing", 4.0, CameraChoice::Follow, RunOptions::default());
+}
+
+#[test]
+fn map_of_the_passage() {
+    let options = RunOptions { map_voxel_m: Some(0.2), ..Default::default() };
+    shot("passage-map-12s-orbit", "sloped-wall-passage", 12.0, CameraChoice::Orbit, options);
+}
+
+#[test]
+fn close_up_of_the_shells() {
+    let path = e2e::scene_path("wall-ahead");
+    let scene = Scene::load(&path).unwrap();
+    let flight = fly(&scene, &path, &RunOptions::default(), 3.0).unwrap();
+    let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
+    let renderer = Renderer::new(&ctx);
+    let state = flight.sim.state();
+    let mut frame = view::scene_frame(&scene, &flight);
+    frame.shell_wireframe = true;
+    let camera = render::Camera::place(
+        CameraMode::Orbit { target: state.position_m, yaw_rad: 1.9, pitch_rad: 0.35, distance_m: 4.0 },
+        state.position_m,
+        0.0,
+    );
+    let image = render::render_to_image(&ctx, &renderer, &frame, &camera, WIDTH, HEIGHT).unwrap();
+    assert!(frame.shells.len() >= 2, "command and motion shells are in use");
+    assert_snapshot("wall-ahead-3s-shells-closeup", &image);
+}
