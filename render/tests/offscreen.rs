@@ -138,3 +138,27 @@ fn bad_input_renders_without_panics_or_validation_errors() {
     let empty = SceneFrame { points: Vec::new(), ..Default::default() };
     render_to_image(&ctx, &renderer, &empty, &camera(), 8, 8).unwrap();
 }
+
+#[test]
+fn points_fade_with_age_and_size_follows_the_unit() {
+    let (ctx, renderer) = setup();
+    let cloud = |value: f32| {
+        (0..200).map(|i| Point { position: [4.0, -1.0 + i as f32 * 0.01, 1.0], value }).collect::<Vec<_>>()
+    };
+    let scene = |value, size| SceneFrame {
+        time_s: 10.0,
+        grid: None,
+        points: cloud(value),
+        point_coloring: PointColoring::Age { color: [1.0, 1.0, 1.0, 1.0], decay_s: 2.0 },
+        point_size: size,
+        ..Default::default()
+    };
+    let lit =
+        |s: &SceneFrame| differs_from_background(&render_to_image(&ctx, &renderer, s, &camera(), 96, 64).unwrap(), s);
+    let fresh = lit(&scene(10.0, PointSize::Pixels(3.0)));
+    let old = lit(&scene(7.0, PointSize::Pixels(3.0)));
+    assert!(fresh > 20, "fresh points are drawn: {fresh}");
+    assert_eq!(old, 0, "points older than the decay time are gone");
+    let big = lit(&scene(10.0, PointSize::Metres(1.0)));
+    assert!(big > 2 * fresh, "1 m points at 9 m (about 6 px here) are wider than 3 px ones: {big} vs {fresh}");
+}
