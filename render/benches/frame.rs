@@ -25,7 +25,14 @@ fn cloud(n: usize) -> Vec<Point> {
             let z = 1.0 - 2.0 * ((i as f32 + 0.5) / n as f32);
             let r = (1.0 - z * z).sqrt();
             let d = 6.0 + (t * 7.0).sin();
-            Point { position: [d * r * (t * 6.283).cos(), d * r * (t * 6.283).sin(), 1.5 + 2.0 * z], value: 0.0 }
+            Point {
+                position: [
+                    d * r * (t * std::f32::consts::TAU).cos(),
+                    d * r * (t * std::f32::consts::TAU).sin(),
+                    1.5 + 2.0 * z,
+                ],
+                value: 0.0,
+            }
         })
         .collect()
 }
