@@ -4,7 +4,7 @@
 
 use wgpu::util::DeviceExt;
 
-use crate::frame::{FrameUniforms, FRAME_WGSL};
+use crate::frame::{FrameUniforms, PRELUDE_WGSL};
 use crate::RenderError;
 
 /// Device, queue, formats and the shared frame uniforms.
@@ -113,11 +113,11 @@ impl RenderContext {
         self.queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(uniforms));
     }
 
-    /// Compiles a primitive's WGSL with the shared frame declaration in front.
+    /// Compiles a primitive's WGSL with the shared prelude (frame uniforms, helpers) in front.
     pub fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
         self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
-            source: wgpu::ShaderSource::Wgsl(format!("{FRAME_WGSL}\n{source}").into()),
+            source: wgpu::ShaderSource::Wgsl(format!("{PRELUDE_WGSL}\n{source}").into()),
         })
     }
 

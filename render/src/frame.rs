@@ -19,13 +19,6 @@ pub struct FrameUniforms {
 
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 112);
 
-/// The WGSL declaration every shader includes, kept next to the struct it mirrors.
-pub const FRAME_WGSL: &str = "
-struct Frame {
-    clip_from_world: mat4x4<f32>,
-    camera_position: vec4<f32>,
-    viewport: vec4<f32>,
-    params: vec4<f32>,
-};
-@group(0) @binding(0) var<uniform> frame: Frame;
-";
+/// The WGSL every shader is compiled with in front: the frame uniforms (mirroring
+/// [`FrameUniforms`]) and shared helpers.
+pub const PRELUDE_WGSL: &str = include_str!("shaders/prelude.wgsl");

@@ -33,8 +33,7 @@ fn vs_main(v: VertexIn) -> VertexOut {
 
 @fragment
 fn fs_main(v: VertexOut) -> @location(0) vec4<f32> {
-    let light = normalize(vec3<f32>(0.4, 0.3, 0.85));
     let n = normalize(v.normal);
-    let shade = 0.4 + 0.6 * abs(dot(n, light));
+    let shade = 0.4 + 0.6 * abs(dot(n, LIGHT));
     return vec4<f32>(v.color.rgb * shade, v.color.a);
 }

@@ -23,7 +23,6 @@ fn vs_main(v: VertexIn) -> VertexOut {
 
 @fragment
 fn fs_main(v: VertexOut) -> @location(0) vec4<f32> {
-    let light = normalize(vec3<f32>(0.4, 0.3, 0.85));
-    let shade = 0.55 + 0.45 * abs(dot(normalize(v.normal), light));
+    let shade = 0.55 + 0.45 * abs(dot(normalize(v.normal), LIGHT));
     return vec4<f32>(v.color.rgb * shade, v.color.a);
 }
