@@ -28,6 +28,7 @@ mod moving;
 pub mod naive;
 mod output;
 mod prefilter;
+pub mod qp;
 pub mod repulsion;
 pub mod sepf;
 mod shape;
