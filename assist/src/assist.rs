@@ -12,9 +12,12 @@
 //! 4. `V_ref = V_in - V_Sca - sum V_Dca` (3.3.3), or the `A_ref` of (3.3.4).
 //! 5. Our addition (`forbidden_guard`): the reference loses any component toward a point
 //!    that lies inside an inner shell (the nearest such vector, see `guard.rs`).
+//! 6. Our addition (`braking_guard`, off by default): the closing speed toward every point is
+//!    capped so the vehicle can still stop short of the safety distance (`brake.rs`).
 
 use nalgebra::Vector3;
 
+use crate::brake::{self, BrakeLimits};
 use crate::combine::Combiner;
 use crate::exact::{ExactLanes, ExactSepf};
 use crate::moving::MovingObstacles;
@@ -22,8 +25,8 @@ use crate::prefilter::{Lanes, OuterTest};
 use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
-    AssistConfig, AssistError, AssistInput, AssistOutput, Directions, ObstaclePoint, SepfFrame, SepfShape, Shell,
-    ShellRole,
+    AssistConfig, AssistError, AssistInput, AssistOutput, Command, Directions, ObstaclePoint, SepfFrame, SepfShape,
+    Shell, ShellRole,
 };
 
 /// Points per lane test.
@@ -112,6 +115,17 @@ impl Assist {
         self.moving.evaluate(&self.config, input.points, &velocity, units, &mut out, &mut self.forbidden);
         let reference = command - out.static_avoidance - out.moving_avoidance();
         out.reference = if self.config.forbidden_guard { self.guard(reference) } else { reference };
+        if self.config.braking_guard && matches!(input.command, Command::Velocity(_)) {
+            let limits = BrakeLimits {
+                stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
+                max_decel_mps2: self.config.max_decel_mps2,
+                delay_s: self.config.guard_delay_s,
+            };
+            let braked = brake::guard(&out.reference, input.points, &limits);
+            out.reference = braked.reference;
+            out.brake_constraints = braked.constraints;
+            out.brake_infeasible = !braked.feasible;
+        }
         out.guard_removed = reference - out.reference;
         out
     }

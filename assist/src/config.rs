@@ -81,6 +81,14 @@ pub struct AssistConfig {
     /// points cancel another's push (a side wall behind the vehicle against a wall ahead, in a
     /// corner). `false` runs the method exactly as printed. Default true.
     pub forbidden_guard: bool,
+    /// Our addition: cap the closing speed toward every sensed point so that, after
+    /// `guard_delay_s` and braking at `max_decel_mps2`, the vehicle stops before the gap to it
+    /// falls below `safety_distance_m` (`brake.rs`). Velocity mode only. Default false, so the
+    /// thesis's method flies as tuned; the safety issue decides the default with its benchmark.
+    pub braking_guard: bool,
+    /// Reaction time the braking guard allows for: sensor latency, control period and the
+    /// vehicle's response. Default 0.15 s.
+    pub guard_delay_s: f64,
     /// Angle mode: command fraction per m/s of vehicle or closing speed, which turns the
     /// motion and moving-obstacle vectors into angle units. Default 0.5 (full tilt at 2 m/s).
     pub angle_per_mps: f64,
@@ -107,6 +115,8 @@ impl Default for AssistConfig {
             motion_threshold_mps: 0.05,
             moving_threshold_mps: 0.05,
             forbidden_guard: true,
+            braking_guard: false,
+            guard_delay_s: 0.15,
             angle_per_mps: 0.5,
         }
     }
@@ -159,6 +169,7 @@ impl AssistConfig {
         non_negative("motion_threshold_mps", self.motion_threshold_mps)?;
         non_negative("moving_threshold_mps", self.moving_threshold_mps)?;
         positive("angle_per_mps", self.angle_per_mps)?;
+        non_negative("guard_delay_s", self.guard_delay_s)?;
         let r_u = self.vehicle_radius_m;
         if self.outer_width_m < 2.0 * r_u {
             return Err(invalid("outer_width_m", format!("{} is below 2 R_U = {}", self.outer_width_m, 2.0 * r_u)));

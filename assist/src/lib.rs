@@ -17,6 +17,7 @@
 //! - [`naive`]: the formulas transcribed literally, the benchmark's baseline.
 
 mod assist;
+pub mod brake;
 mod combine;
 mod config;
 mod error;

@@ -66,8 +66,13 @@ pub struct AssistOutput {
     pub inner_points: usize,
     /// Points skipped because a coordinate was NaN or infinite, or the point sat on the centre.
     pub skipped_points: usize,
-    /// What the forbidden-region guard removed from the reference (zero when it did nothing).
+    /// What the guards removed from the reference (zero when they did nothing).
     pub guard_removed: Vector3<f64>,
+    /// Points the braking guard considered (0 when it is off).
+    pub brake_constraints: usize,
+    /// False when the braking guard found no velocity that satisfies every point (only with
+    /// moving obstacles closing from opposite sides).
+    pub brake_infeasible: bool,
     /// True when some SEPF's inner front length had to be clamped below its outer front.
     pub inner_clamped: bool,
 }

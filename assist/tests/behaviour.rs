@@ -276,3 +276,24 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
     assert!(guarded.reference.z.abs() < 1e-9, "and no spurious climb: {}", guarded.reference);
     assert!((guarded.guard_removed - (literal.reference - guarded.reference)).norm() < 1e-12);
 }
+
+#[test]
+fn the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
+    let config = AssistConfig { braking_guard: true, ..Default::default() };
+    let limits = assist::brake::BrakeLimits {
+        stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
+        max_decel_mps2: config.max_decel_mps2,
+        delay_s: config.guard_delay_s,
+    };
+    let mut a = Assist::new(config).unwrap();
+    let command = Vector3::new(2.0, 0.3, 0.0);
+    let free = step(&mut a, command, Vector3::new(2.0, 0.3, 0.0), &[]);
+    assert_eq!(free.reference, command, "nothing binds in free space");
+    let out = step(&mut a, command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
+    let cap = assist::brake::max_closing_speed_mps(1.0 - limits.stop_distance_m, &limits);
+    assert!(out.brake_constraints > 0);
+    assert!(out.reference.x <= cap + 1e-9, "{} > {cap}", out.reference.x);
+    let off =
+        step(&mut Assist::new(AssistConfig::default()).unwrap(), command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
+    assert_eq!(off.brake_constraints, 0, "off by default");
+}

@@ -1,0 +1,138 @@
+//! The braking-distance guard (our addition, after ArduPilot's `limit_velocity_3D` and PX4's
+//! `computeMaxSpeedFromDistance`): whatever the SEPF asks for, the speed at which the vehicle
+//! closes on any sensed point must leave room to react and then brake at `a_max` before the gap
+//! to that point falls below the safety distance.
+//!
+//! For a point at gap `g = |p| - R_U - d_s`, reacting for `T` seconds and then braking at `a`
+//! covers `c T + c^2 / (2 a)`, so the largest safe closing speed is
+//! `c_max(g) = a (sqrt(T^2 + 2 g / a) - T)` (zero once `g <= 0`). A moving point's own velocity
+//! shifts the bound: the constraint is `(V - v_o) . n <= c_max`, a half-space for `V`. The guard
+//! returns the closest velocity to the reference inside all of them (`qp.rs`), so it changes
+//! nothing while nothing binds and never more than it must.
+
+use nalgebra::Vector3;
+
+use crate::qp::{closest_feasible, Projection};
+use crate::ObstaclePoint;
+
+/// Parameters of the guard.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BrakeLimits {
+    /// `R_U + d_s`: the centre distance at which the vehicle must have stopped.
+    pub stop_distance_m: f64,
+    /// Braking the vehicle can do.
+    pub max_decel_mps2: f64,
+    /// Time from a point being sensed to the vehicle braking: sensor latency, control period
+    /// and the vehicle's response.
+    pub delay_s: f64,
+}
+
+/// The largest closing speed that still stops within `gap_m`.
+pub fn max_closing_speed_mps(gap_m: f64, limits: &BrakeLimits) -> f64 {
+    if gap_m.is_nan() || gap_m <= 0.0 {
+        return 0.0;
+    }
+    let (a, t) = (limits.max_decel_mps2, limits.delay_s);
+    a * ((t * t + 2.0 * gap_m / a).sqrt() - t)
+}
+
+/// What the guard did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BrakeOutcome {
+    /// The guarded reference.
+    pub reference: Vector3<f64>,
+    /// Points whose constraint could bind.
+    pub constraints: usize,
+    /// False when no velocity satisfies every constraint (obstacles closing from opposite
+    /// sides faster than the vehicle can brake); the reference is then the best effort.
+    pub feasible: bool,
+}
+
+/// Guards `reference` against `points` (offsets from the vehicle, world axes; non-finite ones
+/// are ignored). Constraints that cannot bind near the reference are left out.
+pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &BrakeLimits) -> BrakeOutcome {
+    // A bound above this cannot bind: the answer moves the reference by at most its own length
+    // when the origin is feasible, and the slack covers moving points' shifts.
+    let reach = 3.0 * reference.norm() + 1.0;
+    let mut normals = Vec::new();
+    let mut bounds = Vec::new();
+    for p in points {
+        let offset = p.offset_m;
+        let distance = offset.norm();
+        if !(distance.is_finite() && distance > 1e-9) {
+            continue;
+        }
+        let n = offset / distance;
+        let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
+        let bound = max_closing_speed_mps(distance - limits.stop_distance_m, limits) + own;
+        if bound < reach && reference.dot(&n) > bound - reach {
+            normals.push(n);
+            bounds.push(bound);
+        }
+    }
+    let Projection { v, feasible } = closest_feasible(reference, &normals, &bounds);
+    BrakeOutcome { reference: v, constraints: normals.len(), feasible }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const LIMITS: BrakeLimits = BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15 };
+
+    #[test]
+    fn the_bound_stops_exactly_within_the_gap() {
+        for gap in [0.05, 0.5, 2.0, 10.0] {
+            let c = max_closing_speed_mps(gap, &LIMITS);
+            let travelled = c * LIMITS.delay_s + c * c / (2.0 * LIMITS.max_decel_mps2);
+            assert!((travelled - gap).abs() < 1e-9, "{gap}: {travelled}");
+        }
+        assert_eq!(max_closing_speed_mps(0.0, &LIMITS), 0.0);
+        assert_eq!(max_closing_speed_mps(-1.0, &LIMITS), 0.0);
+        assert_eq!(max_closing_speed_mps(f64::NAN, &LIMITS), 0.0);
+    }
+
+    #[test]
+    fn free_space_is_untouched_and_a_wall_caps_the_approach() {
+        let far = [ObstaclePoint::fixed(Vector3::new(40.0, 0.0, 0.0))];
+        let v = Vector3::new(2.0, 0.5, 0.0);
+        assert_eq!(guard(&v, &far, &LIMITS).reference, v);
+        let near = [ObstaclePoint::fixed(Vector3::new(1.15, 0.0, 0.0))];
+        let out = guard(&v, &near, &LIMITS);
+        let cap = max_closing_speed_mps(0.5, &LIMITS);
+        assert!((out.reference.x - cap).abs() < 1e-9 && (out.reference.y - 0.5).abs() < 1e-9, "{}", out.reference);
+    }
+
+    #[test]
+    fn an_approaching_obstacle_pushes_the_vehicle_back() {
+        let p = ObstaclePoint {
+            offset_m: Vector3::new(0.7, 0.0, 0.0),
+            velocity_mps: Some(Vector3::new(-1.0, 0.0, 0.0)),
+            object_id: Some(1),
+        };
+        let out = guard(&Vector3::zeros(), &[p], &LIMITS);
+        assert!(out.reference.x < -0.5, "must back off at least as fast as it comes: {}", out.reference);
+    }
+
+    proptest! {
+        #[test]
+        fn never_closes_faster_than_the_bound_and_moves_the_reference_least(
+            v in prop::array::uniform3(-2.0f64..2.0),
+            raw in prop::collection::vec(prop::array::uniform3(-3.0f64..3.0), 1..40),
+        ) {
+            let v0 = Vector3::from(v);
+            let points: Vec<ObstaclePoint> = raw.into_iter().map(|p| ObstaclePoint::fixed(Vector3::from(p))).collect();
+            let out = guard(&v0, &points, &LIMITS);
+            prop_assert!(out.feasible, "static points always leave standing still");
+            for p in &points {
+                let d = p.offset_m.norm();
+                if d < 1e-9 { continue; }
+                let n = p.offset_m / d;
+                prop_assert!(out.reference.dot(&n) <= max_closing_speed_mps(d - LIMITS.stop_distance_m, &LIMITS) + 1e-7);
+            }
+            // Standing still is always allowed, so the guard never moves the reference further.
+            prop_assert!((out.reference - v0).norm() <= v0.norm() + 1e-9);
+        }
+    }
+}
