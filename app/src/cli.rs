@@ -88,6 +88,9 @@ pub struct SimArgs {
     /// Override how per-point vectors are combined.
     #[arg(long, value_enum)]
     pub combine: Option<CombineArg>,
+    /// Override the assist mode: the thesis's method as printed, or with our guards.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
     /// Also write every control cycle (time, position, velocity, V_in, V_ref) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trace: Option<PathBuf>,
@@ -100,6 +103,18 @@ pub enum OnOff {
     On,
     /// Disabled.
     Off,
+}
+
+/// [`assist::AssistMode`] on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// The stick passes through.
+    None,
+    /// The thesis's method as printed.
+    Sepf,
+    /// The SEPF and our guards (the default).
+    #[value(name = "sepf+guard")]
+    SepfGuard,
 }
 
 /// [`assist::Directions`] on the command line.
@@ -137,6 +152,11 @@ impl SimArgs {
                 CombineArg::MaxMin => assist::Combine::MaxMin,
                 CombineArg::Sum => assist::Combine::Sum,
                 CombineArg::Mean => assist::Combine::Mean,
+            }),
+            mode: self.mode.map(|m| match m {
+                ModeArg::None => assist::AssistMode::None,
+                ModeArg::Sepf => assist::AssistMode::Sepf,
+                ModeArg::SepfGuard => assist::AssistMode::SepfGuard,
             }),
             map_voxel_m: None,
         }
@@ -232,8 +252,9 @@ fn write_summary(r: &Report, out: &mut dyn Write) -> anyhow::Result<()> {
     writeln!(out, "scene           {}", r.scene)?;
     writeln!(
         out,
-        "assist          {} (directions {}, combine {})",
+        "assist          {} (mode {}, directions {}, combine {})",
         if r.assist { "on" } else { "off" },
+        r.mode,
         r.directions,
         r.combine
     )?;

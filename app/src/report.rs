@@ -35,6 +35,8 @@ pub struct Report {
     pub points_per_step: f64,
     /// Extra: whether the assist ran.
     pub assist: bool,
+    /// Extra: the assist mode (`none`, `sepf`, `sepf+guard`).
+    pub mode: String,
     /// Extra: which SEPFs the static case used.
     pub directions: String,
     /// Extra: the combination rule.

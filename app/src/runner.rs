@@ -10,7 +10,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use assist::{Assist, AssistConfig, AssistInput, AssistOutput, Combine, Command, Directions, ObstaclePoint};
+use assist::{
+    Assist, AssistConfig, AssistInput, AssistMode, AssistOutput, Combine, Command, Directions, ObstaclePoint,
+};
 use link::sim::operator::ScriptedOperator;
 use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
@@ -29,6 +31,8 @@ pub struct RunOptions {
     pub directions: Option<Directions>,
     /// Combination rule.
     pub combine: Option<Combine>,
+    /// Assist mode.
+    pub mode: Option<AssistMode>,
     /// Accumulate every scan into voxels of this edge (a stand-in for the occupancy map).
     pub map_voxel_m: Option<f64>,
 }
@@ -82,6 +86,9 @@ pub fn assist_config(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow
     }
     if let Some(c) = options.combine {
         config.combine = c;
+    }
+    if let Some(m) = options.mode {
+        config.mode = m;
     }
     Ok(config)
 }
@@ -214,7 +221,7 @@ pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Re
 pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) -> anyhow::Result<Flight> {
     let config = assist_config(scene, file, options)?;
     let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
-    let (directions, combine) = (config.directions, config.combine);
+    let (directions, combine, mode) = (config.directions, config.combine, config.mode);
     let assist = Assist::new(config).with_context(|| format!("{}: [assist]", file.display()))?;
     let mut closed_loop = ClosedLoop {
         assist,
@@ -256,6 +263,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
         assist_p99_us,
         points_per_step: tally.points / n,
         assist: enabled,
+        mode: mode.name().into(),
         directions: format!("{directions:?}").to_lowercase(),
         combine: match combine {
             Combine::MaxMin => "max-min".into(),

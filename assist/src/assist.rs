@@ -10,10 +10,15 @@
 //! 3. Each moving object gets an SEPF on the direction of its nearest approaching point
 //!    (3.2); its points' `V_Dca` (3.2.16) are combined per object and summed over objects.
 //! 4. `V_ref = V_in - V_Sca - sum V_Dca` (3.3.3), or the `A_ref` of (3.3.4).
-//! 5. Our addition (`forbidden_guard`): the reference loses any component toward a point
-//!    that lies inside an inner shell (the nearest such vector, see `guard.rs`).
-//! 6. Our addition (`braking_guard`, off by default): the closing speed toward every point is
-//!    capped so the vehicle can still stop short of the safety distance (`brake.rs`).
+//! 5. In mode `sepf+guard` (the default; our addition), two guards follow. The reference loses
+//!    any component toward a point inside an inner shell (the nearest such vector, see
+//!    `guard.rs`): the thesis's max+min rule alone lets a side wall's points behind the vehicle
+//!    cancel the push of a wall ahead, so a vehicle driven into a corner creeps in. Then the
+//!    closing speed toward every point is capped so the vehicle can still stop short of the
+//!    safety distance (`brake.rs`, velocity commands only).
+//!
+//! Mode `sepf` stops after step 4; mode `none` computes everything (for display) and returns
+//! the command unchanged.
 
 use nalgebra::Vector3;
 
@@ -25,8 +30,8 @@ use crate::prefilter::{Lanes, OuterTest};
 use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
-    AssistConfig, AssistError, AssistInput, AssistOutput, Command, Directions, ObstaclePoint, SepfFrame, SepfShape,
-    Shell, ShellRole,
+    AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions, ObstaclePoint, SepfFrame,
+    SepfShape, Shell, ShellRole,
 };
 
 /// Points per lane test.
@@ -114,8 +119,16 @@ impl Assist {
         out.static_avoidance = combiner.finish();
         self.moving.evaluate(&self.config, input.points, &velocity, units, &mut out, &mut self.forbidden);
         let reference = command - out.static_avoidance - out.moving_avoidance();
-        out.reference = if self.config.forbidden_guard { self.guard(reference) } else { reference };
-        if self.config.braking_guard && matches!(input.command, Command::Velocity(_)) {
+        out.reference = reference;
+        if self.config.mode == AssistMode::None {
+            out.reference = command;
+            return out;
+        }
+        if self.config.mode != AssistMode::SepfGuard {
+            return out;
+        }
+        out.reference = self.guard(reference);
+        if matches!(input.command, Command::Velocity(_)) {
             let limits = BrakeLimits {
                 stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
                 max_decel_mps2: self.config.max_decel_mps2,

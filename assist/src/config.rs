@@ -23,6 +23,33 @@ pub enum Directions {
     Motion,
 }
 
+/// What the assist does with the SEPF's output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum AssistMode {
+    /// Nothing: `V_ref = V_in` (shells and vectors are still computed, for display).
+    #[serde(rename = "none")]
+    None,
+    /// The thesis's method exactly as `spec/sepf.md` reads it.
+    #[serde(rename = "sepf")]
+    Sepf,
+    /// The SEPF followed by our two guards: no motion into a forbidden region (`guard.rs`) and
+    /// no closing speed that could not brake before the safety distance (`brake.rs`).
+    #[default]
+    #[serde(rename = "sepf+guard")]
+    SepfGuard,
+}
+
+impl AssistMode {
+    /// The name used in scenes and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Sepf => "sepf",
+            Self::SepfGuard => "sepf+guard",
+        }
+    }
+}
+
 /// How the per-point vectors are combined into one (section 3.3.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -75,17 +102,9 @@ pub struct AssistConfig {
     pub motion_threshold_mps: f64,
     /// Points whose velocity is at or below this are static. Default 0.05 m/s.
     pub moving_threshold_mps: f64,
-    /// Our addition, not the thesis's: after (3.3.3), remove from the reference any component
-    /// toward a point inside an inner (forbidden) shell, so the reference never drives the
-    /// vehicle deeper into that region. The thesis's max+min rule alone can let one obstacle's
-    /// points cancel another's push (a side wall behind the vehicle against a wall ahead, in a
-    /// corner). `false` runs the method exactly as printed. Default true.
-    pub forbidden_guard: bool,
-    /// Our addition: cap the closing speed toward every sensed point so that, after
-    /// `guard_delay_s` and braking at `max_decel_mps2`, the vehicle stops before the gap to it
-    /// falls below `safety_distance_m` (`brake.rs`). Velocity mode only. Default false, so the
-    /// thesis's method flies as tuned; the safety issue decides the default with its benchmark.
-    pub braking_guard: bool,
+    /// What the assist does with the SEPF (default `sepf+guard`; `sepf` flies the thesis's method
+    /// as printed, `none` passes the command through).
+    pub mode: AssistMode,
     /// Reaction time the braking guard allows for: sensor latency, control period and the
     /// vehicle's response. Default 0.15 s.
     pub guard_delay_s: f64,
@@ -114,8 +133,7 @@ impl Default for AssistConfig {
             command_threshold: 0.02,
             motion_threshold_mps: 0.05,
             moving_threshold_mps: 0.05,
-            forbidden_guard: true,
-            braking_guard: false,
+            mode: AssistMode::SepfGuard,
             guard_delay_s: 0.15,
             angle_per_mps: 0.5,
         }

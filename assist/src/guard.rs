@@ -1,4 +1,4 @@
-//! The forbidden-region guard (our addition; see `AssistConfig::forbidden_guard`).
+//! The forbidden-region guard (our addition, part of mode `sepf+guard`).
 //!
 //! Given the reference `v0` and the unit directions `n_i` toward points inside an inner shell,
 //! it returns the closest vector to `v0` with no component toward any of them: the projection

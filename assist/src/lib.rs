@@ -37,7 +37,7 @@ mod superellipsoid;
 
 pub use crate::assist::Assist;
 pub use crate::combine::Combiner;
-pub use crate::config::{AssistConfig, Combine, Directions};
+pub use crate::config::{AssistConfig, AssistMode, Combine, Directions};
 pub use crate::error::AssistError;
 pub use crate::frame::SepfFrame;
 pub use crate::input::{AssistInput, Command, ObstaclePoint};

@@ -68,7 +68,7 @@ pub struct AssistOutput {
     pub skipped_points: usize,
     /// What the guards removed from the reference (zero when they did nothing).
     pub guard_removed: Vector3<f64>,
-    /// Points the braking guard considered (0 when it is off).
+    /// Points the braking guard considered (0 unless the mode is `sepf+guard`).
     pub brake_constraints: usize,
     /// False when the braking guard found no velocity that satisfies every point (only with
     /// moving obstacles closing from opposite sides).

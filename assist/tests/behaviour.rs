@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use assist::{Assist, AssistConfig, AssistInput, Combine, Command, Directions, ObstaclePoint, ShellRole};
+use assist::{Assist, AssistConfig, AssistInput, AssistMode, Combine, Command, Directions, ObstaclePoint, ShellRole};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 
@@ -262,7 +262,7 @@ fn corner(ahead_m: f64, right_m: f64) -> Vec<ObstaclePoint> {
 fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
     let (command, velocity) = (Vector3::new(1.88, -0.68, 0.0), Vector3::new(0.3, -0.2, 0.0));
     let points = corner(0.6, 0.9);
-    let literal = Assist::new(AssistConfig { forbidden_guard: false, ..Default::default() })
+    let literal = Assist::new(AssistConfig { mode: AssistMode::Sepf, ..Default::default() })
         .unwrap()
         .step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points: &points });
     assert!(literal.inner_intrusion());
@@ -278,8 +278,9 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
 }
 
 #[test]
-fn the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
-    let config = AssistConfig { braking_guard: true, ..Default::default() };
+fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
+    let config = AssistConfig::default();
+    assert_eq!(config.mode, AssistMode::SepfGuard, "the guards are on by default");
     let limits = assist::brake::BrakeLimits {
         stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
         max_decel_mps2: config.max_decel_mps2,
@@ -293,7 +294,11 @@ fn the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
     let cap = assist::brake::max_closing_speed_mps(1.0 - limits.stop_distance_m, &limits);
     assert!(out.brake_constraints > 0);
     assert!(out.reference.x <= cap + 1e-9, "{} > {cap}", out.reference.x);
-    let off =
-        step(&mut Assist::new(AssistConfig::default()).unwrap(), command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
-    assert_eq!(off.brake_constraints, 0, "off by default");
+    let literal = AssistConfig { mode: AssistMode::Sepf, ..Default::default() };
+    let off = step(&mut Assist::new(literal).unwrap(), command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
+    assert_eq!(off.brake_constraints, 0, "mode sepf flies the method as printed");
+    let none = AssistConfig { mode: AssistMode::None, ..Default::default() };
+    let passthrough = step(&mut Assist::new(none).unwrap(), command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
+    assert_eq!(passthrough.reference, command, "mode none passes the stick through");
+    assert!(!passthrough.shells.is_empty(), "but still shows the shells");
 }

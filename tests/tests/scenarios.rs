@@ -76,12 +76,9 @@ fn fig_4_4a_motion_direction_only_collides_as_the_thesis_reports() {
 
 #[test]
 fn fig_4_4b_the_method_as_printed_collides_in_our_corner() {
-    // Without our forbidden-region guard the max+min rule lets the side wall's points behind
-    // the vehicle cancel the push of the wall ahead; the thesis reports a stop.
-    let path = e2e::scene_path("corner");
-    let mut scene = link::Scene::load(&path).unwrap();
-    scene.assist.0.insert("forbidden_guard".into(), false.into());
-    let r = app::runner::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    // Without our guards the max+min rule lets the side wall's points behind the vehicle cancel
+    // the push of the wall ahead; the thesis reports a stop.
+    let r = fly_with("corner", RunOptions { mode: Some(assist::AssistMode::Sepf), ..Default::default() }).report;
     assert!(r.collided, "observed: the literal method collides in the corner");
 }
 
