@@ -12,6 +12,8 @@
 
 use nalgebra::Vector3;
 
+use wide::{f32x4, CmpGt};
+
 use crate::qp::{closest_feasible, Projection};
 use crate::ObstaclePoint;
 
@@ -48,29 +50,101 @@ pub struct BrakeOutcome {
     pub feasible: bool,
 }
 
-/// Guards `reference` against `points` (offsets from the vehicle, world axes; non-finite ones
-/// are ignored). Constraints that cannot bind near the reference are left out.
-pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &BrakeLimits) -> BrakeOutcome {
-    // A bound above this cannot bind: the answer moves the reference by at most its own length
-    // when the origin is feasible, and the slack covers moving points' shifts.
-    let reach = 3.0 * reference.norm() + 1.0;
-    let mut normals = Vec::new();
-    let mut bounds = Vec::new();
-    for p in points {
-        let offset = p.offset_m;
-        let distance = offset.norm();
-        if !(distance.is_finite() && distance > 1e-9) {
-            continue;
-        }
-        let n = offset / distance;
-        let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
-        let bound = max_closing_speed_mps(distance - limits.stop_distance_m, limits) + own;
-        if bound < reach && reference.dot(&n) > bound - reach {
-            normals.push(n);
-            bounds.push(bound);
+/// The half-space of one point: unit direction and bound, or `None` for points that cannot
+/// constrain (non-finite, or on the centre).
+fn constraint(p: &ObstaclePoint, limits: &BrakeLimits) -> Option<(Vector3<f64>, f64)> {
+    let distance = p.offset_m.norm();
+    if !(distance.is_finite() && distance > 1e-9) {
+        return None;
+    }
+    let n = p.offset_m / distance;
+    let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
+    Some((n, max_closing_speed_mps(distance - limits.stop_distance_m, limits) + own))
+}
+
+/// Whether a point moves (its constraint depends on more than its position).
+fn moves(p: &ObstaclePoint) -> bool {
+    p.velocity_mps.is_some_and(|v| v != Vector3::zeros())
+}
+
+/// Indices of the points whose constraint `v` comes within `slack_mps` of, or violates. Static
+/// points are tested four at a time in single precision (`n . v > c_max - slack`); moving
+/// points are always included, since their bounds move with them.
+fn near_binding(
+    v: &Vector3<f64>,
+    points: &[ObstaclePoint],
+    limits: &BrakeLimits,
+    slack_mps: f32,
+    out: &mut Vec<usize>,
+) {
+    let (vx, vy, vz) = (f32x4::splat(v.x as f32), f32x4::splat(v.y as f32), f32x4::splat(v.z as f32));
+    let stop = f32x4::splat(limits.stop_distance_m as f32);
+    let a = f32x4::splat(limits.max_decel_mps2 as f32);
+    let t = f32x4::splat(limits.delay_s as f32);
+    let t2 = t * t;
+    let two_over_a = f32x4::splat((2.0 / limits.max_decel_mps2) as f32);
+    let slack = f32x4::splat(slack_mps);
+    for (c, chunk) in points.chunks(4).enumerate() {
+        let lane = |f: fn(&Vector3<f64>) -> f64| {
+            f32x4::new(std::array::from_fn(|k| chunk.get(k).map_or(0.0, |p| f(&p.offset_m) as f32)))
+        };
+        let (x, y, z) = (lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
+        let distance = (x * x + y * y + z * z).sqrt();
+        let gap = (distance - stop).max(f32x4::ZERO);
+        let c_max = a * ((t2 + two_over_a * gap).sqrt() - t);
+        // n . v > c_max - slack, multiplied through by the distance to avoid a division.
+        let mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
+        for (k, p) in chunk.iter().enumerate() {
+            if mask & (1 << k) != 0 || moves(p) {
+                out.push(c * 4 + k);
+            }
         }
     }
-    let Projection { v, feasible } = closest_feasible(reference, &normals, &bounds);
+}
+
+/// Slack of the first candidate pass: constraints the answer may reach by moving the reference.
+const CANDIDATE_SLACK_MPS: f32 = 0.5;
+/// Slack of the check pass: single precision's rounding, so no violated constraint is missed.
+const CHECK_SLACK_MPS: f32 = 1e-3;
+/// Rounds of adding constraints the answer violates.
+const MAX_ROUNDS: usize = 4;
+
+/// Guards `reference` against `points` (offsets from the vehicle, world axes; non-finite ones
+/// are ignored). Only constraints near binding enter the QP; the answer is then checked against
+/// every point and the solve repeated with any it violates, so the result is the same as with
+/// all of them.
+pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &BrakeLimits) -> BrakeOutcome {
+    let mut chosen: Vec<usize> = Vec::new();
+    near_binding(reference, points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
+    let mut normals = Vec::new();
+    let mut bounds = Vec::new();
+    let add = |indices: &[usize], normals: &mut Vec<Vector3<f64>>, bounds: &mut Vec<f64>| {
+        for &i in indices {
+            if let Some((n, b)) = constraint(&points[i], limits) {
+                normals.push(n);
+                bounds.push(b);
+            }
+        }
+    };
+    add(&chosen, &mut normals, &mut bounds);
+    let mut answer = closest_feasible(reference, &normals, &bounds);
+    for _ in 0..MAX_ROUNDS {
+        let mut flagged = Vec::new();
+        near_binding(&answer.v, points, limits, CHECK_SLACK_MPS, &mut flagged);
+        chosen.sort_unstable();
+        let missing: Vec<usize> = flagged
+            .into_iter()
+            .filter(|i| chosen.binary_search(i).is_err())
+            .filter(|&i| constraint(&points[i], limits).is_some_and(|(n, b)| answer.v.dot(&n) > b + 1e-9))
+            .collect();
+        if missing.is_empty() {
+            break;
+        }
+        add(&missing, &mut normals, &mut bounds);
+        chosen.extend(missing);
+        answer = closest_feasible(reference, &normals, &bounds);
+    }
+    let Projection { v, feasible } = answer;
     BrakeOutcome { reference: v, constraints: normals.len(), feasible }
 }
 

@@ -290,10 +290,20 @@ fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
     let command = Vector3::new(2.0, 0.3, 0.0);
     let free = step(&mut a, command, Vector3::new(2.0, 0.3, 0.0), &[]);
     assert_eq!(free.reference, command, "nothing binds in free space");
-    let out = step(&mut a, command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
+    // At rest with only a motion-direction SEPF there is no SEPF at all: the guard alone acts.
+    let mut bare = Assist::new(AssistConfig { directions: Directions::Motion, ..Default::default() }).unwrap();
+    let out = step(&mut bare, command, Vector3::zeros(), &wall(1.0));
     let cap = assist::brake::max_closing_speed_mps(1.0 - limits.stop_distance_m, &limits);
-    assert!(out.brake_constraints > 0);
-    assert!(out.reference.x <= cap + 1e-9, "{} > {cap}", out.reference.x);
+    assert!(out.shells.is_empty() && out.brake_constraints > 0);
+    assert!(out.reference.x <= cap + 1e-9 && out.reference.x > cap - 0.05, "{} vs {cap}", out.reference.x);
+    assert!(out.reference.y > 0.1, "sliding along the wall is kept, not a blunt stop: {}", out.reference);
+    for p in wall(1.0) {
+        let d = p.offset_m.norm();
+        let bound = assist::brake::max_closing_speed_mps(d - limits.stop_distance_m, &limits);
+        assert!(out.reference.dot(&(p.offset_m / d)) <= bound + 1e-9, "every point's bound holds");
+    }
+    let with_sepf = step(&mut a, command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
+    assert!(with_sepf.reference.x <= cap + 1e-9);
     let literal = AssistConfig { mode: AssistMode::Sepf, ..Default::default() };
     let off = step(&mut Assist::new(literal).unwrap(), command, Vector3::new(0.2, 0.0, 0.0), &wall(1.0));
     assert_eq!(off.brake_constraints, 0, "mode sepf flies the method as printed");
