@@ -5,12 +5,14 @@
 //! Two clouds, both seeded: `ball`, points uniform in the sensor's 5 m ball (most of a real
 //! scan lies outside the narrow shells), and `near`, every point within 1.5 m (inside the outer
 //! shells: the fast path's worst case). After criterion's own report the bench prints a table of
-//! ns/point and the speed-up over the baseline, timed again on the same data.
+//! ns/point and the speed-up over the baseline, timed again on the same data, for the SEPF alone
+//! (mode `sepf`, what the baseline computes) and with our guards (mode `sepf+guard`, the
+//! default).
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use assist::{Assist, AssistConfig, AssistInput, Command, ObstaclePoint};
+use assist::{Assist, AssistConfig, AssistInput, AssistMode, Command, ObstaclePoint};
 use criterion::{BenchmarkId, Criterion, Throughput};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -58,7 +60,7 @@ struct Case {
 const CASES: [Case; 2] = [Case { name: "ball", radius_m: 5.0 }, Case { name: "near", radius_m: 1.5 }];
 
 fn bench(c: &mut Criterion) {
-    let config = AssistConfig::default();
+    let config = AssistConfig { mode: AssistMode::Sepf, ..Default::default() };
     for case in &CASES {
         let mut group = c.benchmark_group(format!("assist_step/{}", case.name));
         group.sample_size(10);
@@ -92,44 +94,47 @@ fn median_s(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn summary() {
-    let config = AssistConfig::default();
-    println!("\nassist_step summary (median of repeated runs, one core, both SEPFs, guard on)");
+    println!("\nassist_step summary (median of repeated runs, one core, both SEPFs)");
     println!(
-        "{:>6} {:>8} {:>12} {:>12} {:>12} {:>10} {:>8}",
-        "cloud", "points", "fast ms", "fast ns/pt", "naive ns/pt", "speed-up", "active"
+        "{:>11} {:>6} {:>8} {:>10} {:>11} {:>12} {:>9} {:>8}",
+        "mode", "cloud", "points", "fast ms", "fast ns/pt", "naive ns/pt", "speed-up", "active"
     );
-    for case in &CASES {
-        for &n in &SIZES {
-            let positions = cloud(n, case.radius_m, n as u64);
-            let points: Vec<ObstaclePoint> = positions.iter().copied().map(ObstaclePoint::fixed).collect();
-            let mut assist = Assist::new(config.clone()).expect("default config is valid");
-            let out = assist.step(&AssistInput {
-                command: Command::Velocity(command()),
-                vehicle_velocity_mps: velocity(),
-                points: &points,
-            });
-            let naive_ref = naive(&config, &positions);
-            assert!(
-                (out.reference - naive_ref).norm() < 1e-6 || out.guard_removed.norm() > 0.0,
-                "fast and naive disagree"
-            );
-            let runs = if n >= 100_000 { 15 } else { 101 };
-            let fast_s = median_s(runs, || {
-                black_box(fast(&mut assist, black_box(&points)));
-            });
-            let naive_s = median_s(runs.min(15), || {
-                black_box(naive(&config, black_box(&positions)));
-            });
-            println!(
-                "{:>6} {:>8} {:>12.3} {:>12.2} {:>12.2} {:>9.1}x {:>8}",
-                case.name,
-                n,
-                fast_s * 1e3,
-                fast_s * 1e9 / n as f64,
-                naive_s * 1e9 / n as f64,
-                naive_s / fast_s,
-                out.active_points
-            );
+    for mode in [AssistMode::Sepf, AssistMode::SepfGuard] {
+        let config = AssistConfig { mode, ..Default::default() };
+        for case in &CASES {
+            for &n in &SIZES {
+                let positions = cloud(n, case.radius_m, n as u64);
+                let points: Vec<ObstaclePoint> = positions.iter().copied().map(ObstaclePoint::fixed).collect();
+                let mut assist = Assist::new(config.clone()).expect("a valid config");
+                let out = assist.step(&AssistInput {
+                    command: Command::Velocity(command()),
+                    vehicle_velocity_mps: velocity(),
+                    points: &points,
+                });
+                let naive_ref = naive(&config, &positions);
+                assert!(
+                    (out.reference - naive_ref).norm() < 1e-6 || out.guard_removed.norm() > 0.0,
+                    "fast and naive disagree"
+                );
+                let runs = if n >= 100_000 { 15 } else { 101 };
+                let fast_s = median_s(runs, || {
+                    black_box(fast(&mut assist, black_box(&points)));
+                });
+                let naive_s = median_s(runs.min(15), || {
+                    black_box(naive(&config, black_box(&positions)));
+                });
+                println!(
+                    "{:>11} {:>6} {:>8} {:>10.3} {:>11.2} {:>12.2} {:>8.1}x {:>8}",
+                    mode.name(),
+                    case.name,
+                    n,
+                    fast_s * 1e3,
+                    fast_s * 1e9 / n as f64,
+                    naive_s * 1e9 / n as f64,
+                    naive_s / fast_s,
+                    out.active_points
+                );
+            }
         }
     }
 }
