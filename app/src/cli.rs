@@ -115,6 +115,11 @@ pub enum ModeArg {
     /// The SEPF and our guards (the default).
     #[value(name = "sepf+guard")]
     SepfGuard,
+    /// Baseline: PX4's Collision Prevention.
+    #[value(name = "px4-cp")]
+    Px4Cp,
+    /// Baseline: a control-barrier-function filter.
+    Cbf,
 }
 
 /// [`assist::Directions`] on the command line.
@@ -157,6 +162,8 @@ impl SimArgs {
                 ModeArg::None => assist::AssistMode::None,
                 ModeArg::Sepf => assist::AssistMode::Sepf,
                 ModeArg::SepfGuard => assist::AssistMode::SepfGuard,
+                ModeArg::Px4Cp => assist::AssistMode::Px4Cp,
+                ModeArg::Cbf => assist::AssistMode::Cbf,
             }),
             map_voxel_m: None,
         }

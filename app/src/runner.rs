@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use assist::{
-    Assist, AssistConfig, AssistInput, AssistMode, AssistOutput, Combine, Command, Directions, ObstaclePoint,
+    AssistConfig, AssistInput, AssistMode, AssistOutput, Avoidance, Combine, Command, Directions, ObstaclePoint,
 };
 use link::sim::operator::ScriptedOperator;
 use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
@@ -111,7 +111,7 @@ struct Tally {
 
 /// The operator, the assist and the points they act on, for one control cycle at a time.
 struct ClosedLoop {
-    assist: Assist,
+    assist: Box<dyn Avoidance>,
     enabled: bool,
     operator: ScriptedOperator,
     held: Vec<WorldPoint>,
@@ -222,7 +222,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
     let config = assist_config(scene, file, options)?;
     let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
     let (directions, combine, mode) = (config.directions, config.combine, config.mode);
-    let assist = Assist::new(config).with_context(|| format!("{}: [assist]", file.display()))?;
+    let assist = assist::build_avoidance(config).with_context(|| format!("{}: [assist]", file.display()))?;
     let mut closed_loop = ClosedLoop {
         assist,
         enabled,

@@ -29,6 +29,35 @@ pub struct BrakeLimits {
     pub delay_s: f64,
 }
 
+/// A cap on the closing speed toward a point as a function of the gap beyond the stop distance;
+/// the guard keeps every point under its cap. Implemented by [`BrakeLimits`] (braking distance)
+/// and by the control-barrier-function filter (`cbf.rs`).
+pub trait SpeedBound {
+    /// Centre distance at which the gap is zero (`R_U + d_s`).
+    fn stop_distance_m(&self) -> f64;
+    /// The cap for a gap (which may be negative: already too close).
+    fn bound_mps(&self, gap_m: f64) -> f64;
+    /// The same cap four lanes at a time, in single precision.
+    fn bound_lanes(&self, gap_m: f32x4) -> f32x4;
+}
+
+impl SpeedBound for BrakeLimits {
+    fn stop_distance_m(&self) -> f64 {
+        self.stop_distance_m
+    }
+
+    fn bound_mps(&self, gap_m: f64) -> f64 {
+        max_closing_speed_mps(gap_m, self)
+    }
+
+    fn bound_lanes(&self, gap_m: f32x4) -> f32x4 {
+        let a = f32x4::splat(self.max_decel_mps2 as f32);
+        let t = f32x4::splat(self.delay_s as f32);
+        let two_over_a = f32x4::splat((2.0 / self.max_decel_mps2) as f32);
+        a * ((t * t + two_over_a * gap_m.max(f32x4::ZERO)).sqrt() - t)
+    }
+}
+
 /// The largest closing speed that still stops within `gap_m`.
 pub fn max_closing_speed_mps(gap_m: f64, limits: &BrakeLimits) -> f64 {
     if gap_m.is_nan() || gap_m <= 0.0 {
@@ -52,14 +81,14 @@ pub struct BrakeOutcome {
 
 /// The half-space of one point: unit direction and bound, or `None` for points that cannot
 /// constrain (non-finite, or on the centre).
-fn constraint(p: &ObstaclePoint, limits: &BrakeLimits) -> Option<(Vector3<f64>, f64)> {
+fn constraint(p: &ObstaclePoint, limits: &impl SpeedBound) -> Option<(Vector3<f64>, f64)> {
     let distance = p.offset_m.norm();
     if !(distance.is_finite() && distance > 1e-9) {
         return None;
     }
     let n = p.offset_m / distance;
     let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
-    Some((n, max_closing_speed_mps(distance - limits.stop_distance_m, limits) + own))
+    Some((n, limits.bound_mps(distance - limits.stop_distance_m()) + own))
 }
 
 /// Whether a point moves (its constraint depends on more than its position).
@@ -73,16 +102,12 @@ fn moves(p: &ObstaclePoint) -> bool {
 fn near_binding(
     v: &Vector3<f64>,
     points: &[ObstaclePoint],
-    limits: &BrakeLimits,
+    limits: &impl SpeedBound,
     slack_mps: f32,
     out: &mut Vec<usize>,
 ) {
     let (vx, vy, vz) = (f32x4::splat(v.x as f32), f32x4::splat(v.y as f32), f32x4::splat(v.z as f32));
-    let stop = f32x4::splat(limits.stop_distance_m as f32);
-    let a = f32x4::splat(limits.max_decel_mps2 as f32);
-    let t = f32x4::splat(limits.delay_s as f32);
-    let t2 = t * t;
-    let two_over_a = f32x4::splat((2.0 / limits.max_decel_mps2) as f32);
+    let stop = f32x4::splat(limits.stop_distance_m() as f32);
     let slack = f32x4::splat(slack_mps);
     for (c, chunk) in points.chunks(4).enumerate() {
         let lane = |f: fn(&Vector3<f64>) -> f64| {
@@ -90,8 +115,7 @@ fn near_binding(
         };
         let (x, y, z) = (lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
         let distance = (x * x + y * y + z * z).sqrt();
-        let gap = (distance - stop).max(f32x4::ZERO);
-        let c_max = a * ((t2 + two_over_a * gap).sqrt() - t);
+        let c_max = limits.bound_lanes(distance - stop);
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
         let mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
         for (k, p) in chunk.iter().enumerate() {
@@ -113,7 +137,7 @@ const MAX_ROUNDS: usize = 4;
 /// are ignored). Only constraints near binding enter the QP; the answer is then checked against
 /// every point and the solve repeated with any it violates, so the result is the same as with
 /// all of them.
-pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &BrakeLimits) -> BrakeOutcome {
+pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &impl SpeedBound) -> BrakeOutcome {
     let mut chosen: Vec<usize> = Vec::new();
     near_binding(reference, points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
     let mut normals = Vec::new();

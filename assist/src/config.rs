@@ -37,6 +37,14 @@ pub enum AssistMode {
     #[default]
     #[serde(rename = "sepf+guard")]
     SepfGuard,
+    /// Baseline: PX4's Collision Prevention, re-implemented from its documentation and source
+    /// (horizontal distance bins, the setpoint's speed limited from the nearest bins).
+    #[serde(rename = "px4-cp")]
+    Px4Cp,
+    /// Baseline: a control-barrier-function safety filter on the point cloud, the closest
+    /// velocity to the stick with `dh/dt >= -gamma h` for every point.
+    #[serde(rename = "cbf")]
+    Cbf,
 }
 
 impl AssistMode {
@@ -46,6 +54,8 @@ impl AssistMode {
             Self::None => "none",
             Self::Sepf => "sepf",
             Self::SepfGuard => "sepf+guard",
+            Self::Px4Cp => "px4-cp",
+            Self::Cbf => "cbf",
         }
     }
 }
@@ -108,6 +118,16 @@ pub struct AssistConfig {
     /// Reaction time the braking guard allows for: sensor latency, control period and the
     /// vehicle's response. Default 0.15 s.
     pub guard_delay_s: f64,
+    /// `cbf`: the barrier's rate `gamma`, 1/s. Default 1.
+    pub cbf_gamma_per_s: f64,
+    /// `px4-cp`: `CP_DELAY`, the delay PX4 adds to the stopping distance. Default 0.4 s.
+    pub px4_delay_s: f64,
+    /// `px4-cp`: `MPC_JERK_MAX`. Default 8 m/s³.
+    pub px4_jerk_mps3: f64,
+    /// `px4-cp`: `MPC_XY_P`, the position controller's gain. Default 0.95 1/s.
+    pub px4_xy_gain_per_s: f64,
+    /// `px4-cp`: width of a distance bin. Default 5°.
+    pub px4_bin_deg: f64,
     /// Angle mode: command fraction per m/s of vehicle or closing speed, which turns the
     /// motion and moving-obstacle vectors into angle units. Default 0.5 (full tilt at 2 m/s).
     pub angle_per_mps: f64,
@@ -135,6 +155,11 @@ impl Default for AssistConfig {
             moving_threshold_mps: 0.05,
             mode: AssistMode::SepfGuard,
             guard_delay_s: 0.15,
+            cbf_gamma_per_s: 1.0,
+            px4_delay_s: 0.4,
+            px4_jerk_mps3: 8.0,
+            px4_xy_gain_per_s: 0.95,
+            px4_bin_deg: 5.0,
             angle_per_mps: 0.5,
         }
     }
@@ -188,6 +213,13 @@ impl AssistConfig {
         non_negative("moving_threshold_mps", self.moving_threshold_mps)?;
         positive("angle_per_mps", self.angle_per_mps)?;
         non_negative("guard_delay_s", self.guard_delay_s)?;
+        positive("cbf_gamma_per_s", self.cbf_gamma_per_s)?;
+        non_negative("px4_delay_s", self.px4_delay_s)?;
+        positive("px4_jerk_mps3", self.px4_jerk_mps3)?;
+        positive("px4_xy_gain_per_s", self.px4_xy_gain_per_s)?;
+        if !(self.px4_bin_deg.is_finite() && self.px4_bin_deg >= 1.0 && self.px4_bin_deg <= 90.0) {
+            return Err(invalid("px4_bin_deg", format!("must lie in [1, 90], got {}", self.px4_bin_deg)));
+        }
         let r_u = self.vehicle_radius_m;
         if self.outer_width_m < 2.0 * r_u {
             return Err(invalid("outer_width_m", format!("{} is below 2 R_U = {}", self.outer_width_m, 2.0 * r_u)));

@@ -17,7 +17,9 @@
 //! - [`naive`]: the formulas transcribed literally, the benchmark's baseline.
 
 mod assist;
+pub mod avoidance;
 pub mod brake;
+pub mod cbf;
 mod combine;
 mod config;
 mod error;
@@ -29,6 +31,7 @@ mod moving;
 pub mod naive;
 mod output;
 mod prefilter;
+pub mod px4cp;
 pub mod qp;
 pub mod repulsion;
 pub mod sepf;
@@ -36,6 +39,7 @@ mod shape;
 mod superellipsoid;
 
 pub use crate::assist::Assist;
+pub use crate::avoidance::{build as build_avoidance, Avoidance};
 pub use crate::combine::Combiner;
 pub use crate::config::{AssistConfig, AssistMode, Combine, Directions};
 pub use crate::error::AssistError;
