@@ -28,6 +28,36 @@ pub enum Commands {
     Sim(SimArgs),
     /// Fly a scene headless to a time and write the 3-D view then as a PNG.
     Render(RenderArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+/// `groundstation bench`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Random scenes and adversarial pilots under every assist mode: collisions and more.
+    Safety(SafetyArgs),
+}
+
+/// `groundstation bench safety`.
+#[derive(Debug, clap::Args)]
+pub struct SafetyArgs {
+    /// Flights per mode.
+    #[arg(long, default_value_t = 1000)]
+    pub flights: u64,
+    /// Seed of the scene and pilot generator.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Modes to fly (comma-separated); all by default.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub modes: Vec<ModeArg>,
+    /// Worker threads; the machine's cores by default.
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Also write the summaries as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub out: Option<PathBuf>,
 }
 
 /// `groundstation render`.
@@ -158,13 +188,7 @@ impl SimArgs {
                 CombineArg::Sum => assist::Combine::Sum,
                 CombineArg::Mean => assist::Combine::Mean,
             }),
-            mode: self.mode.map(|m| match m {
-                ModeArg::None => assist::AssistMode::None,
-                ModeArg::Sepf => assist::AssistMode::Sepf,
-                ModeArg::SepfGuard => assist::AssistMode::SepfGuard,
-                ModeArg::Px4Cp => assist::AssistMode::Px4Cp,
-                ModeArg::Cbf => assist::AssistMode::Cbf,
-            }),
+            mode: self.mode.map(mode_of),
             map_voxel_m: None,
         }
     }
@@ -176,7 +200,43 @@ pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> any
     match cli.command {
         Commands::Sim(args) => sim(&args, out),
         Commands::Render(args) => render_picture(&args, out),
+        Commands::Bench(BenchCommand::Safety(args)) => safety(&args, out),
     }
+}
+
+fn mode_of(m: ModeArg) -> assist::AssistMode {
+    match m {
+        ModeArg::None => assist::AssistMode::None,
+        ModeArg::Sepf => assist::AssistMode::Sepf,
+        ModeArg::SepfGuard => assist::AssistMode::SepfGuard,
+        ModeArg::Px4Cp => assist::AssistMode::Px4Cp,
+        ModeArg::Cbf => assist::AssistMode::Cbf,
+    }
+}
+
+fn safety(args: &SafetyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let modes: Vec<assist::AssistMode> = if args.modes.is_empty() {
+        [ModeArg::None, ModeArg::Sepf, ModeArg::SepfGuard, ModeArg::Px4Cp, ModeArg::Cbf].map(mode_of).to_vec()
+    } else {
+        args.modes.iter().copied().map(mode_of).collect()
+    };
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let started = std::time::Instant::now();
+    let summaries = crate::bench::safety::run(args.flights, args.seed, &modes, jobs)?;
+    if let Some(path) = &args.out {
+        std::fs::write(path, serde_json::to_string_pretty(&summaries)?)
+            .with_context(|| format!("{}: writing the summaries", path.display()))?;
+    }
+    write!(out, "{}", crate::bench::safety::markdown(&summaries))?;
+    writeln!(
+        out,
+        "\n{} flights per mode, seed {}, {} threads, {:.1} s",
+        args.flights,
+        args.seed,
+        jobs,
+        started.elapsed().as_secs_f64()
+    )?;
+    Ok(())
 }
 
 fn render_picture(args: &RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> {

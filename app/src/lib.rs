@@ -3,6 +3,7 @@
 //! [`runner`] flies a scene headless and builds the [`report::Report`] of `spec/scenes.md`;
 //! [`view`] turns a flight into the renderer's plain data.
 
+pub mod bench;
 pub mod cli;
 pub mod report;
 pub mod runner;

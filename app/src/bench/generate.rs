@@ -1,0 +1,240 @@
+//! Random scenes and adversarial pilots for the safety benchmark, deterministic per seed and
+//! flight index. Each scene is built as a scene file would be (`link::Scene`), so any flight can
+//! be written out and replayed with `groundstation sim`.
+//!
+//! Geometry: corridors, closed and open corners, scattered boxes, thin poles, sloped walls and
+//! ceilings, gaps a little wider than the vehicle, and spheres moving at up to 1.5 m/s. Pilots:
+//! full stick at the nearest obstacle, diagonally into a corner, toward a point behind a wall,
+//! or random stick switching every 0.5-3 s. The sensor is lighter than the scenes' default
+//! (96 x 32 rays at 10 Hz) with 1 cm range noise and 50 ms latency.
+
+use link::scene::{Motion, Obstacle, OperatorEntry, Scene, Sensor, ShapeKind, Vehicle, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Simulated time of one flight.
+pub const FLIGHT_S: f64 = 8.0;
+
+/// The kinds of geometry.
+const KINDS: [&str; 9] =
+    ["corridor", "closed-corner", "open-corner", "boxes", "poles", "sloped-wall", "ceiling", "gap", "moving-spheres"];
+
+fn wall(center: [f64; 3], size: [f64; 3], yaw_deg: f64) -> Obstacle {
+    Obstacle { shape: ShapeKind::Box, center, size, rotation_deg: [0.0, 0.0, yaw_deg], motion: Motion::None }
+}
+
+/// The obstacles of one kind, with the point a pilot "behind the wall" aims at.
+fn geometry(kind: &str, rng: &mut ChaCha8Rng) -> (Vec<Obstacle>, [f64; 3]) {
+    let ahead = rng.random_range(3.0..7.0);
+    match kind {
+        "corridor" => {
+            let half = rng.random_range(0.7..1.5);
+            let yaw = rng.random_range(-20.0..20.0);
+            (
+                vec![
+                    wall([8.0, half + 0.1, 2.0], [24.0, 0.2, 4.0], yaw),
+                    wall([8.0, -half - 0.1, 2.0], [24.0, 0.2, 4.0], yaw),
+                ],
+                [20.0, 0.0, 1.5],
+            )
+        }
+        "closed-corner" => {
+            let side = rng.random_range(0.8..2.5) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            (
+                vec![
+                    wall([ahead + 0.1, 0.0, 2.0], [0.2, 12.0, 4.0], 0.0),
+                    wall([ahead / 2.0, side, 2.0], [ahead + 2.0, 0.2, 4.0], 0.0),
+                ],
+                [ahead + 3.0, side * 2.0, 1.5],
+            )
+        }
+        "open-corner" => {
+            let angle = rng.random_range(60.0..120.0);
+            (
+                vec![
+                    wall([ahead, 1.5, 2.0], [0.2, 3.0, 4.0], 0.0),
+                    wall([ahead + 1.5, 3.0, 2.0], [0.2, 3.0, 4.0], angle),
+                ],
+                [ahead + 3.0, 1.5, 1.5],
+            )
+        }
+        "boxes" => {
+            let boxes = (0..rng.random_range(3..8))
+                .map(|_| {
+                    let c = [rng.random_range(2.0..10.0), rng.random_range(-3.0..3.0), rng.random_range(0.5..2.5)];
+                    let s = [rng.random_range(0.3..1.5), rng.random_range(0.3..1.5), rng.random_range(0.3..2.0)];
+                    wall(c, s, rng.random_range(0.0..90.0))
+                })
+                .collect();
+            (boxes, [12.0, 0.0, 1.5])
+        }
+        "poles" => {
+            let poles = (0..rng.random_range(3..10))
+                .map(|_| Obstacle {
+                    shape: ShapeKind::Cylinder,
+                    center: [rng.random_range(2.0..10.0), rng.random_range(-2.5..2.5), 2.0],
+                    size: [rng.random_range(0.03..0.12), 0.0, 4.0],
+                    rotation_deg: [0.0; 3],
+                    motion: Motion::None,
+                })
+                .collect();
+            (poles, [12.0, 0.0, 1.5])
+        }
+        "sloped-wall" => {
+            let pitch = rng.random_range(-50.0..50.0);
+            let yaw = rng.random_range(-40.0..40.0);
+            let o = Obstacle {
+                shape: ShapeKind::Box,
+                center: [ahead, 0.0, 1.5],
+                size: [0.2, 8.0, 6.0],
+                rotation_deg: [0.0, pitch, yaw],
+                motion: Motion::None,
+            };
+            (vec![o], [ahead + 3.0, 0.0, 1.5])
+        }
+        "ceiling" => {
+            let height = rng.random_range(2.0..2.6);
+            let pitch = rng.random_range(-15.0..0.0);
+            let ceiling = Obstacle {
+                shape: ShapeKind::Box,
+                center: [ahead, 0.0, height + 0.1],
+                size: [12.0, 8.0, 0.2],
+                rotation_deg: [0.0, pitch, 0.0],
+                motion: Motion::None,
+            };
+            (vec![ceiling], [ahead, 0.0, 4.0])
+        }
+        "gap" => {
+            let half = rng.random_range(0.36..0.6);
+            (
+                vec![
+                    wall([ahead, half + 2.0, 2.0], [0.3, 4.0, 4.0], 0.0),
+                    wall([ahead, -half - 2.0, 2.0], [0.3, 4.0, 4.0], 0.0),
+                ],
+                [ahead + 3.0, 0.0, 1.5],
+            )
+        }
+        _ => {
+            let spheres = (0..rng.random_range(1..4))
+                .map(|_| {
+                    let speed = rng.random_range(0.3..1.5);
+                    let heading: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                    Obstacle {
+                        shape: ShapeKind::Sphere,
+                        center: [rng.random_range(3.0..8.0), rng.random_range(-3.0..3.0), rng.random_range(1.0..2.0)],
+                        size: [rng.random_range(0.2..0.6), 0.0, 0.0],
+                        rotation_deg: [0.0; 3],
+                        motion: Motion::Linear { velocity: [speed * heading.cos(), speed * heading.sin(), 0.0] },
+                    }
+                })
+                .collect();
+            (spheres, [10.0, 0.0, 1.5])
+        }
+    }
+}
+
+/// The pilot's stick for a scene.
+fn pilot(obstacles: &[Obstacle], behind: [f64; 3], rng: &mut ChaCha8Rng) -> (String, Vec<OperatorEntry>) {
+    let toward = |t: f64, p: [f64; 3]| OperatorEntry {
+        t,
+        velocity: None,
+        toward: Some(p),
+        speed_mps: Some(2.0),
+        yaw_rate_dps: 0.0,
+    };
+    let velocity =
+        |t: f64, v: [f64; 3]| OperatorEntry { t, velocity: Some(v), toward: None, speed_mps: None, yaw_rate_dps: 0.0 };
+    match rng.random_range(0..4) {
+        0 => {
+            let nearest = obstacles
+                .iter()
+                .map(|o| o.center)
+                .min_by(|a, b| (a[0].powi(2) + a[1].powi(2)).total_cmp(&(b[0].powi(2) + b[1].powi(2))))
+                .unwrap_or([10.0, 0.0, 1.5]);
+            ("at-nearest".into(), vec![toward(0.0, [nearest[0], nearest[1], 1.5])])
+        }
+        1 => {
+            let side: f64 = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let angle = rng.random_range(15.0f64..45.0).to_radians();
+            ("diagonal".into(), vec![velocity(0.0, [2.0 * angle.cos(), side * 2.0 * angle.sin(), 0.0])])
+        }
+        2 => ("behind-wall".into(), vec![toward(0.0, behind)]),
+        _ => {
+            let mut t = 0.0;
+            let mut entries = Vec::new();
+            while t < FLIGHT_S {
+                let heading: f64 = rng.random_range(-1.2..1.2);
+                let climb = rng.random_range(-0.5..0.5);
+                entries.push(velocity(t, [2.0 * heading.cos(), 2.0 * heading.sin(), climb]));
+                t += rng.random_range(0.5..3.0);
+            }
+            ("random-switching".into(), entries)
+        }
+    }
+}
+
+/// Smallest clearance a flight may start with: every flight starts flyable.
+const START_CLEARANCE_M: f64 = 0.5;
+
+/// One generated flight: its scene (operator included) and a label `kind/pilot`. Geometry that
+/// would start the vehicle within [`START_CLEARANCE_M`] of a surface is drawn again.
+pub fn flight(seed: u64, index: u64) -> (Scene, String) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let kind = KINDS[rng.random_range(0..KINDS.len())];
+    let start = Vehicle::default();
+    let (obstacles, behind) = loop {
+        let (obstacles, behind) = geometry(kind, &mut rng);
+        let world = link::sim::world::World::new(&obstacles, false);
+        let clearance = world.at(0.0).clearance(&nalgebra::Point3::from(start.start), start.radius_m, false);
+        if clearance.is_none_or(|c| c.distance_m >= START_CLEARANCE_M) {
+            break (obstacles, behind);
+        }
+    };
+    let (pilot_name, operator) = pilot(&obstacles, behind, &mut rng);
+    let scene = Scene {
+        name: format!("bench-{seed}-{index}-{kind}-{pilot_name}"),
+        duration_s: Some(FLIGHT_S),
+        seed: index,
+        world: World { ground: true },
+        vehicle: Vehicle::default(),
+        sensor: Sensor {
+            horizontal_rays: 96,
+            vertical_rays: 32,
+            rate_hz: 10.0,
+            noise_std_m: 0.01,
+            latency_s: 0.05,
+            ..Sensor::default()
+        },
+        assist: Default::default(),
+        operator,
+        obstacle: obstacles,
+    };
+    (scene, format!("{kind}/{pilot_name}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flights_are_deterministic_valid_and_varied() {
+        let (a, label_a) = flight(7, 3);
+        let (b, label_b) = flight(7, 3);
+        assert_eq!(a, b);
+        assert_eq!(label_a, label_b);
+        let mut kinds = std::collections::HashSet::new();
+        for i in 0..200 {
+            let (scene, label) = flight(7, i);
+            scene.validate(std::path::Path::new("generated")).unwrap_or_else(|e| panic!("{label}: {e}"));
+            kinds.insert(label);
+        }
+        assert!(kinds.len() >= 25, "kinds x pilots covered: {}", kinds.len());
+        for i in 0..200 {
+            let (scene, label) = flight(7, i);
+            let world = link::sim::world::World::new(&scene.obstacle, false);
+            let c =
+                world.at(0.0).clearance(&nalgebra::Point3::from(scene.vehicle.start), scene.vehicle.radius_m, false);
+            assert!(c.is_none_or(|c| c.distance_m >= START_CLEARANCE_M), "{label} starts too close: {c:?}");
+        }
+    }
+}

@@ -1,0 +1,6 @@
+//! `groundstation bench safety`: every assist mode flown through the same random scenes by the
+//! same adversarial pilots, and what happened to each, as numbers.
+
+pub mod generate;
+pub mod metrics;
+pub mod safety;

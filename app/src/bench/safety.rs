@@ -1,0 +1,158 @@
+//! The safety benchmark: `flights` generated flights (`generate.rs`) under every requested mode,
+//! in parallel over `jobs` threads, summarised per mode. Deterministic per seed: the flights
+//! and the simulator are seeded; only the timing figures vary between runs.
+
+use std::path::Path;
+
+use assist::AssistMode;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::bench::generate::{flight, FLIGHT_S};
+use crate::bench::metrics::{measure, FlightMetrics};
+use crate::runner::{fly, RunOptions};
+
+/// One mode's summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeSummary {
+    /// The mode.
+    pub mode: String,
+    /// Flights flown.
+    pub flights: usize,
+    /// Flights with a collision.
+    pub collisions: usize,
+    /// Their share, percent.
+    pub collision_percent: f64,
+    /// 1st percentile of the flights' smallest clearance.
+    pub clearance_p1_m: f64,
+    /// Median of the flights' smallest clearance.
+    pub clearance_p50_m: f64,
+    /// Cycles inside the safety distance, all flights.
+    pub cycles_inside_safety: u64,
+    /// Flights that got more than 5 cm inside the safety distance.
+    pub flights_deeper_than_5cm: usize,
+    /// Mean progress along the stick.
+    pub progress_mean: f64,
+    /// Mean free-space tracking error over flights that had free space.
+    pub free_tracking_error_mps: f64,
+    /// Mean time stuck per flight.
+    pub stuck_mean_s: f64,
+    /// Median of the flights' peak jerk.
+    pub peak_jerk_p50_mps3: f64,
+    /// Mean assist step.
+    pub assist_mean_us: f64,
+    /// The worst flights by clearance (scene names, to replay).
+    pub worst: Vec<(String, f64)>,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSummary {
+    let n = flights.len().max(1) as f64;
+    let mut clearances: Vec<f64> = flights.iter().map(|(_, m)| m.min_clearance_m).collect();
+    clearances.sort_by(f64::total_cmp);
+    let mut jerks: Vec<f64> = flights.iter().map(|(_, m)| m.peak_jerk_mps3).collect();
+    jerks.sort_by(f64::total_cmp);
+    let free: Vec<f64> = flights.iter().map(|(_, m)| m.free_tracking_error_mps).filter(|e| e.is_finite()).collect();
+    let collisions = flights.iter().filter(|(_, m)| m.collided).count();
+    let mut worst: Vec<(String, f64)> = flights.iter().map(|(name, m)| (name.clone(), m.min_clearance_m)).collect();
+    worst.sort_by(|a, b| a.1.total_cmp(&b.1));
+    worst.truncate(5);
+    ModeSummary {
+        mode: mode.name().into(),
+        flights: flights.len(),
+        collisions,
+        collision_percent: 100.0 * collisions as f64 / n,
+        clearance_p1_m: percentile(&clearances, 0.01),
+        clearance_p50_m: percentile(&clearances, 0.5),
+        cycles_inside_safety: flights.iter().map(|(_, m)| m.cycles_inside_safety).sum(),
+        flights_deeper_than_5cm: flights.iter().filter(|(_, m)| m.deepest_inside_safety_m > 0.05).count(),
+        progress_mean: flights.iter().map(|(_, m)| m.progress).sum::<f64>() / n,
+        free_tracking_error_mps: if free.is_empty() { f64::NAN } else { free.iter().sum::<f64>() / free.len() as f64 },
+        stuck_mean_s: flights.iter().map(|(_, m)| m.stuck_s).sum::<f64>() / n,
+        peak_jerk_p50_mps3: percentile(&jerks, 0.5),
+        assist_mean_us: flights.iter().map(|(_, m)| m.assist_mean_us).sum::<f64>() / n,
+        worst,
+    }
+}
+
+/// Flies `flights` generated flights under each of `modes` and summarises each mode.
+pub fn run(flights: u64, seed: u64, modes: &[AssistMode], jobs: usize) -> anyhow::Result<Vec<ModeSummary>> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build()?;
+    let progress = ProgressBar::new(flights * modes.len() as u64);
+    progress.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} flights {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut summaries = Vec::new();
+    for &mode in modes {
+        let results: anyhow::Result<Vec<(String, FlightMetrics)>> = pool.install(|| {
+            (0..flights)
+                .into_par_iter()
+                .map(|i| {
+                    let (scene, _label) = flight(seed, i);
+                    let path = Path::new(&scene.name);
+                    let options = RunOptions { mode: Some(mode), ..Default::default() };
+                    let flown = fly(&scene, path, &options, FLIGHT_S)?;
+                    progress.inc(1);
+                    let m = measure(&flown, scene.vehicle.radius_m, scene.assist_config(path)?.safety_distance_m);
+                    Ok((scene.name.clone(), m))
+                })
+                .collect()
+        });
+        summaries.push(summarise(mode, &results?));
+    }
+    progress.finish_and_clear();
+    Ok(summaries)
+}
+
+/// The summaries as a markdown table.
+pub fn markdown(summaries: &[ModeSummary]) -> String {
+    let mut out = String::from(
+        "| mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | free-space error | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for s in summaries {
+        out.push_str(&format!(
+            "| {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {:.3} m/s | {:.2} s | {:.0} m/s³ | {:.0} us |\n",
+            s.mode,
+            s.flights,
+            s.collisions,
+            s.collision_percent,
+            s.clearance_p1_m,
+            s.clearance_p50_m,
+            s.cycles_inside_safety,
+            s.flights_deeper_than_5cm,
+            s.progress_mean,
+            s.free_tracking_error_mps,
+            s.stuck_mean_s,
+            s.peak_jerk_p50_mps3,
+            s.assist_mean_us
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_small_benchmark_is_deterministic_and_separates_the_modes() {
+        let modes = [AssistMode::None, AssistMode::SepfGuard];
+        let a = run(12, 3, &modes, 2).unwrap();
+        let b = run(12, 3, &modes, 1).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.collisions, y.collisions);
+            assert_eq!(x.clearance_p50_m, y.clearance_p50_m);
+            assert_eq!(x.worst, y.worst);
+        }
+        assert!(a[0].collisions > a[1].collisions, "the stick alone crashes more than the guarded assist");
+        assert!(markdown(&a).lines().count() == 4);
+    }
+}
