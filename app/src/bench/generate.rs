@@ -23,6 +23,11 @@ fn wall(center: [f64; 3], size: [f64; 3], yaw_deg: f64) -> Obstacle {
     Obstacle { shape: ShapeKind::Box, center, size, rotation_deg: [0.0, 0.0, yaw_deg], motion: Motion::None }
 }
 
+/// The geometry kind a `KIND-PILOT` name part starts with.
+pub fn kind_of(kind_and_pilot: &str) -> &'static str {
+    KINDS.iter().copied().filter(|k| kind_and_pilot.starts_with(k)).max_by_key(|k| k.len()).unwrap_or("unknown")
+}
+
 /// The obstacles of one kind, with the point a pilot "behind the wall" aims at.
 fn geometry(kind: &str, rng: &mut ChaCha8Rng) -> (Vec<Obstacle>, [f64; 3]) {
     let ahead = rng.random_range(3.0..7.0);

@@ -44,6 +44,8 @@ pub struct ModeSummary {
     pub assist_mean_us: f64,
     /// The worst flights by clearance (scene names, to replay).
     pub worst: Vec<(String, f64)>,
+    /// Collisions by geometry kind (`corridor`, `poles`, ...).
+    pub collisions_by_kind: std::collections::BTreeMap<String, usize>,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -64,6 +66,13 @@ fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSumma
     let mut worst: Vec<(String, f64)> = flights.iter().map(|(name, m)| (name.clone(), m.min_clearance_m)).collect();
     worst.sort_by(|a, b| a.1.total_cmp(&b.1));
     worst.truncate(5);
+    let mut collisions_by_kind = std::collections::BTreeMap::new();
+    for (name, m) in flights.iter().filter(|(_, m)| m.collided) {
+        // Names are `bench-SEED-INDEX-KIND-PILOT`; the kind is the part after the index.
+        let kind = name.splitn(4, '-').nth(3).map_or(name.as_str(), |rest| rest);
+        let kind = crate::bench::generate::kind_of(kind);
+        *collisions_by_kind.entry(kind.to_owned()).or_insert(0) += usize::from(m.collided);
+    }
     ModeSummary {
         mode: mode.name().into(),
         flights: flights.len(),
@@ -79,6 +88,7 @@ fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSumma
         peak_jerk_p50_mps3: percentile(&jerks, 0.5),
         assist_mean_us: flights.iter().map(|(_, m)| m.assist_mean_us).sum::<f64>() / n,
         worst,
+        collisions_by_kind,
     }
 }
 
