@@ -58,6 +58,9 @@ pub struct SafetyArgs {
     /// Also write the summaries as JSON.
     #[arg(long, value_name = "FILE.json")]
     pub out: Option<PathBuf>,
+    /// Also write each mode's worst flights as scene files into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub export: Option<PathBuf>,
 }
 
 /// `groundstation render`.
@@ -226,6 +229,11 @@ fn safety(args: &SafetyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     if let Some(path) = &args.out {
         std::fs::write(path, serde_json::to_string_pretty(&summaries)?)
             .with_context(|| format!("{}: writing the summaries", path.display()))?;
+    }
+    if let Some(dir) = &args.export {
+        for path in crate::bench::safety::export_worst(&summaries, args.seed, dir)? {
+            tracing::info!(file = %path.display(), "worst flight written");
+        }
     }
     write!(out, "{}", crate::bench::safety::markdown(&summaries))?;
     writeln!(

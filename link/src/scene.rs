@@ -8,17 +8,18 @@
 use std::path::Path;
 
 use assist::AssistConfig;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::LinkError;
 
 /// A whole scene.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
     /// The scene's name.
     pub name: String,
     /// Simulated time of a headless run.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub duration_s: Option<f64>,
     /// Seed of the sensor noise.
     #[serde(default)]
@@ -44,7 +45,7 @@ pub struct Scene {
 }
 
 /// `[world]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct World {
     /// The plane z = 0 is sensed and collidable.
@@ -58,7 +59,7 @@ impl Default for World {
 }
 
 /// `[vehicle]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Vehicle {
     /// Start position, world frame (x forward, y left, z up), metres.
@@ -96,7 +97,7 @@ impl Default for Vehicle {
 }
 
 /// `[sensor]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Sensor {
     /// `R_s`.
@@ -134,21 +135,24 @@ impl Default for Sensor {
 
 /// `[assist]`: `enabled` plus any field of [`AssistConfig`], kept as a table until
 /// [`Scene::assist_config`] merges it with the vehicle and sensor.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(transparent)]
 pub struct AssistSection(pub toml::Table);
 
 /// One `[[operator]]` entry.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OperatorEntry {
     /// From this time on.
     pub t: f64,
     /// Body-frame velocity (forward, left, up), m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity: Option<[f64; 3]>,
     /// Or push toward this world point...
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub toward: Option<[f64; 3]>,
     /// ... at this speed.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub speed_mps: Option<f64>,
     /// Yaw rate.
     #[serde(default)]
@@ -156,7 +160,7 @@ pub struct OperatorEntry {
 }
 
 /// Obstacle shapes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShapeKind {
     /// `size` = full extents.
@@ -168,7 +172,7 @@ pub enum ShapeKind {
 }
 
 /// How an obstacle moves.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum Motion {
     /// Fixed.
@@ -191,7 +195,7 @@ pub enum Motion {
 }
 
 /// One `[[obstacle]]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {
     /// Shape.
@@ -219,6 +223,11 @@ const DERIVED_ASSIST_KEYS: [(&str, &str); 3] = [
 ];
 
 impl Scene {
+    /// The scene as TOML in the format [`Scene::parse`] reads.
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
+    }
+
     /// Reads, parses and validates a scene file.
     pub fn load(path: &Path) -> Result<Self, LinkError> {
         let text = std::fs::read_to_string(path).map_err(|source| LinkError::Read { file: path.to_owned(), source })?;
@@ -425,5 +434,32 @@ impl Checker<'_> {
                 self.positive(key("motion.period_s"), period_s)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scene_survives_toml_and_back() {
+        let text = r#"
+name = "round-trip"
+duration_s = 4.0
+[assist]
+mode = "sepf"
+[[operator]]
+t = 0.0
+toward = [3.0, 1.0, 1.5]
+speed_mps = 1.0
+[[obstacle]]
+shape = "sphere"
+center = [3.0, 0.0, 1.5]
+size = [0.5, 0.0, 0.0]
+motion = { kind = "oscillate", axis = [0.0, 1.0, 0.0], amplitude_m = 1.0, period_s = 4.0 }
+"#;
+        let scene = Scene::parse(text, Path::new("a.toml")).unwrap();
+        let again = Scene::parse(&scene.to_toml().unwrap(), Path::new("b.toml")).unwrap();
+        assert_eq!(scene, again);
     }
 }

@@ -123,6 +123,12 @@ fn every_shipped_scene_loads() {
         }
     }
     assert!(count >= 11, "one scene per behaviour of Figs. 4.2-4.10 plus two ablations: {count}");
+    let regressions = std::fs::read_dir(dir.join("regressions")).unwrap().count();
+    for entry in std::fs::read_dir(dir.join("regressions")).unwrap() {
+        let path = entry.unwrap().path();
+        Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    }
+    assert!(regressions >= 6, "the benchmark's regression scenes: {regressions}");
 }
 
 #[test]

@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use anyhow::Context;
+
 use assist::AssistMode;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -120,6 +122,29 @@ pub fn run(flights: u64, seed: u64, modes: &[AssistMode], jobs: usize) -> anyhow
     }
     progress.finish_and_clear();
     Ok(summaries)
+}
+
+/// Writes each mode's worst flights as scene files `DIR/NAME.toml`, to replay with
+/// `groundstation sim` or keep as regression scenes. Returns the files written.
+pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: creating the folder", dir.display()))?;
+    let mut written = Vec::new();
+    for (name, _) in summaries.iter().flat_map(|s| &s.worst) {
+        // `bench-SEED-INDEX-...`: the index regenerates the flight.
+        let index: u64 = name
+            .split('-')
+            .nth(2)
+            .and_then(|i| i.parse().ok())
+            .with_context(|| format!("{name}: not a benchmark flight name"))?;
+        let (scene, _) = flight(seed, index);
+        let path = dir.join(format!("{name}.toml"));
+        if !written.contains(&path) {
+            std::fs::write(&path, scene.to_toml()?)
+                .with_context(|| format!("{}: writing the scene", path.display()))?;
+            written.push(path);
+        }
+    }
+    Ok(written)
 }
 
 /// The summaries as a markdown table.

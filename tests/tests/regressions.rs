@@ -1,0 +1,42 @@
+//! The safety benchmark's worst flights (`groundstation bench safety --seed 1 --export DIR`),
+//! kept as scenes under `assets/scenes/regressions/`: in each the thesis's method as printed
+//! collides and the default `sepf+guard` does not. One documents a known limit: a thin pole the
+//! light sensor resolves too late, where the default collides too.
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+use app::runner::RunOptions;
+use assist::AssistMode;
+use e2e::fly_with;
+
+const GUARDED: [&str; 5] = [
+    "sloped-wall-behind-wall",
+    "boxes-behind-wall",
+    "sloped-wall-diagonal",
+    "closed-corner-diagonal",
+    "closed-corner-behind-wall",
+];
+
+fn flown(name: &str, mode: AssistMode) -> app::report::Report {
+    fly_with(&format!("regressions/{name}"), RunOptions { mode: Some(mode), ..Default::default() }).report
+}
+
+#[test]
+fn the_default_survives_what_the_method_as_printed_does_not() {
+    for name in GUARDED {
+        let literal = flown(name, AssistMode::Sepf);
+        assert!(literal.collided, "{name}: mode sepf collides (observed)");
+        let guarded = flown(name, AssistMode::SepfGuard);
+        assert!(!guarded.collided, "{name}: sepf+guard collided at {:?}", guarded.first_collision_s);
+        assert!(guarded.min_clearance_m > 0.2, "{name}: clearance {}", guarded.min_clearance_m);
+    }
+}
+
+#[test]
+fn known_limit_a_thin_pole_seen_too_late_still_collides() {
+    // 96 x 32 rays are 3.75 degrees apart: a 6-14 cm pole is resolved only within about 1-2 m,
+    // less than the 2.3 m the vehicle needs to stop from 2 m/s. When this starts passing, the
+    // guard or the sensor got better: move the scene to the list above.
+    let r = flown("thin-pole-head-on", AssistMode::SepfGuard);
+    assert!(r.collided, "observed: the default collides with the unresolved pole");
+}
