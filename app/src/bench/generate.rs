@@ -5,8 +5,10 @@
 //! Geometry: corridors, closed and open corners, scattered boxes, thin poles, sloped walls and
 //! ceilings, gaps a little wider than the vehicle, and spheres moving at up to 1.5 m/s. Pilots:
 //! full stick at the nearest obstacle, diagonally into a corner, toward a point behind a wall,
-//! or random stick switching every 0.5-3 s. The sensor is lighter than the scenes' default
-//! (96 x 32 rays at 10 Hz) with 1 cm range noise and 50 ms latency.
+//! or random stick switching every 0.5-3 s. The sensor is lighter than the scenes' default:
+//! 180 x 30 rays (2 degrees apart horizontally, 6 vertically) at 10 Hz, with 1 cm range noise and
+//! 50 ms latency. A coarser 96 x 32 grid missed thin poles until too late (see the regression
+//! scene `thin-pole-head-on`).
 
 use link::scene::{Motion, Obstacle, OperatorEntry, Scene, Sensor, ShapeKind, Vehicle, World};
 use rand::{Rng, SeedableRng};
@@ -203,8 +205,8 @@ pub fn flight(seed: u64, index: u64) -> (Scene, String) {
         world: World { ground: true },
         vehicle: Vehicle::default(),
         sensor: Sensor {
-            horizontal_rays: 96,
-            vertical_rays: 32,
+            horizontal_rays: 180,
+            vertical_rays: 30,
             rate_hz: 10.0,
             noise_std_m: 0.01,
             latency_s: 0.05,
