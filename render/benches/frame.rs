@@ -60,18 +60,7 @@ impl Bench {
         let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
         let renderer = Renderer::new(&ctx);
         let texture = |format, usage| {
-            ctx.device
-                .create_texture(&wgpu::TextureDescriptor {
-                    label: None,
-                    size: wgpu::Extent3d { width: WIDTH, height: HEIGHT, depth_or_array_layers: 1 },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage,
-                    view_formats: &[],
-                })
-                .create_view(&Default::default())
+            ctx.target_texture("bench target", format, WIDTH, HEIGHT, usage).create_view(&Default::default())
         };
         let color = texture(ctx.color_format, wgpu::TextureUsages::RENDER_ATTACHMENT);
         let depth = texture(ctx.depth_format, wgpu::TextureUsages::RENDER_ATTACHMENT);

@@ -108,6 +108,27 @@ impl RenderContext {
         }
     }
 
+    /// A single-sample 2-D texture of `width` x `height`, for render targets.
+    pub fn target_texture(
+        &self,
+        label: &str,
+        format: wgpu::TextureFormat,
+        width: u32,
+        height: u32,
+        usage: wgpu::TextureUsages,
+    ) -> wgpu::Texture {
+        self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    }
+
     /// Uploads this frame's uniforms.
     pub fn write_frame(&self, uniforms: &FrameUniforms) {
         self.queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(uniforms));

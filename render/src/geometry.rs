@@ -16,6 +16,20 @@ pub struct MeshVertex {
 
 const _: () = assert!(std::mem::size_of::<MeshVertex>() == 24);
 
+impl MeshVertex {
+    const ATTRIBUTES: [wgpu::VertexAttribute; 2] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+
+    /// Vertex buffer layout at locations 0 (position) and 1 (normal), shared by every pipeline
+    /// that draws the unit meshes.
+    pub fn layout() -> wgpu::VertexBufferLayout<'static> {
+        wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Self>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &Self::ATTRIBUTES,
+        }
+    }
+}
+
 fn v(p: Vector3<f64>, n: Vector3<f64>) -> MeshVertex {
     let n = if n.norm() > 1e-12 { n.normalize() } else { Vector3::z() };
     MeshVertex { position: [p.x as f32, p.y as f32, p.z as f32], normal: [n.x as f32, n.y as f32, n.z as f32] }

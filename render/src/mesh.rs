@@ -109,17 +109,12 @@ impl MeshRenderer {
     /// Builds the pipelines and uploads the unit meshes.
     pub fn new(ctx: &RenderContext) -> Self {
         let module = ctx.shader("mesh", Self::WGSL);
-        let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
         let instance_attributes = wgpu::vertex_attr_array![
             2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
             6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4
         ];
         let buffers = [
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<MeshVertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &vertex_attributes,
-            }),
+            Some(MeshVertex::layout()),
             Some(wgpu::VertexBufferLayout {
                 array_stride: std::mem::size_of::<MeshInstance>() as u64,
                 step_mode: wgpu::VertexStepMode::Instance,

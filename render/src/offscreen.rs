@@ -23,18 +23,7 @@ pub fn render_to_image(
         return Ok(image::RgbaImage::new(width, height));
     }
     let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
-    let texture = |label, format, usage| {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
+    let texture = |label, format, usage| ctx.target_texture(label, format, width, height, usage);
     let color = texture(
         "offscreen color",
         ctx.color_format,

@@ -41,14 +41,9 @@ impl VoxelRenderer {
             }],
         });
         let module = ctx.shader("voxels", Self::WGSL);
-        let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
         let instance_attributes = wgpu::vertex_attr_array![2 => Float32x4];
         let buffers = [
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<MeshVertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &vertex_attributes,
-            }),
+            Some(MeshVertex::layout()),
             Some(wgpu::VertexBufferLayout {
                 array_stride: std::mem::size_of::<Voxel>() as u64,
                 step_mode: wgpu::VertexStepMode::Instance,
