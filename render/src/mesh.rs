@@ -47,7 +47,7 @@ impl MeshInstance {
         let m = world_from_unit.cast::<f32>();
         let n = normal.cast::<f32>();
         Some(Self {
-            model: [0, 1, 2, 3].map(|c| [m[(0, c)], m[(1, c)], m[(2, c)], m[(3, c)]]),
+            model: m.into(),
             normal: [0, 1, 2].map(|c| [n[(0, c)], n[(1, c)], n[(2, c)], 0.0]),
             color,
         })

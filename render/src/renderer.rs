@@ -116,7 +116,7 @@ impl Renderer {
         let focal = 1.0 / (camera.fov_y_rad / 2.0).tan();
         let m = clip_from_world.cast::<f32>();
         ctx.write_frame(&FrameUniforms {
-            clip_from_world: [0, 1, 2, 3].map(|c| [m[(0, c)], m[(1, c)], m[(2, c)], m[(3, c)]]),
+            clip_from_world: m.into(),
             camera_position: [camera.eye.x as f32, camera.eye.y as f32, camera.eye.z as f32, 1.0],
             viewport: [w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32],
             params: [scene.time_s, 0.0, 0.0, focal as f32],
