@@ -46,11 +46,7 @@ impl MeshInstance {
         }
         let m = world_from_unit.cast::<f32>();
         let n = normal.cast::<f32>();
-        Some(Self {
-            model: m.into(),
-            normal: [0, 1, 2].map(|c| [n[(0, c)], n[(1, c)], n[(2, c)], 0.0]),
-            color,
-        })
+        Some(Self { model: m.into(), normal: [0, 1, 2].map(|c| [n[(0, c)], n[(1, c)], n[(2, c)], 0.0]), color })
     }
 
     /// Where the instance sits, for sorting translucent ones.

@@ -78,3 +78,17 @@ pub fn buffer(ctx: &RenderContext, label: &str, bytes: &[u8], usage: wgpu::Buffe
         ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage })
     })
 }
+
+/// A buffer binding (no dynamic offset, any size) for a bind group layout.
+pub fn buffer_entry(
+    binding: u32,
+    visibility: wgpu::ShaderStages,
+    ty: wgpu::BufferBindingType,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    }
+}

@@ -40,12 +40,7 @@ impl PointRenderer {
 
     /// Builds the pipeline.
     pub fn new(ctx: &RenderContext) -> Self {
-        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        };
+        let entry = |binding, ty| pipeline::buffer_entry(binding, wgpu::ShaderStages::VERTEX_FRAGMENT, ty);
         let layout = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("points"),
             entries: &[

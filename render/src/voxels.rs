@@ -29,16 +29,7 @@ impl VoxelRenderer {
     pub fn new(ctx: &RenderContext) -> Self {
         let layout = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("voxel range"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[pipeline::buffer_entry(0, wgpu::ShaderStages::VERTEX, wgpu::BufferBindingType::Uniform)],
         });
         let module = ctx.shader("voxels", Self::WGSL);
         let instance_attributes = wgpu::vertex_attr_array![2 => Float32x4];
