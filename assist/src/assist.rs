@@ -134,7 +134,7 @@ impl Assist {
                 max_decel_mps2: self.config.max_decel_mps2,
                 delay_s: self.config.guard_delay_s,
             };
-            let braked = brake::guard(&out.reference, input.points, &limits);
+            let braked = brake::guard(&out.reference, &velocity, input.points, &limits);
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;

@@ -9,10 +9,18 @@
 //! shifts the bound: the constraint is `(V - v_o) . n <= c_max`, a half-space for `V`. The guard
 //! returns the closest velocity to the reference inside all of them (`qp.rs`), so it changes
 //! nothing while nothing binds and never more than it must.
+//!
+//! Only points in the way count: those a straight path along the candidate velocity, or along
+//! the vehicle's present velocity, would pass within the stop distance of (a tube of that
+//! radius, plus a margin, ahead of the vehicle), and any point already inside the stop
+//! distance. A point off every path cannot be reached before the vehicle stops. Without this,
+//! the ground far ahead of a vehicle flying level at 1.5 m caps its speed (the point bound
+//! grows as the square root of the gap, so distant points of a plane bind first), although a
+//! level path never comes nearer the ground.
 
 use nalgebra::Vector3;
 
-use wide::{f32x4, CmpGt};
+use wide::{f32x4, CmpGt, CmpLt};
 
 use crate::qp::{closest_feasible, Projection};
 use crate::ObstaclePoint;
@@ -39,7 +47,14 @@ pub trait SpeedBound {
     fn bound_mps(&self, gap_m: f64) -> f64;
     /// The same cap four lanes at a time, in single precision.
     fn bound_lanes(&self, gap_m: f32x4) -> f32x4;
+    /// Radius of the path tube outside which points are left out; `None` keeps every point.
+    fn tube_radius_m(&self) -> Option<f64> {
+        None
+    }
 }
+
+/// Tube radius beyond the stop distance: rounding, noise and a path that curves a little.
+pub const TUBE_MARGIN_M: f64 = 0.1;
 
 impl SpeedBound for BrakeLimits {
     fn stop_distance_m(&self) -> f64 {
@@ -48,6 +63,10 @@ impl SpeedBound for BrakeLimits {
 
     fn bound_mps(&self, gap_m: f64) -> f64 {
         max_closing_speed_mps(gap_m, self)
+    }
+
+    fn tube_radius_m(&self) -> Option<f64> {
+        Some(self.stop_distance_m + TUBE_MARGIN_M)
     }
 
     fn bound_lanes(&self, gap_m: f32x4) -> f32x4 {
@@ -96,11 +115,47 @@ fn moves(p: &ObstaclePoint) -> bool {
     p.velocity_mps.is_some_and(|v| v != Vector3::zeros())
 }
 
-/// Indices of the points whose constraint `v` comes within `slack_mps` of, or violates. Static
-/// points are tested four at a time in single precision (`n . v > c_max - slack`); moving
-/// points are always included, since their bounds move with them.
+/// The straight paths a point must lie near to count: unit directions of travel and the tube
+/// radius, in single precision for the lane tests.
+#[derive(Clone, Copy)]
+struct Paths {
+    directions: [Option<[f32x4; 3]>; 2],
+    radius_squared: f32x4,
+}
+
+impl Paths {
+    /// Paths along `v` and `vehicle_mps`, or `None` when the bound keeps every point.
+    fn new(v: &Vector3<f64>, vehicle_mps: &Vector3<f64>, limits: &impl SpeedBound) -> Option<Self> {
+        let radius = limits.tube_radius_m()?;
+        let lanes = |u: &Vector3<f64>| {
+            let n = u.norm();
+            (n > 1e-6).then(|| [u.x, u.y, u.z].map(|c| f32x4::splat((c / n) as f32)))
+        };
+        Some(Self {
+            directions: [lanes(v), lanes(vehicle_mps)],
+            radius_squared: f32x4::splat((radius * radius) as f32),
+        })
+    }
+
+    /// Lanes whose point lies within the radius of the vehicle or of a path ahead of it.
+    fn mask(&self, x: f32x4, y: f32x4, z: f32x4, distance_squared: f32x4) -> i32 {
+        let mut mask = distance_squared.cmp_lt(self.radius_squared).move_mask();
+        for [ux, uy, uz] in self.directions.iter().flatten() {
+            let along = *ux * x + *uy * y + *uz * z;
+            let lateral_squared = distance_squared - along * along;
+            mask |= (along.cmp_gt(f32x4::ZERO) & lateral_squared.cmp_lt(self.radius_squared)).move_mask();
+        }
+        mask
+    }
+}
+
+/// Indices of the points whose constraint `v` comes within `slack_mps` of, or violates, among
+/// the points in the way (see [`Paths`]). Static points are tested four at a time in single
+/// precision (`n . v > c_max - slack`); moving points are always included, since their bounds
+/// move with them.
 fn near_binding(
     v: &Vector3<f64>,
+    paths: Option<&Paths>,
     points: &[ObstaclePoint],
     limits: &impl SpeedBound,
     slack_mps: f32,
@@ -114,10 +169,14 @@ fn near_binding(
             f32x4::new(std::array::from_fn(|k| chunk.get(k).map_or(0.0, |p| f(&p.offset_m) as f32)))
         };
         let (x, y, z) = (lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
-        let distance = (x * x + y * y + z * z).sqrt();
+        let distance_squared = x * x + y * y + z * z;
+        let distance = distance_squared.sqrt();
         let c_max = limits.bound_lanes(distance - stop);
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
-        let mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
+        let mut mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
+        if let Some(paths) = paths {
+            mask &= paths.mask(x, y, z, distance_squared);
+        }
         for (k, p) in chunk.iter().enumerate() {
             if mask & (1 << k) != 0 || moves(p) {
                 out.push(c * 4 + k);
@@ -134,12 +193,18 @@ const CHECK_SLACK_MPS: f32 = 1e-3;
 const MAX_ROUNDS: usize = 4;
 
 /// Guards `reference` against `points` (offsets from the vehicle, world axes; non-finite ones
-/// are ignored). Only constraints near binding enter the QP; the answer is then checked against
-/// every point and the solve repeated with any it violates, so the result is the same as with
-/// all of them.
-pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &impl SpeedBound) -> BrakeOutcome {
+/// are ignored), the vehicle moving at `vehicle_mps`. Only constraints near binding enter the
+/// QP; the answer is then checked against every point in its way and the solve repeated with
+/// any it violates, so the result is the same as with all of them.
+pub fn guard(
+    reference: &Vector3<f64>,
+    vehicle_mps: &Vector3<f64>,
+    points: &[ObstaclePoint],
+    limits: &impl SpeedBound,
+) -> BrakeOutcome {
     let mut chosen: Vec<usize> = Vec::new();
-    near_binding(reference, points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
+    let paths = Paths::new(reference, vehicle_mps, limits);
+    near_binding(reference, paths.as_ref(), points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
     let add = |indices: &[usize], normals: &mut Vec<Vector3<f64>>, bounds: &mut Vec<f64>| {
@@ -154,7 +219,8 @@ pub fn guard(reference: &Vector3<f64>, points: &[ObstaclePoint], limits: &impl S
     let mut answer = closest_feasible(reference, &normals, &bounds);
     for _ in 0..MAX_ROUNDS {
         let mut flagged = Vec::new();
-        near_binding(&answer.v, points, limits, CHECK_SLACK_MPS, &mut flagged);
+        let paths = Paths::new(&answer.v, vehicle_mps, limits);
+        near_binding(&answer.v, paths.as_ref(), points, limits, CHECK_SLACK_MPS, &mut flagged);
         chosen.sort_unstable();
         let missing: Vec<usize> = flagged
             .into_iter()
@@ -195,9 +261,9 @@ mod tests {
     fn free_space_is_untouched_and_a_wall_caps_the_approach() {
         let far = [ObstaclePoint::fixed(Vector3::new(40.0, 0.0, 0.0))];
         let v = Vector3::new(2.0, 0.5, 0.0);
-        assert_eq!(guard(&v, &far, &LIMITS).reference, v);
+        assert_eq!(guard(&v, &v, &far, &LIMITS).reference, v);
         let near = [ObstaclePoint::fixed(Vector3::new(1.15, 0.0, 0.0))];
-        let out = guard(&v, &near, &LIMITS);
+        let out = guard(&v, &v, &near, &LIMITS);
         let cap = max_closing_speed_mps(0.5, &LIMITS);
         assert!((out.reference.x - cap).abs() < 1e-9 && (out.reference.y - 0.5).abs() < 1e-9, "{}", out.reference);
     }
@@ -209,28 +275,84 @@ mod tests {
             velocity_mps: Some(Vector3::new(-1.0, 0.0, 0.0)),
             object_id: Some(1),
         };
-        let out = guard(&Vector3::zeros(), &[p], &LIMITS);
+        let out = guard(&Vector3::zeros(), &Vector3::zeros(), &[p], &LIMITS);
         assert!(out.reference.x < -0.5, "must back off at least as fast as it comes: {}", out.reference);
+    }
+
+    /// Whether a straight path from the origin along `v` passes within `radius` of `p`.
+    fn on_path(p: &Vector3<f64>, v: &Vector3<f64>, radius: f64) -> bool {
+        if p.norm() < radius {
+            return true;
+        }
+        let speed = v.norm();
+        if speed < 1e-6 {
+            return false;
+        }
+        let along = p.dot(v) / speed;
+        along > 0.0 && p.norm_squared() - along * along < radius * radius
+    }
+
+    #[test]
+    fn level_flight_over_the_ground_is_untouched_and_a_descent_is_capped() {
+        // The ground 1.5 m below, sampled out to 5 m.
+        let ground: Vec<ObstaclePoint> = (-20..=20)
+            .flat_map(|i| (-20..=20).map(move |j| Vector3::new(i as f64 * 0.25, j as f64 * 0.25, -1.5)))
+            .filter(|p| p.norm() < 5.0)
+            .map(ObstaclePoint::fixed)
+            .collect();
+        let level = Vector3::new(2.0, 0.0, 0.0);
+        assert_eq!(guard(&level, &level, &ground, &LIMITS).reference, level);
+        let dive = Vector3::new(0.0, 0.0, -2.0);
+        let out = guard(&dive, &dive, &ground, &LIMITS);
+        let cap = max_closing_speed_mps(1.5 - LIMITS.stop_distance_m, &LIMITS);
+        assert!((out.reference.z + cap).abs() < 1e-6, "{} vs {cap}", out.reference);
     }
 
     proptest! {
         #[test]
-        fn never_closes_faster_than_the_bound_and_moves_the_reference_least(
+        fn never_closes_faster_than_the_bound_on_any_point_in_the_way(
             v in prop::array::uniform3(-2.0f64..2.0),
+            vehicle in prop::array::uniform3(-2.0f64..2.0),
             raw in prop::collection::vec(prop::array::uniform3(-3.0f64..3.0), 1..40),
         ) {
-            let v0 = Vector3::from(v);
+            let (v0, vehicle) = (Vector3::from(v), Vector3::from(vehicle));
             let points: Vec<ObstaclePoint> = raw.into_iter().map(|p| ObstaclePoint::fixed(Vector3::from(p))).collect();
-            let out = guard(&v0, &points, &LIMITS);
+            let out = guard(&v0, &vehicle, &points, &LIMITS);
             prop_assert!(out.feasible, "static points always leave standing still");
+            let radius = LIMITS.stop_distance_m + TUBE_MARGIN_M;
             for p in &points {
                 let d = p.offset_m.norm();
                 if d < 1e-9 { continue; }
                 let n = p.offset_m / d;
-                prop_assert!(out.reference.dot(&n) <= max_closing_speed_mps(d - LIMITS.stop_distance_m, &LIMITS) + 1e-7);
+                let bound = max_closing_speed_mps(d - LIMITS.stop_distance_m, &LIMITS);
+                let closing = out.reference.dot(&n);
+                // Single-precision lane tests decide what is in the way: a point on the tube's
+                // wall may go either way, so test a little inside it.
+                if on_path(&p.offset_m, &out.reference, radius - 1e-3) || on_path(&p.offset_m, &vehicle, radius - 1e-3) {
+                    prop_assert!(closing <= bound + 1e-7, "{closing} > {bound} at {}", p.offset_m);
+                }
             }
-            // Standing still is always allowed, so the guard never moves the reference further.
+            // Never speeds up: projection onto a convex set that holds standing still never
+            // lengthens the vector.
+            prop_assert!(out.reference.norm() <= v0.norm() + 1e-9);
             prop_assert!((out.reference - v0).norm() <= v0.norm() + 1e-9);
+        }
+
+        #[test]
+        fn leaves_the_reference_alone_when_nothing_in_the_way_binds(
+            v in prop::array::uniform3(-2.0f64..2.0),
+            raw in prop::collection::vec(prop::array::uniform3(-5.0f64..5.0), 1..40),
+        ) {
+            let v0 = Vector3::from(v);
+            let points: Vec<ObstaclePoint> = raw.into_iter().map(|p| ObstaclePoint::fixed(Vector3::from(p))).collect();
+            let radius = LIMITS.stop_distance_m + TUBE_MARGIN_M;
+            let binds = points.iter().any(|p| {
+                let d = p.offset_m.norm();
+                on_path(&p.offset_m, &v0, radius + 1e-3)
+                    && v0.dot(&(p.offset_m / d)) > max_closing_speed_mps(d - LIMITS.stop_distance_m, &LIMITS) - 1e-3
+            });
+            prop_assume!(!binds);
+            prop_assert_eq!(guard(&v0, &v0, &points, &LIMITS).reference, v0);
         }
     }
 }

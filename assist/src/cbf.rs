@@ -61,7 +61,7 @@ impl Cbf {
         let command = input.command.vector();
         let mut out = AssistOutput { reference: command, ..Default::default() };
         if let crate::Command::Velocity(v) = input.command {
-            let guarded = brake::guard(&v, input.points, &self.bound);
+            let guarded = brake::guard(&v, &input.vehicle_velocity_mps, input.points, &self.bound);
             out.reference = guarded.reference;
             out.brake_constraints = guarded.constraints;
             out.brake_infeasible = !guarded.feasible;

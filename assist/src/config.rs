@@ -116,7 +116,8 @@ pub struct AssistConfig {
     /// as printed, `none` passes the command through).
     pub mode: AssistMode,
     /// Reaction time the braking guard allows for: sensor latency, control period and the
-    /// vehicle's response. Default 0.15 s.
+    /// vehicle's response. Default 0.4 s: 10 ms control period plus about two attitude time
+    /// constants for the velocity loop to turn the thrust around, measured on the simulator.
     pub guard_delay_s: f64,
     /// `cbf`: the barrier's rate `gamma`, 1/s. Default 1.
     pub cbf_gamma_per_s: f64,
@@ -154,7 +155,7 @@ impl Default for AssistConfig {
             motion_threshold_mps: 0.05,
             moving_threshold_mps: 0.05,
             mode: AssistMode::SepfGuard,
-            guard_delay_s: 0.15,
+            guard_delay_s: 0.4,
             cbf_gamma_per_s: 1.0,
             px4_delay_s: 0.4,
             px4_jerk_mps3: 8.0,

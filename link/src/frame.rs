@@ -63,6 +63,9 @@ pub enum VehicleCommand {
         /// Yaw rate.
         yaw_rate_rps: f64,
     },
+    /// Motors off: no thrust, level attitude. What a landed vehicle idles with and what an
+    /// emergency stop sends (a vehicle in the air falls).
+    MotorsOff,
     /// Hold an attitude and climb rate (what the AR.Drone takes).
     Attitude {
         /// Roll about the body x axis (radians); positive lowers the right side and accelerates

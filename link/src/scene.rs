@@ -116,6 +116,10 @@ pub struct Sensor {
     pub noise_std_m: f64,
     /// Delay from capture to delivery.
     pub latency_s: f64,
+    /// Shift each scan's azimuths by a further golden-ratio fraction of the ray spacing, as a
+    /// spinning sensor that is not phase-locked to its scan rate does, so objects narrower than
+    /// the spacing are hit within a few scans. Off by default: the thesis's grid is fixed.
+    pub interleave: bool,
 }
 
 impl Default for Sensor {
@@ -129,6 +133,7 @@ impl Default for Sensor {
             rate_hz: 20.0,
             noise_std_m: 0.0,
             latency_s: 0.0,
+            interleave: false,
         }
     }
 }

@@ -1,13 +1,15 @@
 //! The safety benchmark's worst flights (`groundstation bench safety --seed 1 --export DIR`),
 //! kept as scenes under `assets/scenes/regressions/`: in each the thesis's method as printed
-//! collides and the default `sepf+guard` does not. One documents a known limit: a thin pole the
-//! light sensor resolves too late, where the default collides too.
+//! collides and the default `sepf+guard` does not. Thin poles head-on (`--seed 2`) show what an
+//! interleaved scan pattern buys, and one scene documents a known
+//! limit: a pole a coarse fixed grid resolves too late, where the default collides too.
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use app::runner::RunOptions;
+use app::runner::{run_scene, RunOptions};
 use assist::AssistMode;
-use e2e::fly_with;
+use e2e::{fly_with, scene_path};
+use link::Scene;
 
 const GUARDED: [&str; 5] = [
     "sloped-wall-behind-wall",
@@ -39,4 +41,23 @@ fn known_limit_a_thin_pole_seen_too_late_still_collides() {
     // guard or the sensor got better: move the scene to the list above.
     let r = flown("thin-pole-head-on", AssistMode::SepfGuard);
     assert!(r.collided, "observed: the default collides with the unresolved pole");
+}
+
+/// Flies a regression scene in the default mode with its sensor's `interleave` set as given.
+fn pole_flight(name: &str, interleave: bool) -> app::report::Report {
+    let path = scene_path(&format!("regressions/{name}"));
+    let mut scene = Scene::load(&path).unwrap();
+    scene.sensor.interleave = interleave;
+    run_scene(&scene, &path, &RunOptions::default()).unwrap().report
+}
+
+#[test]
+fn thin_poles_head_on_need_an_interleaved_scan() {
+    for name in ["thin-pole-at-nearest", "thin-poles-at-nearest"] {
+        let fixed = pole_flight(name, false);
+        assert!(fixed.collided, "{name}: a fixed 2-degree grid misses the pole until too late (observed)");
+        let interleaved = pole_flight(name, true);
+        assert!(!interleaved.collided, "{name}: interleaved collided at {:?}", interleaved.first_collision_s);
+        assert!(interleaved.min_clearance_m > 0.25, "{name}: clearance {}", interleaved.min_clearance_m);
+    }
 }

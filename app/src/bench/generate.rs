@@ -210,6 +210,7 @@ pub fn flight(seed: u64, index: u64) -> (Scene, String) {
             rate_hz: 10.0,
             noise_std_m: 0.01,
             latency_s: 0.05,
+            interleave: true,
             ..Sensor::default()
         },
         assist: Default::default(),

@@ -4,11 +4,16 @@ use serde::Serialize;
 
 use crate::runner::Flight;
 
-/// Clearance above which a cycle counts as free space for the tracking error.
-const FREE_SPACE_M: f64 = 2.0;
+/// Clearance above which a cycle counts as open space for the tracking error.
+const OPEN_SPACE_M: f64 = 2.0;
 /// Stick above and speed below these for a cycle to count as stuck.
 const STUCK_STICK_MPS: f64 = 0.5;
 const STUCK_SPEED_MPS: f64 = 0.1;
+/// A stick change above this in one cycle is a step the pilot made.
+const STICK_STEP_MPS: f64 = 0.05;
+/// The vehicle's own response to a stick step, left out of the peak jerk: what the metric
+/// measures is the jerk the assist adds, not the pilot's.
+const STEP_RESPONSE_S: f64 = 1.0;
 
 /// One flight's numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -23,25 +28,31 @@ pub struct FlightMetrics {
     pub deepest_inside_safety_m: f64,
     /// Distance flown along the stick over the distance the stick asked for.
     pub progress: f64,
-    /// Mean |v - V_in| over cycles in free space (NaN when there were none).
+    /// Mean |v - V_in| over cycles more than 2 m from any surface (NaN when there were none).
     pub free_tracking_error_mps: f64,
     /// Time with the stick pushed and the vehicle standing.
     pub stuck_s: f64,
-    /// Largest jerk, m/s³.
+    /// Largest jerk outside the second after each stick step, m/s³.
     pub peak_jerk_mps3: f64,
+    /// Cycles with no obstacle within the sensor range (the ground aside) in which `V_ref`
+    /// differed from `V_in`: free flight must be the stick's (0 for mode `none`).
+    pub free_reference_changed: u64,
+    /// Cycles with no obstacle within the sensor range (the ground aside).
+    pub free_cycles: u64,
     /// Mean assist step, microseconds.
     pub assist_mean_us: f64,
 }
 
-/// Measures a finished flight; `safety_m` is `d_s`, `radius_m` is `R_U`.
-pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64) -> FlightMetrics {
+/// Measures a finished flight; `safety_m` is `d_s`, `radius_m` is `R_U`, `range_m` the sensor's.
+pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> FlightMetrics {
     let trace = &flight.run.trace;
     let world = flight.sim.world();
     let dt = crate::runner::CONTROL_PERIOD_S;
     let mut cycles_inside = 0;
     let mut min_clearance = f64::INFINITY;
     let (mut along, mut asked) = (0.0, 0.0);
-    let (mut free_error, mut free_cycles) = (0.0, 0usize);
+    let (mut free_error, mut free_cycles, mut free_changed) = (0.0, 0usize, 0u64);
+    let mut free_total = 0u64;
     let mut stuck = 0usize;
     for s in trace {
         let clearance =
@@ -53,14 +64,18 @@ pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64) -> FlightMetrics {
             along += s.velocity_mps.dot(&(s.command_mps / stick)) * dt;
             asked += stick * dt;
         }
-        if clearance > FREE_SPACE_M {
+        if clearance > OPEN_SPACE_M {
             free_error += (s.velocity_mps - s.command_mps).norm();
             free_cycles += 1;
         }
+        let obstacle_m =
+            world.at(s.time_s).clearance(&s.position_m, 0.0, false).map_or(f64::INFINITY, |c| c.distance_m);
+        if obstacle_m > range_m {
+            free_total += 1;
+            free_changed += u64::from(s.reference_mps != s.command_mps);
+        }
         stuck += usize::from(stick > STUCK_STICK_MPS && s.velocity_mps.norm() < STUCK_SPEED_MPS);
     }
-    let accel: Vec<_> = trace.windows(2).map(|w| (w[1].velocity_mps - w[0].velocity_mps) / dt).collect();
-    let peak_jerk = accel.windows(2).map(|w| ((w[1] - w[0]) / dt).norm()).fold(0.0, f64::max);
     let report = &flight.run.report;
     FlightMetrics {
         collided: report.collided,
@@ -70,7 +85,26 @@ pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64) -> FlightMetrics {
         progress: if asked > 0.0 { along / asked } else { 1.0 },
         free_tracking_error_mps: if free_cycles > 0 { free_error / free_cycles as f64 } else { f64::NAN },
         stuck_s: stuck as f64 * dt,
-        peak_jerk_mps3: peak_jerk,
+        peak_jerk_mps3: peak_jerk_mps3(trace, dt),
+        free_reference_changed: free_changed,
+        free_cycles: free_total,
         assist_mean_us: report.assist_mean_us,
     }
+}
+
+/// Largest jerk over the trace, skipping [`STEP_RESPONSE_S`] after every stick step (the first
+/// cycle's stick counts as a step from rest).
+fn peak_jerk_mps3(trace: &[crate::runner::TraceSample], dt: f64) -> f64 {
+    let mut last_step_s = trace.first().map_or(0.0, |s| s.time_s);
+    let mut peak: f64 = 0.0;
+    for w in trace.windows(3) {
+        if (w[2].command_mps - w[1].command_mps).norm() > STICK_STEP_MPS {
+            last_step_s = w[2].time_s;
+        }
+        if w[2].time_s - last_step_s >= STEP_RESPONSE_S {
+            let (a0, a1) = (w[1].velocity_mps - w[0].velocity_mps, w[2].velocity_mps - w[1].velocity_mps);
+            peak = peak.max(((a1 - a0) / (dt * dt)).norm());
+        }
+    }
+    peak
 }

@@ -36,11 +36,19 @@ pub struct ModeSummary {
     pub flights_deeper_than_5cm: usize,
     /// Mean progress along the stick.
     pub progress_mean: f64,
+    /// The same over the flights without a collision (a vehicle that goes through a wall makes
+    /// progress too).
+    pub progress_safe_mean: f64,
     /// Mean free-space tracking error over flights that had free space.
     pub free_tracking_error_mps: f64,
     /// Mean time stuck per flight.
     pub stuck_mean_s: f64,
-    /// Median of the flights' peak jerk.
+    /// Cycles, all flights, with nothing but the ground within the sensor range in which `V_ref`
+    /// differed from `V_in`.
+    pub free_reference_changed: u64,
+    /// Such cycles in all, changed or not.
+    pub free_cycles: u64,
+    /// Median of the flights' peak jerk (outside the second after each stick step).
     pub peak_jerk_p50_mps3: f64,
     /// Mean assist step.
     pub assist_mean_us: f64,
@@ -85,8 +93,18 @@ fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSumma
         cycles_inside_safety: flights.iter().map(|(_, m)| m.cycles_inside_safety).sum(),
         flights_deeper_than_5cm: flights.iter().filter(|(_, m)| m.deepest_inside_safety_m > 0.05).count(),
         progress_mean: flights.iter().map(|(_, m)| m.progress).sum::<f64>() / n,
+        progress_safe_mean: {
+            let safe: Vec<f64> = flights.iter().filter(|(_, m)| !m.collided).map(|(_, m)| m.progress).collect();
+            if safe.is_empty() {
+                f64::NAN
+            } else {
+                safe.iter().sum::<f64>() / safe.len() as f64
+            }
+        },
         free_tracking_error_mps: if free.is_empty() { f64::NAN } else { free.iter().sum::<f64>() / free.len() as f64 },
         stuck_mean_s: flights.iter().map(|(_, m)| m.stuck_s).sum::<f64>() / n,
+        free_reference_changed: flights.iter().map(|(_, m)| m.free_reference_changed).sum(),
+        free_cycles: flights.iter().map(|(_, m)| m.free_cycles).sum(),
         peak_jerk_p50_mps3: percentile(&jerks, 0.5),
         assist_mean_us: flights.iter().map(|(_, m)| m.assist_mean_us).sum::<f64>() / n,
         worst,
@@ -113,7 +131,8 @@ pub fn run(flights: u64, seed: u64, modes: &[AssistMode], jobs: usize) -> anyhow
                     let options = RunOptions { mode: Some(mode), ..Default::default() };
                     let flown = fly(&scene, path, &options, FLIGHT_S)?;
                     progress.inc(1);
-                    let m = measure(&flown, scene.vehicle.radius_m, scene.assist_config(path)?.safety_distance_m);
+                    let safety_m = scene.assist_config(path)?.safety_distance_m;
+                    let m = measure(&flown, scene.vehicle.radius_m, safety_m, scene.sensor.range_m);
                     Ok((scene.name.clone(), m))
                 })
                 .collect()
@@ -150,11 +169,11 @@ pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow:
 /// The summaries as a markdown table.
 pub fn markdown(summaries: &[ModeSummary]) -> String {
     let mut out = String::from(
-        "| mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | free-space error | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for s in summaries {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {:.3} m/s | {:.2} s | {:.0} m/s³ | {:.0} us |\n",
+            "| {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {:.2} | {:.3} m/s | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
             s.mode,
             s.flights,
             s.collisions,
@@ -164,7 +183,10 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
             s.cycles_inside_safety,
             s.flights_deeper_than_5cm,
             s.progress_mean,
+            s.progress_safe_mean,
             s.free_tracking_error_mps,
+            s.free_reference_changed,
+            s.free_cycles,
             s.stuck_mean_s,
             s.peak_jerk_p50_mps3,
             s.assist_mean_us
@@ -188,6 +210,7 @@ mod tests {
             assert_eq!(x.worst, y.worst);
         }
         assert!(a[0].collisions > a[1].collisions, "the stick alone crashes more than the guarded assist");
+        assert_eq!(a[0].free_reference_changed, 0, "mode none passes the stick through");
         assert!(markdown(&a).lines().count() == 4);
     }
 }

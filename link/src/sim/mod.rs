@@ -216,4 +216,19 @@ mod tests {
         assert!(fast.contacts().first_collision_s.is_some());
         assert!(fast.state().position_m.z >= 0.35 - 1e-9, "the ground holds the vehicle up");
     }
+
+    #[test]
+    fn motors_off_rests_on_the_ground_and_drops_from_the_air() {
+        let mut landed = sim(0.0);
+        for _ in 0..200 {
+            landed.step(&VehicleCommand::MotorsOff, 0.01);
+        }
+        assert!(landed.on_ground() && landed.contacts().first_collision_s.is_none());
+        let mut aloft = sim(1.5);
+        for _ in 0..200 {
+            aloft.step(&VehicleCommand::MotorsOff, 0.01);
+        }
+        assert!(aloft.on_ground());
+        assert!(aloft.contacts().first_collision_s.is_some(), "a fall from 1.5 m hits at over 4 m/s");
+    }
 }

@@ -4,7 +4,10 @@
 //! Ray directions are laid out once, at the centres of equal angular cells (so a full 360°
 //! field has no duplicate seam ray and a 180° field no rays stacked on the poles). Each scan
 //! adds Gaussian range noise from a seeded generator and is held back for `latency_s` before
-//! delivery, so a given seed always yields the same scans.
+//! delivery, so a given seed always yields the same scans. With `interleave` each scan turns
+//! the whole grid about the body's z axis by a further golden-ratio fraction of the horizontal
+//! spacing (mod one spacing): the offsets of successive scans never repeat and fill the gaps
+//! evenly, so a pole thinner than the spacing is hit within a few scans rather than never.
 
 use std::collections::VecDeque;
 
@@ -24,6 +27,7 @@ pub struct RangeSensor {
     directions_body: Vec<Vector3<f64>>,
     period_s: f64,
     next_capture_s: f64,
+    scans_captured: u64,
     pending: VecDeque<Scan>,
     rng: ChaCha8Rng,
     noise: Option<Normal<f64>>,
@@ -51,6 +55,7 @@ impl RangeSensor {
             directions_body,
             period_s: 1.0 / config.rate_hz,
             next_capture_s: 0.0,
+            scans_captured: 0,
             pending: VecDeque::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
             noise,
@@ -73,12 +78,27 @@ impl RangeSensor {
         self.pending.push_back(scan);
     }
 
+    /// The turn about body z of the next scan's grid: zero unless interleaved.
+    fn next_azimuth_offset(&mut self) -> UnitQuaternion<f64> {
+        let k = self.scans_captured;
+        self.scans_captured += 1;
+        if !self.config.interleave {
+            return UnitQuaternion::identity();
+        }
+        const GOLDEN_FRACTION: f64 = 0.618_033_988_749_894_9;
+        let spacing = self.config.horizontal_fov_deg.to_radians() / f64::from(self.config.horizontal_rays);
+        let fraction = (k as f64 * GOLDEN_FRACTION).fract();
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (fraction - 0.5) * spacing)
+    }
+
     /// One scan now, ignoring the rate.
     pub fn capture(&mut self, world: &World, t_s: f64, position: &Point3<f64>, attitude: &UnitQuaternion<f64>) -> Scan {
         let at = world.at(t_s);
         let range = self.config.range_m;
+        let turn = self.next_azimuth_offset();
         let mut points = Vec::new();
-        for dir_body in &self.directions_body {
+        for dir_grid in &self.directions_body {
+            let dir_body = turn * dir_grid;
             let dir_world = attitude * dir_body;
             let Some(hit) = at.cast(position, &dir_world, range) else { continue };
             let noisy = match &self.noise {
@@ -167,5 +187,29 @@ mod tests {
         assert_eq!(delivered.first().map(|d| (d.0 * 100.0).round() / 100.0), Some(0.15));
         assert!(delivered.iter().all(|(t, c)| t - c >= 0.15 - 1e-9 && t - c < 0.16));
         assert_eq!(delivered.len(), 3);
+    }
+
+    #[test]
+    fn an_interleaved_grid_hits_a_pole_between_the_fixed_rays() {
+        // 180 rays over 360 degrees lie at odd degrees; a 6 cm pole dead ahead at 4 m spans
+        // +-0.43 degrees and falls between them.
+        let pole = Obstacle {
+            shape: ShapeKind::Cylinder,
+            center: [4.0, 0.0, 1.5],
+            size: [0.03, 0.0, 4.0],
+            rotation_deg: [0.0; 3],
+            motion: Motion::None,
+        };
+        let world = World::new(&[pole], false);
+        let hits = |interleave: bool| {
+            let config = Sensor { horizontal_rays: 180, vertical_rays: 9, interleave, ..Default::default() };
+            let mut s = RangeSensor::new(&config, 0);
+            let pos = Point3::new(0.0, 0.0, 1.5);
+            (0..20).filter(|_| !s.capture(&world, 0.0, &pos, &UnitQuaternion::identity()).points.is_empty()).count()
+        };
+        assert_eq!(hits(false), 0);
+        let interleaved = hits(true);
+        // The pole covers 43% of the spacing; golden-ratio offsets spread evenly over it.
+        assert!((6..=11).contains(&interleaved), "{interleaved} of 20 scans");
     }
 }
