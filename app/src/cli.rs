@@ -1,4 +1,5 @@
-//! The command line: `groundstation sim SCENE --headless [--json]` and its overrides.
+//! The command line: `groundstation fly --sim [SCENE]` (the console), `sim SCENE --headless`
+//! and its overrides, `render`, and `bench safety`.
 
 use std::ffi::OsString;
 use std::io::Write;
@@ -24,6 +25,8 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Commands {
+    /// Open the pilot console and fly (the internal simulator for now) with a gamepad or the keyboard.
+    Fly(FlyArgs),
     /// Fly a scene in the internal simulator.
     Sim(SimArgs),
     /// Fly a scene headless to a time and write the 3-D view then as a PNG.
@@ -31,6 +34,36 @@ pub enum Commands {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// The scene `fly --sim` opens without one.
+pub const DEFAULT_CONSOLE_SCENE: &str = "assets/scenes/playground.toml";
+
+/// `groundstation fly`.
+#[derive(Debug, clap::Args)]
+pub struct FlyArgs {
+    /// Fly the internal simulator, in SCENE (default: the playground scene under `assets/`).
+    #[arg(long, value_name = "SCENE", num_args = 0..=1, default_missing_value = DEFAULT_CONSOLE_SCENE)]
+    pub sim: Option<PathBuf>,
+    /// Fly this stick script (a file of `[[operator]]` entries as in a scene) instead of the
+    /// pilot; the console takes off by itself and starts the script once airborne.
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// Close the window after this many seconds and print a JSON report on stdout.
+    #[arg(long, value_name = "SECONDS")]
+    pub exit_after: Option<f64>,
+    /// Save the window's last frame as a PNG before closing.
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
+    /// Assist mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Window width in pixels.
+    #[arg(long, default_value_t = 1400)]
+    pub width: u32,
+    /// Window height in pixels.
+    #[arg(long, default_value_t = 900)]
+    pub height: u32,
 }
 
 /// `groundstation bench`.
@@ -201,6 +234,7 @@ impl SimArgs {
 pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> anyhow::Result<()> {
     let cli = Cli::try_parse_from(args)?;
     match cli.command {
+        Commands::Fly(args) => fly_console(&args, out),
         Commands::Sim(args) => sim(&args, out),
         Commands::Render(args) => render_picture(&args, out),
         Commands::Bench(BenchCommand::Safety(args)) => safety(&args, out),
@@ -215,6 +249,37 @@ fn mode_of(m: ModeArg) -> assist::AssistMode {
         ModeArg::Px4Cp => assist::AssistMode::Px4Cp,
         ModeArg::Cbf => assist::AssistMode::Cbf,
     }
+}
+
+fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let Some(path) = &args.sim else {
+        bail!("say which vehicle: --sim [SCENE] (the AR.Drone link is not built yet)");
+    };
+    if let Some(s) = args.exit_after {
+        if !(s.is_finite() && s > 0.0) {
+            bail!("--exit-after must be a positive number of seconds, got {s}");
+        }
+    }
+    if args.screenshot.is_some() && args.exit_after.is_none() {
+        bail!("--screenshot needs --exit-after: the picture is the last frame before the console closes");
+    }
+    let scene = Scene::load(path)?;
+    let mut assist = scene.assist_config(path)?;
+    if let Some(m) = args.mode {
+        assist.mode = mode_of(m);
+    }
+    let script = args.script.as_deref().map(Scene::load_operator_script).transpose()?;
+    let report = crate::console::run(crate::console::ConsoleOptions {
+        scene,
+        assist,
+        script,
+        exit_after_s: args.exit_after,
+        screenshot: args.screenshot.clone(),
+        width: args.width,
+        height: args.height,
+    })?;
+    writeln!(out, "{}", serde_json::to_string(&report)?)?;
+    Ok(())
 }
 
 fn safety(args: &SafetyArgs, out: &mut dyn Write) -> anyhow::Result<()> {

@@ -14,9 +14,10 @@ use assist::{
     AssistConfig, AssistInput, AssistMode, AssistOutput, Avoidance, Combine, Command, Directions, ObstaclePoint,
 };
 use link::sim::operator::ScriptedOperator;
-use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
+use link::{Link, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
+use crate::held::{HeldScan, WorldPoint};
 use crate::report::{mean_and_p99, Report};
 
 /// Control period of the loop.
@@ -61,23 +62,6 @@ pub struct Run {
     pub trace: Vec<TraceSample>,
 }
 
-/// A sensor point held in the world frame.
-#[derive(Debug, Clone, Copy)]
-struct WorldPoint {
-    position_m: Point3<f64>,
-    velocity_mps: Vector3<f64>,
-    object_id: Option<u32>,
-}
-
-fn world_points(scan: &Scan, into: &mut Vec<WorldPoint>) {
-    into.clear();
-    into.extend(scan.points.iter().map(|p| WorldPoint {
-        position_m: scan.world_point(p),
-        velocity_mps: p.velocity_world_mps,
-        object_id: p.object_id,
-    }));
-}
-
 /// The assist configuration of a scene with the command-line overrides applied.
 pub fn assist_config(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<AssistConfig> {
     let mut config = scene.assist_config(file)?;
@@ -114,8 +98,7 @@ struct ClosedLoop {
     assist: Box<dyn Avoidance>,
     enabled: bool,
     operator: ScriptedOperator,
-    held: Vec<WorldPoint>,
-    held_time_s: f64,
+    held: HeldScan,
     points: Vec<ObstaclePoint>,
     last: Option<LastCycle>,
     map: Option<(f64, std::collections::HashSet<[i64; 3]>)>,
@@ -154,22 +137,15 @@ impl ClosedLoop {
     fn cycle(&mut self, link: &mut dyn Link, tally: &mut Tally) -> anyhow::Result<TraceSample> {
         let state = link.state();
         if let Some(scan) = link.take_scan() {
-            world_points(&scan, &mut self.held);
-            self.held_time_s = scan.capture_time_s;
+            self.held.replace(&scan);
             if let Some((size, cells)) = &mut self.map {
                 let key =
                     |p: &WorldPoint| -> [i64; 3] { p.position_m.coords.map(|c| (c / *size).floor() as i64).into() };
-                cells.extend(self.held.iter().map(key));
+                cells.extend(self.held.points().iter().map(key));
             }
         }
         let stick = self.operator.command(state.time_s, &state.position_m, state.yaw_rad());
-        let age_s = state.time_s - self.held_time_s;
-        self.points.clear();
-        self.points.extend(self.held.iter().map(|p| ObstaclePoint {
-            offset_m: (p.position_m + p.velocity_mps * age_s) - state.position_m,
-            velocity_mps: Some(p.velocity_mps),
-            object_id: p.object_id,
-        }));
+        self.held.offsets_into(&state, &mut self.points);
         let input = AssistInput {
             command: Command::Velocity(stick.velocity_mps),
             vehicle_velocity_mps: state.velocity_mps,
@@ -227,8 +203,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
         assist,
         enabled,
         operator: ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps),
-        held: Vec::new(),
-        held_time_s: 0.0,
+        held: HeldScan::default(),
         points: Vec::new(),
         last: None,
         map: options.map_voxel_m.filter(|s| *s > 0.0).map(|s| (s, Default::default())),

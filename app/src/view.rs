@@ -5,7 +5,7 @@
 
 use assist::{Shell, ShellRole};
 use link::scene::{Scene, ShapeKind};
-use link::Simulator;
+use link::sim::world::World;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use render::scene::{
     colors, Arrow, Grid, HalfShell, Point, PointColoring, PointSize, SceneFrame, ShellGeometry, ShellKind, Solid,
@@ -63,11 +63,11 @@ pub fn shell_geometry(shell: &Shell, center: Point3<f64>) -> ShellGeometry {
 }
 
 /// The scene's obstacles at time `t`, translucent.
-pub fn solids(scene: &Scene, sim: &Simulator, t_s: f64) -> Vec<Solid> {
+pub fn solids(scene: &Scene, world: &World, t_s: f64) -> Vec<Solid> {
     scene
         .obstacle
         .iter()
-        .zip(&sim.world().obstacles)
+        .zip(&world.obstacles)
         .map(|(o, w)| {
             let [sx, sy, sz] = o.size;
             let shape = match o.shape {
@@ -92,7 +92,7 @@ pub fn scene_frame(scene: &Scene, flight: &Flight) -> SceneFrame {
         time_s: t as f32,
         point_coloring: PointColoring::Height { z_min_m: 0.0, z_max_m: 3.0 },
         point_size: PointSize::Pixels(3.0),
-        solids: solids(scene, &flight.sim, t),
+        solids: solids(scene, flight.sim.world(), t),
         path: flight.run.trace.iter().step_by(5).map(|s| s.position_m).chain([state.position_m]).collect(),
         vehicle: Some(Vehicle {
             position: state.position_m,

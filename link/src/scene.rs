@@ -248,6 +248,25 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Reads a stick script: a file of `[[operator]]` entries only, in the scene's form, checked
+    /// as a scene's are and sorted by time.
+    pub fn load_operator_script(path: &Path) -> Result<Vec<OperatorEntry>, LinkError> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Script {
+            operator: Vec<OperatorEntry>,
+        }
+        let text = std::fs::read_to_string(path).map_err(|source| LinkError::Read { file: path.to_owned(), source })?;
+        let mut script: Script =
+            toml::from_str(&text).map_err(|e| LinkError::Parse { file: path.to_owned(), message: e.to_string() })?;
+        let mut c = Checker { file: path };
+        for (i, entry) in script.operator.iter().enumerate() {
+            c.operator(i, entry)?;
+        }
+        script.operator.sort_by(|a, b| a.t.total_cmp(&b.t));
+        Ok(script.operator)
+    }
+
     /// Whether the scene asks for the assist (`[assist] enabled`, default true).
     pub fn assist_enabled(&self) -> bool {
         self.assist.0.get("enabled").and_then(toml::Value::as_bool).unwrap_or(true)

@@ -24,6 +24,6 @@ pub mod voxels;
 pub use camera::{Camera, CameraMode};
 pub use context::{RenderContext, DEPTH_FORMAT, OFFSCREEN_FORMAT};
 pub use error::RenderError;
-pub use offscreen::render_to_image;
+pub use offscreen::{read_texture, render_to_image};
 pub use renderer::{add_arrow, add_vehicle, Renderer, Target};
 pub use scene::SceneFrame;

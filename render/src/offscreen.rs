@@ -22,7 +22,6 @@ pub fn render_to_image(
     if width == 0 || height == 0 {
         return Ok(image::RgbaImage::new(width, height));
     }
-    let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
     let texture = |label, format, usage| ctx.target_texture(label, format, width, height, usage);
     let color = texture(
         "offscreen color",
@@ -34,6 +33,19 @@ pub fn render_to_image(
     let depth_view = depth.create_view(&Default::default());
     renderer.draw(ctx, scene, camera, &Target { color: &color_view, depth: &depth_view, width, height });
 
+    read_texture(ctx, &color, width, height)
+}
+
+/// Reads a `width` x `height` colour texture (with `COPY_SRC` usage) back as RGBA8, swapping
+/// channels for BGRA formats, so a window's frame can be saved as well as an off-screen one.
+pub fn read_texture(
+    ctx: &RenderContext,
+    texture: &wgpu::Texture,
+    width: u32,
+    height: u32,
+) -> Result<image::RgbaImage, RenderError> {
+    let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+        let mut pixels = Vec::with_capacity((width * height * 4) as usize);
     let row = width * 4;
     let padded = row.div_ceil(ROW_ALIGN) * ROW_ALIGN;
     let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -45,7 +57,7 @@ pub fn render_to_image(
     let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
     encoder.copy_texture_to_buffer(
         wgpu::TexelCopyTextureInfo {
-            texture: &color,
+            texture,
             mip_level: 0,
             origin: wgpu::Origin3d::ZERO,
             aspect: wgpu::TextureAspect::All,
@@ -69,12 +81,16 @@ pub fn render_to_image(
     ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
     rx.recv().map_err(|e| RenderError::Readback(e.to_string()))?.map_err(|e| RenderError::Readback(e.to_string()))?;
     let data = slice.get_mapped_range().map_err(|e| RenderError::Readback(e.to_string()))?;
-    let mut pixels = Vec::with_capacity((row * height) as usize);
     for r in 0..height as usize {
         let start = r * padded as usize;
         pixels.extend_from_slice(&data[start..start + row as usize]);
     }
     drop(data);
     readback.unmap();
+    if matches!(texture.format(), wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb) {
+        for px in pixels.chunks_exact_mut(4) {
+            px.swap(0, 2);
+        }
+    }
     image::RgbaImage::from_raw(width, height, pixels).ok_or_else(|| RenderError::Readback("short image".into()))
 }

@@ -1,0 +1,163 @@
+//! The flight phases the console flies through, for a vehicle that starts on the ground:
+//! landed (motors off) -> taking off (a steady climb to the take-off height) -> flying (the
+//! pilot's stick through the assist) -> landing (a steady descent slower than a touchdown may
+//! be) -> landed, and an emergency stop from any phase that cuts the motors until the vehicle is
+//! down. Pure: the control loop feeds it the vehicle's state and the pilot's requests.
+
+use nalgebra::Vector3;
+
+/// Climb rate of the automatic take-off.
+pub const TAKEOFF_CLIMB_MPS: f64 = 0.8;
+/// Climb rate per metre still to climb, near the take-off height.
+const TAKEOFF_GAIN_PER_S: f64 = 0.8;
+/// Descent rate of the automatic landing: under the simulator's 0.5 m/s touchdown limit.
+pub const LANDING_DESCENT_MPS: f64 = 0.35;
+/// Height above resting at which the vehicle counts as down.
+const ON_GROUND_M: f64 = 0.02;
+
+/// Where the flight is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// On the ground, motors off.
+    Landed,
+    /// Climbing to the take-off height.
+    TakingOff,
+    /// The pilot flies.
+    Flying,
+    /// Descending to touchdown.
+    Landing,
+    /// Motors cut until the vehicle is down.
+    Emergency,
+}
+
+impl Phase {
+    /// For the status bar.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Landed => "landed",
+            Self::TakingOff => "taking off",
+            Self::Flying => "flying",
+            Self::Landing => "landing",
+            Self::Emergency => "EMERGENCY STOP",
+        }
+    }
+}
+
+/// A request from the pilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Request {
+    /// Take off (confirmed by a hold).
+    Takeoff,
+    /// Land (confirmed by a hold).
+    Land,
+    /// Cut the motors now.
+    Emergency,
+}
+
+/// What the phase asks of the vehicle this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Demand {
+    /// Motors off.
+    MotorsOff,
+    /// This velocity, through the assist (the pilot's stick).
+    Assisted(Vector3<f64>),
+    /// This velocity, straight to the vehicle: the take-off and landing, which go to and from
+    /// the ground the assist would otherwise hold the vehicle off.
+    Direct(Vector3<f64>),
+}
+
+/// The phase machine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flight {
+    phase: Phase,
+    /// Height of the vehicle's centre when resting on the ground.
+    resting_z_m: f64,
+    /// Height the take-off climbs to.
+    takeoff_z_m: f64,
+}
+
+impl Flight {
+    /// A landed vehicle whose centre rests at `resting_z_m` and takes off to `takeoff_z_m`.
+    pub fn landed(resting_z_m: f64, takeoff_z_m: f64) -> Self {
+        Self { phase: Phase::Landed, resting_z_m, takeoff_z_m: takeoff_z_m.max(resting_z_m + 0.3) }
+    }
+
+    /// The phase now.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Applies a request; returns whether it was taken (a take-off while flying is not).
+    pub fn request(&mut self, request: Request) -> bool {
+        let next = match (request, self.phase) {
+            (Request::Emergency, _) => Some(Phase::Emergency),
+            (Request::Takeoff, Phase::Landed) => Some(Phase::TakingOff),
+            (Request::Land, Phase::TakingOff | Phase::Flying) => Some(Phase::Landing),
+            _ => None,
+        };
+        if let Some(p) = next {
+            self.phase = p;
+        }
+        next.is_some()
+    }
+
+    /// Advances with the vehicle's height and vertical speed and returns this cycle's demand;
+    /// `stick_mps` is the pilot's `V_in` (world frame), zero when the input gate is closed.
+    pub fn step(&mut self, z_m: f64, stick_mps: Vector3<f64>) -> Demand {
+        let down = z_m <= self.resting_z_m + ON_GROUND_M;
+        match self.phase {
+            Phase::TakingOff if z_m >= self.takeoff_z_m - 0.05 => self.phase = Phase::Flying,
+            Phase::Landing | Phase::Emergency if down => self.phase = Phase::Landed,
+            _ => {}
+        }
+        match self.phase {
+            Phase::Landed | Phase::Emergency => Demand::MotorsOff,
+            // Straight up, slowing over the last metre so the climb ends at the height. Not
+            // through the assist: on the ground the vehicle is inside the ground's shells, and
+            // the SEPF's push away from it doubles the climb.
+            Phase::TakingOff => {
+                let climb = (TAKEOFF_GAIN_PER_S * (self.takeoff_z_m - z_m)).clamp(0.15, TAKEOFF_CLIMB_MPS);
+                Demand::Direct(Vector3::new(0.0, 0.0, climb))
+            }
+            Phase::Flying => Demand::Assisted(stick_mps),
+            Phase::Landing => Demand::Direct(Vector3::new(0.0, 0.0, -LANDING_DESCENT_MPS)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn take_off_fly_land() {
+        let mut f = Flight::landed(0.35, 1.5);
+        assert_eq!(f.step(0.35, Vector3::new(1.0, 0.0, 0.0)), Demand::MotorsOff, "no stick while landed");
+        assert!(!f.request(Request::Land));
+        assert!(f.request(Request::Takeoff));
+        assert_eq!(f.step(0.35, Vector3::zeros()), Demand::Direct(Vector3::new(0.0, 0.0, TAKEOFF_CLIMB_MPS)));
+        let Demand::Direct(slowing) = f.step(1.2, Vector3::zeros()) else { panic!("climbing") };
+        assert!((slowing.z - 0.8 * 0.3).abs() < 1e-12, "slowing near the height: {slowing}");
+        assert_eq!(f.step(1.46, Vector3::new(1.0, 0.0, 0.0)), Demand::Assisted(Vector3::new(1.0, 0.0, 0.0)));
+        assert_eq!(f.phase(), Phase::Flying);
+        assert!(!f.request(Request::Takeoff));
+        assert!(f.request(Request::Land));
+        assert_eq!(f.step(1.0, Vector3::new(1.0, 0.0, 0.0)), Demand::Direct(Vector3::new(0.0, 0.0, -LANDING_DESCENT_MPS)));
+        assert_eq!(f.step(0.36, Vector3::zeros()), Demand::MotorsOff);
+        assert_eq!(f.phase(), Phase::Landed);
+    }
+
+    #[test]
+    fn emergency_cuts_the_motors_from_any_phase_until_down() {
+        let mut f = Flight::landed(0.35, 1.5);
+        f.request(Request::Takeoff);
+        f.step(1.5, Vector3::zeros());
+        assert!(f.request(Request::Emergency));
+        assert_eq!(f.step(1.2, Vector3::new(2.0, 0.0, 0.0)), Demand::MotorsOff);
+        assert_eq!(f.phase(), Phase::Emergency);
+        assert!(!f.request(Request::Takeoff), "no take-off until down");
+        f.step(0.35, Vector3::zeros());
+        assert_eq!(f.phase(), Phase::Landed);
+        assert!(f.request(Request::Takeoff));
+    }
+}

@@ -1,0 +1,127 @@
+//! The pilot console (`groundstation fly --sim [SCENE]`): a window with the 3-D view, panels
+//! and plots, flown with a gamepad or the keyboard, over a control loop that runs the simulator
+//! and the assist at 100 Hz on its own thread.
+//!
+//! - `control`: the real-time loop and its messages; `flight`: take-off, landing, emergency;
+//!   `period`: its timing statistics.
+//! - `input`: devices, stick shaping, the stale/disconnect gate, hold-to-confirm.
+//! - `ui`: panels, plots, instruments, the 3-D view's settings and camera.
+//! - `window`: winit, wgpu and egui glue.
+
+pub mod control;
+pub mod flight;
+mod fonts;
+pub mod input;
+pub mod period;
+pub mod ui;
+pub mod window;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use assist::AssistConfig;
+use link::scene::{OperatorEntry, Scene};
+use link::sim::operator::ScriptedOperator;
+use link::Simulator;
+use nalgebra::Point3;
+use serde::Serialize;
+
+use control::ControlLoop;
+use flight::Flight;
+use input::pilot::PilotLimits;
+use input::Pilot;
+use period::PeriodSummary;
+
+/// What `fly` was asked to do.
+#[derive(Debug, Clone)]
+pub struct ConsoleOptions {
+    /// The scene flown.
+    pub scene: Scene,
+    /// Its assist settings.
+    pub assist: AssistConfig,
+    /// A stick script to fly instead of the pilot (take-off is automatic then).
+    pub script: Option<Vec<OperatorEntry>>,
+    /// Close after this many seconds.
+    pub exit_after_s: Option<f64>,
+    /// Save the last frame here.
+    pub screenshot: Option<PathBuf>,
+    /// Window size in pixels.
+    pub width: u32,
+    /// Window height.
+    pub height: u32,
+}
+
+/// Printed as JSON on stdout when the console closes.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ExitReport {
+    /// Frames drawn.
+    pub frames: u64,
+    /// Mean frame rate.
+    pub fps: f64,
+    /// Where the screenshot went.
+    pub screenshot: Option<String>,
+    /// Start position.
+    pub start_m: [f64; 3],
+    /// Final position.
+    pub final_m: [f64; 3],
+    /// Straight-line distance from start to end.
+    pub moved_m: f64,
+    /// Path length flown.
+    pub path_m: f64,
+    /// Control-loop timing.
+    pub period: PeriodSummary,
+}
+
+/// Where a landed vehicle's centre rests for a scene (on the ground below its start).
+fn landed_start(scene: &Scene) -> Scene {
+    let mut landed = scene.clone();
+    landed.vehicle.start[2] = scene.vehicle.radius_m;
+    landed
+}
+
+/// Opens the console and runs it until the window closes; returns what it did.
+pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
+    let scene = &options.scene;
+    let takeoff_z = scene.vehicle.start[2];
+    let landed = landed_start(scene);
+    let sim = Simulator::new(&landed);
+    let epoch = Instant::now();
+    let assist = assist::build_avoidance(options.assist.clone()).context("[assist]")?;
+    let control = ControlLoop {
+        link: Box::new(sim),
+        assist,
+        radius_m: scene.vehicle.radius_m,
+        flight: Flight::landed(scene.vehicle.radius_m, takeoff_z),
+        script: options.script.as_ref().map(|s| ScriptedOperator::new(s, scene.vehicle.max_speed_mps)),
+        epoch,
+    };
+    let scripted = options.script.is_some();
+    let (to_control, inbox) = std::sync::mpsc::sync_channel(64);
+    let (outbox, telemetry) = std::sync::mpsc::sync_channel(8);
+    let handle = std::thread::Builder::new()
+        .name("control".into())
+        .spawn(move || control.run(inbox, outbox))
+        .context("starting the control thread")?;
+    if scripted {
+        let _ = to_control.send(control::ToControl::Request(flight::Request::Takeoff));
+    }
+    let limits =
+        PilotLimits { max_speed_mps: scene.vehicle.max_speed_mps, max_climb_mps: 1.0, max_yaw_rate_rps: 90f64.to_radians() };
+    let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch);
+    let ran = window::run(&mut app);
+    let _ = to_control.send(control::ToControl::Quit);
+    let finished = handle.join().map_err(|_| anyhow::anyhow!("the control thread panicked"))?;
+    ran?;
+    if let Some(e) = app.error.take() {
+        return Err(e);
+    }
+    let mut report = app.report.take().unwrap_or_default();
+    let p = |p: Point3<f64>| [p.x, p.y, p.z];
+    report.start_m = p(finished.start_m);
+    report.final_m = p(finished.state.position_m);
+    report.moved_m = (finished.state.position_m - finished.start_m).norm();
+    report.path_m = finished.path_m;
+    report.period = finished.period;
+    Ok(report)
+}

@@ -1,0 +1,99 @@
+//! Control-loop timing: a histogram of the measured periods (start to start), so the p50 and
+//! p99 the console shows cost nothing to keep for a flight of any length.
+
+/// Width of one histogram bin.
+const BIN_S: f64 = 1e-5;
+/// Bins: up to 50 ms; longer periods land in the last one.
+const BINS: usize = 5000;
+
+/// The histogram.
+#[derive(Debug, Clone)]
+pub struct PeriodStats {
+    bins: Vec<u32>,
+    count: u64,
+    max_s: f64,
+    overruns: u64,
+}
+
+/// A summary for display and the exit report.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct PeriodSummary {
+    /// Periods measured.
+    pub cycles: u64,
+    /// Median period, milliseconds.
+    pub p50_ms: f64,
+    /// 99th percentile, milliseconds.
+    pub p99_ms: f64,
+    /// Longest, milliseconds.
+    pub max_ms: f64,
+    /// Cycles that started late by more than a period.
+    pub overruns: u64,
+}
+
+impl Default for PeriodStats {
+    fn default() -> Self {
+        Self { bins: vec![0; BINS], count: 0, max_s: 0.0, overruns: 0 }
+    }
+}
+
+impl PeriodStats {
+    /// Records one period.
+    pub fn record(&mut self, period_s: f64) {
+        let bin = ((period_s / BIN_S) as usize).min(BINS - 1);
+        self.bins[bin] += 1;
+        self.count += 1;
+        self.max_s = self.max_s.max(period_s);
+    }
+
+    /// Counts a cycle that missed its slot.
+    pub fn overrun(&mut self) {
+        self.overruns += 1;
+    }
+
+    fn percentile_s(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return f64::NAN;
+        }
+        let rank = ((self.count as f64 * q).ceil() as u64).max(1);
+        let mut seen = 0u64;
+        for (i, n) in self.bins.iter().enumerate() {
+            seen += u64::from(*n);
+            if seen >= rank {
+                return (i as f64 + 0.5) * BIN_S;
+            }
+        }
+        self.max_s
+    }
+
+    /// p50, p99 and the rest.
+    pub fn summary(&self) -> PeriodSummary {
+        PeriodSummary {
+            cycles: self.count,
+            p50_ms: self.percentile_s(0.5) * 1e3,
+            p99_ms: self.percentile_s(0.99) * 1e3,
+            max_ms: self.max_s * 1e3,
+            overruns: self.overruns,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_a_known_distribution() {
+        let mut s = PeriodStats::default();
+        for i in 0..1000 {
+            s.record(if i < 990 { 0.010 } else { 0.012 + i as f64 * 1e-6 });
+        }
+        let m = s.summary();
+        assert_eq!(m.cycles, 1000);
+        assert!((m.p50_ms - 10.005).abs() < 0.01, "{m:?}");
+        assert!((m.p99_ms - 10.005).abs() < 0.01, "990 of 1000 at 10 ms: {m:?}");
+        assert!((m.max_ms - 12.999).abs() < 1e-9);
+        s.record(1.0);
+        assert!((s.summary().max_ms - 1000.0).abs() < 1e-9, "long periods saturate the bins, not the max");
+        assert!(PeriodStats::default().summary().p50_ms.is_nan());
+    }
+}

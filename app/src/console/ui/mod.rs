@@ -1,0 +1,181 @@
+//! The console's window contents: a status bar on top, a banner when the stick is not
+//! flying, the flight controls and panels on the right, plots along the bottom and the 3-D view
+//! in the middle. [`ConsoleUi`] holds what the UI remembers; it draws one egui frame at a time
+//! and says what the 3-D view should show and what to send to the control loop.
+
+pub mod history;
+pub mod instruments;
+pub mod panels;
+pub mod plot;
+pub mod viewport;
+
+use std::collections::HashSet;
+
+use assist::AssistConfig;
+use egui::{Color32, RichText, Ui};
+use render::scene::Voxel;
+
+use crate::console::control::{Telemetry, ToControl};
+use crate::console::flight::{Phase, Request};
+use crate::console::input::gate::GateState;
+use crate::console::input::{Pilot, PilotFrame};
+use history::{History, PlotSample};
+use viewport::{Orbit, ViewSettings};
+
+/// Edge of the accumulated map's cells (a stand-in until the occupancy octree lands).
+pub const MAP_CELL_M: f64 = 0.2;
+
+/// Everything the UI keeps between frames.
+pub struct ConsoleUi {
+    /// Latest telemetry.
+    pub telemetry: Option<Telemetry>,
+    /// Plots, path, recent scans.
+    pub history: History,
+    /// Accumulated map cells.
+    pub map_cells: HashSet<[i32; 3]>,
+    /// The same as voxels, rebuilt when cells are added.
+    pub map_voxels: Vec<Voxel>,
+    /// View settings.
+    pub view: ViewSettings,
+    /// Orbit camera.
+    pub orbit: Orbit,
+    /// The assist settings being edited.
+    pub config: AssistConfig,
+    /// Assist on.
+    pub assist_enabled: bool,
+    /// The on-screen take-off and landing buttons are held.
+    pub screen_holds: [bool; 2],
+    /// Frames per second, smoothed.
+    pub fps: f64,
+}
+
+impl ConsoleUi {
+    /// A UI for an assist configured as `config`.
+    pub fn new(config: AssistConfig) -> Self {
+        Self {
+            telemetry: None,
+            history: History::default(),
+            map_cells: HashSet::new(),
+            map_voxels: Vec::new(),
+            view: ViewSettings::default(),
+            orbit: Orbit::default(),
+            config,
+            assist_enabled: true,
+            screen_holds: [false; 2],
+            fps: 0.0,
+        }
+    }
+
+    /// Takes one telemetry message into the history.
+    pub fn absorb(&mut self, t: Telemetry) {
+        let s = &t.state;
+        self.history.push(PlotSample {
+            time_s: s.time_s,
+            command_mps: t.command_mps,
+            reference_mps: t.reference_mps,
+            velocity_mps: s.velocity_mps,
+        });
+        self.history.visit(s.position_m);
+        if let Some(scan) = &t.scan {
+            let before = self.map_cells.len();
+            self.map_cells.extend(scan.iter().map(|p| -> [i32; 3] { p.coords.map(|c| (c / MAP_CELL_M).floor() as i32).into() }));
+            if self.map_cells.len() != before {
+                self.rebuild_map();
+            }
+            self.history.scan(s.time_s, scan.clone(), self.view.decay_s);
+        } else {
+            self.history.forget(s.time_s, self.view.decay_s);
+        }
+        self.telemetry = Some(t);
+    }
+
+    fn rebuild_map(&mut self) {
+        let size = MAP_CELL_M as f32;
+        self.map_voxels = self
+            .map_cells
+            .iter()
+            .map(|k| Voxel { center: k.map(|i| (i as f32 + 0.5) * size), size_m: size })
+            .collect();
+    }
+
+    /// Forgets the map.
+    pub fn clear_map(&mut self) {
+        self.map_cells.clear();
+        self.map_voxels.clear();
+    }
+
+    /// The side and bottom panels and the banner; returns the messages for the control loop.
+    /// The caller draws the 3-D view in what is left.
+    pub fn panels(&mut self, ui: &mut Ui, pilot: &mut Pilot, frame: &PilotFrame, now_s: f64) -> Vec<ToControl> {
+        let mut out = Vec::new();
+        let Some(t) = self.telemetry.clone() else {
+            ui.label("waiting for the control loop...");
+            return out;
+        };
+        egui::Panel::top("status").show(ui, |ui| panels::status_bar(ui, &t, frame, pilot.scale(), self.fps));
+        egui::Panel::right("side").default_size(330.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                self.flight_controls(ui, &t, pilot, now_s, &mut out);
+                ui.separator();
+                instruments::show(ui, &t.state);
+                egui::CollapsingHeader::new("Assist").default_open(true).show(ui, |ui| {
+                    let was = self.assist_enabled;
+                    if let Some(config) = panels::assist_panel(ui, &t, &mut self.config, &mut self.assist_enabled) {
+                        out.push(ToControl::Config(Box::new(config)));
+                    }
+                    if was != self.assist_enabled {
+                        out.push(ToControl::AssistEnabled(self.assist_enabled));
+                    }
+                });
+                egui::CollapsingHeader::new("View").show(ui, |ui| {
+                    if panels::view_panel(ui, &mut self.view) {
+                        self.clear_map();
+                    }
+                });
+                egui::CollapsingHeader::new("Input").show(ui, |ui| panels::input_panel(ui, pilot, frame));
+            });
+        });
+        egui::Panel::bottom("plots").default_size(240.0).show(ui, |ui| {
+            panels::plots(ui, &self.history, t.state.time_s);
+        });
+        if let Some(banner) = banner(&t) {
+            egui::Panel::top("banner").show(ui, |ui| {
+                ui.label(RichText::new(banner).strong().size(18.0).color(Color32::from_rgb(240, 170, 30)));
+            });
+        }
+        out
+    }
+
+    fn flight_controls(&mut self, ui: &mut Ui, t: &Telemetry, pilot: &Pilot, now_s: f64, out: &mut Vec<ToControl>) {
+        let [takeoff, land, emergency] = pilot.hold_progress(now_s);
+        ui.horizontal(|ui| {
+            let hold = |ui: &mut Ui, label: &str, progress: f32| {
+                let text = if progress > 0.0 { format!("{label} {:.0}%", progress * 100.0) } else { label.to_owned() };
+                ui.add(egui::Button::new(text).min_size(egui::vec2(120.0, 28.0))).is_pointer_button_down_on()
+            };
+            self.screen_holds[0] = hold(ui, "Hold: take off", takeoff);
+            self.screen_holds[1] = hold(ui, "Hold: land", land);
+        });
+        let stop = egui::Button::new(RichText::new("EMERGENCY STOP").strong().color(Color32::WHITE))
+            .fill(Color32::from_rgb(190, 20, 20))
+            .min_size(egui::vec2(248.0, 30.0));
+        if ui.add(stop).clicked() {
+            out.push(ToControl::Request(Request::Emergency));
+        }
+        if emergency > 0.0 {
+            ui.label(format!("emergency hold {:.0}%", emergency * 100.0));
+        }
+        ui.label(RichText::new(format!("state: {}", t.phase.label())).strong());
+    }
+}
+
+/// The banner line, if the pilot needs telling something.
+pub fn banner(t: &Telemetry) -> Option<String> {
+    if t.phase == Phase::Emergency {
+        return Some("EMERGENCY STOP: motors off".into());
+    }
+    match t.gate {
+        GateState::Closed(why) if !t.scripted && matches!(t.phase, Phase::Flying) => Some(why.banner().into()),
+        _ => None,
+    }
+}

@@ -1,0 +1,199 @@
+//! The console's panels: the status bar, the assist panel (every SEPF parameter live, with the
+//! nearest obstacle, time to contact and point counts), the plots, the view panel and the input
+//! settings (raw beside processed sticks).
+
+use assist::{AssistConfig, AssistMode, Combine, Directions};
+use egui::{Color32, RichText, Ui};
+
+use super::history::History;
+use super::plot::{self, Series};
+use super::viewport::{CameraKind, ColorMode, ViewSettings};
+use crate::console::control::Telemetry;
+use crate::console::flight::Phase;
+use crate::console::input::gate::GateState;
+use crate::console::input::PilotFrame;
+
+/// The status bar's line.
+pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fps: f64) {
+    ui.horizontal_wrapped(|ui| {
+        ui.label(RichText::new(format!("link: {}", t.link)).strong());
+        ui.separator();
+        let phase = RichText::new(t.phase.label()).strong();
+        ui.label(if t.phase == Phase::Emergency { phase.color(Color32::RED) } else { phase });
+        ui.separator();
+        ui.label("battery: simulated, full");
+        ui.separator();
+        let input = if t.scripted {
+            "script".to_owned()
+        } else {
+            let state = match t.gate {
+                GateState::Open => "live",
+                GateState::Closed(_) => "held",
+            };
+            format!("{} ({state}, speed x{scale:.2})", pilot.sample.device)
+        };
+        ui.label(format!("input: {input}"));
+        ui.separator();
+        let assist = match (t.assist_enabled, t.intervention > 0.01) {
+            (false, _) => RichText::new("assist OFF").color(Color32::from_rgb(230, 150, 40)),
+            (true, true) => RichText::new(format!("assist on, intervening {:.0}%", t.intervention * 100.0))
+                .color(Color32::from_rgb(90, 200, 90)),
+            (true, false) => RichText::new("assist on"),
+        };
+        ui.label(assist);
+        ui.separator();
+        ui.label(format!("{fps:.0} fps"));
+        ui.separator();
+        ui.label(format!("loop p50 {:.2} ms, p99 {:.2} ms", t.period.p50_ms, t.period.p99_ms));
+    });
+}
+
+fn slider(ui: &mut Ui, label: &str, value: &mut f64, range: std::ops::RangeInclusive<f64>, unit: &str) -> bool {
+    ui.add(egui::Slider::new(value, range).text(label).suffix(unit)).changed()
+}
+
+/// The assist panel; returns the edited configuration when something changed.
+pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabled: &mut bool) -> Option<AssistConfig> {
+    let mut changed = false;
+    ui.checkbox(enabled, "assist on (Y / G)");
+    egui::ComboBox::from_label("mode").selected_text(config.mode.name()).show_ui(ui, |ui| {
+        for m in [AssistMode::SepfGuard, AssistMode::Sepf, AssistMode::None, AssistMode::Px4Cp, AssistMode::Cbf] {
+            changed |= ui.selectable_value(&mut config.mode, m, m.name()).changed();
+        }
+    });
+    changed |= slider(ui, "safety distance d_s", &mut config.safety_distance_m, 0.05..=1.5, " m");
+    changed |= slider(ui, "deceleration a_max", &mut config.max_decel_mps2, 0.2..=5.0, " m/s²");
+    changed |= slider(ui, "outer width b_fo", &mut config.outer_width_m, 0.7..=4.0, " m");
+    changed |= slider(ui, "outer height c_fo", &mut config.outer_height_m, 0.7..=4.0, " m");
+    let mut inner_w = config.inner_width();
+    if slider(ui, "inner width b_fi", &mut inner_w, 0.36..=3.9, " m") {
+        config.inner_width_m = Some(inner_w);
+        changed = true;
+    }
+    let mut inner_h = config.inner_height();
+    if slider(ui, "inner height c_fi", &mut inner_h, 0.36..=3.9, " m") {
+        config.inner_height_m = Some(inner_h);
+        changed = true;
+    }
+    changed |= slider(ui, "front exponent n_f", &mut config.front_exponent, 2.0..=8.0, "");
+    changed |= slider(ui, "back exponent n_b", &mut config.back_exponent, 2.0..=8.0, "");
+    changed |= slider(ui, "moving mu", &mut config.moving_mu, 0.1..=5.0, "");
+    changed |= slider(ui, "guard reaction time", &mut config.guard_delay_s, 0.0..=1.0, " s");
+    egui::ComboBox::from_label("combination").selected_text(format!("{:?}", config.combine)).show_ui(ui, |ui| {
+        for c in [Combine::MaxMin, Combine::Sum, Combine::Mean] {
+            changed |= ui.selectable_value(&mut config.combine, c, format!("{c:?}")).changed();
+        }
+    });
+    egui::ComboBox::from_label("directions").selected_text(format!("{:?}", config.directions)).show_ui(ui, |ui| {
+        for d in [Directions::Both, Directions::Command, Directions::Motion] {
+            changed |= ui.selectable_value(&mut config.directions, d, format!("{d:?}")).changed();
+        }
+    });
+    if let Some(e) = &t.config_error {
+        ui.colored_label(Color32::RED, e);
+    }
+    ui.separator();
+    match t.nearest {
+        Some(n) => {
+            ui.label(format!("nearest obstacle: {:.2} m", n.distance_m));
+            ui.label(match n.time_to_contact_s {
+                Some(ttc) => format!("time to contact: {ttc:.1} s"),
+                None => "time to contact: not closing".to_owned(),
+            });
+        }
+        None => {
+            ui.label("nearest obstacle: nothing sensed");
+        }
+    }
+    ui.label(format!(
+        "points: {} active, {} inside, {} skipped; guard constraints {}",
+        t.output.active_points, t.output.inner_points, t.output.skipped_points, t.output.brake_constraints
+    ));
+    ui.label(format!("assist step {:.0} µs", t.step_us));
+    changed.then(|| config.clone())
+}
+
+/// `V_in`, `V_ref` and `v_r` per axis over the plot window.
+pub fn plots(ui: &mut Ui, history: &History, now_s: f64) {
+    let axis = |i: usize, name: &str, ui: &mut Ui| {
+        let series = [
+            ("V_in", Color32::from_rgb(230, 60, 60), 0),
+            ("V_ref", Color32::from_rgb(60, 200, 80), 1),
+            ("v_r", Color32::from_rgb(80, 130, 255), 2),
+        ]
+        .map(|(name, color, which)| Series {
+            name,
+            color,
+            points: history
+                .samples
+                .iter()
+                .map(|s| {
+                    let v = [s.command_mps, s.reference_mps, s.velocity_mps][which];
+                    [s.time_s, v[i]]
+                })
+                .collect(),
+        });
+        plot::show(ui, name, &series, now_s, super::history::PLOT_WINDOW_S, 70.0);
+    };
+    axis(0, "x (m/s)", ui);
+    axis(1, "y (m/s)", ui);
+    axis(2, "z (m/s)", ui);
+}
+
+/// The view panel; returns true when "clear map" was pressed.
+pub fn view_panel(ui: &mut Ui, v: &mut ViewSettings) -> bool {
+    ui.add(egui::Slider::new(&mut v.point_size_px, 1.0..=10.0).text("point size").suffix(" px"));
+    egui::ComboBox::from_label("colour").selected_text(format!("{:?}", v.color_mode)).show_ui(ui, |ui| {
+        for c in [ColorMode::Height, ColorMode::Age, ColorMode::Flat] {
+            ui.selectable_value(&mut v.color_mode, c, format!("{c:?}"));
+        }
+    });
+    ui.add(egui::Slider::new(&mut v.decay_s, 0.1..=10.0).text("decay").suffix(" s"));
+    ui.checkbox(&mut v.show_map, "map");
+    ui.checkbox(&mut v.show_shells, "shells");
+    ui.checkbox(&mut v.show_arrows, "arrows (V_in red, v_r blue, V_ref green)");
+    ui.checkbox(&mut v.show_path, "path");
+    ui.checkbox(&mut v.show_obstacles, "obstacles");
+    egui::ComboBox::from_label("camera").selected_text(format!("{:?}", v.camera)).show_ui(ui, |ui| {
+        for c in [CameraKind::Orbit, CameraKind::Follow, CameraKind::Top, CameraKind::FirstPerson] {
+            ui.selectable_value(&mut v.camera, c, format!("{c:?}"));
+        }
+    });
+    ui.label("orbit: drag to turn, right- or shift-drag to pan, scroll to zoom");
+    ui.button("clear map").clicked()
+}
+
+/// Deadzone and expo, with raw and processed stick values side by side.
+pub fn input_panel(ui: &mut Ui, pilot: &mut crate::console::input::Pilot, frame: &PilotFrame) {
+    let s = &mut pilot.shaping;
+    ui.add(egui::Slider::new(&mut s.fly.deadzone, 0.0..=0.5).text("fly stick deadzone"));
+    ui.add(egui::Slider::new(&mut s.fly.expo, 0.0..=1.0).text("fly stick expo"));
+    ui.add(egui::Slider::new(&mut s.climb_yaw.deadzone, 0.0..=0.5).text("climb/yaw deadzone"));
+    ui.add(egui::Slider::new(&mut s.climb_yaw.expo, 0.0..=1.0).text("climb/yaw expo"));
+    let raw = frame.sample.sticks;
+    let shaped = frame.shaped;
+    egui::Grid::new("sticks").num_columns(3).striped(true).show(ui, |ui| {
+        ui.label("");
+        ui.label("raw");
+        ui.label("processed");
+        ui.end_row();
+        for (name, r, p) in [
+            ("forward (right y)", raw.right_y, shaped.forward),
+            ("left (-right x)", -raw.right_x, shaped.left),
+            ("climb (left y)", raw.left_y, shaped.climb),
+            ("yaw (-left x)", -raw.left_x, shaped.yaw),
+        ] {
+            ui.label(name);
+            ui.monospace(format!("{r:+.3}"));
+            ui.monospace(format!("{p:+.3}"));
+            ui.end_row();
+        }
+    });
+    ui.label(format!("speed scale x{:.2} (LB/RB, -/=)", pilot.scale()));
+    ui.collapsing("controls", |ui| {
+        ui.label("Xbox (mode 2): right stick fly, left stick climb/yaw, hold A take off, hold B land,");
+        ui.label("Y assist on/off, hold Start emergency stop, LB/RB speed scale.");
+        ui.label("Keyboard: W/S A/D or arrows fly, Space/Shift climb, Q/E yaw, hold T take off,");
+        ui.label("hold L land, G assist, hold X emergency stop, -/= speed scale.");
+    });
+}

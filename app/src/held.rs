@@ -1,0 +1,93 @@
+//! The newest scan, held in the world frame between deliveries so every control cycle can
+//! give the assist points relative to where the vehicle is now: each return moves to the world
+//! with the pose it was captured at, then is carried forward by its known velocity for the
+//! scan's age (static points stay put).
+
+use assist::ObstaclePoint;
+use link::{Scan, VehicleState};
+use nalgebra::{Point3, Vector3};
+
+/// A sensor point in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldPoint {
+    /// Where it was at capture.
+    pub position_m: Point3<f64>,
+    /// The surface's velocity (zero when static).
+    pub velocity_mps: Vector3<f64>,
+    /// The obstacle it belongs to, `None` for the ground.
+    pub object_id: Option<u32>,
+}
+
+/// The newest scan's points and when it was captured.
+#[derive(Debug, Clone, Default)]
+pub struct HeldScan {
+    points: Vec<WorldPoint>,
+    capture_time_s: f64,
+}
+
+impl HeldScan {
+    /// Replaces the held points with a new scan's.
+    pub fn replace(&mut self, scan: &Scan) {
+        self.points.clear();
+        self.points.extend(scan.points.iter().map(|p| WorldPoint {
+            position_m: scan.world_point(p),
+            velocity_mps: p.velocity_world_mps,
+            object_id: p.object_id,
+        }));
+        self.capture_time_s = scan.capture_time_s;
+    }
+
+    /// The held points as they were captured.
+    pub fn points(&self) -> &[WorldPoint] {
+        &self.points
+    }
+
+    /// The points relative to the vehicle in `state`, carried forward to its time, into `out`
+    /// (cleared first).
+    pub fn offsets_into(&self, state: &VehicleState, out: &mut Vec<ObstaclePoint>) {
+        let age_s = state.time_s - self.capture_time_s;
+        out.clear();
+        out.extend(self.points.iter().map(|p| ObstaclePoint {
+            offset_m: (p.position_m + p.velocity_mps * age_s) - state.position_m,
+            velocity_mps: Some(p.velocity_mps),
+            object_id: p.object_id,
+        }));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use link::ScanPoint;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn points_go_to_the_world_and_moving_ones_are_carried_forward() {
+        let scan = Scan {
+            capture_time_s: 1.0,
+            world_from_body_position_m: Point3::new(1.0, 0.0, 1.0),
+            world_from_body_rotation: UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            points: vec![
+                ScanPoint { position_body_m: Vector3::new(2.0, 0.0, 0.0), velocity_world_mps: Vector3::zeros(), object_id: Some(0) },
+                ScanPoint {
+                    position_body_m: Vector3::new(2.0, 0.0, 0.0),
+                    velocity_world_mps: Vector3::new(1.0, 0.0, 0.0),
+                    object_id: Some(1),
+                },
+            ],
+        };
+        let mut held = HeldScan::default();
+        held.replace(&scan);
+        assert!((held.points()[0].position_m - Point3::new(1.0, 2.0, 1.0)).norm() < 1e-12);
+        let state = VehicleState {
+            time_s: 1.5,
+            position_m: Point3::new(1.0, 1.0, 1.0),
+            attitude: UnitQuaternion::identity(),
+            velocity_mps: Vector3::zeros(),
+        };
+        let mut out = Vec::new();
+        held.offsets_into(&state, &mut out);
+        assert!((out[0].offset_m - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
+        assert!((out[1].offset_m - Vector3::new(0.5, 1.0, 0.0)).norm() < 1e-12, "{}", out[1].offset_m);
+    }
+}

@@ -1,0 +1,61 @@
+//! The real console window under a virtual X server: `fly --sim --script --exit-after
+//! --screenshot` must exit 0, save a picture that is not blank, and have moved the vehicle.
+//! Uses `$DISPLAY` when there is one, else `xvfb-run` (installed by `.ci/setup`).
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+use std::process::Command;
+
+fn asset(path: &str) -> String {
+    format!("{}/../assets/{path}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn the_console_flies_a_script_and_saves_its_last_frame() {
+    let out_dir = std::env::temp_dir().join(format!("groundstation-console-{}", std::process::id()));
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let shot = out_dir.join("console.png");
+    let bin = env!("CARGO_BIN_EXE_groundstation");
+    let args = [
+        "fly",
+        "--sim",
+        &asset("scenes/playground.toml"),
+        "--script",
+        &asset("scripts/playground-tour.toml"),
+        "--exit-after",
+        "8",
+        "--screenshot",
+        shot.to_str().unwrap(),
+        "--width",
+        "1200",
+        "--height",
+        "800",
+    ];
+    let mut command = if std::env::var_os("DISPLAY").is_some() {
+        Command::new(bin)
+    } else {
+        let mut c = Command::new("xvfb-run");
+        c.args(["-a", "-s", "-screen 0 1280x900x24", bin]);
+        c
+    };
+    let out = command.args(args).output().expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {stderr}"));
+    assert!(report["frames"].as_u64().unwrap() > 5, "{report}");
+    assert!(report["moved_m"].as_f64().unwrap() > 1.0, "the vehicle moved: {report}");
+    assert!(report["period"]["p50_ms"].as_f64().unwrap() < 11.0, "{report}");
+
+    let image = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(image.dimensions(), (1200, 800));
+    // Not blank: many distinct colours and no single colour over 60 % of the picture.
+    let mut counts = std::collections::HashMap::new();
+    for p in image.pixels() {
+        *counts.entry(p.0).or_insert(0usize) += 1;
+    }
+    let total = (image.width() * image.height()) as usize;
+    let most = counts.values().copied().max().unwrap();
+    assert!(counts.len() > 200, "{} colours", counts.len());
+    assert!(most * 10 < total * 6, "one colour covers {most} of {total} pixels");
+    println!("screenshot: {} ({report})", shot.display());
+}
