@@ -68,7 +68,11 @@ mod tests {
             world_from_body_position_m: Point3::new(1.0, 0.0, 1.0),
             world_from_body_rotation: UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2),
             points: vec![
-                ScanPoint { position_body_m: Vector3::new(2.0, 0.0, 0.0), velocity_world_mps: Vector3::zeros(), object_id: Some(0) },
+                ScanPoint {
+                    position_body_m: Vector3::new(2.0, 0.0, 0.0),
+                    velocity_world_mps: Vector3::zeros(),
+                    object_id: Some(0),
+                },
                 ScanPoint {
                     position_body_m: Vector3::new(2.0, 0.0, 0.0),
                     velocity_world_mps: Vector3::new(1.0, 0.0, 0.0),

@@ -45,7 +45,7 @@ pub fn read_texture(
     height: u32,
 ) -> Result<image::RgbaImage, RenderError> {
     let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
-        let mut pixels = Vec::with_capacity((width * height * 4) as usize);
+    let mut pixels = Vec::with_capacity((width * height * 4) as usize);
     let row = width * 4;
     let padded = row.div_ceil(ROW_ALIGN) * ROW_ALIGN;
     let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {

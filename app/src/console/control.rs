@@ -314,10 +314,8 @@ mod tests {
 
     #[test]
     fn nearest_gap_and_time_to_contact() {
-        let points = [
-            ObstaclePoint::fixed(Vector3::new(3.0, 0.0, 0.0)),
-            ObstaclePoint::fixed(Vector3::new(0.0, 2.0, 0.0)),
-        ];
+        let points =
+            [ObstaclePoint::fixed(Vector3::new(3.0, 0.0, 0.0)), ObstaclePoint::fixed(Vector3::new(0.0, 2.0, 0.0))];
         let n = nearest(&points, &Vector3::new(0.0, 1.0, 0.0), 0.5).unwrap();
         assert!((n.distance_m - 1.5).abs() < 1e-12);
         assert!((n.time_to_contact_s.unwrap() - 1.5).abs() < 1e-12);

@@ -142,7 +142,10 @@ mod tests {
         assert_eq!(f.phase(), Phase::Flying);
         assert!(!f.request(Request::Takeoff));
         assert!(f.request(Request::Land));
-        assert_eq!(f.step(1.0, Vector3::new(1.0, 0.0, 0.0)), Demand::Direct(Vector3::new(0.0, 0.0, -LANDING_DESCENT_MPS)));
+        assert_eq!(
+            f.step(1.0, Vector3::new(1.0, 0.0, 0.0)),
+            Demand::Direct(Vector3::new(0.0, 0.0, -LANDING_DESCENT_MPS))
+        );
         assert_eq!(f.step(0.36, Vector3::zeros()), Demand::MotorsOff);
         assert_eq!(f.phase(), Phase::Landed);
     }

@@ -106,8 +106,11 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     if scripted {
         let _ = to_control.send(control::ToControl::Request(flight::Request::Takeoff));
     }
-    let limits =
-        PilotLimits { max_speed_mps: scene.vehicle.max_speed_mps, max_climb_mps: 1.0, max_yaw_rate_rps: 90f64.to_radians() };
+    let limits = PilotLimits {
+        max_speed_mps: scene.vehicle.max_speed_mps,
+        max_climb_mps: 1.0,
+        max_yaw_rate_rps: 90f64.to_radians(),
+    };
     let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch);
     let ran = window::run(&mut app);
     let _ = to_control.send(control::ToControl::Quit);

@@ -16,7 +16,7 @@ use link::scene::Scene;
 use link::sim::world::World;
 use render::{RenderContext, Renderer, Target};
 use winit::application::ApplicationHandler;
-use winit::event::{ElementState, MouseScrollDelta, WindowEvent};
+use winit::event::{ElementState, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::PhysicalKey;
 use winit::window::{Window, WindowId};
@@ -64,7 +64,6 @@ pub struct ConsoleApp {
     pub error: Option<anyhow::Error>,
     /// Set when the run ends normally.
     pub report: Option<ExitReport>,
-    drag_origin: Option<egui::Pos2>,
 }
 
 impl ConsoleApp {
@@ -95,7 +94,6 @@ impl ConsoleApp {
             frames: 0,
             error: None,
             report: None,
-            drag_origin: None,
         }
     }
 
@@ -182,13 +180,13 @@ impl ConsoleApp {
         let mut messages = Vec::new();
         let mut view_rect = egui::Rect::NOTHING;
         let view_id = gpu.view.as_ref().map(|v| v.id);
-        let full = self.egui_ctx.run_ui(raw_input, |ui| {
+        let mut full = self.egui_ctx.run_ui(raw_input, |ui| {
             messages = self.ui.panels(ui, &mut self.pilot, &pilot_frame, now_s);
             egui::CentralPanel::no_frame().show(ui, |ui| {
                 let rect = ui.available_rect_before_wrap();
                 view_rect = rect;
                 let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
-                orbit_input(ui, &response, &mut self.ui.orbit, &mut self.drag_origin);
+                orbit_input(ui, &response, &mut self.ui.orbit);
                 if let Some(id) = view_id {
                     let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
                     ui.painter().image(id, rect, uv, egui::Color32::WHITE);
@@ -206,9 +204,15 @@ impl ConsoleApp {
                 gpu.egui_renderer.update_texture(&gpu.ctx.device, &gpu.ctx.queue, *id, delta);
             }
         }
+        // Freed after this frame is drawn; the delta must be emptied before anything can fail.
+        let freed = std::mem::take(&mut full.textures_delta.free);
+        full.textures_delta.clear();
         let view_px = [(view_rect.width() * ppp).round() as u32, (view_rect.height() * ppp).round() as u32];
         draw_view(gpu, &self.options.scene, &self.world, &self.ui, view_px);
-        let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [gpu.config.width, gpu.config.height], pixels_per_point: ppp };
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [gpu.config.width, gpu.config.height],
+            pixels_per_point: ppp,
+        };
         present(gpu, &paint_jobs, &screen)?;
         if exiting {
             if let Some(path) = self.options.screenshot.clone() {
@@ -216,7 +220,7 @@ impl ConsoleApp {
                 image.save(&path).with_context(|| format!("writing the screenshot {}", path.display()))?;
             }
         }
-        for id in &full.textures_delta.free {
+        for id in &freed {
             gpu.egui_renderer.free_texture(id);
         }
         self.frames += 1;
@@ -242,12 +246,11 @@ impl ConsoleApp {
 }
 
 /// Mouse control of the orbit camera over the 3-D view.
-fn orbit_input(ui: &egui::Ui, response: &egui::Response, orbit: &mut viewport::Orbit, origin: &mut Option<egui::Pos2>) {
+fn orbit_input(ui: &egui::Ui, response: &egui::Response, orbit: &mut viewport::Orbit) {
     if response.dragged() {
         let d = response.drag_delta();
         let pan = response.dragged_by(egui::PointerButton::Secondary) || ui.input(|i| i.modifiers.shift);
         orbit.drag(f64::from(d.x), f64::from(d.y), pan);
-        *origin = response.interact_pointer_pos();
     }
     if response.hovered() {
         let scroll = ui.input(|i| i.smooth_scroll_delta.y);
@@ -291,7 +294,12 @@ fn draw_view(gpu: &mut Gpu, scene: &Scene, world: &World, ui: &ConsoleUi, size: 
 }
 
 /// Paints egui into `view` (cleared first).
-fn paint_egui(gpu: &mut Gpu, view: &wgpu::TextureView, jobs: &[egui::ClippedPrimitive], screen: &egui_wgpu::ScreenDescriptor) {
+fn paint_egui(
+    gpu: &mut Gpu,
+    view: &wgpu::TextureView,
+    jobs: &[egui::ClippedPrimitive],
+    screen: &egui_wgpu::ScreenDescriptor,
+) {
     let mut encoder = gpu.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("egui") });
     let extra = gpu.egui_renderer.update_buffers(&gpu.ctx.device, &gpu.ctx.queue, &mut encoder, jobs, screen);
     {
@@ -385,7 +393,6 @@ impl ApplicationHandler for ConsoleApp {
                     gpu.surface.configure(&gpu.ctx.device, &gpu.config);
                 }
             }
-            WindowEvent::MouseWheel { delta: MouseScrollDelta::LineDelta(_, _), .. } => {}
             WindowEvent::RedrawRequested => {
                 if let Err(e) = self.frame(event_loop) {
                     self.error = Some(e);

@@ -78,7 +78,8 @@ impl ConsoleUi {
         self.history.visit(s.position_m);
         if let Some(scan) = &t.scan {
             let before = self.map_cells.len();
-            self.map_cells.extend(scan.iter().map(|p| -> [i32; 3] { p.coords.map(|c| (c / MAP_CELL_M).floor() as i32).into() }));
+            self.map_cells
+                .extend(scan.iter().map(|p| -> [i32; 3] { p.coords.map(|c| (c / MAP_CELL_M).floor() as i32).into() }));
             if self.map_cells.len() != before {
                 self.rebuild_map();
             }
@@ -91,11 +92,8 @@ impl ConsoleUi {
 
     fn rebuild_map(&mut self) {
         let size = MAP_CELL_M as f32;
-        self.map_voxels = self
-            .map_cells
-            .iter()
-            .map(|k| Voxel { center: k.map(|i| (i as f32 + 0.5) * size), size_m: size })
-            .collect();
+        self.map_voxels =
+            self.map_cells.iter().map(|k| Voxel { center: k.map(|i| (i as f32 + 0.5) * size), size_m: size }).collect();
     }
 
     /// Forgets the map.

@@ -144,7 +144,9 @@ pub fn scene_frame(
         time_s: time,
         point_coloring: match view.color_mode {
             ColorMode::Height => PointColoring::Height { z_min_m: 0.0, z_max_m: 3.0 },
-            ColorMode::Age => PointColoring::Age { color: [0.95, 0.85, 0.2, 1.0], decay_s: view.decay_s.max(0.05) as f32 },
+            ColorMode::Age => {
+                PointColoring::Age { color: [0.95, 0.85, 0.2, 1.0], decay_s: view.decay_s.max(0.05) as f32 }
+            }
             ColorMode::Flat => PointColoring::Flat([0.95, 0.85, 0.2, 1.0]),
         },
         point_size: PointSize::Pixels(view.point_size_px),
@@ -153,9 +155,9 @@ pub fn scene_frame(
         ..Default::default()
     };
     for (at, scan) in &history.scans {
-        frame.points.extend(
-            scan.iter().map(|p| Point { position: [p.x as f32, p.y as f32, p.z as f32], value: *at as f32 }),
-        );
+        frame
+            .points
+            .extend(scan.iter().map(|p| Point { position: [p.x as f32, p.y as f32, p.z as f32], value: *at as f32 }));
     }
     if view.show_obstacles {
         frame.solids = solids(scene, world, s.time_s);
