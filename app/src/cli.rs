@@ -26,6 +26,16 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Commands {
     /// Open the pilot console and fly (the internal simulator for now) with a gamepad or the keyboard.
+    ///
+    /// Xbox controller (mode 2): right stick forward/lateral, left stick climb/yaw, hold A take
+    /// off, hold B land, Y assist on/off, hold Start emergency stop, LB/RB speed scale.
+    ///
+    /// Keyboard (when no pad is connected): W/S A/D or the arrows fly, Space/Shift climb and
+    /// descend, Q/E yaw, hold T take off, hold L land, G assist on/off, hold X emergency stop,
+    /// -/= speed scale.
+    ///
+    /// The vehicle starts landed. With the controller gone or its input older than 200 ms the
+    /// console hovers and waits for centred sticks.
     Fly(FlyArgs),
     /// Fly a scene in the internal simulator.
     Sim(SimArgs),

@@ -12,9 +12,8 @@ fn asset(path: &str) -> String {
 
 #[test]
 fn the_console_flies_a_script_and_saves_its_last_frame() {
-    let out_dir = std::env::temp_dir().join(format!("groundstation-console-{}", std::process::id()));
-    std::fs::create_dir_all(&out_dir).unwrap();
-    let shot = out_dir.join("console.png");
+    // Kept under the target folder, so a CI run leaves the picture where it can be found.
+    let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-playground-tour.png");
     let bin = env!("CARGO_BIN_EXE_groundstation");
     let args = [
         "fly",

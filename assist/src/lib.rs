@@ -15,6 +15,7 @@
 //! - `guard`: our forbidden-region guard on the reference.
 //! - `prefilter`, `exact`: the four-wide evaluation of the static SEPFs.
 //! - [`naive`]: the formulas transcribed literally, the benchmark's baseline.
+//! - [`octree`]: the occupancy map, OctoMap's model and keys.
 
 mod assist;
 pub mod avoidance;
@@ -29,6 +30,7 @@ pub mod guard;
 mod input;
 mod moving;
 pub mod naive;
+pub mod octree;
 mod output;
 mod prefilter;
 pub mod px4cp;

@@ -77,7 +77,11 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     }
     changed |= slider(ui, "front exponent n_f", &mut config.front_exponent, 2.0..=8.0, "");
     changed |= slider(ui, "back exponent n_b", &mut config.back_exponent, 2.0..=8.0, "");
+    changed |= slider(ui, "inner margin", &mut config.inner_margin_m, 0.01..=1.0, " m");
     changed |= slider(ui, "moving mu", &mut config.moving_mu, 0.1..=5.0, "");
+    changed |= slider(ui, "moving threshold", &mut config.moving_threshold_mps, 0.0..=0.5, " m/s");
+    changed |= slider(ui, "command threshold", &mut config.command_threshold, 0.0..=0.5, "");
+    changed |= slider(ui, "motion threshold", &mut config.motion_threshold_mps, 0.0..=0.5, " m/s");
     changed |= slider(ui, "guard reaction time", &mut config.guard_delay_s, 0.0..=1.0, " s");
     egui::ComboBox::from_label("combination").selected_text(format!("{:?}", config.combine)).show_ui(ui, |ui| {
         for c in [Combine::MaxMin, Combine::Sum, Combine::Mean] {

@@ -1,0 +1,478 @@
+//! An occupancy octree with OctoMap's sensor model, keys and update rules
+//! (`spec/map-and-logs.md`), so the same scans give the same map voxel for voxel.
+//!
+//! - Log-odds per node in `f32`; a hit adds `+0.847`, a miss `-0.405`, clamped to
+//!   `[-2.0, +3.51]`; occupied at `l >= 0`. An inner node holds the maximum of its children.
+//! - Depth 16, keys of `key.rs`; a scan from origin `o` marks the voxels its rays cross free and
+//!   the end voxels occupied (`ray.rs`), each voxel once per scan, occupied winning; returns
+//!   beyond the maximum range only clear space up to it.
+//! - Eight leaf children with one value collapse into their parent (pruning); an update inside
+//!   a collapsed node expands it first, unless the update could not change it (already at the
+//!   clamp in that direction), as OctoMap does.
+//!
+//! Storage is an arena: nodes are 8 bytes (value and the index of their children's block of
+//! eight), blocks are reused after pruning. No pointers, no per-node allocation.
+
+pub mod key;
+pub mod ray;
+
+use std::collections::HashSet;
+use std::hash::{BuildHasherDefault, Hasher};
+
+pub use key::{KeyFrame, OcKey};
+
+/// Tree depth.
+pub const DEPTH: u32 = 16;
+const NONE: u32 = u32::MAX;
+
+/// The sensor model, OctoMap's defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OccupancyParams {
+    /// Voxel edge at the leaves.
+    pub resolution_m: f64,
+    /// Log-odds added by a hit (`logodds(0.7)`).
+    pub hit_log_odds: f32,
+    /// Log-odds added by a miss (`logodds(0.4)`).
+    pub miss_log_odds: f32,
+    /// Lower clamp (`logodds(0.1192)`).
+    pub clamp_min_log_odds: f32,
+    /// Upper clamp (`logodds(0.971)`).
+    pub clamp_max_log_odds: f32,
+    /// Occupied at or above this (`logodds(0.5)`).
+    pub occupied_log_odds: f32,
+    /// Returns farther than this clear space only up to it; `None` for no limit.
+    pub max_range_m: Option<f64>,
+}
+
+/// `ln(p / (1 - p))` in single precision, as OctoMap's `logodds`.
+pub fn log_odds(p: f64) -> f32 {
+    (p / (1.0 - p)).ln() as f32
+}
+
+impl OccupancyParams {
+    /// OctoMap's defaults at `resolution_m`.
+    pub fn new(resolution_m: f64) -> Self {
+        Self {
+            resolution_m,
+            hit_log_odds: log_odds(0.7),
+            miss_log_odds: log_odds(0.4),
+            clamp_min_log_odds: log_odds(0.1192),
+            clamp_max_log_odds: log_odds(0.971),
+            occupied_log_odds: 0.0,
+            max_range_m: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    log_odds: f32,
+    children: u32,
+}
+
+/// What one scan insertion did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct InsertStats {
+    /// Points used.
+    pub points: usize,
+    /// NaN or infinite points skipped.
+    pub non_finite: usize,
+    /// Points (or the origin) outside the key range, rejected.
+    pub out_of_range: usize,
+    /// Voxels updated free.
+    pub free_voxels: usize,
+    /// Voxels updated occupied.
+    pub occupied_voxels: usize,
+}
+
+/// A fast hasher for packed keys (a multiply and a shift): the key sets of one scan are the
+/// hot path, and SipHash would dominate it.
+#[derive(Default, Clone, Copy)]
+pub struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ u64::from(*b)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        let h = v.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        self.0 = h ^ (h >> 29);
+    }
+}
+
+/// A hash set of packed keys.
+pub type KeySet = HashSet<u64, BuildHasherDefault<KeyHasher>>;
+
+/// The occupancy octree.
+#[derive(Debug, Clone)]
+pub struct OccupancyOctree {
+    params: OccupancyParams,
+    frame: KeyFrame,
+    nodes: Vec<Node>,
+    /// Blocks of eight child node indices (`NONE` where a child does not exist).
+    blocks: Vec<[u32; 8]>,
+    free_blocks: Vec<u32>,
+    free_nodes: Vec<u32>,
+    root: u32,
+    scratch_ray: Vec<OcKey>,
+    scratch_free: KeySet,
+    scratch_occupied: KeySet,
+}
+
+impl OccupancyOctree {
+    /// An empty map.
+    pub fn new(params: OccupancyParams) -> Self {
+        Self {
+            frame: KeyFrame::new(params.resolution_m),
+            params,
+            nodes: Vec::new(),
+            blocks: Vec::new(),
+            free_blocks: Vec::new(),
+            free_nodes: Vec::new(),
+            root: NONE,
+            scratch_ray: Vec::new(),
+            scratch_free: KeySet::default(),
+            scratch_occupied: KeySet::default(),
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &OccupancyParams {
+        &self.params
+    }
+
+    /// Key conversions.
+    pub fn frame(&self) -> &KeyFrame {
+        &self.frame
+    }
+
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        self.nodes.clear();
+        self.blocks.clear();
+        self.free_blocks.clear();
+        self.free_nodes.clear();
+        self.root = NONE;
+    }
+
+    /// Nodes in the tree (inner and leaves, pruned ones counted once).
+    pub fn node_count(&self) -> usize {
+        self.nodes.len() - self.free_nodes.len()
+    }
+
+    /// Bytes held by the tree's storage.
+    pub fn memory_bytes(&self) -> usize {
+        self.nodes.capacity() * std::mem::size_of::<Node>()
+            + self.blocks.capacity() * std::mem::size_of::<[u32; 8]>()
+            + (self.free_blocks.capacity() + self.free_nodes.capacity()) * 4
+    }
+
+    fn new_node(&mut self, log_odds: f32) -> u32 {
+        let node = Node { log_odds, children: NONE };
+        match self.free_nodes.pop() {
+            Some(i) => {
+                self.nodes[i as usize] = node;
+                i
+            }
+            None => {
+                self.nodes.push(node);
+                (self.nodes.len() - 1) as u32
+            }
+        }
+    }
+
+    fn new_block(&mut self) -> u32 {
+        match self.free_blocks.pop() {
+            Some(b) => {
+                self.blocks[b as usize] = [NONE; 8];
+                b
+            }
+            None => {
+                self.blocks.push([NONE; 8]);
+                (self.blocks.len() - 1) as u32
+            }
+        }
+    }
+
+    /// The deepest existing node on the way to `key`: its value and depth.
+    pub fn search(&self, key: OcKey) -> Option<(f32, u32)> {
+        if self.root == NONE {
+            return None;
+        }
+        let mut node = self.root;
+        for depth in 0..DEPTH {
+            let block = self.nodes[node as usize].children;
+            if block == NONE {
+                return Some((self.nodes[node as usize].log_odds, depth));
+            }
+            let child = self.blocks[block as usize][key.child_index(DEPTH - 1 - depth)];
+            if child == NONE {
+                return None;
+            }
+            node = child;
+        }
+        Some((self.nodes[node as usize].log_odds, DEPTH))
+    }
+
+    /// Log-odds at a point, `None` where the map knows nothing.
+    pub fn log_odds_at(&self, p: [f32; 3]) -> Option<f32> {
+        self.search(self.frame.key(p)?).map(|(l, _)| l)
+    }
+
+    /// Whether a point lies in an occupied voxel (`None`: unknown or outside the key range).
+    pub fn is_occupied(&self, p: [f32; 3]) -> Option<bool> {
+        self.log_odds_at(p).map(|l| l >= self.params.occupied_log_odds)
+    }
+
+    /// One voxel's update by a hit or a miss.
+    pub fn update(&mut self, key: OcKey, hit: bool) {
+        let delta = if hit { self.params.hit_log_odds } else { self.params.miss_log_odds };
+        // No change can happen at the clamp: skip, and do not expand a pruned node for it.
+        if let Some((l, _)) = self.search(key) {
+            if (delta >= 0.0 && l >= self.params.clamp_max_log_odds)
+                || (delta <= 0.0 && l <= self.params.clamp_min_log_odds)
+            {
+                return;
+            }
+        }
+        let created = self.root == NONE;
+        if created {
+            self.root = self.new_node(0.0);
+        }
+        self.update_recursive(self.root, created, key, 0, delta);
+    }
+
+    fn update_recursive(&mut self, node: u32, just_created: bool, key: OcKey, depth: u32, delta: f32) {
+        if depth == DEPTH {
+            let n = &mut self.nodes[node as usize];
+            n.log_odds = (n.log_odds + delta).clamp(self.params.clamp_min_log_odds, self.params.clamp_max_log_odds);
+            return;
+        }
+        let pos = key.child_index(DEPTH - 1 - depth);
+        let mut block = self.nodes[node as usize].children;
+        let child_exists = block != NONE && self.blocks[block as usize][pos] != NONE;
+        let mut created = false;
+        if !child_exists {
+            if block == NONE && !just_created {
+                // A pruned node: its value stands for all eight children.
+                self.expand(node);
+            } else {
+                if block == NONE {
+                    block = self.new_block();
+                    self.nodes[node as usize].children = block;
+                }
+                let child = self.new_node(0.0);
+                self.blocks[block as usize][pos] = child;
+                created = true;
+            }
+        }
+        let block = self.nodes[node as usize].children;
+        let child = self.blocks[block as usize][pos];
+        self.update_recursive(child, created, key, depth + 1, delta);
+        if !self.prune(node) {
+            let max = self.blocks[block as usize]
+                .iter()
+                .filter(|&&c| c != NONE)
+                .map(|&c| self.nodes[c as usize].log_odds)
+                .fold(f32::NEG_INFINITY, f32::max);
+            self.nodes[node as usize].log_odds = max;
+        }
+    }
+
+    fn expand(&mut self, node: u32) {
+        let value = self.nodes[node as usize].log_odds;
+        let block = self.new_block();
+        for i in 0..8 {
+            let c = self.new_node(value);
+            self.blocks[block as usize][i] = c;
+        }
+        self.nodes[node as usize].children = block;
+    }
+
+    /// Collapses eight childless children of one value into `node`.
+    fn prune(&mut self, node: u32) -> bool {
+        let block = self.nodes[node as usize].children;
+        if block == NONE {
+            return false;
+        }
+        let children = self.blocks[block as usize];
+        let first = children[0];
+        if first == NONE {
+            return false;
+        }
+        let value = self.nodes[first as usize].log_odds;
+        let collapsible = children
+            .iter()
+            .all(|&c| c != NONE && self.nodes[c as usize].children == NONE && self.nodes[c as usize].log_odds == value);
+        if !collapsible {
+            return false;
+        }
+        self.free_nodes.extend_from_slice(&children);
+        self.free_blocks.push(block);
+        let n = &mut self.nodes[node as usize];
+        n.children = NONE;
+        n.log_odds = value;
+        true
+    }
+
+    /// Inserts one scan: `points` in the world frame seen from `origin`.
+    pub fn insert_scan(&mut self, origin: [f32; 3], points: &[[f32; 3]]) -> InsertStats {
+        let mut stats = InsertStats::default();
+        let mut free = std::mem::take(&mut self.scratch_free);
+        let mut occupied = std::mem::take(&mut self.scratch_occupied);
+        let mut ray = std::mem::take(&mut self.scratch_ray);
+        free.clear();
+        occupied.clear();
+        let max_range = self.params.max_range_m;
+        if origin.iter().all(|c| c.is_finite()) && self.frame.key(origin).is_some() {
+            for p in points {
+                if !p.iter().all(|c| c.is_finite()) {
+                    stats.non_finite += 1;
+                    continue;
+                }
+                let d = [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]];
+                let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                ray.clear();
+                let within = max_range.is_none_or(|r| f64::from(length) <= r);
+                let end = match max_range {
+                    // OctoMap: origin + normalised direction * maxrange, in single precision.
+                    Some(r) if !within => {
+                        let r = r as f32;
+                        [0, 1, 2].map(|i| origin[i] + d[i] / length * r)
+                    }
+                    _ => *p,
+                };
+                if !ray::ray_keys(&self.frame, origin, end, &mut ray) {
+                    stats.out_of_range += 1;
+                    continue;
+                }
+                free.extend(ray.iter().map(|k| k.packed()));
+                if within {
+                    if let Some(k) = self.frame.key(*p) {
+                        occupied.insert(k.packed());
+                    }
+                }
+                stats.points += 1;
+            }
+        } else {
+            stats.out_of_range += points.len();
+        }
+        for &k in &free {
+            if !occupied.contains(&k) {
+                self.update(OcKey::unpacked(k), false);
+                stats.free_voxels += 1;
+            }
+        }
+        for &k in &occupied {
+            self.update(OcKey::unpacked(k), true);
+            stats.occupied_voxels += 1;
+        }
+        self.scratch_free = free;
+        self.scratch_occupied = occupied;
+        self.scratch_ray = ray;
+        stats
+    }
+
+    /// Every leaf (pruned nodes as one leaf of their depth): key of its first voxel, depth and
+    /// log-odds, depth-first in child order.
+    pub fn leaves(&self) -> Vec<(OcKey, u32, f32)> {
+        let mut out = Vec::new();
+        if self.root != NONE {
+            self.collect(self.root, [0, 0, 0], 0, &mut out);
+        }
+        out
+    }
+
+    fn collect(&self, node: u32, key: [u16; 3], depth: u32, out: &mut Vec<(OcKey, u32, f32)>) {
+        let n = self.nodes[node as usize];
+        if n.children == NONE {
+            out.push((OcKey(key), depth, n.log_odds));
+            return;
+        }
+        let level = DEPTH - 1 - depth;
+        for (i, &c) in self.blocks[n.children as usize].iter().enumerate() {
+            if c == NONE {
+                continue;
+            }
+            let mut k = key;
+            for (axis, bit) in [(0, 1), (1, 2), (2, 4)] {
+                if i & bit != 0 {
+                    k[axis] |= 1 << level;
+                }
+            }
+            self.collect(c, k, depth + 1, out);
+        }
+    }
+
+    /// Occupied leaf voxels expanded to the leaf depth: their keys, sorted.
+    pub fn occupied_voxels(&self) -> Vec<OcKey> {
+        let mut out = Vec::new();
+        for (k, depth, l) in self.leaves() {
+            if l < self.params.occupied_log_odds {
+                continue;
+            }
+            let span = 1u32 << (DEPTH - depth);
+            for dx in 0..span {
+                for dy in 0..span {
+                    for dz in 0..span {
+                        out.push(OcKey([k.0[0] + dx as u16, k.0[1] + dy as u16, k.0[2] + dz as u16]));
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+
+    /// Centres and edges of the occupied leaves (pruned ones as one larger cube), for drawing.
+    pub fn occupied_cubes(&self) -> Vec<([f64; 3], f64)> {
+        let res = self.params.resolution_m;
+        self.leaves()
+            .into_iter()
+            .filter(|(_, _, l)| *l >= self.params.occupied_log_odds)
+            .map(|(k, depth, _)| {
+                let edge = res * f64::from(1u32 << (DEPTH - depth));
+                let first = self.frame.centre(k);
+                (first.map(|c| c - res / 2.0 + edge / 2.0), edge)
+            })
+            .collect()
+    }
+
+    /// Occupied voxels whose centres lie within `radius_m` of `p`.
+    pub fn occupied_within(&self, p: [f64; 3], radius_m: f64) -> Vec<[f64; 3]> {
+        let r2 = radius_m * radius_m;
+        let res = self.params.resolution_m;
+        let mut out = Vec::new();
+        for (centre, edge) in self.occupied_cubes() {
+            // Cubes wholly out of reach are skipped before expanding them.
+            let gap: f64 = (0..3).map(|i| ((centre[i] - p[i]).abs() - edge / 2.0).max(0.0).powi(2)).sum();
+            if gap > r2 {
+                continue;
+            }
+            let n = (edge / res).round() as i32;
+            for i in 0..n {
+                for j in 0..n {
+                    for k in 0..n {
+                        let c = [i, j, k].map(|a| f64::from(a) * res + res / 2.0 - edge / 2.0);
+                        let v = [centre[0] + c[0], centre[1] + c[1], centre[2] + c[2]];
+                        let d2: f64 = (0..3).map(|a| (v[a] - p[a]).powi(2)).sum();
+                        if d2 <= r2 {
+                            out.push(v);
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests;
