@@ -13,6 +13,7 @@
 //! Storage is an arena: nodes are 8 bytes (value and the index of their children's block of
 //! eight), blocks are reused after pruning. No pointers, no per-node allocation.
 
+mod io;
 pub mod key;
 pub mod ray;
 
