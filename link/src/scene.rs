@@ -289,6 +289,7 @@ impl Scene {
         config.sensor_range_m = self.sensor.range_m;
         config.validate().map_err(|e| match e {
             assist::AssistError::InvalidConfig { key, reason } => invalid(file, format!("assist.{key}"), reason),
+            other => invalid(file, "assist".into(), other.to_string()),
         })?;
         Ok(config)
     }

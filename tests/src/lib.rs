@@ -1,6 +1,8 @@
 //! Helpers for the workspace's end-to-end tests: where the assets are, flying a scene, and
-//! comparing pictures with their goldens ([`snapshot`]).
+//! comparing pictures with their goldens ([`snapshot`]), and OctoMap's side of the map tests
+//! ([`octomap`]).
 
+pub mod octomap;
 pub mod snapshot;
 
 use std::path::{Path, PathBuf};

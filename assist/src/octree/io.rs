@@ -35,7 +35,7 @@ fn parse_header(bytes: &[u8], first: &str) -> Result<(usize, f64, usize), Assist
         return Err(bad(format!("the first line is not `{first}` (starts `{}`)", seen.escape_debug())));
     }
     let mut pos = 0;
-    let mut line = |pos: &mut usize| -> Result<String, AssistError> {
+    let line = |pos: &mut usize| -> Result<String, AssistError> {
         let rest = &bytes[*pos..];
         let end = rest.iter().position(|&b| b == b'\n').ok_or_else(|| bad("the header ends before `data`"))?;
         *pos += end + 1;
