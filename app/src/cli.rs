@@ -39,6 +39,8 @@ pub enum Commands {
     Fly(FlyArgs),
     /// Fly a scene in the internal simulator.
     Sim(SimArgs),
+    /// Fly a scene headless and save its occupancy map as OctoMap's `.bt` (or `.ot`).
+    Map(MapArgs),
     /// Fly a scene headless to a time and write the 3-D view then as a PNG.
     Render(RenderArgs),
     /// Benchmarks.
@@ -74,6 +76,20 @@ pub struct FlyArgs {
     /// Window height in pixels.
     #[arg(long, default_value_t = 900)]
     pub height: u32,
+}
+
+/// `groundstation map`.
+#[derive(Debug, clap::Args)]
+pub struct MapArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Where to write the map: `.bt` (occupied/free, what OctoMap's tools read) or `.ot` (full
+    /// log-odds).
+    #[arg(long, value_name = "FILE.bt")]
+    pub out: PathBuf,
+    /// Voxel edge, metres.
+    #[arg(long, default_value_t = 0.1)]
+    pub resolution: f64,
 }
 
 /// `groundstation bench`.
@@ -126,7 +142,7 @@ pub struct RenderArgs {
     /// Camera.
     #[arg(long, value_enum, default_value = "orbit")]
     pub camera: CameraArg,
-    /// Also draw the map: every scan so far accumulated into voxels of this edge, metres.
+    /// Also draw the occupancy map of every scan so far, at this resolution, metres.
     #[arg(long, value_name = "METRES")]
     pub map: Option<f64>,
 }
@@ -246,6 +262,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> any
     match cli.command {
         Commands::Fly(args) => fly_console(&args, out),
         Commands::Sim(args) => sim(&args, out),
+        Commands::Map(args) => map(&args, out),
         Commands::Render(args) => render_picture(&args, out),
         Commands::Bench(BenchCommand::Safety(args)) => safety(&args, out),
     }
@@ -289,6 +306,33 @@ fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         height: args.height,
     })?;
     writeln!(out, "{}", serde_json::to_string(&report)?)?;
+    Ok(())
+}
+
+fn map(args: &MapArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    if !(args.resolution.is_finite() && args.resolution >= 0.001 && args.resolution <= 10.0) {
+        bail!("--resolution must lie in [0.001, 10] m, got {}", args.resolution);
+    }
+    let ext = args.out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if !matches!(ext, "bt" | "ot") {
+        bail!("--out {}: the map file must end in .bt or .ot", args.out.display());
+    }
+    let scene = Scene::load(&args.scene)?;
+    let options = RunOptions { map_voxel_m: Some(args.resolution), ..Default::default() };
+    let flight = fly(&scene, &args.scene, &options, scene.duration(&args.scene)?)?;
+    let map = flight.map.context("the run kept no map")?;
+    let bytes = if ext == "bt" { map.to_bt() } else { map.to_ot() };
+    std::fs::write(&args.out, &bytes).with_context(|| format!("{}: writing the map", args.out.display()))?;
+    writeln!(
+        out,
+        "{}: {} occupied voxels at {} m, {} nodes, {:.1} MB in memory, {} bytes written",
+        args.out.display(),
+        map.occupied_voxels().len(),
+        args.resolution,
+        map.node_count(),
+        map.memory_bytes() as f64 / 1e6,
+        bytes.len()
+    )?;
     Ok(())
 }
 

@@ -14,10 +14,11 @@ use assist::{
     AssistConfig, AssistInput, AssistMode, AssistOutput, Avoidance, Combine, Command, Directions, ObstaclePoint,
 };
 use link::sim::operator::ScriptedOperator;
-use link::{Link, Scene, Simulator, VehicleCommand, VehicleState};
+use assist::octree::{InsertStats, OccupancyOctree, OccupancyParams};
+use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
-use crate::held::{HeldScan, WorldPoint};
+use crate::held::HeldScan;
 use crate::report::{mean_and_p99, Report};
 
 /// Control period of the loop.
@@ -34,7 +35,7 @@ pub struct RunOptions {
     pub combine: Option<Combine>,
     /// Assist mode.
     pub mode: Option<AssistMode>,
-    /// Accumulate every scan into voxels of this edge (a stand-in for the occupancy map).
+    /// Build the occupancy map from every scan, at this resolution.
     pub map_voxel_m: Option<f64>,
 }
 
@@ -60,6 +61,20 @@ pub struct Run {
     pub report: Report,
     /// Every control cycle.
     pub trace: Vec<TraceSample>,
+}
+
+/// Inserts a scan into a map: its points in the world frame, seen from where it was taken.
+pub fn insert_scan(map: &mut OccupancyOctree, scan: &Scan) -> InsertStats {
+    let o = scan.world_from_body_position_m;
+    let points: Vec<[f32; 3]> = scan
+        .points
+        .iter()
+        .map(|p| {
+            let w = scan.world_point(p);
+            [w.x as f32, w.y as f32, w.z as f32]
+        })
+        .collect();
+    map.insert_scan([o.x as f32, o.y as f32, o.z as f32], &points)
 }
 
 /// The assist configuration of a scene with the command-line overrides applied.
@@ -101,7 +116,7 @@ struct ClosedLoop {
     held: HeldScan,
     points: Vec<ObstaclePoint>,
     last: Option<LastCycle>,
-    map: Option<(f64, std::collections::HashSet<[i64; 3]>)>,
+    map: Option<OccupancyOctree>,
 }
 
 /// What the last control cycle saw and decided, for drawing it.
@@ -128,8 +143,8 @@ pub struct Flight {
     pub sim: Simulator,
     /// The last control cycle, if any ran.
     pub last: Option<LastCycle>,
-    /// Centres of the accumulated map's voxels and their edge, when asked for.
-    pub map: Option<(f64, Vec<Point3<f64>>)>,
+    /// The occupancy map of every scan, when asked for.
+    pub map: Option<OccupancyOctree>,
 }
 
 impl ClosedLoop {
@@ -138,10 +153,8 @@ impl ClosedLoop {
         let state = link.state();
         if let Some(scan) = link.take_scan() {
             self.held.replace(&scan);
-            if let Some((size, cells)) = &mut self.map {
-                let key =
-                    |p: &WorldPoint| -> [i64; 3] { p.position_m.coords.map(|c| (c / *size).floor() as i64).into() };
-                cells.extend(self.held.points().iter().map(key));
+            if let Some(map) = &mut self.map {
+                insert_scan(map, &scan);
             }
         }
         let stick = self.operator.command(state.time_s, &state.position_m, state.yaw_rad());
@@ -206,7 +219,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
         held: HeldScan::default(),
         points: Vec::new(),
         last: None,
-        map: options.map_voxel_m.filter(|s| *s > 0.0).map(|s| (s, Default::default())),
+        map: options.map_voxel_m.filter(|s| *s > 0.0).map(|s| OccupancyOctree::new(OccupancyParams::new(s))),
     };
     let mut sim = Simulator::new(scene);
     let started = Instant::now();
@@ -260,10 +273,5 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
         last.points = std::mem::take(&mut closed_loop.points);
         last
     });
-    let map = closed_loop.map.take().map(|(size, cells)| {
-        let mut centres: Vec<[i64; 3]> = cells.into_iter().collect();
-        centres.sort_unstable();
-        (size, centres.into_iter().map(|k| Point3::from(k.map(|i| (i as f64 + 0.5) * size))).collect())
-    });
-    Ok(Flight { run: Run { report, trace }, sim, last, map })
+    Ok(Flight { run: Run { report, trace }, sim, last, map: closed_loop.map.take() })
 }

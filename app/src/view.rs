@@ -84,6 +84,15 @@ pub fn solids(scene: &Scene, world: &World, t_s: f64) -> Vec<Solid> {
         .collect()
 }
 
+/// A map's occupied leaves as voxels (a pruned node as one larger cube); the renderer colours
+/// them by height.
+pub fn map_voxels(map: &assist::octree::OccupancyOctree) -> Vec<Voxel> {
+    map.occupied_cubes()
+        .into_iter()
+        .map(|(c, edge)| Voxel { center: c.map(|v| v as f32), size_m: edge as f32 })
+        .collect()
+}
+
 /// The whole picture of a flight at its last cycle.
 pub fn scene_frame(scene: &Scene, flight: &Flight) -> SceneFrame {
     let state = flight.sim.state();
@@ -122,11 +131,8 @@ pub fn scene_frame(scene: &Scene, flight: &Flight) -> SceneFrame {
         .map(|(vector, color)| Arrow { origin: state.position_m, vector, color })
         .collect();
     }
-    if let Some((size, centres)) = &flight.map {
-        frame.voxels = centres
-            .iter()
-            .map(|c| Voxel { center: [c.x as f32, c.y as f32, c.z as f32], size_m: *size as f32 })
-            .collect();
+    if let Some(map) = &flight.map {
+        frame.voxels = map_voxels(map);
     }
     frame
 }

@@ -140,3 +140,19 @@ fn render_writes_a_png_of_the_requested_size() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(1));
 }
+
+#[test]
+fn map_writes_an_octomap_file_we_and_octomap_can_read() {
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("wall-ahead.bt");
+    let run = groundstation().args(["map", &scene("wall-ahead"), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(bytes.starts_with(b"# Octomap OcTree binary file\n"));
+    let map = assist::octree::OccupancyOctree::from_bt(&bytes).unwrap();
+    // The wall ahead (face at x = 7.9) is in the map, the air before it is free.
+    assert_eq!(map.is_occupied([7.95, 0.05, 1.55]), Some(true));
+    assert_eq!(map.is_occupied([4.0, 0.0, 1.5]), Some(false));
+    let bad = groundstation().args(["map", &scene("wall-ahead"), "--out", "/tmp/x.png"]).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains(".bt or .ot"));
+}
