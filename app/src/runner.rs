@@ -10,11 +10,11 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
+use assist::octree::{InsertStats, OccupancyOctree, OccupancyParams};
 use assist::{
     AssistConfig, AssistInput, AssistMode, AssistOutput, Avoidance, Combine, Command, Directions, ObstaclePoint,
 };
 use link::sim::operator::ScriptedOperator;
-use assist::octree::{InsertStats, OccupancyOctree, OccupancyParams};
 use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 

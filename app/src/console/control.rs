@@ -21,6 +21,7 @@ use nalgebra::{Point3, Vector3};
 use super::flight::{Demand, Flight, Phase, Request};
 use super::input::gate::{GateState, InputGate};
 use super::input::pilot::PilotCommand;
+use super::map::WorldScan;
 use super::period::{PeriodStats, PeriodSummary};
 use crate::held::HeldScan;
 
@@ -87,8 +88,8 @@ pub struct Telemetry {
     pub intervention: f64,
     /// The nearest point.
     pub nearest: Option<Nearest>,
-    /// A new scan's world points, when one arrived this cycle.
-    pub scan: Option<Arc<Vec<Point3<f64>>>>,
+    /// A new scan in the world frame, when one arrived this cycle.
+    pub scan: Option<Arc<WorldScan>>,
     /// Loop timing so far.
     pub period: PeriodSummary,
     /// Assist step time, microseconds.
@@ -244,7 +245,10 @@ impl ControlLoop {
         let state = self.link.state();
         let scan = self.link.take_scan().map(|scan| {
             c.held.replace(&scan);
-            Arc::new(c.held.points().iter().map(|p| p.position_m).collect::<Vec<_>>())
+            Arc::new(WorldScan {
+                origin_m: scan.world_from_body_position_m,
+                points: c.held.points().iter().map(|p| p.position_m).collect(),
+            })
         });
         c.held.offsets_into(&state, &mut c.points);
         let (stick, yaw_rate, scripted) = self.pilot(c, &state, now_s);

@@ -5,6 +5,7 @@
 //! - `control`: the real-time loop and its messages; `flight`: take-off, landing, emergency;
 //!   `period`: its timing statistics.
 //! - `input`: devices, stick shaping, the stale/disconnect gate, hold-to-confirm.
+//! - `map`: the occupancy map on its own thread.
 //! - `ui`: panels, plots, instruments, the 3-D view's settings and camera.
 //! - `window`: winit, wgpu and egui glue.
 
@@ -12,6 +13,7 @@ pub mod control;
 pub mod flight;
 mod fonts;
 pub mod input;
+pub mod map;
 pub mod period;
 pub mod ui;
 pub mod window;
@@ -111,7 +113,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         max_climb_mps: 1.0,
         max_yaw_rate_rps: 90f64.to_radians(),
     };
-    let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch);
+    let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch)?;
     let ran = window::run(&mut app);
     let _ = to_control.send(control::ToControl::Quit);
     let finished = handle.join().map_err(|_| anyhow::anyhow!("the control thread panicked"))?;

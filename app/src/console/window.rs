@@ -74,12 +74,12 @@ impl ConsoleApp {
         to_control: SyncSender<ToControl>,
         telemetry: Receiver<Telemetry>,
         epoch: Instant,
-    ) -> Self {
+    ) -> anyhow::Result<Self> {
         let world = World::new(&options.scene.obstacle, options.scene.world.ground);
         let egui_ctx = egui::Context::default();
         super::fonts::install(&egui_ctx);
-        let ui = ConsoleUi::new(options.assist.clone());
-        Self {
+        let ui = ConsoleUi::new(options.assist.clone()).context("starting the map thread")?;
+        Ok(Self {
             options,
             world,
             gpu: None,
@@ -94,7 +94,7 @@ impl ConsoleApp {
             frames: 0,
             error: None,
             report: None,
-        }
+        })
     }
 
     fn scene(&self) -> &Scene {
@@ -170,6 +170,7 @@ impl ConsoleApp {
         while let Ok(t) = self.telemetry.try_recv() {
             self.ui.absorb(t);
         }
+        self.ui.map.poll();
         if let Some(t) = &self.ui.telemetry {
             self.pilot.gamepad.rumble(t.intervention as f32);
         }
@@ -286,7 +287,7 @@ fn draw_view(gpu: &mut Gpu, scene: &Scene, world: &World, ui: &ConsoleUi, size: 
         gpu.view = Some(ViewTarget { color, depth, id });
     }
     let Some(target) = &gpu.view else { return };
-    let frame = viewport::scene_frame(scene, world, t, &ui.history, &ui.map_voxels, &ui.view);
+    let frame = viewport::scene_frame(scene, world, t, &ui.history, &ui.map.latest.voxels, &ui.view);
     let camera = viewport::camera(ui.view.camera, &ui.orbit, t.state.position_m, t.state.yaw_rad());
     let color = target.color.create_view(&Default::default());
     let depth = target.depth.create_view(&Default::default());

@@ -9,21 +9,21 @@ pub mod panels;
 pub mod plot;
 pub mod viewport;
 
-use std::collections::HashSet;
+use std::sync::Arc;
 
 use assist::AssistConfig;
 use egui::{Color32, RichText, Ui};
-use render::scene::Voxel;
 
 use crate::console::control::{Telemetry, ToControl};
 use crate::console::flight::{Phase, Request};
 use crate::console::input::gate::GateState;
 use crate::console::input::{Pilot, PilotFrame};
+use crate::console::map::MapWorker;
 use history::{History, PlotSample};
 use viewport::{Orbit, ViewSettings};
 
-/// Edge of the accumulated map's cells (a stand-in until the occupancy octree lands).
-pub const MAP_CELL_M: f64 = 0.2;
+/// Voxel edge of the console's occupancy map.
+pub const MAP_RESOLUTION_M: f64 = 0.1;
 
 /// Everything the UI keeps between frames.
 pub struct ConsoleUi {
@@ -31,10 +31,8 @@ pub struct ConsoleUi {
     pub telemetry: Option<Telemetry>,
     /// Plots, path, recent scans.
     pub history: History,
-    /// Accumulated map cells.
-    pub map_cells: HashSet<[i32; 3]>,
-    /// The same as voxels, rebuilt when cells are added.
-    pub map_voxels: Vec<Voxel>,
+    /// The occupancy map's thread.
+    pub map: MapWorker,
     /// View settings.
     pub view: ViewSettings,
     /// Orbit camera.
@@ -50,20 +48,19 @@ pub struct ConsoleUi {
 }
 
 impl ConsoleUi {
-    /// A UI for an assist configured as `config`.
-    pub fn new(config: AssistConfig) -> Self {
-        Self {
+    /// A UI for an assist configured as `config`, with its map thread.
+    pub fn new(config: AssistConfig) -> std::io::Result<Self> {
+        Ok(Self {
             telemetry: None,
             history: History::default(),
-            map_cells: HashSet::new(),
-            map_voxels: Vec::new(),
+            map: MapWorker::start(MAP_RESOLUTION_M)?,
             view: ViewSettings::default(),
             orbit: Orbit::default(),
             config,
             assist_enabled: true,
             screen_holds: [false; 2],
             fps: 0.0,
-        }
+        })
     }
 
     /// Takes one telemetry message into the history.
@@ -77,29 +74,17 @@ impl ConsoleUi {
         });
         self.history.visit(s.position_m);
         if let Some(scan) = &t.scan {
-            let before = self.map_cells.len();
-            self.map_cells
-                .extend(scan.iter().map(|p| -> [i32; 3] { p.coords.map(|c| (c / MAP_CELL_M).floor() as i32).into() }));
-            if self.map_cells.len() != before {
-                self.rebuild_map();
-            }
-            self.history.scan(s.time_s, scan.clone(), self.view.decay_s);
+            self.map.scan(scan.clone());
+            self.history.scan(s.time_s, Arc::new(scan.points.clone()), self.view.decay_s);
         } else {
             self.history.forget(s.time_s, self.view.decay_s);
         }
         self.telemetry = Some(t);
     }
 
-    fn rebuild_map(&mut self) {
-        let size = MAP_CELL_M as f32;
-        self.map_voxels =
-            self.map_cells.iter().map(|k| Voxel { center: k.map(|i| (i as f32 + 0.5) * size), size_m: size }).collect();
-    }
-
     /// Forgets the map.
     pub fn clear_map(&mut self) {
-        self.map_cells.clear();
-        self.map_voxels.clear();
+        self.map.clear();
     }
 
     /// The side and bottom panels and the banner; returns the messages for the control loop.
@@ -129,6 +114,16 @@ impl ConsoleUi {
                     if panels::view_panel(ui, &mut self.view) {
                         self.clear_map();
                     }
+                    let m = &self.map.latest;
+                    ui.label(format!(
+                        "map: {} voxel cubes at {} m from {} scans, {:.1} MB; {} scans dropped, {} points rejected",
+                        m.voxels.len(),
+                        self.map.resolution_m,
+                        m.scans,
+                        m.memory_bytes as f64 / 1e6,
+                        self.map.dropped,
+                        m.rejected_points
+                    ));
                 });
                 egui::CollapsingHeader::new("Input").show(ui, |ui| panels::input_panel(ui, pilot, frame));
             });
