@@ -120,7 +120,7 @@ mod tests {
     #[test]
     fn scans_come_back_as_voxels_and_clear_empties() {
         let mut m = MapWorker::start(0.1).unwrap();
-        let wall: Vec<Point3<f64>> = (0..20).map(|i| Point3::new(2.05, f64::from(i) * 0.1, 1.05)).collect();
+        let wall: Vec<Point3<f64>> = (0..20).map(|i| Point3::new(2.05, f64::from(i) * 0.1 + 0.05, 1.05)).collect();
         m.scan(Arc::new(WorldScan { origin_m: Point3::new(0.0, 0.0, 1.0), points: wall }));
         let until = std::time::Instant::now() + std::time::Duration::from_secs(5);
         while m.latest.scans == 0 && std::time::Instant::now() < until {
