@@ -1,0 +1,91 @@
+//! Occupancy-map insertion, ours against OctoMap 1.9 in the same run (OctoMap through
+//! `tests/octomap/harness.cpp`, built against the system's liboctomap-dev): 100 scans of about
+//! 20,000 points from the simulator's playground room at 0.1 m, each with full ray casting.
+//! Prints the best of three full insertions for both, the ratio, and the memory each tree holds.
+//! Criterion times one scan's insertion into a warm map first.
+
+use std::time::Instant;
+
+use assist::octree::{OccupancyOctree, OccupancyParams};
+use criterion::Criterion;
+use e2e::octomap::{build_harness, write_scans, Scan};
+use link::{Scene, Simulator, VehicleCommand};
+use nalgebra::Vector3;
+
+const SCANS: usize = 100;
+const RESOLUTION_M: f64 = 0.1;
+
+fn scans() -> Vec<Scan> {
+    let mut scene = Scene::load(&e2e::scene_path("playground")).expect("the playground scene");
+    scene.sensor.horizontal_rays = 200;
+    scene.sensor.vertical_rays = 100;
+    scene.sensor.range_m = 12.0;
+    let mut sim = Simulator::new(&scene);
+    let mut out = Vec::new();
+    let mut t = 0.0f64;
+    while out.len() < SCANS {
+        let v = Vector3::new((0.3 * t).cos(), (0.3 * t).sin(), 0.0);
+        sim.step(&VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.2 }, 0.01);
+        t += 0.01;
+        if let Some(scan) = sim.take_scan() {
+            let o = scan.world_from_body_position_m;
+            let points = scan
+                .points
+                .iter()
+                .map(|p| {
+                    let w = scan.world_point(p);
+                    [w.x as f32, w.y as f32, w.z as f32]
+                })
+                .collect();
+            out.push(([o.x as f32, o.y as f32, o.z as f32], points));
+        }
+    }
+    out
+}
+
+fn insert_all(scans: &[Scan]) -> OccupancyOctree {
+    let mut map = OccupancyOctree::new(OccupancyParams::new(RESOLUTION_M));
+    for (origin, points) in scans {
+        map.insert_scan(*origin, points);
+    }
+    map
+}
+
+fn main() {
+    let scans = scans();
+    let points: usize = scans.iter().map(|s| s.1.len()).sum();
+    let mut criterion = Criterion::default().configure_from_args().sample_size(10);
+    let mut warm = insert_all(&scans[..SCANS / 2]);
+    criterion.bench_function("insert one scan into a warm map", |b| {
+        b.iter(|| warm.insert_scan(scans[SCANS / 2].0, &scans[SCANS / 2].1))
+    });
+
+    let dir = std::env::temp_dir().join("groundstation-map-bench");
+    std::fs::create_dir_all(&dir).expect("a temporary folder");
+    let harness = build_harness(&dir);
+    let file = dir.join("scans.bin");
+    write_scans(&file, &scans);
+    let ours_s = (0..3)
+        .map(|_| {
+            let t0 = Instant::now();
+            std::hint::black_box(insert_all(&scans));
+            t0.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    let map = insert_all(&scans);
+    let out = std::process::Command::new(&harness)
+        .args(["bench", &RESOLUTION_M.to_string(), file.to_str().expect("a UTF-8 path"), "3"])
+        .output()
+        .expect("run the OctoMap harness");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut fields = text.split_whitespace();
+    let theirs_s: f64 = fields.next().and_then(|s| s.parse().ok()).expect("seconds");
+    let theirs_bytes: f64 = fields.next().and_then(|s| s.parse().ok()).expect("bytes");
+    let per_scan = |s: f64| s * 1e3 / SCANS as f64;
+    println!("\n{SCANS} scans, {points} points, {RESOLUTION_M} m, best of 3:");
+    println!("| map | insertion | per scan | memory |\n| --- | --- | --- | --- |");
+    println!("| OctoMap 1.9.7 | {theirs_s:.3} s | {:.1} ms | {:.1} MB |", per_scan(theirs_s), theirs_bytes / 1e6);
+    println!("| ours | {ours_s:.3} s | {:.1} ms | {:.1} MB |", per_scan(ours_s), map.memory_bytes() as f64 / 1e6);
+    println!("speed-up {:.2}x, memory {:.2}x of OctoMap's", theirs_s / ours_s, map.memory_bytes() as f64 / theirs_bytes);
+}
