@@ -1,7 +1,9 @@
 //! Occupancy-map insertion, ours against OctoMap 1.9 in the same run (OctoMap through
 //! `tests/octomap/harness.cpp`, built against the system's liboctomap-dev): 100 scans of about
 //! 20,000 points from the simulator's playground room at 0.1 m, each with full ray casting.
-//! Prints the best of three full insertions for both, the ratio, and the memory each tree holds.
+//! Prints the best of three full insertions for both, the ratio, and the memory each tree holds
+//! as OctoMap's `memoryUsage()` counts it (live nodes times their size; our allocation with its
+//! spare capacity beside it).
 //! Criterion times one scan's insertion into a warm map first.
 
 use std::time::Instant;
@@ -86,6 +88,15 @@ fn main() {
     println!("\n{SCANS} scans, {points} points, {RESOLUTION_M} m, best of 3:");
     println!("| map | insertion | per scan | memory |\n| --- | --- | --- | --- |");
     println!("| OctoMap 1.9.7 | {theirs_s:.3} s | {:.1} ms | {:.1} MB |", per_scan(theirs_s), theirs_bytes / 1e6);
-    println!("| ours | {ours_s:.3} s | {:.1} ms | {:.1} MB |", per_scan(ours_s), map.memory_bytes() as f64 / 1e6);
-    println!("speed-up {:.2}x, memory {:.2}x of OctoMap's", theirs_s / ours_s, map.memory_bytes() as f64 / theirs_bytes);
+    println!(
+        "| ours | {ours_s:.3} s | {:.1} ms | {:.1} MB ({:.1} MB allocated) |",
+        per_scan(ours_s),
+        map.memory_bytes() as f64 / 1e6,
+        map.allocated_bytes() as f64 / 1e6
+    );
+    println!(
+        "speed-up {:.2}x, memory {:.2}x of OctoMap's",
+        theirs_s / ours_s,
+        map.memory_bytes() as f64 / theirs_bytes
+    );
 }

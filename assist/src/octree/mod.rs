@@ -111,6 +111,24 @@ impl Hasher for KeyHasher {
 /// A hash set of packed keys.
 pub type KeySet = HashSet<u64, BuildHasherDefault<KeyHasher>>;
 
+/// A key's Morton code: the child index at each level, root level in the top bits, so the
+/// voxels under any node are one run of a sorted list.
+pub fn morton(key: OcKey) -> u64 {
+    let spread = |v: u16| {
+        let mut x = u64::from(v);
+        x = (x | (x << 16)) & 0x0000_ff00_00ff;
+        x = (x | (x << 8)) & 0x00f0_0f00_f00f;
+        x = (x | (x << 4)) & 0x30c3_0c30_c30c3;
+        (x | (x << 2)) & 0x9249_2492_49249
+    };
+    spread(key.0[0]) | (spread(key.0[1]) << 1) | (spread(key.0[2]) << 2)
+}
+
+/// The child index at `level` of a Morton code.
+fn morton_child(code: u64, level: u32) -> usize {
+    ((code >> (3 * level)) & 7) as usize
+}
+
 /// The occupancy octree.
 #[derive(Debug, Clone)]
 pub struct OccupancyOctree {
@@ -125,6 +143,7 @@ pub struct OccupancyOctree {
     scratch_ray: Vec<OcKey>,
     scratch_free: KeySet,
     scratch_occupied: KeySet,
+    scratch_batch: Vec<(u64, bool)>,
 }
 
 impl OccupancyOctree {
@@ -141,6 +160,7 @@ impl OccupancyOctree {
             scratch_ray: Vec::new(),
             scratch_free: KeySet::default(),
             scratch_occupied: KeySet::default(),
+            scratch_batch: Vec::new(),
         }
     }
 
@@ -168,8 +188,16 @@ impl OccupancyOctree {
         self.nodes.len() - self.free_nodes.len()
     }
 
-    /// Bytes held by the tree's storage.
+    /// Bytes the tree's live nodes and child blocks take, counted the way OctoMap's
+    /// `memoryUsage()` counts its own (node count times node size plus the child arrays), so
+    /// the two compare.
     pub fn memory_bytes(&self) -> usize {
+        let blocks = self.blocks.len() - self.free_blocks.len();
+        self.node_count() * std::mem::size_of::<Node>() + blocks * std::mem::size_of::<[u32; 8]>()
+    }
+
+    /// Bytes allocated for the storage, spare capacity and free lists included.
+    pub fn allocated_bytes(&self) -> usize {
         self.nodes.capacity() * std::mem::size_of::<Node>()
             + self.blocks.capacity() * std::mem::size_of::<[u32; 8]>()
             + (self.free_blocks.capacity() + self.free_nodes.capacity()) * 4
@@ -287,6 +315,72 @@ impl OccupancyOctree {
         }
     }
 
+    /// Applies one scan's updates (Morton code, hit), each voxel at most once: sorted, they are
+    /// applied in one descent that visits every touched node once, pruning and updating each
+    /// inner node's value once on the way back, instead of once per voxel. The result is the
+    /// same as [`OccupancyOctree::update`] voxel by voxel (values do not depend on the order).
+    fn apply_batch(&mut self, batch: &mut [(u64, bool)]) {
+        if batch.is_empty() {
+            return;
+        }
+        batch.sort_unstable_by_key(|u| u.0);
+        let created = self.root == NONE;
+        if created {
+            self.root = self.new_node(0.0);
+        }
+        self.apply_recursive(self.root, created, batch, 0);
+    }
+
+    fn apply_recursive(&mut self, node: u32, just_created: bool, updates: &[(u64, bool)], depth: u32) {
+        let (lo, hi) = (self.params.clamp_min_log_odds, self.params.clamp_max_log_odds);
+        if depth == DEPTH {
+            let delta = if updates[0].1 { self.params.hit_log_odds } else { self.params.miss_log_odds };
+            let n = &mut self.nodes[node as usize];
+            n.log_odds = (n.log_odds + delta).clamp(lo, hi);
+            return;
+        }
+        if self.nodes[node as usize].children == NONE && !just_created {
+            // A pruned node (or an untouched leaf above the leaf depth): leave it when no update
+            // could change it, as the voxel-by-voxel early exit does; else expand it.
+            let l = self.nodes[node as usize].log_odds;
+            if updates.iter().all(|&(_, hit)| if hit { l >= hi } else { l <= lo }) {
+                return;
+            }
+            self.expand(node);
+        }
+        let level = DEPTH - 1 - depth;
+        let mut start = 0;
+        while start < updates.len() {
+            let pos = morton_child(updates[start].0, level);
+            let mut end = start + 1;
+            while end < updates.len() && morton_child(updates[end].0, level) == pos {
+                end += 1;
+            }
+            let mut block = self.nodes[node as usize].children;
+            if block == NONE {
+                block = self.new_block();
+                self.nodes[node as usize].children = block;
+            }
+            let mut child = self.blocks[block as usize][pos];
+            let created = child == NONE;
+            if created {
+                child = self.new_node(0.0);
+                self.blocks[block as usize][pos] = child;
+            }
+            self.apply_recursive(child, created, &updates[start..end], depth + 1);
+            start = end;
+        }
+        if !self.prune(node) {
+            let block = self.nodes[node as usize].children;
+            let max = self.blocks[block as usize]
+                .iter()
+                .filter(|&&c| c != NONE)
+                .map(|&c| self.nodes[c as usize].log_odds)
+                .fold(f32::NEG_INFINITY, f32::max);
+            self.nodes[node as usize].log_odds = max;
+        }
+    }
+
     fn expand(&mut self, node: u32) {
         let value = self.nodes[node as usize].log_odds;
         let block = self.new_block();
@@ -365,16 +459,18 @@ impl OccupancyOctree {
         } else {
             stats.out_of_range += points.len();
         }
+        let mut batch = std::mem::take(&mut self.scratch_batch);
+        batch.clear();
         for &k in &free {
             if !occupied.contains(&k) {
-                self.update(OcKey::unpacked(k), false);
-                stats.free_voxels += 1;
+                batch.push((morton(OcKey::unpacked(k)), false));
             }
         }
-        for &k in &occupied {
-            self.update(OcKey::unpacked(k), true);
-            stats.occupied_voxels += 1;
-        }
+        stats.free_voxels = batch.len();
+        batch.extend(occupied.iter().map(|&k| (morton(OcKey::unpacked(k)), true)));
+        stats.occupied_voxels = occupied.len();
+        self.apply_batch(&mut batch);
+        self.scratch_batch = batch;
         self.scratch_free = free;
         self.scratch_occupied = occupied;
         self.scratch_ray = ray;

@@ -153,3 +153,12 @@ proptest! {
         prop_assert_eq!(t.occupied_voxels(), occupied);
     }
 }
+
+#[test]
+fn morton_codes_interleave_x_y_z_from_the_low_bit() {
+    assert_eq!(morton(OcKey([1, 0, 0])), 1);
+    assert_eq!(morton(OcKey([0, 1, 0])), 2);
+    assert_eq!(morton(OcKey([0, 0, 1])), 4);
+    assert_eq!(morton(OcKey([2, 0, 0])), 8);
+    assert_eq!(morton(OcKey([u16::MAX; 3])), (1u64 << 48) - 1);
+}
