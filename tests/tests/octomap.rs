@@ -14,9 +14,9 @@ fn simulated_scans(count: usize) -> Vec<Scan> {
     let scene = Scene::load(&e2e::scene_path("playground")).unwrap();
     let mut sim = Simulator::new(&scene);
     let mut scans = Vec::new();
-    let mut t = 0.0;
+    let mut t = 0.0f64;
     while scans.len() < count {
-        let v = Vector3::new(1.2 * (0.4 * t as f64).cos(), 1.2 * (0.4 * t as f64).sin(), 0.2 * (0.7 * t as f64).sin());
+        let v = Vector3::new(1.2 * (0.4 * t).cos(), 1.2 * (0.4 * t).sin(), 0.2 * (0.7 * t).sin());
         sim.step(&VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.3 }, 0.01);
         t += 0.01;
         if let Some(scan) = sim.take_scan() {

@@ -118,8 +118,8 @@ pub fn morton(key: OcKey) -> u64 {
         let mut x = u64::from(v);
         x = (x | (x << 16)) & 0x0000_ff00_00ff;
         x = (x | (x << 8)) & 0x00f0_0f00_f00f;
-        x = (x | (x << 4)) & 0x30c3_0c30_c30c3;
-        (x | (x << 2)) & 0x9249_2492_49249
+        x = (x | (x << 4)) & 0x0003_0c30_c30c_30c3;
+        (x | (x << 2)) & 0x0009_2492_4924_9249
     };
     spread(key.0[0]) | (spread(key.0[1]) << 1) | (spread(key.0[2]) << 2)
 }
