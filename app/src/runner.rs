@@ -19,6 +19,7 @@ use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use crate::held::HeldScan;
+use crate::map_points::MapPoints;
 use crate::report::{mean_and_p99, Report};
 
 /// Control period of the loop.
@@ -117,6 +118,7 @@ struct ClosedLoop {
     points: Vec<ObstaclePoint>,
     last: Option<LastCycle>,
     map: Option<OccupancyOctree>,
+    map_points: Option<MapPoints>,
 }
 
 /// What the last control cycle saw and decided, for drawing it.
@@ -156,9 +158,15 @@ impl ClosedLoop {
             if let Some(map) = &mut self.map {
                 insert_scan(map, &scan);
             }
+            if let Some(m) = &mut self.map_points {
+                m.scan(&scan);
+            }
         }
         let stick = self.operator.command(state.time_s, &state.position_m, state.yaw_rad());
         self.held.offsets_into(&state, &mut self.points);
+        if let Some(m) = &self.map_points {
+            m.append_offsets(&state.position_m, &mut self.points);
+        }
         let input = AssistInput {
             command: Command::Velocity(stick.velocity_mps),
             vehicle_velocity_mps: state.velocity_mps,
@@ -211,6 +219,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
     let config = assist_config(scene, file, options)?;
     let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
     let (directions, combine, mode) = (config.directions, config.combine, config.mode);
+    let map_points = config.use_map.then(|| MapPoints::new(config.sensor_range_m));
     let assist = assist::build_avoidance(config).with_context(|| format!("{}: [assist]", file.display()))?;
     let mut closed_loop = ClosedLoop {
         assist,
@@ -220,6 +229,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
         points: Vec::new(),
         last: None,
         map: options.map_voxel_m.filter(|s| *s > 0.0).map(|s| OccupancyOctree::new(OccupancyParams::new(s))),
+        map_points,
     };
     let mut sim = Simulator::new(scene);
     let started = Instant::now();

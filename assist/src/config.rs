@@ -129,6 +129,10 @@ pub struct AssistConfig {
     pub px4_xy_gain_per_s: f64,
     /// `px4-cp`: width of a distance bin. Default 5°.
     pub px4_bin_deg: f64,
+    /// Also act on the occupancy map: occupied voxels within the sensor range join each cycle's
+    /// points as static obstacles, so a narrow sensor still protects the vehicle moving toward
+    /// something it saw earlier. Default off (the thesis acts on the latest scan only).
+    pub use_map: bool,
     /// Angle mode: command fraction per m/s of vehicle or closing speed, which turns the
     /// motion and moving-obstacle vectors into angle units. Default 0.5 (full tilt at 2 m/s).
     pub angle_per_mps: f64,
@@ -161,6 +165,7 @@ impl Default for AssistConfig {
             px4_jerk_mps3: 8.0,
             px4_xy_gain_per_s: 0.95,
             px4_bin_deg: 5.0,
+            use_map: false,
             angle_per_mps: 0.5,
         }
     }

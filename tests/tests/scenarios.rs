@@ -184,3 +184,16 @@ fn stops_hold_with_a_noisy_late_coarse_sensor() {
         assert!(r.min_clearance_m > 0.2, "{name}: clearance {}", r.min_clearance_m);
     }
 }
+
+#[test]
+fn beyond_the_thesis_the_map_protects_a_narrow_sensor_moving_sideways() {
+    let path = e2e::scene_path("narrow-fov-side-wall");
+    let scene = link::Scene::load(&path).unwrap();
+    let with_map = app::runner::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    no_collision(&with_map);
+    assert!(with_map.min_clearance_m > 0.2, "the mapped wall is kept off: {}", with_map.min_clearance_m);
+    let mut latest_only = scene.clone();
+    latest_only.assist.0.insert("use_map".into(), false.into());
+    let without = app::runner::run_scene(&latest_only, &path, &RunOptions::default()).unwrap().report;
+    assert!(without.collided, "observed: the latest scan never shows the wall beside the vehicle");
+}
