@@ -42,4 +42,10 @@ pub enum LinkError {
         /// For what.
         reason: String,
     },
+    /// A navdata packet was rejected; the reason names the field or option.
+    #[error("navdata packet: {0}")]
+    Navdata(String),
+    /// An AT command datagram could not be parsed (the emulator's side).
+    #[error("AT command: {0}")]
+    AtCommand(String),
 }

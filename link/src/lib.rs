@@ -4,6 +4,7 @@
 //! ([`scene`], `spec/scenes.md`), behind the [`Link`] abstraction that the AR.Drone client and
 //! log replay will implement too; they share the [`frame`] types.
 
+pub mod ardrone;
 pub mod error;
 pub mod frame;
 mod link;
