@@ -18,6 +18,18 @@ pub fn attitude_from_drone(phi_mdeg: f32, theta_mdeg: f32, psi_mdeg: f32) -> (f6
     (rad(phi_mdeg), -rad(theta_mdeg), -rad(psi_mdeg))
 }
 
+/// Our velocity (m/s) in the drone's frame (mm/s): the inverse of [`velocity_from_drone`].
+pub fn velocity_to_drone(v: &Vector3<f64>) -> [f32; 3] {
+    [(v.x * 1000.0) as f32, (-v.y * 1000.0) as f32, (-v.z * 1000.0) as f32]
+}
+
+/// Our roll, pitch, yaw (radians) as the drone's phi, theta, psi (millidegrees): the inverse of
+/// [`attitude_from_drone`].
+pub fn attitude_to_drone(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> (f32, f32, f32) {
+    let mdeg = |rad: f64| (rad.to_degrees() * 1000.0) as f32;
+    (mdeg(roll_rad), mdeg(-pitch_rad), mdeg(-yaw_rad))
+}
+
 /// The configured maxima the PCMD fractions scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PcmdLimits {
@@ -64,6 +76,15 @@ mod tests {
         assert!((roll - 1f64.to_radians()).abs() < 1e-12, "right side down is our + roll");
         assert!((pitch + 2f64.to_radians()).abs() < 1e-12, "nose up is our - pitch");
         assert!((yaw + std::f64::consts::FRAC_PI_2).abs() < 1e-12, "clockwise is our - yaw");
+    }
+
+    #[test]
+    fn the_inverses_round_trip() {
+        let v = Vector3::new(0.4, -1.2, 0.3);
+        assert!((velocity_from_drone(velocity_to_drone(&v)) - v).norm() < 1e-6);
+        let (phi, theta, psi) = attitude_to_drone(0.1, -0.2, 1.3);
+        let (r, p, y) = attitude_from_drone(phi, theta, psi);
+        assert!((r - 0.1).abs() < 1e-6 && (p + 0.2).abs() < 1e-6 && (y - 1.3).abs() < 1e-6);
     }
 
     #[test]
