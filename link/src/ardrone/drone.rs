@@ -165,11 +165,8 @@ impl EmulatedDrone {
             DronePhase::TakingOff if z >= self.resting_z_m + TAKEOFF_HEIGHT_M - 0.05 => {
                 self.phase = DronePhase::Hovering
             }
-            DronePhase::Landing | DronePhase::Emergency if down && self.sim.on_ground() => {
-                if self.phase == DronePhase::Landing {
-                    self.phase = DronePhase::Landed;
-                }
-            }
+            // An emergency stays one on the ground until a REF toggles it off.
+            DronePhase::Landing if down && self.sim.on_ground() => self.phase = DronePhase::Landed,
             _ => {}
         }
         let command = match self.phase {
