@@ -41,6 +41,8 @@ pub enum Commands {
     Sim(SimArgs),
     /// Fly a scene headless and save its occupancy map as OctoMap's `.bt` (or `.ot`).
     Map(MapArgs),
+    /// Pretend to be an AR.Drone 2.0 on UDP (the simulator's dynamics driven by PCMD).
+    EmulateArdrone(EmulateArgs),
     /// Fly a scene headless to a time and write the 3-D view then as a PNG.
     Render(RenderArgs),
     /// Benchmarks.
@@ -90,6 +92,26 @@ pub struct MapArgs {
     /// Voxel edge, metres.
     #[arg(long, default_value_t = 0.1)]
     pub resolution: f64,
+}
+
+/// `groundstation emulate-ardrone`.
+#[derive(Debug, clap::Args)]
+pub struct EmulateArgs {
+    /// Address to bind; loopback unless you mean it.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: std::net::IpAddr,
+    /// AT command port.
+    #[arg(long, default_value_t = 5556)]
+    pub at_port: u16,
+    /// Navdata port.
+    #[arg(long, default_value_t = 5554)]
+    pub navdata_port: u16,
+    /// The world the drone flies in (default: open ground).
+    #[arg(long, value_name = "SCENE")]
+    pub scene: Option<PathBuf>,
+    /// Stop after this many seconds and print what was received.
+    #[arg(long, value_name = "SECONDS")]
+    pub exit_after: Option<f64>,
 }
 
 /// `groundstation bench`.
@@ -263,6 +285,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> any
         Commands::Fly(args) => fly_console(&args, out),
         Commands::Sim(args) => sim(&args, out),
         Commands::Map(args) => map(&args, out),
+        Commands::EmulateArdrone(args) => emulate(&args, out),
         Commands::Render(args) => render_picture(&args, out),
         Commands::Bench(BenchCommand::Safety(args)) => safety(&args, out),
     }
@@ -332,6 +355,36 @@ fn map(args: &MapArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         map.node_count(),
         map.memory_bytes() as f64 / 1e6,
         bytes.len()
+    )?;
+    Ok(())
+}
+
+fn emulate(args: &EmulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    use link::ardrone::emulator::{Emulator, EmulatorConfig};
+    let scene = match &args.scene {
+        Some(path) => Scene::load(path)?,
+        None => Scene::parse("name = \"emulated AR.Drone\"\n", Path::new("(built in)"))?,
+    };
+    let config = EmulatorConfig { bind: args.bind, at_port: args.at_port, navdata_port: args.navdata_port };
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting tokio")?;
+    let stats = runtime.block_on(async {
+        let emulator = Emulator::bind(&scene, config).await?;
+        let (at, navdata) = emulator.local_addrs()?;
+        writeln!(out, "emulating an AR.Drone 2.0: AT commands on udp {at}, navdata on udp {navdata}")?;
+        out.flush()?;
+        let (stop, stopped) = tokio::sync::watch::channel(false);
+        let server = tokio::spawn(emulator.run(stopped));
+        match args.exit_after {
+            Some(s) => tokio::time::sleep(std::time::Duration::from_secs_f64(s.max(0.0))).await,
+            None => std::future::pending::<()>().await,
+        }
+        let _ = stop.send(true);
+        server.await.context("the emulator task")
+    })?;
+    writeln!(
+        out,
+        "{} commands taken, {} rejected, {} navdata packets sent",
+        stats.commands, stats.rejected, stats.navdata_sent
     )?;
     Ok(())
 }

@@ -156,3 +156,25 @@ fn map_writes_an_octomap_file_we_and_octomap_can_read() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains(".bt or .ot"));
 }
+
+#[test]
+fn the_emulator_binds_loopback_answers_a_handshake_and_stops() {
+    let mut child = groundstation()
+        .args(["emulate-ardrone", "--at-port", "0", "--navdata-port", "0", "--exit-after", "1.5"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut stdout, &mut line).unwrap();
+    let navdata: std::net::SocketAddr = line.trim().rsplit(' ').next().unwrap().parse().unwrap();
+    assert!(navdata.ip().is_loopback(), "{line}");
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    socket.set_read_timeout(Some(std::time::Duration::from_secs(1))).unwrap();
+    socket.send_to(&[1, 0, 0, 0], navdata).unwrap();
+    let mut buf = [0u8; 4096];
+    let (n, _) = socket.recv_from(&mut buf).unwrap();
+    let packet = link::ardrone::navdata::decode(&buf[..n]).unwrap();
+    assert!(packet.has(link::ardrone::navdata::state::BOOTSTRAP));
+    assert!(child.wait().unwrap().success());
+}

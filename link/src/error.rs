@@ -45,6 +45,9 @@ pub enum LinkError {
     /// A navdata packet was rejected; the reason names the field or option.
     #[error("navdata packet: {0}")]
     Navdata(String),
+    /// A socket could not be bound or used; the message says which and why.
+    #[error("network: {0}")]
+    Network(String),
     /// An AT command datagram could not be parsed (the emulator's side).
     #[error("AT command: {0}")]
     AtCommand(String),

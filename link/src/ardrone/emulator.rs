@@ -1,0 +1,191 @@
+//! The emulator's sockets (`groundstation emulate-ardrone`): the drone's side of the protocol on
+//! UDP, around an [`EmulatedDrone`]. AT commands arrive on the AT port from any address; the
+//! navdata port learns the client's address from its handshake datagram (`01 00 00 00` or a
+//! single `01`) and streams to it at about 15 Hz; the drone's physics advance every 10 ms.
+//! Binds loopback unless told otherwise. Garbage datagrams are counted and ignored.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::time::Duration;
+
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+
+use super::drone::EmulatedDrone;
+use super::parse::parse_datagram;
+use crate::scene::Scene;
+use crate::LinkError;
+
+/// Where the emulator listens.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmulatorConfig {
+    /// Address to bind (loopback by default).
+    pub bind: IpAddr,
+    /// AT command port (the drone's 5556; 0 picks a free one).
+    pub at_port: u16,
+    /// Navdata port (the drone's 5554; 0 picks a free one).
+    pub navdata_port: u16,
+}
+
+impl Default for EmulatorConfig {
+    fn default() -> Self {
+        Self { bind: IpAddr::V4(Ipv4Addr::LOCALHOST), at_port: 5556, navdata_port: 5554 }
+    }
+}
+
+/// Physics step.
+const STEP: Duration = Duration::from_millis(10);
+/// Navdata period (about 15 Hz).
+const NAVDATA_EVERY_STEPS: u32 = 7;
+
+/// What the emulator counted, returned when it stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EmulatorStats {
+    /// Commands taken.
+    pub commands: u64,
+    /// Commands that did not parse, or came with an old sequence number.
+    pub rejected: u64,
+    /// Navdata packets sent.
+    pub navdata_sent: u64,
+}
+
+/// Bound sockets, ready to run.
+pub struct Emulator {
+    at: UdpSocket,
+    navdata: UdpSocket,
+    drone: EmulatedDrone,
+}
+
+impl Emulator {
+    /// Binds both ports for a drone in `scene`.
+    pub async fn bind(scene: &Scene, config: EmulatorConfig) -> Result<Self, LinkError> {
+        let bind = |port: u16| UdpSocket::bind(SocketAddr::new(config.bind, port));
+        let io = |what: &str, e: std::io::Error| LinkError::Network(format!("{what}: {e}"));
+        let at = bind(config.at_port).await.map_err(|e| io(&format!("binding the AT port {}", config.at_port), e))?;
+        let navdata = bind(config.navdata_port)
+            .await
+            .map_err(|e| io(&format!("binding the navdata port {}", config.navdata_port), e))?;
+        Ok(Self { at, navdata, drone: EmulatedDrone::new(scene) })
+    }
+
+    /// The bound AT and navdata addresses.
+    pub fn local_addrs(&self) -> Result<(SocketAddr, SocketAddr), LinkError> {
+        let addr = |s: &UdpSocket| s.local_addr().map_err(|e| LinkError::Network(format!("local address: {e}")));
+        Ok((addr(&self.at)?, addr(&self.navdata)?))
+    }
+
+    /// Serves until `stop` turns true.
+    pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> EmulatorStats {
+        let mut stats = EmulatorStats::default();
+        let mut client: Option<SocketAddr> = None;
+        let mut tick = tokio::time::interval(STEP);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let started = tokio::time::Instant::now();
+        let (mut at_buf, mut nav_buf) = (vec![0u8; 2048], vec![0u8; 64]);
+        let mut steps = 0u32;
+        loop {
+            let now_s = started.elapsed().as_secs_f64();
+            tokio::select! {
+                _ = stop.changed() => {
+                    if *stop.borrow() {
+                        return stats;
+                    }
+                }
+                received = self.at.recv_from(&mut at_buf) => {
+                    if let Ok((n, _)) = received {
+                        for command in parse_datagram(&at_buf[..n]) {
+                            match command {
+                                Ok((seq, c)) if self.drone.receive(now_s, seq, &c) => stats.commands += 1,
+                                _ => stats.rejected += 1,
+                            }
+                        }
+                    }
+                }
+                received = self.navdata.recv_from(&mut nav_buf) => {
+                    if let Ok((n, from)) = received {
+                        if n >= 1 && nav_buf[0] == 1 {
+                            client = Some(from);
+                        }
+                    }
+                }
+                _ = tick.tick() => {
+                    self.drone.step(now_s, STEP.as_secs_f64());
+                    steps += 1;
+                    if steps % NAVDATA_EVERY_STEPS == 0 {
+                        if let Some(to) = client {
+                            let packet = self.drone.navdata(now_s);
+                            if self.navdata.send_to(&packet, to).await.is_ok() {
+                                stats.navdata_sent += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ardrone::at::{AtCommand, AtEncoder};
+    use crate::ardrone::navdata::{decode, state, Navdata};
+    use std::path::Path;
+
+    async fn next(socket: &UdpSocket) -> Navdata {
+        let mut buf = vec![0u8; 4096];
+        let (n, _) = tokio::time::timeout(Duration::from_secs(2), socket.recv_from(&mut buf))
+            .await
+            .expect("navdata within 2 s")
+            .expect("a datagram");
+        decode(&buf[..n]).expect("a valid packet")
+    }
+
+    #[tokio::test(flavor = "current_thread")]
+    async fn handshake_bootstrap_demo_and_takeoff_over_loopback() {
+        let scene =
+            Scene::parse("name = \"e\"\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n", Path::new("e.toml"))
+                .unwrap();
+        let config = EmulatorConfig { at_port: 0, navdata_port: 0, ..Default::default() };
+        let emulator = Emulator::bind(&scene, config).await.unwrap();
+        let (at_addr, nav_addr) = emulator.local_addrs().unwrap();
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let server = tokio::spawn(emulator.run(stop_rx));
+
+        let nav = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let at = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        nav.send_to(&[1, 0, 0, 0], nav_addr).await.unwrap();
+        let first = next(&nav).await;
+        assert!(first.has(state::BOOTSTRAP));
+        at.send_to(b"garbage\r", at_addr).await.unwrap();
+        let mut enc = AtEncoder::default();
+        let config = AtCommand::Config { key: "general:navdata_demo".into(), value: "TRUE".into() };
+        for d in enc.datagrams(&[config]) {
+            at.send_to(&d, at_addr).await.unwrap();
+        }
+        let mut demo = next(&nav).await;
+        while demo.demo.is_none() {
+            demo = next(&nav).await;
+        }
+        assert!(demo.has(state::COMMAND_ACK));
+        for _ in 0..130 {
+            for d in enc.datagrams(&[AtCommand::takeoff(), AtCommand::hover()]) {
+                at.send_to(&d, at_addr).await.unwrap();
+            }
+            tokio::time::sleep(Duration::from_millis(30)).await;
+        }
+        // The newest packet: drain what queued while the commands went out.
+        let mut flying = next(&nav).await;
+        let mut buf = vec![0u8; 4096];
+        while let Ok((n, _)) = nav.try_recv_from(&mut buf) {
+            flying = decode(&buf[..n]).unwrap();
+        }
+        assert!(flying.sequence > demo.sequence);
+        assert!(flying.has(state::FLYING), "{:#x}", flying.state);
+        let d = flying.demo.unwrap();
+        assert!(d.altitude_mm > 700, "climbed: {} mm", d.altitude_mm);
+        stop_tx.send(true).unwrap();
+        let stats = server.await.unwrap();
+        assert!(stats.rejected >= 1, "the garbage was counted");
+        assert!(stats.commands > 200 && stats.navdata_sent > 40, "{stats:?}");
+    }
+}
