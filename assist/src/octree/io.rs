@@ -162,17 +162,6 @@ impl OccupancyOctree {
         Ok(())
     }
 
-    fn set_max_of_children(&mut self, node: u32) {
-        if let Some(children) = self.children_of(node) {
-            let max = children
-                .iter()
-                .filter(|&&c| c != NONE)
-                .map(|&c| self.nodes[c as usize].log_odds)
-                .fold(f32::NEG_INFINITY, f32::max);
-            self.nodes[node as usize].log_odds = max;
-        }
-    }
-
     fn check_size(&self, size: usize) -> Result<(), AssistError> {
         let read = self.node_count();
         if read != size {

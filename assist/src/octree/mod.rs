@@ -260,65 +260,15 @@ impl OccupancyOctree {
         self.log_odds_at(p).map(|l| l >= self.params.occupied_log_odds)
     }
 
-    /// One voxel's update by a hit or a miss.
+    /// One voxel's update by a hit or a miss: a batch of one.
     pub fn update(&mut self, key: OcKey, hit: bool) {
-        let delta = if hit { self.params.hit_log_odds } else { self.params.miss_log_odds };
-        // No change can happen at the clamp: skip, and do not expand a pruned node for it.
-        if let Some((l, _)) = self.search(key) {
-            if (delta >= 0.0 && l >= self.params.clamp_max_log_odds)
-                || (delta <= 0.0 && l <= self.params.clamp_min_log_odds)
-            {
-                return;
-            }
-        }
-        let created = self.root == NONE;
-        if created {
-            self.root = self.new_node(0.0);
-        }
-        self.update_recursive(self.root, created, key, 0, delta);
-    }
-
-    fn update_recursive(&mut self, node: u32, just_created: bool, key: OcKey, depth: u32, delta: f32) {
-        if depth == DEPTH {
-            let n = &mut self.nodes[node as usize];
-            n.log_odds = (n.log_odds + delta).clamp(self.params.clamp_min_log_odds, self.params.clamp_max_log_odds);
-            return;
-        }
-        let pos = key.child_index(DEPTH - 1 - depth);
-        let mut block = self.nodes[node as usize].children;
-        let child_exists = block != NONE && self.blocks[block as usize][pos] != NONE;
-        let mut created = false;
-        if !child_exists {
-            if block == NONE && !just_created {
-                // A pruned node: its value stands for all eight children.
-                self.expand(node);
-            } else {
-                if block == NONE {
-                    block = self.new_block();
-                    self.nodes[node as usize].children = block;
-                }
-                let child = self.new_node(0.0);
-                self.blocks[block as usize][pos] = child;
-                created = true;
-            }
-        }
-        let block = self.nodes[node as usize].children;
-        let child = self.blocks[block as usize][pos];
-        self.update_recursive(child, created, key, depth + 1, delta);
-        if !self.prune(node) {
-            let max = self.blocks[block as usize]
-                .iter()
-                .filter(|&&c| c != NONE)
-                .map(|&c| self.nodes[c as usize].log_odds)
-                .fold(f32::NEG_INFINITY, f32::max);
-            self.nodes[node as usize].log_odds = max;
-        }
+        self.apply_batch(&mut [(morton(key), hit)]);
     }
 
     /// Applies one scan's updates (Morton code, hit), each voxel at most once: sorted, they are
     /// applied in one descent that visits every touched node once, pruning and updating each
-    /// inner node's value once on the way back, instead of once per voxel. The result is the
-    /// same as [`OccupancyOctree::update`] voxel by voxel (values do not depend on the order).
+    /// inner node's value once on the way back, instead of once per voxel. Values do not depend
+    /// on the order, so the result is that of OctoMap's voxel-by-voxel `updateNode`.
     fn apply_batch(&mut self, batch: &mut [(u64, bool)]) {
         if batch.is_empty() {
             return;
@@ -341,7 +291,7 @@ impl OccupancyOctree {
         }
         if self.nodes[node as usize].children == NONE && !just_created {
             // A pruned node (or an untouched leaf above the leaf depth): leave it when no update
-            // could change it, as the voxel-by-voxel early exit does; else expand it.
+            // could change it, as OctoMap's early exit in `updateNode` does; else expand it.
             let l = self.nodes[node as usize].log_odds;
             if updates.iter().all(|&(_, hit)| if hit { l >= hi } else { l <= lo }) {
                 return;
@@ -371,14 +321,22 @@ impl OccupancyOctree {
             start = end;
         }
         if !self.prune(node) {
-            let block = self.nodes[node as usize].children;
-            let max = self.blocks[block as usize]
-                .iter()
-                .filter(|&&c| c != NONE)
-                .map(|&c| self.nodes[c as usize].log_odds)
-                .fold(f32::NEG_INFINITY, f32::max);
-            self.nodes[node as usize].log_odds = max;
+            self.set_max_of_children(node);
         }
+    }
+
+    /// An inner node's value: the maximum of its children's.
+    fn set_max_of_children(&mut self, node: u32) {
+        let block = self.nodes[node as usize].children;
+        if block == NONE {
+            return;
+        }
+        let max = self.blocks[block as usize]
+            .iter()
+            .filter(|&&c| c != NONE)
+            .map(|&c| self.nodes[c as usize].log_odds)
+            .fold(f32::NEG_INFINITY, f32::max);
+        self.nodes[node as usize].log_odds = max;
     }
 
     fn expand(&mut self, node: u32) {
