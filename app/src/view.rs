@@ -84,6 +84,19 @@ pub fn solids(scene: &Scene, world: &World, t_s: f64) -> Vec<Solid> {
         .collect()
 }
 
+/// The three arrows at the vehicle: `V_in` red, `v_r` blue, `V_ref` green.
+pub fn arrows(
+    origin: Point3<f64>,
+    command: Vector3<f64>,
+    velocity: Vector3<f64>,
+    reference: Vector3<f64>,
+) -> Vec<Arrow> {
+    [(command, colors::COMMAND), (velocity, colors::VELOCITY), (reference, colors::REFERENCE)]
+        .into_iter()
+        .map(|(vector, color)| Arrow { origin, vector, color })
+        .collect()
+}
+
 /// A map's occupied leaves as voxels (a pruned node as one larger cube); the renderer colours
 /// them by height.
 pub fn map_voxels(map: &assist::octree::OccupancyOctree) -> Vec<Voxel> {
@@ -122,14 +135,7 @@ pub fn scene_frame(scene: &Scene, flight: &Flight) -> SceneFrame {
             })
             .collect();
         frame.shells = last.output.shells.iter().map(|s| shell_geometry(s, state.position_m)).collect();
-        frame.arrows = [
-            (last.command_mps, colors::COMMAND),
-            (state.velocity_mps, colors::VELOCITY),
-            (last.reference_mps, colors::REFERENCE),
-        ]
-        .into_iter()
-        .map(|(vector, color)| Arrow { origin: state.position_m, vector, color })
-        .collect();
+        frame.arrows = arrows(state.position_m, last.command_mps, state.velocity_mps, last.reference_mps);
     }
     if let Some(map) = &flight.map {
         frame.voxels = map_voxels(map);

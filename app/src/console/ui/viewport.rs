@@ -5,12 +5,12 @@
 use link::scene::Scene;
 use link::sim::world::World;
 use nalgebra::{Point3, Vector3};
-use render::scene::{colors, Arrow, Grid, Point, PointColoring, PointSize, SceneFrame, Vehicle, Voxel};
+use render::scene::{Grid, Point, PointColoring, PointSize, SceneFrame, Vehicle, Voxel};
 use render::{Camera, CameraMode};
 
 use super::history::History;
 use crate::console::control::Telemetry;
-use crate::view::{shell_geometry, solids};
+use crate::view::{arrows, shell_geometry, solids};
 
 /// Camera modes the view panel offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -166,14 +166,7 @@ pub fn scene_frame(
         frame.shells = t.output.shells.iter().map(|sh| shell_geometry(sh, s.position_m)).collect();
     }
     if view.show_arrows {
-        frame.arrows = [
-            (t.command_mps, colors::COMMAND),
-            (s.velocity_mps, colors::VELOCITY),
-            (t.reference_mps, colors::REFERENCE),
-        ]
-        .into_iter()
-        .map(|(vector, color)| Arrow { origin: s.position_m, vector, color })
-        .collect();
+        frame.arrows = arrows(s.position_m, t.command_mps, s.velocity_mps, t.reference_mps);
     }
     if view.show_path {
         frame.path = history.path.iter().copied().chain([s.position_m]).collect();
