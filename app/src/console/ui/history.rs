@@ -7,6 +7,8 @@ use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
 
+use crate::console::map::WorldScan;
+
 /// Seconds of plot history.
 pub const PLOT_WINDOW_S: f64 = 20.0;
 /// Path samples kept (at 10 Hz: about 30 minutes).
@@ -33,7 +35,7 @@ pub struct History {
     /// The flown path.
     pub path: VecDeque<Point3<f64>>,
     /// Recent scans, newest last, with their time.
-    pub scans: VecDeque<(f64, Arc<Vec<Point3<f64>>>)>,
+    pub scans: VecDeque<(f64, Arc<WorldScan>)>,
 }
 
 impl History {
@@ -60,8 +62,8 @@ impl History {
     }
 
     /// Adds a scan and forgets those older than `decay_s`.
-    pub fn scan(&mut self, time_s: f64, points: Arc<Vec<Point3<f64>>>, decay_s: f64) {
-        self.scans.push_back((time_s, points));
+    pub fn scan(&mut self, time_s: f64, scan: Arc<WorldScan>, decay_s: f64) {
+        self.scans.push_back((time_s, scan));
         self.forget(time_s, decay_s);
     }
 
@@ -101,7 +103,11 @@ mod tests {
     fn scans_decay_but_the_newest_stays() {
         let mut h = History::default();
         for i in 0..10 {
-            h.scan(i as f64 * 0.1, Arc::new(vec![Point3::origin()]), 0.25);
+            h.scan(
+                i as f64 * 0.1,
+                Arc::new(WorldScan { origin_m: Point3::origin(), points: vec![Point3::origin()] }),
+                0.25,
+            );
         }
         assert_eq!(h.scans.len(), 3);
         h.forget(100.0, 0.25);

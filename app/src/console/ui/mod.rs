@@ -9,8 +9,6 @@ pub mod panels;
 pub mod plot;
 pub mod viewport;
 
-use std::sync::Arc;
-
 use assist::AssistConfig;
 use egui::{Color32, RichText, Ui};
 
@@ -75,7 +73,7 @@ impl ConsoleUi {
         self.history.visit(s.position_m);
         if let Some(scan) = &t.scan {
             self.map.scan(scan.clone());
-            self.history.scan(s.time_s, Arc::new(scan.points.clone()), self.view.decay_s);
+            self.history.scan(s.time_s, scan.clone(), self.view.decay_s);
         } else {
             self.history.forget(s.time_s, self.view.decay_s);
         }

@@ -155,9 +155,9 @@ pub fn scene_frame(
         ..Default::default()
     };
     for (at, scan) in &history.scans {
-        frame
-            .points
-            .extend(scan.iter().map(|p| Point { position: [p.x as f32, p.y as f32, p.z as f32], value: *at as f32 }));
+        frame.points.extend(
+            scan.points.iter().map(|p| Point { position: [p.x as f32, p.y as f32, p.z as f32], value: *at as f32 }),
+        );
     }
     if view.show_obstacles {
         frame.solids = solids(scene, world, s.time_s);
