@@ -66,16 +66,15 @@ pub struct Run {
 
 /// Inserts a scan into a map: its points in the world frame, seen from where it was taken.
 pub fn insert_scan(map: &mut OccupancyOctree, scan: &Scan) -> InsertStats {
-    let o = scan.world_from_body_position_m;
-    let points: Vec<[f32; 3]> = scan
-        .points
-        .iter()
-        .map(|p| {
-            let w = scan.world_point(p);
-            [w.x as f32, w.y as f32, w.z as f32]
-        })
-        .collect();
-    map.insert_scan([o.x as f32, o.y as f32, o.z as f32], &points)
+    let (origin, points) = octree_scan(scan);
+    map.insert_scan(origin, &points)
+}
+
+/// A scan as the octree takes it: the sensor origin and the returns in the world frame, in
+/// single precision.
+pub fn octree_scan(scan: &Scan) -> ([f32; 3], Vec<[f32; 3]>) {
+    let f32s = |p: Point3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+    (f32s(scan.world_from_body_position_m), scan.points.iter().map(|p| f32s(scan.world_point(p))).collect())
 }
 
 /// The assist configuration of a scene with the command-line overrides applied.

@@ -10,8 +10,8 @@ use std::time::Instant;
 
 use assist::octree::{OccupancyOctree, OccupancyParams};
 use criterion::Criterion;
-use e2e::octomap::{build_harness, write_scans, Scan};
-use link::{Scene, Simulator, VehicleCommand};
+use e2e::octomap::{build_harness, simulated_scans, write_scans, Scan};
+use link::{Scene, VehicleCommand};
 use nalgebra::Vector3;
 
 const SCANS: usize = 100;
@@ -22,27 +22,10 @@ fn scans() -> Vec<Scan> {
     scene.sensor.horizontal_rays = 200;
     scene.sensor.vertical_rays = 100;
     scene.sensor.range_m = 12.0;
-    let mut sim = Simulator::new(&scene);
-    let mut out = Vec::new();
-    let mut t = 0.0f64;
-    while out.len() < SCANS {
-        let v = Vector3::new((0.3 * t).cos(), (0.3 * t).sin(), 0.0);
-        sim.step(&VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.2 }, 0.01);
-        t += 0.01;
-        if let Some(scan) = sim.take_scan() {
-            let o = scan.world_from_body_position_m;
-            let points = scan
-                .points
-                .iter()
-                .map(|p| {
-                    let w = scan.world_point(p);
-                    [w.x as f32, w.y as f32, w.z as f32]
-                })
-                .collect();
-            out.push(([o.x as f32, o.y as f32, o.z as f32], points));
-        }
-    }
-    out
+    simulated_scans(&scene, SCANS, |t| VehicleCommand::Velocity {
+        velocity_mps: Vector3::new((0.3 * t).cos(), (0.3 * t).sin(), 0.0),
+        yaw_rate_rps: 0.2,
+    })
 }
 
 fn insert_all(scans: &[Scan]) -> OccupancyOctree {

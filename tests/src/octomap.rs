@@ -7,9 +7,26 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use assist::octree::OcKey;
+use link::{Scene, Simulator, VehicleCommand};
 
 /// One scan: sensor origin and world points.
 pub type Scan = ([f32; 3], Vec<[f32; 3]>);
+
+/// Flies `scene` under `command(t)` until the sensor has delivered `count` scans, and returns
+/// them as the octree takes them.
+pub fn simulated_scans(scene: &Scene, count: usize, command: impl Fn(f64) -> VehicleCommand) -> Vec<Scan> {
+    let mut sim = Simulator::new(scene);
+    let mut scans = Vec::with_capacity(count);
+    let mut t = 0.0;
+    while scans.len() < count {
+        sim.step(&command(t), 0.01);
+        t += 0.01;
+        if let Some(scan) = sim.take_scan() {
+            scans.push(app::runner::octree_scan(&scan));
+        }
+    }
+    scans
+}
 
 /// Builds the harness into `dir` (once per call; a few seconds) and returns its path.
 pub fn build_harness(dir: &Path) -> PathBuf {

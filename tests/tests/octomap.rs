@@ -5,34 +5,17 @@
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
 use assist::octree::{OccupancyOctree, OccupancyParams};
-use e2e::octomap::{agreement, build_harness, run, write_scans, Scan};
-use link::{Scene, Simulator, VehicleCommand};
+use e2e::octomap::{agreement, build_harness, run, simulated_scans, write_scans, Scan};
+use link::{Scene, VehicleCommand};
 use nalgebra::Vector3;
 
 /// Scans from the playground scene while the vehicle flies a loop.
-fn simulated_scans(count: usize) -> Vec<Scan> {
+fn playground_scans(count: usize) -> Vec<Scan> {
     let scene = Scene::load(&e2e::scene_path("playground")).unwrap();
-    let mut sim = Simulator::new(&scene);
-    let mut scans = Vec::new();
-    let mut t = 0.0f64;
-    while scans.len() < count {
+    simulated_scans(&scene, count, |t| {
         let v = Vector3::new(1.2 * (0.4 * t).cos(), 1.2 * (0.4 * t).sin(), 0.2 * (0.7 * t).sin());
-        sim.step(&VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.3 }, 0.01);
-        t += 0.01;
-        if let Some(scan) = sim.take_scan() {
-            let o = scan.world_from_body_position_m;
-            let points = scan
-                .points
-                .iter()
-                .map(|p| {
-                    let w = scan.world_point(p);
-                    [w.x as f32, w.y as f32, w.z as f32]
-                })
-                .collect();
-            scans.push(([o.x as f32, o.y as f32, o.z as f32], points));
-        }
-    }
-    scans
+        VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.3 }
+    })
 }
 
 #[test]
@@ -40,7 +23,7 @@ fn our_map_and_octomaps_agree_voxel_for_voxel_and_read_each_others_files() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("octomap");
     std::fs::create_dir_all(&dir).unwrap();
     let harness = build_harness(&dir);
-    let scans = simulated_scans(30);
+    let scans = playground_scans(30);
     let scan_file = dir.join("scans.bin");
     write_scans(&scan_file, &scans);
 
