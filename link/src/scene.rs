@@ -487,4 +487,28 @@ motion = { kind = "oscillate", axis = [0.0, 1.0, 0.0], amplitude_m = 1.0, period
         let again = Scene::parse(&scene.to_toml().unwrap(), Path::new("b.toml")).unwrap();
         assert_eq!(scene, again);
     }
+
+    #[test]
+    fn a_stick_script_loads_sorted_and_bad_ones_name_the_file_and_key() {
+        let dir = std::env::temp_dir().join(format!("groundstation-script-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("good.toml");
+        std::fs::write(&good, "[[operator]]\nt = 2.0\nvelocity = [1.0, 0.0, 0.0]\n[[operator]]\nt = 0.0\ntoward = [1.0, 2.0, 1.5]\nspeed_mps = 1.0\n").unwrap();
+        let entries = Scene::load_operator_script(&good).unwrap();
+        assert_eq!(entries.iter().map(|e| e.t).collect::<Vec<_>>(), vec![0.0, 2.0]);
+        let unknown = dir.join("unknown.toml");
+        std::fs::write(&unknown, "name = \"not a script\"\n[[operator]]\nt = 0.0\nvelocity = [1.0, 0.0, 0.0]\n")
+            .unwrap();
+        let e = Scene::load_operator_script(&unknown).unwrap_err().to_string();
+        assert!(e.contains("unknown.toml") && e.contains("name"), "{e}");
+        let both = dir.join("both.toml");
+        std::fs::write(
+            &both,
+            "[[operator]]\nt = 0.0\nvelocity = [1.0, 0.0, 0.0]\ntoward = [1.0, 0.0, 0.0]\nspeed_mps = 1.0\n",
+        )
+        .unwrap();
+        let e = Scene::load_operator_script(&both).unwrap_err().to_string();
+        assert!(e.contains("both.toml") && e.contains("operator[0]"), "{e}");
+        assert!(Scene::load_operator_script(&dir.join("missing.toml")).is_err());
+    }
 }

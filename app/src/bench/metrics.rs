@@ -108,3 +108,37 @@ fn peak_jerk_mps3(trace: &[crate::runner::TraceSample], dt: f64) -> f64 {
     }
     peak
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runner::TraceSample;
+    use nalgebra::{Point3, Vector3};
+
+    fn sample(t: f64, command: f64, velocity: f64) -> TraceSample {
+        TraceSample {
+            time_s: t,
+            position_m: Point3::origin(),
+            velocity_mps: Vector3::new(velocity, 0.0, 0.0),
+            command_mps: Vector3::new(command, 0.0, 0.0),
+            reference_mps: Vector3::new(command, 0.0, 0.0),
+        }
+    }
+
+    #[test]
+    fn peak_jerk_skips_the_second_after_a_stick_step() {
+        let dt = 0.01;
+        // A stick step at t = 0 with a sharp velocity kink at 0.5 s (ignored), and a smaller
+        // kink at 2 s (counted).
+        let trace: Vec<TraceSample> = (0..300)
+            .map(|i| {
+                let t = f64::from(i) * dt;
+                let v = if t < 0.5 { 0.0 } else { (t - 0.5) * 2.0 } + if t < 2.0 { 0.0 } else { (t - 2.0) * 0.5 };
+                sample(t, 2.0, v)
+            })
+            .collect();
+        let peak = peak_jerk_mps3(&trace, dt);
+        // The 2 s kink changes the acceleration by 0.5 m/s² within one cycle: 50 m/s³.
+        assert!((peak - 50.0).abs() < 1.0, "{peak}");
+    }
+}
