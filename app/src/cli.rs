@@ -57,8 +57,35 @@ pub const DEFAULT_CONSOLE_SCENE: &str = "assets/scenes/playground.toml";
 #[derive(Debug, clap::Args)]
 pub struct FlyArgs {
     /// Fly the internal simulator, in SCENE (default: the playground scene under `assets/`).
-    #[arg(long, value_name = "SCENE", num_args = 0..=1, default_missing_value = DEFAULT_CONSOLE_SCENE)]
+    #[arg(long, value_name = "SCENE", num_args = 0..=1, default_missing_value = DEFAULT_CONSOLE_SCENE,
+          conflicts_with = "ardrone")]
     pub sim: Option<PathBuf>,
+    /// Fly an AR.Drone 2.0 at ADDR (default 192.168.1.1, the drone's own Wi-Fi), with the
+    /// obstacles of `--scene` as virtual ones.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "192.168.1.1")]
+    pub ardrone: Option<std::net::IpAddr>,
+    /// With `--ardrone`: the scene whose obstacles the virtual range sensor sees and whose start
+    /// is where the drone stands (default: the playground scene).
+    #[arg(long, value_name = "SCENE", requires = "ardrone")]
+    pub scene: Option<PathBuf>,
+    /// With `--ardrone`: the drone's AT command port.
+    #[arg(long, default_value_t = 5556, requires = "ardrone")]
+    pub at_port: u16,
+    /// With `--ardrone`: the drone's navdata port.
+    #[arg(long, default_value_t = 5554, requires = "ardrone")]
+    pub navdata_port: u16,
+    /// With `--ardrone`: listen for an external pose stream (motion capture) on this UDP port;
+    /// see the README for the datagram format. Fresh poses replace dead reckoning.
+    #[arg(long, value_name = "PORT", requires = "ardrone")]
+    pub pose_port: Option<u16>,
+    /// With `--ardrone`: land when navdata has been silent this long, seconds (it hovers after
+    /// 0.3 s).
+    #[arg(long, default_value_t = 2.0, value_name = "SECONDS", requires = "ardrone")]
+    pub land_after: f64,
+    /// What the stick commands: a velocity (tracked by a velocity loop), or, as in the thesis's
+    /// AR.Drone experiments, an attitude (the assist then shapes the tilt).
+    #[arg(long, value_enum, default_value = "velocity")]
+    pub command: CommandArg,
     /// Fly this stick script (a file of `[[operator]]` entries as in a scene) instead of the
     /// pilot; the console takes off by itself and starts the script once airborne.
     #[arg(long, value_name = "FILE")]
@@ -78,6 +105,15 @@ pub struct FlyArgs {
     /// Window height in pixels.
     #[arg(long, default_value_t = 900)]
     pub height: u32,
+}
+
+/// What the stick commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CommandArg {
+    /// `V_in`, m/s.
+    Velocity,
+    /// `A_in`, fractions of the maximum tilt.
+    Angle,
 }
 
 /// `groundstation map`.
@@ -112,6 +148,22 @@ pub struct EmulateArgs {
     /// Stop after this many seconds and print what was received.
     #[arg(long, value_name = "SECONDS")]
     pub exit_after: Option<f64>,
+    /// Fault injection: probability that a datagram (either way) is lost.
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    pub loss: f64,
+    /// Fault injection: each datagram is delayed by up to this many milliseconds (reordering
+    /// them).
+    #[arg(long, default_value_t = 0.0, value_name = "MS")]
+    pub jitter_ms: f64,
+    /// Fault injection: probability that a datagram arrives twice.
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    pub duplicate: f64,
+    /// Fault injection: probability that a garbage datagram follows each navdata packet.
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    pub garbage: f64,
+    /// Seed of the fault injection.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 /// `groundstation bench`.
@@ -302,8 +354,21 @@ fn mode_of(m: ModeArg) -> assist::AssistMode {
 }
 
 fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
-    let Some(path) = &args.sim else {
-        bail!("say which vehicle: --sim [SCENE] (the AR.Drone link is not built yet)");
+    let default_scene = PathBuf::from(DEFAULT_CONSOLE_SCENE);
+    let (path, vehicle) = match (&args.sim, args.ardrone) {
+        (Some(path), _) => (path, crate::console::Vehicle::Simulator),
+        (None, Some(host)) => {
+            if !(args.land_after.is_finite() && args.land_after > 0.3) {
+                bail!("--land-after must be more than the 0.3 s hover deadline, got {}", args.land_after);
+            }
+            let mut config = link::ardrone::ClientConfig::for_drone(host);
+            config.at_addr.set_port(args.at_port);
+            config.navdata_addr.set_port(args.navdata_port);
+            config.deadlines.land_after_s = args.land_after;
+            config.pose_bind = args.pose_port.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
+            (args.scene.as_ref().unwrap_or(&default_scene), crate::console::Vehicle::ArDrone(Box::new(config)))
+        }
+        (None, None) => bail!("say which vehicle: --sim [SCENE] or --ardrone [ADDR]"),
     };
     if let Some(s) = args.exit_after {
         if !(s.is_finite() && s > 0.0) {
@@ -320,6 +385,8 @@ fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     }
     let script = args.script.as_deref().map(Scene::load_operator_script).transpose()?;
     let report = crate::console::run(crate::console::ConsoleOptions {
+        vehicle,
+        angle_mode: args.command == CommandArg::Angle,
         scene,
         assist,
         script,
@@ -365,9 +432,30 @@ fn emulate(args: &EmulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         Some(path) => Scene::load(path)?,
         None => Scene::parse("name = \"emulated AR.Drone\"\n", Path::new("(built in)"))?,
     };
-    let config = EmulatorConfig { bind: args.bind, at_port: args.at_port, navdata_port: args.navdata_port };
+    for (flag, p) in [("--loss", args.loss), ("--duplicate", args.duplicate), ("--garbage", args.garbage)] {
+        if !(0.0..=1.0).contains(&p) {
+            bail!("{flag} {p}: a probability must lie in [0, 1]");
+        }
+    }
+    if !(args.jitter_ms >= 0.0 && args.jitter_ms.is_finite()) {
+        bail!("--jitter-ms {}: must be a non-negative number of milliseconds", args.jitter_ms);
+    }
+    let faults = link::ardrone::faults::Faults {
+        loss: args.loss,
+        jitter_s: args.jitter_ms / 1000.0,
+        duplicate: args.duplicate,
+        garbage: args.garbage,
+        blackout_until: None,
+    };
+    let config = EmulatorConfig {
+        bind: args.bind,
+        at_port: args.at_port,
+        navdata_port: args.navdata_port,
+        faults,
+        seed: args.seed,
+    };
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting tokio")?;
-    let stats = runtime.block_on(async {
+    let (stats, _) = runtime.block_on(async {
         let emulator = Emulator::bind(&scene, config).await?;
         let (at, navdata) = emulator.local_addrs()?;
         writeln!(out, "emulating an AR.Drone 2.0: AT commands on udp {at}, navdata on udp {navdata}")?;
@@ -383,8 +471,8 @@ fn emulate(args: &EmulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     })?;
     writeln!(
         out,
-        "{} commands taken, {} rejected, {} navdata packets sent",
-        stats.commands, stats.rejected, stats.navdata_sent
+        "{} commands taken, {} rejected, {} navdata packets sent; faults: {} dropped, {} duplicated, {} garbage",
+        stats.commands, stats.rejected, stats.navdata_sent, stats.dropped, stats.duplicated, stats.garbage_sent
     )?;
     Ok(())
 }

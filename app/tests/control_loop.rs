@@ -48,6 +48,7 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
         flight: Flight::landed(scene.vehicle.radius_m, 1.5),
         script: None,
         epoch,
+        angle_mode: None,
     };
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);

@@ -48,6 +48,9 @@ pub enum LinkError {
     /// A socket could not be bound or used; the message says which and why.
     #[error("network: {0}")]
     Network(String),
+    /// An external pose datagram was rejected; the message says why.
+    #[error("external pose datagram: {0}")]
+    Pose(String),
     /// An AT command datagram could not be parsed (the emulator's side).
     #[error("AT command: {0}")]
     AtCommand(String),

@@ -63,9 +63,11 @@ pub enum VehicleCommand {
         /// Yaw rate.
         yaw_rate_rps: f64,
     },
-    /// Motors off: no thrust, level attitude. What a landed vehicle idles with and what an
-    /// emergency stop sends (a vehicle in the air falls).
+    /// Motors off: no thrust, level attitude. What a landed vehicle idles with. A drone that
+    /// lands by itself (the AR.Drone) is told to land.
     MotorsOff,
+    /// The emergency stop: the motors cut at once, wherever the vehicle is (it falls).
+    Emergency,
     /// Hold an attitude and climb rate (what the AR.Drone takes).
     Attitude {
         /// Roll about the body x axis (radians); positive lowers the right side and accelerates

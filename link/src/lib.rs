@@ -10,9 +10,11 @@ pub mod frame;
 mod link;
 pub mod scene;
 pub mod sim;
+pub mod status;
 
 pub use error::LinkError;
 pub use frame::{Scan, ScanPoint, VehicleCommand, VehicleState};
 pub use link::Link;
 pub use scene::Scene;
 pub use sim::Simulator;
+pub use status::{Failsafe, LinkState, LinkStatus, PoseSource};

@@ -3,6 +3,7 @@
 //! control period; it never needs to know which vehicle it flies.
 
 use crate::frame::{Scan, VehicleCommand, VehicleState};
+use crate::status::LinkStatus;
 use crate::LinkError;
 
 /// One vehicle, driven one control period at a time.
@@ -19,6 +20,9 @@ pub trait Link {
     /// Sends the command for the next `period_s`. A simulated vehicle advances its clock by
     /// that much; a real one transmits and returns.
     fn command(&mut self, command: &VehicleCommand, period_s: f64) -> Result<(), LinkError>;
+
+    /// How the connection stands. Never waits on the network.
+    fn status(&self) -> LinkStatus;
 }
 
 impl Link for crate::Simulator {
@@ -37,5 +41,9 @@ impl Link for crate::Simulator {
     fn command(&mut self, command: &VehicleCommand, period_s: f64) -> Result<(), LinkError> {
         self.step(command, period_s);
         Ok(())
+    }
+
+    fn status(&self) -> LinkStatus {
+        LinkStatus::simulated()
     }
 }

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use assist::{AssistConfig, AssistInput, AssistOutput, Avoidance, Command, ObstaclePoint};
 use link::sim::operator::ScriptedOperator;
-use link::{Link, VehicleCommand, VehicleState};
+use link::{Link, LinkStatus, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use super::flight::{Demand, Flight, Phase, Request};
@@ -98,6 +98,49 @@ pub struct Telemetry {
     pub config_error: Option<String>,
     /// The link's name.
     pub link: String,
+    /// How the link stands.
+    pub link_status: LinkStatus,
+    /// The command mode flown.
+    pub angle_mode: bool,
+}
+
+/// The thesis's angle mode (3.3.2, 3.3.4): the stick is an attitude command `A_in`, fractions of
+/// the maximum tilt (horizontal) and climb rate (vertical) in world-aligned axes; the assist
+/// returns `A_ref` in the same units, sent as tilt. The stick's full speed maps to full tilt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngleMode {
+    /// The stick's full horizontal speed (one unit of `A_in`).
+    pub max_speed_mps: f64,
+    /// The stick's full climb rate (one unit of `A_in.z`).
+    pub max_climb_mps: f64,
+    /// Tilt of one unit of `A_ref`.
+    pub max_tilt_rad: f64,
+}
+
+impl AngleMode {
+    /// `V_in` (world frame) as `A_in`.
+    pub fn angle_in(&self, v_in: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(v_in.x / self.max_speed_mps, v_in.y / self.max_speed_mps, v_in.z / self.max_climb_mps)
+    }
+
+    /// `A_ref` back in m/s, for plots and arrows.
+    pub fn equivalent_mps(&self, a: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(a.x * self.max_speed_mps, a.y * self.max_speed_mps, a.z * self.max_climb_mps)
+    }
+
+    /// `A_ref` as the attitude command at heading `yaw_rad`: forward tilt is nose-down pitch,
+    /// leftward tilt is negative roll.
+    pub fn attitude(&self, a_ref: &Vector3<f64>, yaw_rad: f64, yaw_rate_rps: f64) -> VehicleCommand {
+        let (s, c) = yaw_rad.sin_cos();
+        let forward = (c * a_ref.x + s * a_ref.y).clamp(-1.0, 1.0);
+        let left = (-s * a_ref.x + c * a_ref.y).clamp(-1.0, 1.0);
+        VehicleCommand::Attitude {
+            roll_rad: -left * self.max_tilt_rad,
+            pitch_rad: forward * self.max_tilt_rad,
+            yaw_rate_rps,
+            climb_rate_mps: a_ref.z.clamp(-1.0, 1.0) * self.max_climb_mps,
+        }
+    }
 }
 
 /// Everything the loop owns.
@@ -114,6 +157,8 @@ pub struct ControlLoop {
     pub script: Option<ScriptedOperator>,
     /// The console clock.
     pub epoch: Instant,
+    /// Fly the thesis's angle mode instead of velocity mode.
+    pub angle_mode: Option<AngleMode>,
 }
 
 /// What the loop hands back when it stops.
@@ -257,21 +302,31 @@ impl ControlLoop {
             Demand::Assisted(v) | Demand::Direct(v) => v,
             Demand::MotorsOff => Vector3::zeros(),
         };
-        let input = AssistInput {
-            command: Command::Velocity(command_mps),
-            vehicle_velocity_mps: state.velocity_mps,
-            points: &c.points,
+        let assist_command = match self.angle_mode {
+            Some(a) => Command::Angle(a.angle_in(&command_mps)),
+            None => Command::Velocity(command_mps),
         };
+        let input =
+            AssistInput { command: assist_command, vehicle_velocity_mps: state.velocity_mps, points: &c.points };
         let t0 = Instant::now();
         let output = self.assist.step(&input);
         let step_us = t0.elapsed().as_secs_f64() * 1e6;
         let (command, reference_mps) = match demand {
+            Demand::MotorsOff if self.flight.phase() == Phase::Emergency => {
+                (VehicleCommand::Emergency, Vector3::zeros())
+            }
             Demand::MotorsOff => (VehicleCommand::MotorsOff, Vector3::zeros()),
             Demand::Direct(v) => (VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.0 }, v),
-            Demand::Assisted(v) => {
-                let r = if c.assist_enabled { output.reference } else { v };
-                (VehicleCommand::Velocity { velocity_mps: r, yaw_rate_rps: yaw_rate }, r)
-            }
+            Demand::Assisted(v) => match self.angle_mode {
+                Some(a) => {
+                    let a_ref = if c.assist_enabled { output.reference } else { a.angle_in(&v) };
+                    (a.attitude(&a_ref, state.yaw_rad(), yaw_rate), a.equivalent_mps(&a_ref))
+                }
+                None => {
+                    let r = if c.assist_enabled { output.reference } else { v };
+                    (VehicleCommand::Velocity { velocity_mps: r, yaw_rate_rps: yaw_rate }, r)
+                }
+            },
         };
         if let Err(e) = self.link.command(&command, PERIOD_S) {
             tracing::warn!("link: {e}");
@@ -297,6 +352,8 @@ impl ControlLoop {
             step_us,
             config_error: c.config_error.clone(),
             link: self.link.name().to_owned(),
+            link_status: self.link.status(),
+            angle_mode: self.angle_mode.is_some(),
         }
     }
 }
@@ -326,6 +383,26 @@ mod tests {
         let away = nearest(&points, &Vector3::new(0.0, -1.0, 0.0), 0.5).unwrap();
         assert_eq!(away.time_to_contact_s, None);
         assert!(nearest(&[], &Vector3::zeros(), 0.5).is_none());
+    }
+
+    #[test]
+    fn angle_mode_maps_the_stick_to_tilt_and_back() {
+        let a = AngleMode { max_speed_mps: 2.0, max_climb_mps: 1.0, max_tilt_rad: 0.2 };
+        let a_in = a.angle_in(&Vector3::new(1.0, 0.0, -0.5));
+        assert_eq!(a_in, Vector3::new(0.5, 0.0, -0.5));
+        assert_eq!(a.equivalent_mps(&a_in), Vector3::new(1.0, 0.0, -0.5));
+        // Facing world +y, a world +x tilt is to the vehicle's right: positive roll, no pitch.
+        let VehicleCommand::Attitude { roll_rad, pitch_rad, climb_rate_mps, .. } =
+            a.attitude(&Vector3::new(1.0, 0.0, 0.25), std::f64::consts::FRAC_PI_2, 0.0)
+        else {
+            panic!("an attitude command")
+        };
+        assert!((roll_rad - 0.2).abs() < 1e-12 && pitch_rad.abs() < 1e-12, "{roll_rad} {pitch_rad}");
+        assert!((climb_rate_mps - 0.25).abs() < 1e-12);
+        let VehicleCommand::Attitude { pitch_rad, .. } = a.attitude(&Vector3::new(3.0, 0.0, 0.0), 0.0, 0.0) else {
+            panic!("an attitude command")
+        };
+        assert_eq!(pitch_rad, 0.2, "forward is nose down, clamped to full tilt");
     }
 
     #[test]

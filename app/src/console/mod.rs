@@ -1,6 +1,7 @@
-//! The pilot console (`groundstation fly --sim [SCENE]`): a window with the 3-D view, panels
-//! and plots, flown with a gamepad or the keyboard, over a control loop that runs the simulator
-//! and the assist at 100 Hz on its own thread.
+//! The pilot console (`groundstation fly --sim [SCENE]` or `fly --ardrone [ADDR]`): a window
+//! with the 3-D view, panels and plots, flown with a gamepad or the keyboard, over a control
+//! loop that runs the vehicle's link (the simulator or the AR.Drone client) and the assist at
+//! 100 Hz on its own thread.
 //!
 //! - `control`: the real-time loop and its messages; `flight`: take-off, landing, emergency;
 //!   `period`: its timing statistics.
@@ -23,22 +24,36 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use assist::AssistConfig;
+use link::ardrone::{ArDroneLink, ClientConfig};
 use link::scene::{OperatorEntry, Scene};
 use link::sim::operator::ScriptedOperator;
-use link::Simulator;
+use link::{Link, Simulator};
 use nalgebra::Point3;
 use serde::Serialize;
 
-use control::ControlLoop;
+use control::{AngleMode, ControlLoop};
 use flight::Flight;
 use input::pilot::PilotLimits;
 use input::Pilot;
 use period::PeriodSummary;
 
+/// Which vehicle the console flies.
+#[derive(Debug, Clone)]
+pub enum Vehicle {
+    /// The internal simulator, in the scene.
+    Simulator,
+    /// An AR.Drone 2.0 (or its emulator), with the scene's obstacles as virtual ones.
+    ArDrone(Box<ClientConfig>),
+}
+
 /// What `fly` was asked to do.
 #[derive(Debug, Clone)]
 pub struct ConsoleOptions {
-    /// The scene flown.
+    /// The vehicle.
+    pub vehicle: Vehicle,
+    /// Fly the thesis's angle mode (stick = attitude) instead of velocity mode.
+    pub angle_mode: bool,
+    /// The scene flown (for a real drone: its virtual obstacles and its start).
     pub scene: Scene,
     /// Its assist settings.
     pub assist: AssistConfig,
@@ -86,17 +101,34 @@ fn landed_start(scene: &Scene) -> Scene {
 pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     let scene = &options.scene;
     let takeoff_z = scene.vehicle.start[2];
-    let landed = landed_start(scene);
-    let sim = Simulator::new(&landed);
+    let link: Box<dyn Link + Send> = match &options.vehicle {
+        Vehicle::Simulator => Box::new(Simulator::new(&landed_start(scene))),
+        Vehicle::ArDrone(config) => Box::new(ArDroneLink::connect((**config).clone(), scene)?),
+    };
+    let limits = PilotLimits {
+        max_speed_mps: scene.vehicle.max_speed_mps,
+        max_climb_mps: 1.0,
+        max_yaw_rate_rps: 90f64.to_radians(),
+    };
+    let max_tilt_rad = match &options.vehicle {
+        Vehicle::Simulator => scene.vehicle.max_tilt_deg.to_radians(),
+        Vehicle::ArDrone(config) => config.commander.limits.euler_max_rad,
+    };
+    let angle_mode = options.angle_mode.then_some(AngleMode {
+        max_speed_mps: limits.max_speed_mps,
+        max_climb_mps: limits.max_climb_mps,
+        max_tilt_rad,
+    });
     let epoch = Instant::now();
     let assist = assist::build_avoidance(options.assist.clone()).context("[assist]")?;
     let control = ControlLoop {
-        link: Box::new(sim),
+        link,
         assist,
         radius_m: scene.vehicle.radius_m,
         flight: Flight::landed(scene.vehicle.radius_m, takeoff_z),
         script: options.script.as_ref().map(|s| ScriptedOperator::new(s, scene.vehicle.max_speed_mps)),
         epoch,
+        angle_mode,
     };
     let scripted = options.script.is_some();
     let (to_control, inbox) = std::sync::mpsc::sync_channel(64);
@@ -108,11 +140,6 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     if scripted {
         let _ = to_control.send(control::ToControl::Request(flight::Request::Takeoff));
     }
-    let limits = PilotLimits {
-        max_speed_mps: scene.vehicle.max_speed_mps,
-        max_climb_mps: 1.0,
-        max_yaw_rate_rps: 90f64.to_radians(),
-    };
     let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch)?;
     let ran = window::run(&mut app);
     let _ = to_control.send(control::ToControl::Quit);

@@ -68,6 +68,8 @@ pub struct EmulatedDrone {
     limits: PcmdLimits,
     navdata_seq: u32,
     battery_percent: f64,
+    radius_m: f64,
+    min_obstacle_clearance_m: f64,
 }
 
 impl EmulatedDrone {
@@ -88,12 +90,19 @@ impl EmulatedDrone {
             limits: PcmdLimits::default(),
             navdata_seq: 0,
             battery_percent: 100.0,
+            radius_m: scene.vehicle.radius_m,
+            min_obstacle_clearance_m: f64::INFINITY,
         }
     }
 
     /// The simulated vehicle.
     pub fn sim(&self) -> &Simulator {
         &self.sim
+    }
+
+    /// The smallest true gap between the vehicle and any obstacle (the ground left out) so far.
+    pub fn min_obstacle_clearance_m(&self) -> f64 {
+        self.min_obstacle_clearance_m
     }
 
     /// The phase now.
@@ -119,15 +128,31 @@ impl EmulatedDrone {
                 }
             }
             AtCommand::Config { key, value } => {
-                if key == "general:navdata_demo" {
-                    self.demo = value.eq_ignore_ascii_case("TRUE");
-                }
+                self.configure(key, value);
                 self.ack = true;
             }
             AtCommand::Ctrl { mode: 5 } => self.ack = false,
             _ => {}
         }
         true
+    }
+
+    /// The keys the emulator honours: demo navdata and the PCMD maxima. Others are
+    /// acknowledged and ignored, as a drone ignores keys it does not know.
+    fn configure(&mut self, key: &str, value: &str) {
+        let number = value.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0);
+        match (key, number) {
+            ("general:navdata_demo", _) => self.demo = value.eq_ignore_ascii_case("TRUE"),
+            ("control:euler_angle_max", Some(rad)) => self.limits.euler_max_rad = rad.min(0.52),
+            ("control:control_vz_max", Some(mmps)) => self.limits.vz_max_mps = mmps / 1000.0,
+            ("control:control_yaw", Some(rps)) => self.limits.yaw_max_rps = rps,
+            _ => {}
+        }
+    }
+
+    /// The PCMD maxima in force.
+    pub fn limits(&self) -> PcmdLimits {
+        self.limits
     }
 
     fn reference(&mut self, bits: u32) {
@@ -186,6 +211,10 @@ impl EmulatedDrone {
             }
         };
         self.sim.step(&command, dt_s);
+        let s = self.sim.state();
+        if let Some(c) = self.sim.world().at(s.time_s).clearance(&s.position_m, self.radius_m, false) {
+            self.min_obstacle_clearance_m = self.min_obstacle_clearance_m.min(c.distance_m);
+        }
         if self.phase != DronePhase::Landed {
             self.battery_percent = (self.battery_percent - dt_s * 100.0 / 720.0).max(0.0);
         }
@@ -298,6 +327,19 @@ mod tests {
         fly(&mut d, &mut t, &mut seq, 6.0, Some(&AtCommand::land()));
         assert_eq!(d.phase(), DronePhase::Landed);
         assert!(d.sim().contacts().first_collision_s.is_none(), "a landing, not a crash");
+    }
+
+    #[test]
+    fn control_keys_set_the_pcmd_maxima() {
+        let mut d = drone();
+        let set = |d: &mut EmulatedDrone, seq: u32, k: &str, v: &str| {
+            d.receive(0.0, seq, &AtCommand::Config { key: k.into(), value: v.into() })
+        };
+        set(&mut d, 1, "control:euler_angle_max", "0.25");
+        set(&mut d, 2, "control:control_vz_max", "1000");
+        set(&mut d, 3, "control:control_yaw", "3.0");
+        set(&mut d, 4, "control:euler_angle_max", "nonsense");
+        assert_eq!(d.limits(), PcmdLimits { euler_max_rad: 0.25, vz_max_mps: 1.0, yaw_max_rps: 3.0 });
     }
 
     #[test]

@@ -3,14 +3,19 @@
 //! navdata port learns the client's address from its handshake datagram (`01 00 00 00` or a
 //! single `01`) and streams to it at about 15 Hz; the drone's physics advance every 10 ms.
 //! Binds loopback unless told otherwise. Garbage datagrams are counted and ignored.
+//!
+//! With [`Faults`] on, every AT datagram in and navdata packet out goes through the dice
+//! (loss, jitter, duplication) and a [`DelayQueue`]; navdata blacks out on request and garbage
+//! datagrams are slipped into its stream.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 
 use super::drone::EmulatedDrone;
+use super::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use super::parse::parse_datagram;
 use crate::scene::Scene;
 use crate::LinkError;
@@ -24,11 +29,21 @@ pub struct EmulatorConfig {
     pub at_port: u16,
     /// Navdata port (the drone's 5554; 0 picks a free one).
     pub navdata_port: u16,
+    /// Faults to inject from the start.
+    pub faults: Faults,
+    /// Seed of the fault dice.
+    pub seed: u64,
 }
 
 impl Default for EmulatorConfig {
     fn default() -> Self {
-        Self { bind: IpAddr::V4(Ipv4Addr::LOCALHOST), at_port: 5556, navdata_port: 5554 }
+        Self {
+            bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            at_port: 5556,
+            navdata_port: 5554,
+            faults: Faults::default(),
+            seed: 1,
+        }
     }
 }
 
@@ -46,6 +61,12 @@ pub struct EmulatorStats {
     pub rejected: u64,
     /// Navdata packets sent.
     pub navdata_sent: u64,
+    /// Datagrams the faults dropped (both ways, blackouts included).
+    pub dropped: u64,
+    /// Extra copies the faults sent.
+    pub duplicated: u64,
+    /// Garbage datagrams sent.
+    pub garbage_sent: u64,
 }
 
 /// Bound sockets, ready to run.
@@ -53,6 +74,15 @@ pub struct Emulator {
     at: UdpSocket,
     navdata: UdpSocket,
     drone: EmulatedDrone,
+    faults: FaultHandle,
+    dice: FaultDice,
+}
+
+/// The datagrams in flight inside the emulator.
+#[derive(Default)]
+struct Queues {
+    at_in: DelayQueue,
+    navdata_out: DelayQueue,
 }
 
 impl Emulator {
@@ -64,7 +94,23 @@ impl Emulator {
         let navdata = bind(config.navdata_port)
             .await
             .map_err(|e| io(&format!("binding the navdata port {}", config.navdata_port), e))?;
-        Ok(Self { at, navdata, drone: EmulatedDrone::new(scene) })
+        Ok(Self {
+            at,
+            navdata,
+            drone: EmulatedDrone::new(scene),
+            faults: FaultHandle::new(config.faults),
+            dice: FaultDice::new(config.seed),
+        })
+    }
+
+    /// The live fault settings.
+    pub fn faults(&self) -> FaultHandle {
+        self.faults.clone()
+    }
+
+    /// The emulated drone (its simulator holds the true pose and contacts).
+    pub fn drone(&self) -> &EmulatedDrone {
+        &self.drone
     }
 
     /// The bound AT and navdata addresses.
@@ -73,29 +119,35 @@ impl Emulator {
         Ok((addr(&self.at)?, addr(&self.navdata)?))
     }
 
-    /// Serves until `stop` turns true.
-    pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> EmulatorStats {
+    /// Serves until `stop` turns true; returns the counts and the drone as it ended.
+    pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> (EmulatorStats, EmulatedDrone) {
         let mut stats = EmulatorStats::default();
         let mut client: Option<SocketAddr> = None;
         let mut tick = tokio::time::interval(STEP);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        let started = tokio::time::Instant::now();
+        let started = Instant::now();
         let (mut at_buf, mut nav_buf) = (vec![0u8; 2048], vec![0u8; 64]);
+        let mut queues = Queues::default();
         let mut steps = 0u32;
         loop {
-            let now_s = started.elapsed().as_secs_f64();
+            let next_due = [queues.at_in.next_due(), queues.navdata_out.next_due()].into_iter().flatten().min();
+            let far = Instant::now() + Duration::from_secs(3600);
             tokio::select! {
                 _ = stop.changed() => {
                     if *stop.borrow() {
-                        return stats;
+                        return (stats, self.drone);
                     }
                 }
                 received = self.at.recv_from(&mut at_buf) => {
                     if let Ok((n, _)) = received {
-                        for command in parse_datagram(&at_buf[..n]) {
-                            match command {
-                                Ok((seq, c)) if self.drone.receive(now_s, seq, &c) => stats.commands += 1,
-                                _ => stats.rejected += 1,
+                        let faults = self.faults.faults();
+                        let copies = self.dice.copies(&faults);
+                        self.count_copies(&copies, &mut stats);
+                        for delay in copies {
+                            if delay.is_zero() {
+                                self.take_commands(started, &at_buf[..n], &mut stats);
+                            } else {
+                                queues.at_in.push(Instant::now() + delay, at_buf[..n].to_vec());
                             }
                         }
                     }
@@ -107,19 +159,77 @@ impl Emulator {
                         }
                     }
                 }
+                _ = tokio::time::sleep_until(next_due.unwrap_or(far).into()) => {
+                    let now = Instant::now();
+                    while let Some(bytes) = queues.at_in.pop_due(now) {
+                        self.take_commands(started, &bytes, &mut stats);
+                    }
+                    while let Some(bytes) = queues.navdata_out.pop_due(now) {
+                        if let Some(to) = client {
+                            self.send_navdata(&bytes, to, &mut stats).await;
+                        }
+                    }
+                }
                 _ = tick.tick() => {
+                    let now_s = started.elapsed().as_secs_f64();
                     self.drone.step(now_s, STEP.as_secs_f64());
                     steps += 1;
                     if steps % NAVDATA_EVERY_STEPS == 0 {
                         if let Some(to) = client {
                             let packet = self.drone.navdata(now_s);
-                            if self.navdata.send_to(&packet, to).await.is_ok() {
-                                stats.navdata_sent += 1;
-                            }
+                            self.emit_navdata(packet, to, &mut queues, &mut stats).await;
                         }
                     }
                 }
             }
+        }
+    }
+
+    fn count_copies(&self, copies: &[Duration], stats: &mut EmulatorStats) {
+        match copies.len() {
+            0 => stats.dropped += 1,
+            2 => stats.duplicated += 1,
+            _ => {}
+        }
+    }
+
+    fn take_commands(&mut self, started: Instant, bytes: &[u8], stats: &mut EmulatorStats) {
+        let now_s = started.elapsed().as_secs_f64();
+        for command in parse_datagram(bytes) {
+            match command {
+                Ok((seq, c)) if self.drone.receive(now_s, seq, &c) => stats.commands += 1,
+                _ => stats.rejected += 1,
+            }
+        }
+    }
+
+    /// One navdata packet through the faults: blacked out, lost, delayed, doubled, followed by
+    /// garbage.
+    async fn emit_navdata(&mut self, packet: Vec<u8>, to: SocketAddr, queues: &mut Queues, stats: &mut EmulatorStats) {
+        let faults = self.faults.faults();
+        if faults.blackout_until.is_some_and(|t| Instant::now() < t) {
+            stats.dropped += 1;
+            return;
+        }
+        let copies = self.dice.copies(&faults);
+        self.count_copies(&copies, stats);
+        for delay in copies {
+            if delay.is_zero() {
+                self.send_navdata(&packet, to, stats).await;
+            } else {
+                queues.navdata_out.push(Instant::now() + delay, packet.clone());
+            }
+        }
+        if let Some(garbage) = self.dice.garbage(&faults, &packet) {
+            if self.navdata.send_to(&garbage, to).await.is_ok() {
+                stats.garbage_sent += 1;
+            }
+        }
+    }
+
+    async fn send_navdata(&self, packet: &[u8], to: SocketAddr, stats: &mut EmulatorStats) {
+        if self.navdata.send_to(packet, to).await.is_ok() {
+            stats.navdata_sent += 1;
         }
     }
 }
@@ -184,7 +294,7 @@ mod tests {
         let d = flying.demo.unwrap();
         assert!(d.altitude_mm > 700, "climbed: {} mm", d.altitude_mm);
         stop_tx.send(true).unwrap();
-        let stats = server.await.unwrap();
+        let (stats, _) = server.await.unwrap();
         assert!(stats.rejected >= 1, "the garbage was counted");
         assert!(stats.commands > 200 && stats.navdata_sent > 40, "{stats:?}");
     }

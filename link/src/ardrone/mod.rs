@@ -1,14 +1,25 @@
-//! The Parrot AR.Drone 2.0 protocol (`spec/ardrone.md`): AT commands out (`at`), the
-//! emulator's parser of them (`parse`), navdata in and out (`navdata`), and the frame and unit
-//! conversions between the drone and us (`frame`), and the drone's own behaviour for the
-//! emulator (`drone`) and its sockets (`emulator`); `session` is the client's state machine,
-//! failsafes and dead reckoning. Pure encoding and decoding; the UDP client
-//! and the emulator build on it.
+//! The Parrot AR.Drone 2.0 (`spec/ardrone.md`).
+//!
+//! - Protocol: AT commands out (`at`), the emulator's parser of them (`parse`), navdata in and
+//!   out (`navdata`), and the frame and unit conversions between the drone and us (`frame`).
+//! - Client: `session` is its state machine (handshake, configuration, failsafes, dead
+//!   reckoning), `commander` turns our commands into REF and PCMD, `pose` is the external pose
+//!   input, `client` the network task, and [`ArDroneLink`] the [`crate::Link`] around it.
+//! - Emulator: the drone's own behaviour (`drone`), its sockets (`emulator`) and the faults it
+//!   can inject (`faults`).
 
 pub mod at;
+pub mod client;
+pub mod commander;
 pub mod drone;
+mod drone_link;
 pub mod emulator;
+pub mod faults;
 pub mod frame;
 pub mod navdata;
 pub mod parse;
+pub mod pose;
 pub mod session;
+
+pub use client::{ClientConfig, Counters};
+pub use drone_link::ArDroneLink;

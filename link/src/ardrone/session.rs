@@ -3,41 +3,23 @@
 //! demo navdata, acknowledge the ACK), the answer to the com watchdog, the navdata failsafes
 //! (silent over `hover_after_s`: hover; over `land_after_s`: land) and dead reckoning of the
 //! pose from demo navdata (heading from psi, the heading-frame velocity integrated, height from
-//! the altimeter).
+//! the altimeter, from the origin the scene puts the drone at). Configuration keys go out one
+//! at a time: each waits for the drone's ACK bit, is acknowledged with `AT*CTRL=..,5,0`, and is
+//! sent again if no ACK came within half a second (a lost datagram).
+
+use std::collections::VecDeque;
 
 use nalgebra::{Point3, Vector3};
 
 use super::at::AtCommand;
 use super::frame::{attitude_from_drone, velocity_from_drone};
 use super::navdata::{state, Navdata};
+pub use crate::status::{Failsafe, LinkState as LinkPhase};
 
-/// What the link reports to the console.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkPhase {
-    /// No navdata yet.
-    Connecting,
-    /// The drone is in bootstrap mode; demo navdata asked for.
-    Bootstrap,
-    /// Demo navdata streaming, on the ground.
-    Ready,
-    /// Demo navdata streaming, flying.
-    Flying,
-    /// The drone reports its com watchdog (we answer with COMWDG).
-    Watchdog,
-    /// Navdata silent beyond the hover deadline.
-    Lost,
-}
-
-/// What the failsafes demand now.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Failsafe {
-    /// Nothing: fly the pilot's command.
-    None,
-    /// Navdata too old: hover at once.
-    Hover,
-    /// Navdata gone for long: land.
-    Land,
-}
+/// The longest gap between packets that dead reckoning integrates.
+const MAX_RECKONING_GAP_S: f64 = 1.0;
+/// How long a configuration key waits for its ACK before it is sent again.
+const CONFIG_RESEND_S: f64 = 0.5;
 
 /// Deadlines of the navdata failsafes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,15 +36,30 @@ impl Default for Deadlines {
     }
 }
 
+/// Where the drone stands when the session starts, in the world frame (a scene's start).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Origin {
+    /// Start position; `z` is the height of the vehicle's centre resting on the ground.
+    pub position_m: Point3<f64>,
+    /// Start heading, counter-clockwise.
+    pub yaw_rad: f64,
+}
+
 /// The pose reckoned from navdata.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reckoned {
-    /// Position, our world frame (the start on the ground is the origin).
+    /// Position, our world frame.
     pub position_m: Point3<f64>,
     /// Velocity, our world frame.
     pub velocity_mps: Vector3<f64>,
     /// Heading, counter-clockwise.
     pub yaw_rad: f64,
+    /// Roll, positive right side down.
+    pub roll_rad: f64,
+    /// Pitch, positive nose down.
+    pub pitch_rad: f64,
+    /// Height above the ground from the altimeter.
+    pub altitude_m: f64,
     /// Battery, percent.
     pub battery_percent: u32,
 }
@@ -76,29 +73,65 @@ pub struct Session {
     phase: LinkPhase,
     last_navdata_s: Option<f64>,
     last_seq: u32,
-    demo_asked: bool,
+    configs: VecDeque<(String, String)>,
+    config_sent_s: Option<f64>,
+    origin: Origin,
+    yaw_offset_rad: Option<f64>,
     pose: Reckoned,
     flags: u32,
 }
 
 impl Session {
-    /// A session that has heard nothing yet.
+    /// A session that has heard nothing yet, with the drone at the world's origin.
     pub fn new(deadlines: Deadlines) -> Self {
+        Self::at(deadlines, Origin::default())
+    }
+
+    /// A session that has heard nothing yet, with the drone standing at `origin`. The first
+    /// configuration key is the demo navdata the handshake asks for.
+    pub fn at(deadlines: Deadlines, origin: Origin) -> Self {
         Self {
             deadlines,
             altitude_scale_m: 0.001,
             phase: LinkPhase::Connecting,
             last_navdata_s: None,
             last_seq: 0,
-            demo_asked: false,
+            configs: VecDeque::from([("general:navdata_demo".to_owned(), "TRUE".to_owned())]),
+            config_sent_s: None,
+            origin,
+            yaw_offset_rad: None,
             pose: Reckoned {
-                position_m: Point3::origin(),
+                position_m: origin.position_m,
                 velocity_mps: Vector3::zeros(),
-                yaw_rad: 0.0,
+                yaw_rad: origin.yaw_rad,
+                roll_rad: 0.0,
+                pitch_rad: 0.0,
+                altitude_m: 0.0,
                 battery_percent: 0,
             },
             flags: 0,
         }
+    }
+
+    /// Queues a configuration key (`control:euler_angle_max` and the like) to send once the
+    /// keys before it are acknowledged.
+    pub fn configure(&mut self, key: &str, value: &str) {
+        self.configs.push_back((key.to_owned(), value.to_owned()));
+    }
+
+    /// Configuration keys not yet acknowledged.
+    pub fn configs_pending(&self) -> usize {
+        self.configs.len()
+    }
+
+    /// The deadlines in force.
+    pub fn deadlines(&self) -> Deadlines {
+        self.deadlines
+    }
+
+    /// When the newest navdata arrived, if any did.
+    pub fn last_navdata_s(&self) -> Option<f64> {
+        self.last_navdata_s
     }
 
     /// The phase now.
@@ -127,35 +160,39 @@ impl Session {
         if n.sequence <= self.last_seq && n.sequence != 1 {
             return Vec::new();
         }
-        let dt = self.last_navdata_s.map_or(0.0, |t| (now_s - t).clamp(0.0, 0.2));
+        // Gaps from lost packets are integrated in full (up to a second: beyond that the drone
+        // has been hovering on the failsafe and the velocities say little).
+        let dt = self.last_navdata_s.map_or(0.0, |t| (now_s - t).clamp(0.0, MAX_RECKONING_GAP_S));
         self.last_seq = n.sequence;
         self.last_navdata_s = Some(now_s);
         self.flags = n.state;
         let mut answer = Vec::new();
         if n.has(state::BOOTSTRAP) && n.demo.is_none() {
             self.phase = LinkPhase::Bootstrap;
-            if !self.demo_asked {
-                answer.push(AtCommand::Config { key: "general:navdata_demo".into(), value: "TRUE".into() });
-                self.demo_asked = true;
-            }
         }
-        if n.has(state::COMMAND_ACK) {
-            answer.push(AtCommand::Ctrl { mode: 5 });
-        }
+        self.configuration(now_s, n, &mut answer);
         if n.has(state::COM_WATCHDOG) {
             answer.push(AtCommand::Comwdg);
         }
         if let Some(d) = &n.demo {
-            let (_, _, yaw) = attitude_from_drone(d.phi_mdeg, d.theta_mdeg, d.psi_mdeg);
+            let (roll, pitch, psi_yaw) = attitude_from_drone(d.phi_mdeg, d.theta_mdeg, d.psi_mdeg);
+            // The drone's heading is relative to whatever it woke up facing: the first packet
+            // ties it to the origin's heading.
+            let offset = *self.yaw_offset_rad.get_or_insert(self.origin.yaw_rad - psi_yaw);
+            let yaw = crate::sim::quadrotor::wrap_angle(psi_yaw + offset);
             let body = velocity_from_drone(d.velocity_mmps);
             let (s, c) = yaw.sin_cos();
             let v = Vector3::new(c * body.x - s * body.y, s * body.x + c * body.y, body.z);
             let p = &mut self.pose;
-            p.position_m.x += v.x * dt;
-            p.position_m.y += v.y * dt;
-            p.position_m.z = f64::from(d.altitude_mm) * self.altitude_scale_m;
+            // Trapezoids: the mean of the last and the new velocity over the gap.
+            p.position_m.x += 0.5 * (p.velocity_mps.x + v.x) * dt;
+            p.position_m.y += 0.5 * (p.velocity_mps.y + v.y) * dt;
+            p.altitude_m = f64::from(d.altitude_mm) * self.altitude_scale_m;
+            p.position_m.z = self.origin.position_m.z + p.altitude_m;
             p.velocity_mps = v;
             p.yaw_rad = yaw;
+            p.roll_rad = roll;
+            p.pitch_rad = pitch;
             p.battery_percent = d.battery_percent;
             self.phase = if n.has(state::COM_WATCHDOG) {
                 LinkPhase::Watchdog
@@ -168,11 +205,30 @@ impl Session {
         answer
     }
 
+    /// The configuration handshake: answer an ACK with `AT*CTRL=..,5,0` (and count the key
+    /// sent as taken), then, with the ACK bit clear, send the next key, again if it went
+    /// unanswered for [`CONFIG_RESEND_S`].
+    fn configuration(&mut self, now_s: f64, n: &Navdata, answer: &mut Vec<AtCommand>) {
+        if n.has(state::COMMAND_ACK) {
+            answer.push(AtCommand::Ctrl { mode: 5 });
+            if self.config_sent_s.take().is_some() {
+                self.configs.pop_front();
+            }
+            return;
+        }
+        let due = self.config_sent_s.is_none_or(|t| now_s - t >= CONFIG_RESEND_S);
+        if let (true, Some((key, value))) = (due, self.configs.front()) {
+            answer.push(AtCommand::Config { key: key.clone(), value: value.clone() });
+            self.config_sent_s = Some(now_s);
+        }
+    }
+
     /// The failsafe at `now_s`; marks the link lost once navdata misses the hover deadline.
     pub fn failsafe(&mut self, now_s: f64) -> Failsafe {
         let age = self.navdata_age_s(now_s);
+        // Never heard from: stay on the ground rather than take off blind.
         if self.last_navdata_s.is_none() {
-            return Failsafe::Hover;
+            return Failsafe::Land;
         }
         if age > self.deadlines.hover_after_s {
             self.phase = LinkPhase::Lost;
@@ -189,6 +245,11 @@ impl Session {
     /// Whether the drone warns of a low battery (state bit 15).
     pub fn battery_low(&self) -> bool {
         self.flags & state::BATTERY_LOW != 0
+    }
+
+    /// Whether the drone reports its emergency state (bit 31).
+    pub fn drone_emergency(&self) -> bool {
+        self.flags & state::EMERGENCY != 0
     }
 }
 
@@ -225,7 +286,7 @@ mod tests {
     #[test]
     fn failsafes_fire_at_their_deadlines() {
         let mut s = Session::new(Deadlines::default());
-        assert_eq!(s.failsafe(0.0), Failsafe::Hover, "no navdata yet: hover");
+        assert_eq!(s.failsafe(0.0), Failsafe::Land, "no navdata yet: stay down");
         s.on_navdata(1.0, &packet(state::NAVDATA_DEMO | state::FLYING, 1, Some(Demo::default())));
         assert_eq!(s.failsafe(1.29), Failsafe::None);
         assert_eq!(s.failsafe(1.31), Failsafe::Hover);
@@ -239,16 +300,43 @@ mod tests {
 
     #[test]
     fn dead_reckoning_turns_the_heading_frame_velocity_into_the_world() {
-        let mut s = Session::new(Deadlines::default());
-        // Heading 90 degrees counter-clockwise (psi -90,000 mdeg), 1 m/s forward in the drone's frame.
+        // The drone woke facing psi 30 degrees; the scene starts it at (2, 3) facing 90 degrees
+        // counter-clockwise. 1 m/s forward in the drone's frame is then world +y.
+        let origin = Origin { position_m: Point3::new(2.0, 3.0, 0.2), yaw_rad: std::f64::consts::FRAC_PI_2 };
+        let mut s = Session::at(Deadlines::default(), origin);
         let demo =
-            Demo { psi_mdeg: -90_000.0, velocity_mmps: [1000.0, 0.0, 0.0], altitude_mm: 1200, ..Default::default() };
+            Demo { psi_mdeg: 30_000.0, velocity_mmps: [1000.0, 0.0, 0.0], altitude_mm: 1200, ..Default::default() };
         for k in 0..=10 {
             s.on_navdata(f64::from(k) * 0.1, &packet(state::NAVDATA_DEMO | state::FLYING, k as u32 + 1, Some(demo)));
         }
         let p = s.pose();
-        assert!((p.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
-        assert!(p.position_m.x.abs() < 1e-6 && (p.position_m.y - 1.0).abs() < 1e-6, "{}", p.position_m);
-        assert!((p.position_m.z - 1.2).abs() < 1e-9);
+        assert!((p.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{}", p.yaw_rad);
+        assert!((p.position_m.x - 2.0).abs() < 1e-6 && (p.position_m.y - 4.0).abs() < 1e-6, "{}", p.position_m);
+        assert!((p.position_m.z - 1.4).abs() < 1e-9, "resting height plus the altimeter");
+        // Turning: psi 60 degrees (clockwise 30 more) is heading 60 degrees in the world.
+        let turned = Demo { psi_mdeg: 60_000.0, ..demo };
+        s.on_navdata(1.1, &packet(state::NAVDATA_DEMO | state::FLYING, 12, Some(turned)));
+        assert!((s.pose().yaw_rad - 60f64.to_radians()).abs() < 1e-6, "{}", s.pose().yaw_rad);
+    }
+
+    #[test]
+    fn configuration_keys_go_one_at_a_time_and_again_when_unanswered() {
+        let mut s = Session::new(Deadlines::default());
+        s.configure("control:euler_angle_max", "0.2094");
+        let config = |k: &str, v: &str| AtCommand::Config { key: k.into(), value: v.into() };
+        let demo = Some(Demo::default());
+        let a = s.on_navdata(0.0, &packet(state::BOOTSTRAP, 1, None));
+        assert_eq!(a, vec![config("general:navdata_demo", "TRUE")]);
+        // The datagram was lost: no ACK; half a second later it goes again.
+        assert!(s.on_navdata(0.3, &packet(state::BOOTSTRAP, 2, None)).is_empty());
+        assert_eq!(s.on_navdata(0.6, &packet(state::BOOTSTRAP, 3, None)), vec![config("general:navdata_demo", "TRUE")]);
+        let a = s.on_navdata(0.7, &packet(state::NAVDATA_DEMO | state::COMMAND_ACK, 4, demo));
+        assert_eq!(a, vec![AtCommand::Ctrl { mode: 5 }], "acknowledged; the next key waits for the bit to clear");
+        assert_eq!(s.configs_pending(), 1);
+        let a = s.on_navdata(0.8, &packet(state::NAVDATA_DEMO, 5, demo));
+        assert_eq!(a, vec![config("control:euler_angle_max", "0.2094")]);
+        s.on_navdata(0.9, &packet(state::NAVDATA_DEMO | state::COMMAND_ACK, 6, demo));
+        assert_eq!(s.configs_pending(), 0);
+        assert!(s.on_navdata(1.0, &packet(state::NAVDATA_DEMO, 7, demo)).is_empty());
     }
 }

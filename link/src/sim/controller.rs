@@ -29,7 +29,7 @@ impl Controller {
     pub fn setpoint(&self, q: &Quadrotor, command: &VehicleCommand) -> AttitudeSetpoint {
         match *command {
             VehicleCommand::Velocity { velocity_mps, yaw_rate_rps } => self.velocity(q, &velocity_mps, yaw_rate_rps),
-            VehicleCommand::MotorsOff => {
+            VehicleCommand::MotorsOff | VehicleCommand::Emergency => {
                 AttitudeSetpoint { roll_rad: 0.0, pitch_rad: 0.0, yaw_rate_rps: 0.0, thrust_mps2: 0.0 }
             }
             VehicleCommand::Attitude { roll_rad, pitch_rad, yaw_rate_rps, climb_rate_mps } => {

@@ -1,0 +1,262 @@
+//! The AR.Drone client against the emulator on loopback, through the console's real control
+//! loop: take off, fly full stick at a virtual wall with the assist on, stop short, land; the
+//! same under injected faults (loss, jitter, duplication and reordering, garbage, a navdata
+//! blackout), and the failsafes' deadlines measured from the telemetry.
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::Path;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::time::{Duration, Instant};
+
+use app::console::control::{ControlLoop, Telemetry, ToControl};
+use app::console::flight::{Flight, Phase, Request};
+use link::ardrone::drone::{DronePhase, EmulatedDrone};
+use link::ardrone::emulator::{Emulator, EmulatorConfig, EmulatorStats};
+use link::ardrone::faults::{FaultHandle, Faults};
+use link::ardrone::{ArDroneLink, ClientConfig};
+use link::sim::operator::ScriptedOperator;
+use link::{Failsafe, LinkState, Scene};
+
+fn scene() -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/ardrone-wall.toml");
+    Scene::load(&path).unwrap()
+}
+
+/// The wall's face.
+const WALL_X_M: f64 = 4.0;
+
+struct Emulated {
+    at: SocketAddr,
+    navdata: SocketAddr,
+    faults: FaultHandle,
+    stop: tokio::sync::watch::Sender<bool>,
+    thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
+}
+
+fn emulate(scene: &Scene, faults: Faults, seed: u64) -> Emulated {
+    let (tx, rx) = sync_channel(1);
+    let (stop, stopped) = tokio::sync::watch::channel(false);
+    let scene = scene.clone();
+    let thread = std::thread::spawn(move || {
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        runtime.block_on(async move {
+            let config = EmulatorConfig { at_port: 0, navdata_port: 0, faults, seed, ..Default::default() };
+            let emulator = Emulator::bind(&scene, config).await.unwrap();
+            let (at, navdata) = emulator.local_addrs().unwrap();
+            tx.send((at, navdata, emulator.faults())).unwrap();
+            emulator.run(stopped).await
+        })
+    });
+    let (at, navdata, faults) = rx.recv().unwrap();
+    Emulated { at, navdata, faults, stop, thread }
+}
+
+/// A console control loop flying the emulated drone.
+struct Console {
+    to: SyncSender<ToControl>,
+    from: Receiver<Telemetry>,
+    thread: std::thread::JoinHandle<app::console::control::Finished>,
+    log: Vec<(f64, Telemetry)>,
+    epoch: Instant,
+}
+
+impl Console {
+    fn start(scene: &Scene, emulated: &Emulated) -> Self {
+        let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
+        config.at_addr = emulated.at;
+        config.navdata_addr = emulated.navdata;
+        let link = ArDroneLink::connect(config, scene).unwrap();
+        let epoch = Instant::now();
+        let control = ControlLoop {
+            link: Box::new(link),
+            assist: assist::build_avoidance(scene.assist_config(Path::new("ardrone-wall")).unwrap()).unwrap(),
+            radius_m: scene.vehicle.radius_m,
+            flight: Flight::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
+            script: Some(ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps)),
+            epoch,
+            angle_mode: None,
+        };
+        let (to, inbox) = sync_channel(64);
+        let (outbox, from) = sync_channel(256);
+        let thread = std::thread::spawn(move || control.run(inbox, outbox));
+        Self { to, from, thread, log: Vec::new(), epoch }
+    }
+
+    /// Keeps every telemetry message for `wait`.
+    fn record(&mut self, wait: Duration) -> &Telemetry {
+        let until = Instant::now() + wait;
+        while Instant::now() < until {
+            if let Ok(t) = self.from.recv_timeout(Duration::from_millis(20)) {
+                self.log.push((self.epoch.elapsed().as_secs_f64(), t));
+            }
+        }
+        &self.log.last().unwrap().1
+    }
+
+    /// Records until `done` holds or `limit` passes; whether it held.
+    fn until(&mut self, limit: Duration, done: impl Fn(&Telemetry) -> bool) -> bool {
+        let until = Instant::now() + limit;
+        while Instant::now() < until {
+            if let Ok(t) = self.from.recv_timeout(Duration::from_millis(20)) {
+                let hit = done(&t);
+                self.log.push((self.epoch.elapsed().as_secs_f64(), t));
+                if hit {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn finish(self) -> Vec<(f64, Telemetry)> {
+        self.to.send(ToControl::Quit).unwrap();
+        self.thread.join().unwrap();
+        self.log
+    }
+}
+
+fn stop(emulated: Emulated) -> (EmulatorStats, EmulatedDrone) {
+    emulated.stop.send(true).unwrap();
+    emulated.thread.join().unwrap()
+}
+
+/// The data age at each change of failsafe, in order.
+fn failsafe_onsets(log: &[(f64, Telemetry)]) -> Vec<(Failsafe, f64)> {
+    let mut last = Failsafe::None;
+    let mut out = Vec::new();
+    for (_, t) in log {
+        let f = t.link_status.failsafe;
+        if f != last && t.phase != Phase::Landed {
+            out.push((f, t.link_status.data_age_s.unwrap()));
+        }
+        last = f;
+    }
+    out
+}
+
+fn max_x(log: &[(f64, Telemetry)]) -> f64 {
+    log.iter().map(|(_, t)| t.state.position_m.x).fold(f64::MIN, f64::max)
+}
+
+/// Takes off, flies the scene's full-stick script at the wall for `fly`, lands.
+fn wall_flight(
+    faults: Faults,
+    seed: u64,
+    blackout: Option<Duration>,
+) -> (Vec<(f64, Telemetry)>, EmulatorStats, EmulatedDrone) {
+    let scene = scene();
+    let emulated = emulate(&scene, faults, seed);
+    let mut console = Console::start(&scene, &emulated);
+    assert!(console.until(Duration::from_secs(6), |t| t.link_status.state == LinkState::Ready), "the handshake");
+    console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    assert!(console.until(Duration::from_secs(8), |t| t.phase == Phase::Flying), "airborne");
+    console.record(Duration::from_secs(5));
+    if let Some(b) = blackout {
+        emulated.faults.blackout(b);
+        console.record(b + Duration::from_millis(1500));
+    }
+    console.record(Duration::from_secs(6));
+    console.to.send(ToControl::Request(Request::Land)).unwrap();
+    assert!(console.until(Duration::from_secs(10), |t| t.phase == Phase::Landed), "landed");
+    console.record(Duration::from_secs(1));
+    let log = console.finish();
+    let (stats, drone) = stop(emulated);
+    (log, stats, drone)
+}
+
+fn assert_stopped_short(log: &[(f64, Telemetry)], drone: &EmulatedDrone, radius_m: f64) {
+    let contacts = drone.sim().contacts();
+    assert!(contacts.first_collision_s.is_none(), "the emulated drone touched something: {contacts:?}");
+    let true_clearance = drone.min_obstacle_clearance_m();
+    assert!(true_clearance > 0.1, "true clearance to the wall {true_clearance} m");
+    assert!(true_clearance < 0.8, "it came up to the wall before stopping: {true_clearance} m");
+    let reckoned = max_x(log);
+    assert!(reckoned + radius_m < WALL_X_M, "reckoned front {} m, wall at {WALL_X_M} m", reckoned + radius_m);
+    assert!(reckoned > 2.5, "it did fly toward the wall: {reckoned} m");
+    let (_, last_flying) = log.iter().rev().find(|(_, t)| t.phase == Phase::Flying).unwrap();
+    assert!(last_flying.state.velocity_mps.norm() < 0.2, "stopped, full stick: {}", last_flying.state.velocity_mps);
+}
+
+#[test]
+fn takes_off_flies_at_the_wall_stops_short_and_lands() {
+    let (log, stats, drone) = wall_flight(Faults::default(), 1, None);
+    assert_stopped_short(&log, &drone, scene().vehicle.radius_m);
+    assert_eq!(drone.phase(), DronePhase::Landed);
+    assert!(stats.rejected == 0, "every command parsed: {stats:?}");
+    let onsets = failsafe_onsets(&log);
+    assert!(onsets.is_empty(), "no failsafe on a clean link: {onsets:?}");
+    let flying = log.iter().filter(|(_, t)| t.link_status.state == LinkState::Flying).count();
+    assert!(flying > 500, "the link reported flying: {flying} cycles");
+    let ages: Vec<f64> = log.iter().filter_map(|(_, t)| t.link_status.data_age_s).filter(|a| a.is_finite()).collect();
+    let worst = ages.iter().copied().fold(0.0, f64::max);
+    assert!(worst < 0.2, "navdata at 15 Hz is never 200 ms old on a clean link: {worst}");
+    eprintln!("clean: max x {:.2} m, true clearance {:.3} m, {stats:?}", max_x(&log), drone.min_obstacle_clearance_m());
+}
+
+#[test]
+fn under_faults_the_failsafes_fire_on_time_and_the_wall_holds() {
+    let faults = Faults { loss: 0.3, jitter_s: 0.1, duplicate: 0.1, garbage: 0.2, blackout_until: None };
+    let (log, stats, drone) = wall_flight(faults, 7, Some(Duration::from_secs(1)));
+    assert_stopped_short(&log, &drone, scene().vehicle.radius_m);
+    assert_eq!(drone.phase(), DronePhase::Landed, "landed");
+    assert!(stats.dropped > 100 && stats.duplicated > 20 && stats.garbage_sent > 20, "faults were injected: {stats:?}");
+    let onsets = failsafe_onsets(&log);
+    let hovers: Vec<f64> = onsets.iter().filter(|(f, _)| *f == Failsafe::Hover).map(|(_, a)| *a).collect();
+    assert!(!hovers.is_empty(), "the blackout made it hover: {onsets:?}");
+    // The telemetry samples at 100 Hz: the onset is seen within a cycle of the deadline.
+    for age in &hovers {
+        assert!((0.3..0.33).contains(age), "hover at navdata age {age} s: {onsets:?}");
+    }
+    assert!(onsets.iter().all(|(f, _)| *f != Failsafe::Land), "a 1 s blackout does not land: {onsets:?}");
+    let lost = log.iter().filter(|(_, t)| t.link_status.state == LinkState::Lost).count();
+    assert!(lost >= 60, "the link showed LOST through the blackout: {lost} cycles");
+    eprintln!(
+        "faults: max x {:.2} m, true clearance {:.3} m, hover onsets at navdata ages {hovers:?}; {stats:?}",
+        max_x(&log),
+        drone.min_obstacle_clearance_m()
+    );
+}
+
+#[test]
+fn a_long_navdata_blackout_lands_at_the_deadline() {
+    let scene = scene();
+    let emulated = emulate(&scene, Faults::default(), 3);
+    let mut console = Console::start(&scene, &emulated);
+    assert!(console.until(Duration::from_secs(3), |t| t.link_status.state == LinkState::Ready));
+    console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    assert!(console.until(Duration::from_secs(8), |t| t.phase == Phase::Flying));
+    console.record(Duration::from_millis(500));
+    emulated.faults.blackout(Duration::from_secs(8));
+    assert!(console.until(Duration::from_secs(3), |t| t.link_status.failsafe == Failsafe::Land), "land failsafe");
+    let onsets = failsafe_onsets(&console.log);
+    let land_age = onsets.iter().find(|(f, _)| *f == Failsafe::Land).unwrap().1;
+    assert!((2.0..2.03).contains(&land_age), "land at navdata age {land_age} s: {onsets:?}");
+    std::thread::sleep(Duration::from_secs(5));
+    let log = console.finish();
+    let (_, drone) = stop(emulated);
+    assert!(drone.sim().on_ground(), "the drone landed on the land failsafe: {:?}", drone.phase());
+    assert!(drone.sim().contacts().first_collision_s.is_none());
+    eprintln!("long blackout: land at navdata age {land_age:.3} s; {} cycles", log.len());
+}
+
+#[test]
+fn the_emergency_stop_reaches_the_drone_and_it_reports_it() {
+    let scene = scene();
+    let emulated = emulate(&scene, Faults { loss: 0.3, ..Default::default() }, 5);
+    let mut console = Console::start(&scene, &emulated);
+    assert!(console.until(Duration::from_secs(3), |t| t.link_status.state == LinkState::Ready));
+    console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    assert!(console.until(Duration::from_secs(8), |t| t.phase == Phase::Flying));
+    let sent = Instant::now();
+    console.to.send(ToControl::Request(Request::Emergency)).unwrap();
+    assert!(console.until(Duration::from_secs(1), |t| t.link_status.vehicle_emergency), "the drone reports emergency");
+    let confirmed_s = sent.elapsed().as_secs_f64();
+    console.record(Duration::from_secs(2));
+    console.finish();
+    let (_, drone) = stop(emulated);
+    assert_eq!(drone.phase(), DronePhase::Emergency, "motors cut, and not toggled back");
+    assert!(drone.sim().on_ground());
+    eprintln!("emergency confirmed by navdata {confirmed_s:.3} s after the request (30 % loss)");
+}

@@ -1,0 +1,94 @@
+//! What a link says about itself, beyond the vehicle's state: how the connection stands, how old
+//! its newest data is, the battery, which failsafe holds and where the pose comes from. The
+//! console's status bar shows it; the simulator's is always the same.
+
+/// How the connection stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkState {
+    /// The internal simulator: always there.
+    Simulated,
+    /// No navdata yet.
+    Connecting,
+    /// The drone is in bootstrap mode; demo navdata asked for.
+    Bootstrap,
+    /// Demo navdata streaming, on the ground.
+    Ready,
+    /// Demo navdata streaming, flying.
+    Flying,
+    /// The drone reports its com watchdog (the client answers with COMWDG).
+    Watchdog,
+    /// Navdata silent beyond the hover deadline.
+    Lost,
+}
+
+impl LinkState {
+    /// For the status bar.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Simulated => "simulated",
+            Self::Connecting => "connecting",
+            Self::Bootstrap => "bootstrap",
+            Self::Ready => "ready",
+            Self::Flying => "flying",
+            Self::Watchdog => "watchdog",
+            Self::Lost => "LOST",
+        }
+    }
+}
+
+/// What the link's failsafes demand now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failsafe {
+    /// Nothing: the pilot's command flies.
+    None,
+    /// Data too old (or the pilot's commands stopped): hover at once.
+    Hover,
+    /// Gone for long: land.
+    Land,
+}
+
+/// Where the pose comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseSource {
+    /// The simulator's truth.
+    Simulated,
+    /// Integrated from the drone's own velocities, heading and altimeter.
+    DeadReckoning,
+    /// An external pose stream (motion capture).
+    External,
+}
+
+/// A link's report on itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkStatus {
+    /// The connection.
+    pub state: LinkState,
+    /// Age of the newest vehicle data, seconds (`None` for the simulator; infinite before the
+    /// first packet).
+    pub data_age_s: Option<f64>,
+    /// Battery charge, percent, if the vehicle reports one.
+    pub battery_percent: Option<f64>,
+    /// The vehicle warns of a low battery.
+    pub battery_low: bool,
+    /// The failsafe in force.
+    pub failsafe: Failsafe,
+    /// Where the pose comes from.
+    pub pose: PoseSource,
+    /// The vehicle reports its emergency state (motors cut).
+    pub vehicle_emergency: bool,
+}
+
+impl LinkStatus {
+    /// The simulator's: always connected, fresh and full.
+    pub fn simulated() -> Self {
+        Self {
+            state: LinkState::Simulated,
+            data_age_s: None,
+            battery_percent: None,
+            battery_low: false,
+            failsafe: Failsafe::None,
+            pose: PoseSource::Simulated,
+            vehicle_emergency: false,
+        }
+    }
+}
