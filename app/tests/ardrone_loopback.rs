@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
 
-use app::console::control::{ControlLoop, Telemetry, ToControl};
+use app::console::control::{AngleMode, ControlLoop, Telemetry, ToControl};
 use app::console::flight::{Flight, Phase, Request};
 use link::ardrone::drone::{DronePhase, EmulatedDrone};
 use link::ardrone::emulator::{Emulator, EmulatorConfig, EmulatorStats};
@@ -64,6 +64,10 @@ struct Console {
 
 impl Console {
     fn start(scene: &Scene, emulated: &Emulated) -> Self {
+        Self::start_in(scene, emulated, None)
+    }
+
+    fn start_in(scene: &Scene, emulated: &Emulated, angle_mode: Option<AngleMode>) -> Self {
         let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
         config.at_addr = emulated.at;
         config.navdata_addr = emulated.navdata;
@@ -76,7 +80,7 @@ impl Console {
             flight: Flight::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
             script: Some(ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps)),
             epoch,
-            angle_mode: None,
+            angle_mode,
         };
         let (to, inbox) = sync_channel(64);
         let (outbox, from) = sync_channel(256);
@@ -259,4 +263,29 @@ fn the_emergency_stop_reaches_the_drone_and_it_reports_it() {
     assert_eq!(drone.phase(), DronePhase::Emergency, "motors cut, and not toggled back");
     assert!(drone.sim().on_ground());
     eprintln!("emergency confirmed by navdata {confirmed_s:.3} s after the request (30 % loss)");
+}
+
+#[test]
+fn angle_mode_flies_at_the_wall_and_stops_short() {
+    let scene = scene();
+    let emulated = emulate(&scene, Faults::default(), 11);
+    let assist = scene.assist_config(Path::new("ardrone-wall")).unwrap();
+    let angle = AngleMode { per_mps: assist.angle_per_mps, max_tilt_rad: 12f64.to_radians(), max_speed_mps: 1.0 };
+    let mut console = Console::start_in(&scene, &emulated, Some(angle));
+    assert!(console.until(Duration::from_secs(6), |t| t.link_status.state == LinkState::Ready));
+    console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    assert!(console.until(Duration::from_secs(8), |t| t.phase == Phase::Flying));
+    console.record(Duration::from_secs(11));
+    console.to.send(ToControl::Request(Request::Land)).unwrap();
+    assert!(console.until(Duration::from_secs(10), |t| t.phase == Phase::Landed), "landed");
+    let log = console.finish();
+    let (_, drone) = stop(emulated);
+    let top = log.iter().map(|(_, t)| t.state.velocity_mps.x).fold(f64::MIN, f64::max);
+    eprintln!(
+        "angle: max x {:.2} m, top speed {top:.2} m/s, true clearance {:.3} m",
+        max_x(&log),
+        drone.min_obstacle_clearance_m()
+    );
+    assert!(log.iter().any(|(_, t)| t.angle_mode));
+    assert_stopped_short(&log, &drone, scene.vehicle.radius_m);
 }

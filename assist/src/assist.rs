@@ -128,19 +128,43 @@ impl Assist {
             return out;
         }
         out.reference = self.guard(reference);
+        let limits = BrakeLimits {
+            stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
+            max_decel_mps2: self.config.max_decel_mps2,
+            delay_s: self.config.guard_delay_s,
+        };
         if matches!(input.command, Command::Velocity(_)) {
-            let limits = BrakeLimits {
-                stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
-                max_decel_mps2: self.config.max_decel_mps2,
-                delay_s: self.config.guard_delay_s,
-            };
             let braked = brake::guard(&out.reference, &velocity, input.points, &limits);
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
+        } else {
+            Self::brake_angle(&velocity, units, input.points, &limits, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
+    }
+
+    /// The braking guard in angle mode. `A_ref / angle_per_mps` is the velocity the tilt asks
+    /// for (the scale of 3.3.4); when the guard would change it, or the vehicle's own velocity
+    /// already breaks the bound, the vehicle is to track the guarded velocity instead of the
+    /// tilt, and `A_ref` becomes that velocity in angle units.
+    fn brake_angle(
+        velocity: &Vector3<f64>,
+        units: f64,
+        points: &[ObstaclePoint],
+        limits: &BrakeLimits,
+        out: &mut AssistOutput,
+    ) {
+        let asked = out.reference / units;
+        let braked = brake::guard(&asked, velocity, points, limits);
+        let now = brake::guard(velocity, velocity, points, limits);
+        out.brake_constraints = braked.constraints.max(now.constraints);
+        out.brake_infeasible = !braked.feasible;
+        if (braked.reference - asked).norm() > 1e-9 || (now.reference - velocity).norm() > 1e-9 {
+            out.velocity_override = Some(braked.reference);
+            out.reference = braked.reference * units;
+        }
     }
 
     /// Step 5: the nearest reference with no component toward a forbidden point.

@@ -75,6 +75,9 @@ pub struct AssistOutput {
     pub brake_infeasible: bool,
     /// True when some SEPF's inner front length had to be clamped below its outer front.
     pub inner_clamped: bool,
+    /// Angle mode under `sepf+guard`: when braking binds, the velocity to track instead of the
+    /// tilt (a tilt is an acceleration, so no tilt alone keeps the braking bound).
+    pub velocity_override: Option<Vector3<f64>>,
 }
 
 impl AssistOutput {

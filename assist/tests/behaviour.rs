@@ -222,6 +222,30 @@ fn angle_mode_uses_the_command_magnitude() {
     assert!((out.static_avoidance.x - config.angle_per_mps).abs() < 1e-12);
 }
 
+#[test]
+fn angle_mode_under_the_guard_hands_braking_to_the_velocity_loop() {
+    let config = AssistConfig { mode: AssistMode::SepfGuard, ..Default::default() };
+    let per_mps = config.angle_per_mps;
+    let mut a = Assist::new(config).unwrap();
+    let angle = |a: &mut Assist, tilt: f64, speed: f64, points: &[ObstaclePoint]| {
+        a.step(&AssistInput {
+            command: Command::Angle(Vector3::new(tilt, 0.0, 0.0)),
+            vehicle_velocity_mps: Vector3::new(speed, 0.0, 0.0),
+            points,
+        })
+    };
+    // Open space, or a wall far ahead at a walking pace: the tilt flies as asked.
+    assert_eq!(angle(&mut a, 0.3, 0.5, &[]).velocity_override, None);
+    assert_eq!(angle(&mut a, 0.3, 0.5, &wall(6.0)).velocity_override, None);
+    // Fast toward a near wall: the vehicle's own velocity breaks the bound, so it is handed a
+    // velocity to track, slower than it flies, and A_ref is that velocity in angle units.
+    let out = angle(&mut a, 0.3, 2.0, &wall(1.6));
+    let v = out.velocity_override.expect("braking");
+    assert!(v.x < 2.0, "{v}");
+    assert!((out.reference - v * per_mps).norm() < 1e-12);
+    assert!(out.brake_constraints > 0);
+}
+
 proptest! {
     #[test]
     fn fast_path_matches_the_literal_transcription(

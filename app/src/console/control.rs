@@ -104,28 +104,33 @@ pub struct Telemetry {
     pub angle_mode: bool,
 }
 
-/// The thesis's angle mode (3.3.2, 3.3.4): the stick is an attitude command `A_in`, fractions of
-/// the maximum tilt (horizontal) and climb rate (vertical) in world-aligned axes; the assist
-/// returns `A_ref` in the same units, sent as tilt. The stick's full speed maps to full tilt.
+/// The thesis's angle mode (3.3.2, 3.3.4): the stick is an attitude command `A_in` in
+/// world-aligned axes, horizontally a fraction of the maximum tilt, on the assist's scale of
+/// `angle_per_mps` units per m/s (`A_in = V_in * angle_per_mps`); the assist returns `A_ref` in
+/// the same units, sent as tilt, its vertical part as a climb rate.
+///
+/// A tilt is an acceleration, so two things hand the vehicle to its velocity loop instead: the
+/// braking guard's override (`AssistOutput::velocity_override`) and a speed envelope, the
+/// stick's full speed, beyond which the vehicle tracks `A_ref`'s velocity held to that speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AngleMode {
-    /// The stick's full horizontal speed (one unit of `A_in`).
-    pub max_speed_mps: f64,
-    /// The stick's full climb rate (one unit of `A_in.z`).
-    pub max_climb_mps: f64,
+    /// `angle_per_mps`: angle units per m/s (the assist's setting).
+    pub per_mps: f64,
     /// Tilt of one unit of `A_ref`.
     pub max_tilt_rad: f64,
+    /// The speed envelope: the stick's full speed.
+    pub max_speed_mps: f64,
 }
 
 impl AngleMode {
     /// `V_in` (world frame) as `A_in`.
     pub fn angle_in(&self, v_in: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(v_in.x / self.max_speed_mps, v_in.y / self.max_speed_mps, v_in.z / self.max_climb_mps)
+        v_in * self.per_mps
     }
 
-    /// `A_ref` back in m/s, for plots and arrows.
+    /// `A_ref` back in m/s, for plots, arrows and the velocity loop.
     pub fn equivalent_mps(&self, a: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(a.x * self.max_speed_mps, a.y * self.max_speed_mps, a.z * self.max_climb_mps)
+        a / self.per_mps
     }
 
     /// `A_ref` as the attitude command at heading `yaw_rad`: forward tilt is nose-down pitch,
@@ -138,8 +143,30 @@ impl AngleMode {
             roll_rad: -left * self.max_tilt_rad,
             pitch_rad: forward * self.max_tilt_rad,
             yaw_rate_rps,
-            climb_rate_mps: a_ref.z.clamp(-1.0, 1.0) * self.max_climb_mps,
+            climb_rate_mps: a_ref.z / self.per_mps,
         }
+    }
+
+    /// The command for `A_ref`, or the velocity to track when the braking guard overrides or
+    /// the vehicle is beyond the envelope; with the reference in m/s.
+    pub fn command(
+        &self,
+        a_ref: &Vector3<f64>,
+        velocity_override: Option<Vector3<f64>>,
+        state: &VehicleState,
+        yaw_rate_rps: f64,
+    ) -> (VehicleCommand, Vector3<f64>) {
+        let velocity = |v: Vector3<f64>| (VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps }, v);
+        if let Some(v) = velocity_override {
+            return velocity(v);
+        }
+        let asked = self.equivalent_mps(a_ref);
+        if state.velocity_mps.xy().norm() > self.max_speed_mps {
+            let h = asked.xy();
+            let held = if h.norm() > self.max_speed_mps { h * (self.max_speed_mps / h.norm()) } else { h };
+            return velocity(Vector3::new(held.x, held.y, asked.z));
+        }
+        (self.attitude(a_ref, state.yaw_rad(), yaw_rate_rps), asked)
     }
 }
 
@@ -255,8 +282,11 @@ impl ControlLoop {
                 self.flight.request(r);
             }
             ToControl::AssistEnabled(on) => c.assist_enabled = on,
-            ToControl::Config(config) => match assist::build_avoidance(*config) {
+            ToControl::Config(config) => match assist::build_avoidance((*config).clone()) {
                 Ok(a) => {
+                    if let Some(angle) = &mut self.angle_mode {
+                        angle.per_mps = config.angle_per_mps;
+                    }
                     self.assist = a;
                     c.config_error = None;
                 }
@@ -319,8 +349,12 @@ impl ControlLoop {
             Demand::Direct(v) => (VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.0 }, v),
             Demand::Assisted(v) => match self.angle_mode {
                 Some(a) => {
-                    let a_ref = if c.assist_enabled { output.reference } else { a.angle_in(&v) };
-                    (a.attitude(&a_ref, state.yaw_rad(), yaw_rate), a.equivalent_mps(&a_ref))
+                    let (a_ref, brake) = if c.assist_enabled {
+                        (output.reference, output.velocity_override)
+                    } else {
+                        (a.angle_in(&v), None)
+                    };
+                    a.command(&a_ref, brake, &state, yaw_rate)
                 }
                 None => {
                     let r = if c.assist_enabled { output.reference } else { v };
@@ -358,6 +392,35 @@ impl ControlLoop {
     }
 }
 
+/// A landed vehicle's telemetry at the origin, for the UI's tests.
+#[cfg(test)]
+pub(crate) fn telemetry_for_tests() -> Telemetry {
+    Telemetry {
+        state: VehicleState {
+            time_s: 0.0,
+            position_m: Point3::origin(),
+            attitude: nalgebra::UnitQuaternion::identity(),
+            velocity_mps: Vector3::zeros(),
+        },
+        phase: Phase::Landed,
+        gate: GateState::Open,
+        scripted: false,
+        command_mps: Vector3::zeros(),
+        reference_mps: Vector3::zeros(),
+        output: AssistOutput::default(),
+        assist_enabled: true,
+        intervention: 0.0,
+        nearest: None,
+        scan: None,
+        period: PeriodSummary::default(),
+        step_us: 0.0,
+        config_error: None,
+        link: "simulator".into(),
+        link_status: LinkStatus::simulated(),
+        angle_mode: false,
+    }
+}
+
 /// Sleeps to about a millisecond before `deadline`, then yields until it.
 fn sleep_until(deadline: Instant) {
     let now = Instant::now();
@@ -385,11 +448,15 @@ mod tests {
         assert!(nearest(&[], &Vector3::zeros(), 0.5).is_none());
     }
 
+    fn state_moving(velocity_mps: Vector3<f64>) -> VehicleState {
+        VehicleState { velocity_mps, ..telemetry_for_tests().state }
+    }
+
     #[test]
     fn angle_mode_maps_the_stick_to_tilt_and_back() {
-        let a = AngleMode { max_speed_mps: 2.0, max_climb_mps: 1.0, max_tilt_rad: 0.2 };
+        let a = AngleMode { per_mps: 0.5, max_tilt_rad: 0.2, max_speed_mps: 1.0 };
         let a_in = a.angle_in(&Vector3::new(1.0, 0.0, -0.5));
-        assert_eq!(a_in, Vector3::new(0.5, 0.0, -0.5));
+        assert_eq!(a_in, Vector3::new(0.5, 0.0, -0.25));
         assert_eq!(a.equivalent_mps(&a_in), Vector3::new(1.0, 0.0, -0.5));
         // Facing world +y, a world +x tilt is to the vehicle's right: positive roll, no pitch.
         let VehicleCommand::Attitude { roll_rad, pitch_rad, climb_rate_mps, .. } =
@@ -398,11 +465,26 @@ mod tests {
             panic!("an attitude command")
         };
         assert!((roll_rad - 0.2).abs() < 1e-12 && pitch_rad.abs() < 1e-12, "{roll_rad} {pitch_rad}");
-        assert!((climb_rate_mps - 0.25).abs() < 1e-12);
+        assert!((climb_rate_mps - 0.5).abs() < 1e-12);
         let VehicleCommand::Attitude { pitch_rad, .. } = a.attitude(&Vector3::new(3.0, 0.0, 0.0), 0.0, 0.0) else {
             panic!("an attitude command")
         };
         assert_eq!(pitch_rad, 0.2, "forward is nose down, clamped to full tilt");
+    }
+
+    #[test]
+    fn angle_mode_hands_over_to_the_velocity_loop_when_braking_or_too_fast() {
+        let a = AngleMode { per_mps: 0.5, max_tilt_rad: 0.2, max_speed_mps: 1.0 };
+        let a_ref = Vector3::new(1.0, 0.0, 0.0);
+        let (c, _) = a.command(&a_ref, None, &state_moving(Vector3::new(0.5, 0.0, 0.0)), 0.0);
+        assert!(matches!(c, VehicleCommand::Attitude { .. }), "{c:?}");
+        let brake = Vector3::new(0.2, 0.0, 0.0);
+        let (c, r) = a.command(&a_ref, Some(brake), &state_moving(Vector3::new(0.5, 0.0, 0.0)), 0.0);
+        assert_eq!(c, VehicleCommand::Velocity { velocity_mps: brake, yaw_rate_rps: 0.0 });
+        assert_eq!(r, brake);
+        let (c, r) = a.command(&a_ref, None, &state_moving(Vector3::new(1.3, 0.0, 0.0)), 0.0);
+        assert_eq!(c, VehicleCommand::Velocity { velocity_mps: Vector3::new(1.0, 0.0, 0.0), yaw_rate_rps: 0.0 });
+        assert_eq!(r, Vector3::new(1.0, 0.0, 0.0), "held to the envelope");
     }
 
     #[test]

@@ -115,9 +115,9 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         Vehicle::ArDrone(config) => config.commander.limits.euler_max_rad,
     };
     let angle_mode = options.angle_mode.then_some(AngleMode {
-        max_speed_mps: limits.max_speed_mps,
-        max_climb_mps: limits.max_climb_mps,
+        per_mps: options.assist.angle_per_mps,
         max_tilt_rad,
+        max_speed_mps: limits.max_speed_mps,
     });
     let epoch = Instant::now();
     let assist = assist::build_avoidance(options.assist.clone()).context("[assist]")?;

@@ -18,6 +18,7 @@ use crate::console::input::gate::GateState;
 use crate::console::input::{Pilot, PilotFrame};
 use crate::console::map::MapWorker;
 use history::{History, PlotSample};
+use link::{Failsafe, LinkState, LinkStatus, PoseSource};
 use viewport::{Orbit, ViewSettings};
 
 /// Voxel edge of the console's occupancy map.
@@ -160,13 +161,92 @@ impl ConsoleUi {
     }
 }
 
-/// The banner line, if the pilot needs telling something.
+/// The banner line, if the pilot needs telling something: the emergency stop, a link
+/// failsafe, the drone's own emergency state, a low battery, a held stick.
 pub fn banner(t: &Telemetry) -> Option<String> {
     if t.phase == Phase::Emergency {
         return Some("EMERGENCY STOP: motors off".into());
     }
+    let link = &t.link_status;
+    let age = link.data_age_s.unwrap_or(0.0);
+    let airborne = !matches!(t.phase, Phase::Landed);
+    match link.failsafe {
+        Failsafe::Hover if airborne => return Some(format!("LINK LOST: no navdata for {age:.1} s, hovering")),
+        Failsafe::Land if airborne => return Some(format!("LINK LOST: no navdata for {age:.1} s, landing")),
+        _ => {}
+    }
+    if link.vehicle_emergency {
+        return Some("The drone reports an emergency (motors cut); take off again to reset it".into());
+    }
+    if link.battery_low {
+        return Some(format!("LOW BATTERY ({:.0}%): land soon", link.battery_percent.unwrap_or(0.0)));
+    }
     match t.gate {
         GateState::Closed(why) if !t.scripted && matches!(t.phase, Phase::Flying) => Some(why.banner().into()),
         _ => None,
+    }
+}
+
+/// The status bar's link part: the state, data age, pose source and battery.
+pub fn link_line(link: &LinkStatus) -> (String, String) {
+    let mut state = link.state.label().to_owned();
+    if let Some(age) = link.data_age_s {
+        state += &if age.is_finite() { format!(", navdata {:.0} ms", age * 1000.0) } else { ", no navdata".into() };
+    }
+    match link.pose {
+        PoseSource::Simulated => {}
+        PoseSource::DeadReckoning => state += ", pose: dead reckoning",
+        PoseSource::External => state += ", pose: external",
+    }
+    let battery = match (link.state, link.battery_percent) {
+        (LinkState::Simulated, _) => "battery: simulated, full".to_owned(),
+        (_, Some(p)) => format!("battery: {p:.0}%{}", if link.battery_low { " LOW" } else { "" }),
+        (_, None) => "battery: unknown".to_owned(),
+    };
+    (state, battery)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn drone(state: LinkState, failsafe: Failsafe, age: f64) -> LinkStatus {
+        LinkStatus {
+            state,
+            data_age_s: Some(age),
+            battery_percent: Some(41.0),
+            battery_low: false,
+            failsafe,
+            pose: PoseSource::DeadReckoning,
+            vehicle_emergency: false,
+        }
+    }
+
+    #[test]
+    fn the_link_line_says_state_age_pose_and_battery() {
+        let (state, battery) = link_line(&drone(LinkState::Flying, Failsafe::None, 0.042));
+        assert_eq!(state, "flying, navdata 42 ms, pose: dead reckoning");
+        assert_eq!(battery, "battery: 41%");
+        let (state, _) = link_line(&drone(LinkState::Connecting, Failsafe::Land, f64::INFINITY));
+        assert_eq!(state, "connecting, no navdata, pose: dead reckoning");
+        let (state, battery) = link_line(&LinkStatus::simulated());
+        assert_eq!((state.as_str(), battery.as_str()), ("simulated", "battery: simulated, full"));
+    }
+
+    #[test]
+    fn link_failsafes_and_the_battery_raise_the_banner() {
+        let mut t = crate::console::control::telemetry_for_tests();
+        t.phase = Phase::Flying;
+        t.link_status = drone(LinkState::Lost, Failsafe::Hover, 0.45);
+        assert_eq!(banner(&t).unwrap(), "LINK LOST: no navdata for 0.5 s, hovering");
+        t.link_status = drone(LinkState::Lost, Failsafe::Land, 2.2);
+        assert!(banner(&t).unwrap().ends_with("landing"));
+        t.link_status = LinkStatus { battery_low: true, ..drone(LinkState::Flying, Failsafe::None, 0.05) };
+        assert_eq!(banner(&t).unwrap(), "LOW BATTERY (41%): land soon");
+        t.link_status = drone(LinkState::Flying, Failsafe::None, 0.05);
+        assert_eq!(banner(&t), None, "{t:?}", t = t.link_status);
+        t.phase = Phase::Landed;
+        t.link_status = drone(LinkState::Connecting, Failsafe::Land, f64::INFINITY);
+        assert_eq!(banner(&t), None, "on the ground the land failsafe is no news");
     }
 }

@@ -16,12 +16,18 @@ use crate::console::input::PilotFrame;
 /// The status bar's line.
 pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fps: f64) {
     ui.horizontal_wrapped(|ui| {
-        ui.label(RichText::new(format!("link: {}", t.link)).strong());
+        let (link_state, battery) = super::link_line(&t.link_status);
+        let link = RichText::new(format!("link: {} ({link_state})", t.link)).strong();
+        let trouble = t.link_status.failsafe != link::Failsafe::None && t.phase != Phase::Landed;
+        ui.label(if trouble { link.color(Color32::RED) } else { link });
         ui.separator();
         let phase = RichText::new(t.phase.label()).strong();
         ui.label(if t.phase == Phase::Emergency { phase.color(Color32::RED) } else { phase });
         ui.separator();
-        ui.label("battery: simulated, full");
+        let battery = RichText::new(battery);
+        ui.label(if t.link_status.battery_low { battery.color(Color32::from_rgb(240, 170, 30)) } else { battery });
+        ui.separator();
+        ui.label(if t.angle_mode { "command: angle (A_in)" } else { "command: velocity (V_in)" });
         ui.separator();
         let input = if t.scripted {
             "script".to_owned()
