@@ -66,21 +66,21 @@ pub struct FlyArgs {
     pub ardrone: Option<std::net::IpAddr>,
     /// With `--ardrone`: the scene whose obstacles the virtual range sensor sees and whose start
     /// is where the drone stands (default: the playground scene).
-    #[arg(long, value_name = "SCENE", requires = "ardrone")]
+    #[arg(long, value_name = "SCENE")]
     pub scene: Option<PathBuf>,
     /// With `--ardrone`: the drone's AT command port.
-    #[arg(long, default_value_t = 5556, requires = "ardrone")]
+    #[arg(long, default_value_t = 5556)]
     pub at_port: u16,
     /// With `--ardrone`: the drone's navdata port.
-    #[arg(long, default_value_t = 5554, requires = "ardrone")]
+    #[arg(long, default_value_t = 5554)]
     pub navdata_port: u16,
     /// With `--ardrone`: listen for an external pose stream (motion capture) on this UDP port;
     /// see the README for the datagram format. Fresh poses replace dead reckoning.
-    #[arg(long, value_name = "PORT", requires = "ardrone")]
+    #[arg(long, value_name = "PORT")]
     pub pose_port: Option<u16>,
     /// With `--ardrone`: land when navdata has been silent this long, seconds (it hovers after
     /// 0.3 s).
-    #[arg(long, default_value_t = 2.0, value_name = "SECONDS", requires = "ardrone")]
+    #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
     pub land_after: f64,
     /// What the stick commands: a velocity (tracked by a velocity loop), or, as in the thesis's
     /// AR.Drone experiments, an attitude (the assist then shapes the tilt).
@@ -356,7 +356,12 @@ fn mode_of(m: ModeArg) -> assist::AssistMode {
 fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let default_scene = PathBuf::from(DEFAULT_CONSOLE_SCENE);
     let (path, vehicle) = match (&args.sim, args.ardrone) {
-        (Some(path), _) => (path, crate::console::Vehicle::Simulator),
+        (Some(path), _) => {
+            if args.scene.is_some() || args.pose_port.is_some() {
+                bail!("--scene and --pose-port go with --ardrone; the simulator takes its scene as --sim SCENE");
+            }
+            (path, crate::console::Vehicle::Simulator)
+        }
         (None, Some(host)) => {
             if !(args.land_after.is_finite() && args.land_after > 0.3) {
                 bail!("--land-after must be more than the 0.3 s hover deadline, got {}", args.land_after);

@@ -19,9 +19,23 @@ fn main() -> ExitCode {
                 ExitCode::from(u8::try_from(clap_error.exit_code()).unwrap_or(2))
             }
             None => {
-                eprintln!("error: {e:#}");
+                eprintln!("error: {}", message(&e));
                 ExitCode::FAILURE
             }
         },
     }
+}
+
+/// The error and its causes, each cause once: a library error that already names its source
+/// (`file: cannot read: reason`) is not followed by the reason again.
+fn message(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
 }

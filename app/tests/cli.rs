@@ -178,3 +178,20 @@ fn the_emulator_binds_loopback_answers_a_handshake_and_stops() {
     assert!(packet.has(link::ardrone::navdata::state::BOOTSTRAP));
     assert!(child.wait().unwrap().success());
 }
+
+#[test]
+fn vehicle_and_fault_arguments_are_checked_before_anything_starts() {
+    for (args, why) in [
+        (&["fly"][..], "say which vehicle: --sim [SCENE] or --ardrone [ADDR]"),
+        (&["fly", "--ardrone", "127.0.0.1", "--land-after", "0.1"], "--land-after must be more than the 0.3 s"),
+        (&["fly", "--sim", "--ardrone"], "cannot be used with"),
+        (&["fly", "--sim", "--pose-port", "9000"], "--scene and --pose-port go with --ardrone"),
+        (&["emulate-ardrone", "--loss", "1.5", "--exit-after", "0.1"], "--loss 1.5: a probability must lie in [0, 1]"),
+        (&["emulate-ardrone", "--jitter-ms=-3", "--exit-after", "0.1"], "--jitter-ms -3"),
+    ] {
+        let out = groundstation().args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(stderr.contains(why), "{args:?}: {stderr}");
+    }
+}

@@ -1,8 +1,9 @@
-//! Vehicles for the ground station. This crate holds the internal simulator ([`sim`]): a
-//! quadrotor with attitude and thrust dynamics, its on-board velocity and attitude
-//! controllers, a 3-D range sensor and moving obstacles, all built from a scene file
-//! ([`scene`], `spec/scenes.md`), behind the [`Link`] abstraction that the AR.Drone client and
-//! log replay will implement too; they share the [`frame`] types.
+//! Vehicles for the ground station, behind the [`Link`] abstraction, sharing the [`frame`]
+//! types and reporting a [`status::LinkStatus`]: the internal simulator ([`sim`]: a quadrotor
+//! with attitude and thrust dynamics, its on-board velocity and attitude controllers, a 3-D
+//! range sensor and moving obstacles, all built from a scene file, [`scene`], `spec/scenes.md`)
+//! and the Parrot AR.Drone 2.0 ([`ardrone`]: the client over UDP with virtual obstacles from a
+//! scene, and the emulator its tests fly against). Log replay is to come.
 
 pub mod ardrone;
 pub mod error;
