@@ -459,21 +459,19 @@ fn emulate(args: &EmulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         faults,
         seed: args.seed,
     };
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting tokio")?;
-    let (stats, _) = runtime.block_on(async {
-        let emulator = Emulator::bind(&scene, config).await?;
-        let (at, navdata) = emulator.local_addrs()?;
-        writeln!(out, "emulating an AR.Drone 2.0: AT commands on udp {at}, navdata on udp {navdata}")?;
-        out.flush()?;
-        let (stop, stopped) = tokio::sync::watch::channel(false);
-        let server = tokio::spawn(emulator.run(stopped));
-        match args.exit_after {
-            Some(s) => tokio::time::sleep(std::time::Duration::from_secs_f64(s.max(0.0))).await,
-            None => std::future::pending::<()>().await,
-        }
-        let _ = stop.send(true);
-        server.await.context("the emulator task")
-    })?;
+    let running = Emulator::spawn(&scene, config)?;
+    writeln!(out, "emulating an AR.Drone 2.0: AT commands on udp {}, navdata on udp {}", running.at, running.navdata)?;
+    out.flush()?;
+    match args.exit_after {
+        Some(s) => std::thread::sleep(std::time::Duration::from_secs_f64(s.max(0.0))),
+        None => loop {
+            std::thread::park();
+        },
+    }
+    let (stats, drone) = running.stop()?;
+    if drone.min_obstacle_clearance_m().is_finite() {
+        writeln!(out, "closest approach to an obstacle: {:.3} m", drone.min_obstacle_clearance_m())?;
+    }
     writeln!(
         out,
         "{} commands taken, {} rejected, {} navdata packets sent; faults: {} dropped, {} duplicated, {} garbage",

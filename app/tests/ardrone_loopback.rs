@@ -5,7 +5,7 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use app::console::control::{AngleMode, ControlLoop, Telemetry, ToControl};
 use app::console::flight::{Flight, Phase, Request};
 use link::ardrone::drone::{DronePhase, EmulatedDrone};
-use link::ardrone::emulator::{Emulator, EmulatorConfig, EmulatorStats};
-use link::ardrone::faults::{FaultHandle, Faults};
+use link::ardrone::emulator::{Emulator, EmulatorConfig, EmulatorStats, RunningEmulator};
+use link::ardrone::faults::Faults;
 use link::ardrone::{ArDroneLink, ClientConfig};
 use link::sim::operator::ScriptedOperator;
 use link::{Failsafe, LinkState, Scene};
@@ -27,30 +27,8 @@ fn scene() -> Scene {
 /// The wall's face.
 const WALL_X_M: f64 = 4.0;
 
-struct Emulated {
-    at: SocketAddr,
-    navdata: SocketAddr,
-    faults: FaultHandle,
-    stop: tokio::sync::watch::Sender<bool>,
-    thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
-}
-
-fn emulate(scene: &Scene, faults: Faults, seed: u64) -> Emulated {
-    let (tx, rx) = sync_channel(1);
-    let (stop, stopped) = tokio::sync::watch::channel(false);
-    let scene = scene.clone();
-    let thread = std::thread::spawn(move || {
-        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-        runtime.block_on(async move {
-            let config = EmulatorConfig { at_port: 0, navdata_port: 0, faults, seed, ..Default::default() };
-            let emulator = Emulator::bind(&scene, config).await.unwrap();
-            let (at, navdata) = emulator.local_addrs().unwrap();
-            tx.send((at, navdata, emulator.faults())).unwrap();
-            emulator.run(stopped).await
-        })
-    });
-    let (at, navdata, faults) = rx.recv().unwrap();
-    Emulated { at, navdata, faults, stop, thread }
+fn emulate(scene: &Scene, faults: Faults, seed: u64) -> RunningEmulator {
+    Emulator::spawn(scene, EmulatorConfig { at_port: 0, navdata_port: 0, faults, seed, ..Default::default() }).unwrap()
 }
 
 /// A console control loop flying the emulated drone.
@@ -63,11 +41,11 @@ struct Console {
 }
 
 impl Console {
-    fn start(scene: &Scene, emulated: &Emulated) -> Self {
+    fn start(scene: &Scene, emulated: &RunningEmulator) -> Self {
         Self::start_in(scene, emulated, None)
     }
 
-    fn start_in(scene: &Scene, emulated: &Emulated, angle_mode: Option<AngleMode>) -> Self {
+    fn start_in(scene: &Scene, emulated: &RunningEmulator, angle_mode: Option<AngleMode>) -> Self {
         let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
         config.at_addr = emulated.at;
         config.navdata_addr = emulated.navdata;
@@ -121,21 +99,22 @@ impl Console {
     }
 }
 
-fn stop(emulated: Emulated) -> (EmulatorStats, EmulatedDrone) {
-    emulated.stop.send(true).unwrap();
-    emulated.thread.join().unwrap()
+fn stop(emulated: RunningEmulator) -> (EmulatorStats, EmulatedDrone) {
+    emulated.stop().unwrap()
 }
 
-/// The data age at each change of failsafe, in order.
+/// Each failsafe that began in the air, with the data age the client measured as it began.
 fn failsafe_onsets(log: &[(f64, Telemetry)]) -> Vec<(Failsafe, f64)> {
-    let mut last = Failsafe::None;
+    let mut last = (Failsafe::None, None);
     let mut out = Vec::new();
     for (_, t) in log {
-        let f = t.link_status.failsafe;
-        if f != last && t.phase != Phase::Landed {
-            out.push((f, t.link_status.data_age_s.unwrap()));
+        let now = (t.link_status.failsafe, t.link_status.failsafe_age_s);
+        if now != last && t.phase != Phase::Landed {
+            if let (f @ (Failsafe::Hover | Failsafe::Land), Some(age)) = now {
+                out.push((f, age));
+            }
         }
-        last = f;
+        last = now;
     }
     out
 }
@@ -209,7 +188,7 @@ fn under_faults_the_failsafes_fire_on_time_and_the_wall_holds() {
     let onsets = failsafe_onsets(&log);
     let hovers: Vec<f64> = onsets.iter().filter(|(f, _)| *f == Failsafe::Hover).map(|(_, a)| *a).collect();
     assert!(!hovers.is_empty(), "the blackout made it hover: {onsets:?}");
-    // The telemetry samples at 100 Hz: the onset is seen within a cycle of the deadline.
+    // The client sends the hover at the deadline itself (a timer, late only by scheduling).
     for age in &hovers {
         assert!((0.3..0.33).contains(age), "hover at navdata age {age} s: {onsets:?}");
     }

@@ -72,6 +72,8 @@ pub struct LinkStatus {
     pub battery_low: bool,
     /// The failsafe in force.
     pub failsafe: Failsafe,
+    /// How old the data (navdata, or the pilot's commands) was when that failsafe began.
+    pub failsafe_age_s: Option<f64>,
     /// Where the pose comes from.
     pub pose: PoseSource,
     /// The vehicle reports its emergency state (motors cut).
@@ -87,6 +89,7 @@ impl LinkStatus {
             battery_percent: None,
             battery_low: false,
             failsafe: Failsafe::None,
+            failsafe_age_s: None,
             pose: PoseSource::Simulated,
             vehicle_emergency: false,
         }

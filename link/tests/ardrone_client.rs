@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use link::ardrone::drone::{DronePhase, EmulatedDrone};
-use link::ardrone::emulator::{Emulator, EmulatorConfig, EmulatorStats};
+use link::ardrone::emulator::{Emulator, EmulatorConfig, RunningEmulator};
 use link::ardrone::{ArDroneLink, ClientConfig};
 use link::{Failsafe, Link, LinkState, PoseSource, Scene, VehicleCommand};
 use nalgebra::{Point3, Vector3};
@@ -20,34 +20,21 @@ fn scene() -> Scene {
 
 struct Emulated {
     config: ClientConfig,
-    stop: tokio::sync::watch::Sender<bool>,
-    thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
+    running: RunningEmulator,
 }
 
 impl Emulated {
     fn start(scene: &Scene) -> Self {
-        let (tx, rx) = std::sync::mpsc::sync_channel(1);
-        let (stop, stopped) = tokio::sync::watch::channel(false);
-        let scene = scene.clone();
-        let thread = std::thread::spawn(move || {
-            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-            runtime.block_on(async move {
-                let config = EmulatorConfig { at_port: 0, navdata_port: 0, ..Default::default() };
-                let emulator = Emulator::bind(&scene, config).await.unwrap();
-                tx.send(emulator.local_addrs().unwrap()).unwrap();
-                emulator.run(stopped).await
-            })
-        });
-        let (at, navdata) = rx.recv().unwrap();
+        let running =
+            Emulator::spawn(scene, EmulatorConfig { at_port: 0, navdata_port: 0, ..Default::default() }).unwrap();
         let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
-        config.at_addr = at;
-        config.navdata_addr = navdata;
-        Self { config, stop, thread }
+        config.at_addr = running.at;
+        config.navdata_addr = running.navdata;
+        Self { config, running }
     }
 
     fn stop(self) -> EmulatedDrone {
-        self.stop.send(true).unwrap();
-        self.thread.join().unwrap().1
+        self.running.stop().unwrap().1
     }
 }
 
@@ -87,6 +74,8 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     let land = wait_for(&link, 3.0, |l| l.status().failsafe == Failsafe::Land).unwrap() + hover;
     assert!((0.28..0.36).contains(&hover), "hover {hover} s after the last command");
     assert!((1.95..2.06).contains(&land), "land {land} s after the last command");
+    let measured = link.status().failsafe_age_s.unwrap();
+    assert!((2.0..2.03).contains(&measured), "the client's own measure of the command age: {measured}");
     assert!(wait_for(&link, 6.0, |l| l.status().state == LinkState::Ready).is_some(), "down: {:?}", link.status());
     let counters = link.counters();
     assert!(counters.hovers >= 1 && counters.lands >= 1, "{counters:?}");
@@ -94,7 +83,7 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     let drone = emulated.stop();
     assert_eq!(drone.phase(), DronePhase::Landed);
     assert!(drone.sim().contacts().first_collision_s.is_none());
-    eprintln!("stale commands: hover after {hover:.3} s, land after {land:.3} s");
+    eprintln!("stale commands: hover after {hover:.3} s, land after {land:.3} s (client: {measured:.4} s)");
 }
 
 #[test]

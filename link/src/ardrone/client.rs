@@ -87,6 +87,7 @@ pub(crate) struct Shared {
     pub(crate) phase: LinkPhase,
     pub(crate) navdata_at: Option<Instant>,
     pub(crate) failsafe: Failsafe,
+    pub(crate) failsafe_age_s: Option<f64>,
     pub(crate) battery_low: bool,
     pub(crate) drone_emergency: bool,
     pub(crate) counters: Counters,
@@ -123,6 +124,7 @@ impl Shared {
             phase: LinkPhase::Connecting,
             navdata_at: None,
             failsafe: Failsafe::Land,
+            failsafe_age_s: None,
             battery_low: false,
             drone_emergency: false,
             counters: Counters::default(),
@@ -148,6 +150,7 @@ pub(crate) struct Client {
     epoch: Instant,
     external: Option<(ExternalPose, f64)>,
     failsafe: Failsafe,
+    failsafe_age_s: Option<f64>,
     trimmed: bool,
     handshake_s: Option<f64>,
     last_sent: Option<[AtCommand; 2]>,
@@ -204,6 +207,7 @@ impl Client {
             epoch: Instant::now(),
             external: None,
             failsafe: Failsafe::Land,
+            failsafe_age_s: None,
             trimmed: false,
             handshake_s: None,
             last_sent: None,
@@ -371,8 +375,13 @@ impl Client {
     /// One datagram (or more, if long): the session's answers, a flat trim if due, REF, PCMD.
     async fn send(&mut self, out: &Outgoing, mut commands: Vec<AtCommand>) {
         let now_s = self.now_s();
-        let failsafe = worse(self.session.failsafe(now_s), self.command_failsafe(out));
+        let (navdata, stale) = (self.session.failsafe(now_s), self.command_failsafe(out));
+        let failsafe = worse(navdata, stale);
         if failsafe != self.failsafe {
+            // The age of whichever stream set it off.
+            let age =
+                if navdata == failsafe { self.session.navdata_age_s(now_s) } else { out.at.elapsed().as_secs_f64() };
+            self.failsafe_age_s = (failsafe != Failsafe::None && age.is_finite()).then_some(age);
             match failsafe {
                 Failsafe::Hover => self.counters.hovers += 1,
                 Failsafe::Land => self.counters.lands += 1,
@@ -409,6 +418,7 @@ impl Client {
             phase: self.session.phase(),
             navdata_at,
             failsafe: self.failsafe,
+            failsafe_age_s: self.failsafe_age_s,
             battery_low: self.session.battery_low(),
             drone_emergency: self.session.drone_emergency(),
             counters: self.counters,

@@ -150,6 +150,7 @@ impl Link for ArDroneLink {
             battery_percent: s.navdata_at.map(|_| f64::from(s.pose.battery_percent)),
             battery_low: s.battery_low,
             failsafe: s.failsafe,
+            failsafe_age_s: s.failsafe_age_s,
             pose: s.pose_source,
             vehicle_emergency: s.drone_emergency,
         }

@@ -78,6 +78,26 @@ pub struct Emulator {
     dice: FaultDice,
 }
 
+/// An emulator serving on its own thread ([`Emulator::spawn`]).
+pub struct RunningEmulator {
+    /// Its AT command address.
+    pub at: SocketAddr,
+    /// Its navdata address.
+    pub navdata: SocketAddr,
+    /// Its live fault settings.
+    pub faults: FaultHandle,
+    stop: watch::Sender<bool>,
+    thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
+}
+
+impl RunningEmulator {
+    /// Stops it; returns the counts and the drone as it ended.
+    pub fn stop(self) -> Result<(EmulatorStats, EmulatedDrone), LinkError> {
+        self.stop.send_replace(true);
+        self.thread.join().map_err(|_| LinkError::Network("the emulator's thread panicked".into()))
+    }
+}
+
 /// The datagrams in flight inside the emulator.
 #[derive(Default)]
 struct Queues {
@@ -183,6 +203,23 @@ impl Emulator {
                 }
             }
         }
+    }
+
+    /// Binds and serves on a thread of its own (with its own tokio runtime) until stopped.
+    pub fn spawn(scene: &Scene, config: EmulatorConfig) -> Result<RunningEmulator, LinkError> {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| LinkError::Network(format!("starting the emulator's runtime: {e}")))?;
+        let emulator = runtime.block_on(Self::bind(scene, config))?;
+        let (at, navdata) = emulator.local_addrs()?;
+        let faults = emulator.faults();
+        let (stop, stopped) = watch::channel(false);
+        let thread = std::thread::Builder::new()
+            .name("ardrone-emulator".into())
+            .spawn(move || runtime.block_on(emulator.run(stopped)))
+            .map_err(|e| LinkError::Network(format!("starting the emulator's thread: {e}")))?;
+        Ok(RunningEmulator { at, navdata, faults, stop, thread })
     }
 
     fn count_copies(&self, copies: &[Duration], stats: &mut EmulatorStats) {

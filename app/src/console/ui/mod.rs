@@ -217,6 +217,7 @@ mod tests {
             battery_percent: Some(41.0),
             battery_low: false,
             failsafe,
+            failsafe_age_s: None,
             pose: PoseSource::DeadReckoning,
             vehicle_emergency: false,
         }
