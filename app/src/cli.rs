@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use link::Scene;
 
 use crate::report::Report;
-use crate::runner::{fly, run_scene, Flight, RunOptions, TraceSample};
+use crate::runner::{fly, Flight, RunOptions, TraceSample};
 use crate::view::{self, CameraChoice};
 
 /// Ground station for teleoperated quadrotors with the SEPF collision-avoidance assist.
@@ -260,6 +260,9 @@ pub struct SimArgs {
     /// Also write every control cycle (time, position, velocity, V_in, V_ref) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trace: Option<PathBuf>,
+    /// Record the flight to an MCAP log (every cycle and scan; nothing is dropped headless).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// `on` / `off`.
@@ -558,7 +561,16 @@ fn sim(args: &SimArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         bail!("the desktop console is not built yet; run with --headless");
     }
     tracing::info!(scene = %scene.name, file = %args.scene.display(), "running headless");
-    let run = run_scene(&scene, &args.scene, &args.options())?;
+    let recorder = match &args.record {
+        Some(path) => Some(crate::log::recorder::Recorder::start(path, "simulator", true)?),
+        None => None,
+    };
+    let duration_s = scene.duration(&args.scene)?;
+    let run = crate::runner::fly_recorded(&scene, &args.scene, &args.options(), duration_s, recorder.as_ref())?.run;
+    if let Some(r) = recorder {
+        let summary = r.finish()?;
+        tracing::info!(log = %summary.path.display(), messages = summary.messages, "recorded");
+    }
     if let Some(path) = &args.trace {
         write_trace(&run.trace, path).with_context(|| format!("{}: writing the trace", path.display()))?;
     }

@@ -7,6 +7,7 @@ pub mod bench;
 pub mod cli;
 pub mod console;
 pub mod held;
+pub mod log;
 pub mod map_points;
 pub mod report;
 pub mod runner;

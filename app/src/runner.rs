@@ -19,6 +19,8 @@ use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use crate::held::HeldScan;
+use crate::log::record::{array, CycleRecord, InputJson, ReferenceJson, ScanRecord};
+use crate::log::recorder::Recorder;
 use crate::map_points::MapPoints;
 use crate::report::{mean_and_p99, Report};
 
@@ -118,6 +120,7 @@ struct ClosedLoop {
     last: Option<LastCycle>,
     map: Option<OccupancyOctree>,
     map_points: Option<MapPoints>,
+    radius_m: f64,
 }
 
 /// What the last control cycle saw and decided, for drawing it.
@@ -150,9 +153,17 @@ pub struct Flight {
 
 impl ClosedLoop {
     /// One control cycle on any link: read, decide, command.
-    fn cycle(&mut self, link: &mut dyn Link, tally: &mut Tally) -> anyhow::Result<TraceSample> {
+    fn cycle(
+        &mut self,
+        link: &mut dyn Link,
+        tally: &mut Tally,
+        recorder: Option<&Recorder>,
+    ) -> anyhow::Result<TraceSample> {
         let state = link.state();
         if let Some(scan) = link.take_scan() {
+            if let Some(r) = recorder {
+                r.scan(ScanRecord { received_s: state.time_s, scan: scan.clone() });
+            }
             self.held.replace(&scan);
             if let Some(map) = &mut self.map {
                 insert_scan(map, &scan);
@@ -187,6 +198,9 @@ impl ClosedLoop {
         tally.inner_intrusions += u64::from(inner_intrusion);
         tally.inner_clamped += u64::from(inner_clamped);
         tally.skipped += skipped_points as u64;
+        if let Some(r) = recorder {
+            r.cycle(self.record(&state, &out, stick.velocity_mps, reference, link.status()));
+        }
         self.last = Some(LastCycle {
             state,
             points: Vec::new(),
@@ -208,6 +222,45 @@ impl ClosedLoop {
     }
 }
 
+impl ClosedLoop {
+    /// The cycle as the log keeps it.
+    fn record(
+        &self,
+        state: &VehicleState,
+        out: &AssistOutput,
+        v_in: Vector3<f64>,
+        v_ref: Vector3<f64>,
+        link: link::LinkStatus,
+    ) -> CycleRecord {
+        let nearest = crate::console::control::nearest(&self.points, &state.velocity_mps, self.radius_m);
+        let intervention =
+            if self.enabled && v_in.norm() > 0.05 { ((v_ref - v_in).norm() / v_in.norm()).min(1.0) } else { 0.0 };
+        CycleRecord {
+            state: *state,
+            input: InputJson {
+                stick: None,
+                source: "script".into(),
+                mode: "velocity".into(),
+                v_in: array(&v_in),
+                assist_in: array(&v_in),
+            },
+            reference: ReferenceJson {
+                assist_out: array(&out.reference),
+                v_ref: array(&v_ref),
+                v_r: array(&state.velocity_mps),
+                avoidance: array(&(out.static_avoidance + out.moving_avoidance())),
+                velocity_override: out.velocity_override.as_ref().map(array),
+                assist_enabled: self.enabled,
+                intervention,
+                nearest_m: nearest.map(|n| n.distance_m),
+                phase: "flying".into(),
+            },
+            link,
+            shells: out.shells.clone(),
+        }
+    }
+}
+
 /// Runs a scene headless for its `duration_s`.
 pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<Run> {
     Ok(fly(scene, file, options, scene.duration(file)?)?.run)
@@ -215,10 +268,24 @@ pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Re
 
 /// Flies a scene headless for `duration_s` and keeps the simulator and the last cycle.
 pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) -> anyhow::Result<Flight> {
+    fly_recorded(scene, file, options, duration_s, None)
+}
+
+/// [`fly`], recording every cycle and scan (and the assist's settings) to `recorder`.
+pub fn fly_recorded(
+    scene: &Scene,
+    file: &Path,
+    options: &RunOptions,
+    duration_s: f64,
+    recorder: Option<&Recorder>,
+) -> anyhow::Result<Flight> {
     let config = assist_config(scene, file, options)?;
     let enabled = options.assist.unwrap_or_else(|| scene.assist_enabled());
     let (directions, combine, mode) = (config.directions, config.combine, config.mode);
     let map_points = config.use_map.then(|| MapPoints::new(config.sensor_range_m));
+    if let Some(r) = recorder {
+        r.config(0.0, &config);
+    }
     let assist = assist::build_avoidance(config).with_context(|| format!("{}: [assist]", file.display()))?;
     let mut closed_loop = ClosedLoop {
         assist,
@@ -229,6 +296,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
         last: None,
         map: options.map_voxel_m.filter(|s| *s > 0.0).map(|s| OccupancyOctree::new(OccupancyParams::new(s))),
         map_points,
+        radius_m: scene.vehicle.radius_m,
     };
     let mut sim = Simulator::new(scene);
     let started = Instant::now();
@@ -236,7 +304,7 @@ pub fn fly(scene: &Scene, file: &Path, options: &RunOptions, duration_s: f64) ->
     let mut tally = Tally { step_us: Vec::with_capacity(cycles as usize), ..Default::default() };
     let mut trace = Vec::with_capacity(cycles as usize);
     for _ in 0..cycles {
-        trace.push(closed_loop.cycle(&mut sim, &mut tally)?);
+        trace.push(closed_loop.cycle(&mut sim, &mut tally, recorder)?);
     }
 
     let wall_s = started.elapsed().as_secs_f64();

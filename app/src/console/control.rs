@@ -211,7 +211,8 @@ struct Cycle {
     script_start_s: Option<f64>,
 }
 
-fn nearest(points: &[ObstaclePoint], velocity: &Vector3<f64>, radius_m: f64) -> Option<Nearest> {
+/// The nearest sensed point: its gap from the vehicle's surface and the time to contact.
+pub fn nearest(points: &[ObstaclePoint], velocity: &Vector3<f64>, radius_m: f64) -> Option<Nearest> {
     let p = points.iter().min_by(|a, b| a.offset_m.norm_squared().total_cmp(&b.offset_m.norm_squared()))?;
     let d = p.offset_m.norm();
     let n = p.offset_m / d.max(1e-9);

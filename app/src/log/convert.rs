@@ -1,0 +1,318 @@
+//! Our types as Foxglove's well-known messages and back: times, poses, the point cloud (x, y, z
+//! float32 in the body frame at capture, placed in `world` by the capture pose, plus each
+//! return's surface velocity and obstacle id so a replay feeds the assist what it saw), arrows
+//! and cubes.
+
+use foxglove::messages::packed_element_field::NumericType;
+use foxglove::messages::{
+    ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, PackedElementField, Point3 as FoxPoint3,
+    PointCloud, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate, Timestamp, TriangleListPrimitive,
+    Vector3 as FoxVector3,
+};
+use link::{Scan, ScanPoint, VehicleState};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+/// The world frame's name.
+pub const WORLD: &str = "world";
+/// The vehicle's frame's name.
+pub const BASE_LINK: &str = "base_link";
+/// Bytes per logged point.
+pub const POINT_STRIDE: u32 = 28;
+/// The obstacle id of a ground return.
+const GROUND_ID: u32 = u32::MAX;
+
+/// Seconds as a Foxglove timestamp (negative clamps to zero).
+pub fn timestamp(t_s: f64) -> Timestamp {
+    Timestamp::saturating_from_epoch_secs_f64(t_s.max(0.0))
+}
+
+/// Seconds as log-time nanoseconds.
+pub fn nanos(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e9).round() as u64
+}
+
+/// Log-time nanoseconds as seconds.
+pub fn seconds(ns: u64) -> f64 {
+    ns as f64 / 1e9
+}
+
+fn fox_vector(v: &Vector3<f64>) -> FoxVector3 {
+    FoxVector3 { x: v.x, y: v.y, z: v.z }
+}
+
+fn fox_quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
+    Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
+}
+
+/// A position and attitude as a Foxglove pose.
+pub fn pose(position: &Point3<f64>, attitude: &UnitQuaternion<f64>) -> Pose {
+    Pose { position: Some(fox_vector(&position.coords)), orientation: Some(fox_quaternion(attitude)) }
+}
+
+/// A Foxglove pose back (identity where a part is missing).
+pub fn from_pose(p: Option<&Pose>) -> (Point3<f64>, UnitQuaternion<f64>) {
+    let position = p.and_then(|p| p.position.as_ref()).map_or(Point3::origin(), |v| Point3::new(v.x, v.y, v.z));
+    let attitude = p.and_then(|p| p.orientation.as_ref()).map_or(UnitQuaternion::identity(), |q| {
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z))
+    });
+    (position, attitude)
+}
+
+/// `/tf`: world -> base_link.
+pub fn transforms(state: &VehicleState) -> FrameTransforms {
+    FrameTransforms {
+        transforms: vec![FrameTransform {
+            timestamp: Some(timestamp(state.time_s)),
+            parent_frame_id: WORLD.into(),
+            child_frame_id: BASE_LINK.into(),
+            translation: Some(fox_vector(&state.position_m.coords)),
+            rotation: Some(fox_quaternion(&state.attitude)),
+        }],
+    }
+}
+
+/// `/vehicle/pose`.
+pub fn vehicle_pose(state: &VehicleState) -> PoseInFrame {
+    PoseInFrame {
+        timestamp: Some(timestamp(state.time_s)),
+        frame_id: WORLD.into(),
+        pose: Some(pose(&state.position_m, &state.attitude)),
+    }
+}
+
+fn field(name: &str, offset: u32, kind: NumericType) -> PackedElementField {
+    PackedElementField { name: name.into(), offset, r#type: kind as i32 }
+}
+
+/// `/sensor/points`.
+pub fn point_cloud(scan: &Scan) -> PointCloud {
+    let mut data = Vec::with_capacity(scan.points.len() * POINT_STRIDE as usize);
+    for p in &scan.points {
+        let values = [p.position_body_m.x, p.position_body_m.y, p.position_body_m.z].into_iter().chain([
+            p.velocity_world_mps.x,
+            p.velocity_world_mps.y,
+            p.velocity_world_mps.z,
+        ]);
+        for v in values {
+            data.extend_from_slice(&(v as f32).to_le_bytes());
+        }
+        data.extend_from_slice(&p.object_id.unwrap_or(GROUND_ID).to_le_bytes());
+    }
+    PointCloud {
+        timestamp: Some(timestamp(scan.capture_time_s)),
+        frame_id: WORLD.into(),
+        pose: Some(pose(&scan.world_from_body_position_m, &scan.world_from_body_rotation)),
+        point_stride: POINT_STRIDE,
+        fields: vec![
+            field("x", 0, NumericType::Float32),
+            field("y", 4, NumericType::Float32),
+            field("z", 8, NumericType::Float32),
+            field("vx", 12, NumericType::Float32),
+            field("vy", 16, NumericType::Float32),
+            field("vz", 20, NumericType::Float32),
+            field("object_id", 24, NumericType::Uint32),
+        ],
+        data: data.into(),
+    }
+}
+
+/// A logged point cloud back as a scan; `None` if its layout is not ours.
+pub fn scan(cloud: &PointCloud) -> Option<Scan> {
+    if cloud.point_stride != POINT_STRIDE || cloud.data.len() % POINT_STRIDE as usize != 0 {
+        return None;
+    }
+    let (position, attitude) = from_pose(cloud.pose.as_ref());
+    let f = |b: &[u8], i: usize| f64::from(f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]));
+    let points = cloud
+        .data
+        .chunks_exact(POINT_STRIDE as usize)
+        .map(|b| {
+            let id = u32::from_le_bytes([b[24], b[25], b[26], b[27]]);
+            ScanPoint {
+                position_body_m: Vector3::new(f(b, 0), f(b, 4), f(b, 8)),
+                velocity_world_mps: Vector3::new(f(b, 12), f(b, 16), f(b, 20)),
+                object_id: (id != GROUND_ID).then_some(id),
+            }
+        })
+        .collect();
+    let capture_time_s = cloud.timestamp.map_or(0.0, |t| seconds(t.total_nanos()));
+    Some(Scan { capture_time_s, world_from_body_position_m: position, world_from_body_rotation: attitude, points })
+}
+
+fn color(r: f64, g: f64, b: f64) -> Option<Color> {
+    Some(Color { r, g, b, a: 1.0 })
+}
+
+/// An arrow from `from` along `v` (nothing for a zero vector).
+fn arrow(from: &Point3<f64>, v: &Vector3<f64>, c: Option<Color>) -> Option<ArrowPrimitive> {
+    let length = v.norm();
+    if length < 1e-6 {
+        return None;
+    }
+    let turn = UnitQuaternion::rotation_between(&Vector3::x(), v)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI));
+    Some(ArrowPrimitive {
+        pose: Some(pose(from, &turn)),
+        shaft_length: length * 0.8,
+        shaft_diameter: 0.03,
+        head_length: length * 0.2,
+        head_diameter: 0.08,
+        color: c,
+    })
+}
+
+/// `/assist/arrows`: `V_in` red, `v_r` blue, `V_ref` green, from the vehicle.
+pub fn arrows(state: &VehicleState, v_in: &Vector3<f64>, v_ref: &Vector3<f64>) -> SceneUpdate {
+    let p = &state.position_m;
+    let arrows = [
+        arrow(p, v_in, color(0.9, 0.2, 0.2)),
+        arrow(p, &state.velocity_mps, color(0.2, 0.4, 0.95)),
+        arrow(p, v_ref, color(0.2, 0.85, 0.3)),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(state.time_s)),
+            frame_id: WORLD.into(),
+            id: "arrows".into(),
+            arrows,
+            ..Default::default()
+        }],
+    }
+}
+
+/// One shell's surface (inner or outer: the front half for local x >= 0, the back half
+/// behind) as a triangle list on a 12 x 24 latitude-longitude grid of directions.
+fn shell_triangles(shell: &assist::Shell, center: &Point3<f64>, inner: bool) -> TriangleListPrimitive {
+    let (front, back) = if inner {
+        (shell.shape.inner_front, shell.shape.inner_back)
+    } else {
+        (shell.shape.outer_front, shell.shape.outer_back)
+    };
+    let (rows, cols) = (12usize, 24usize);
+    let direction = |i: usize, j: usize| {
+        let polar = std::f64::consts::PI * i as f64 / rows as f64;
+        let azimuth = std::f64::consts::TAU * j as f64 / cols as f64;
+        Vector3::new(polar.cos(), polar.sin() * azimuth.cos(), polar.sin() * azimuth.sin())
+    };
+    let vertex = |i: usize, j: usize| {
+        let u = direction(i, j);
+        let r = if u.x >= 0.0 { front.radius(&u) } else { back.radius(&u) };
+        let p = center + shell.world_from_local * (u * r);
+        FoxPoint3 { x: p.x, y: p.y, z: p.z }
+    };
+    let grid: Vec<Vec<FoxPoint3>> = (0..=rows).map(|i| (0..=cols).map(|j| vertex(i, j)).collect()).collect();
+    let mut points = Vec::with_capacity(rows * cols * 6);
+    for i in 0..rows {
+        for j in 0..cols {
+            let (a, b, c, d) = (&grid[i][j], &grid[i + 1][j], &grid[i + 1][j + 1], &grid[i][j + 1]);
+            points.extend([a, b, c, a, c, d].into_iter().cloned());
+        }
+    }
+    let color =
+        if inner { Color { r: 0.95, g: 0.45, b: 0.2, a: 0.35 } } else { Color { r: 0.4, g: 0.7, b: 0.95, a: 0.15 } };
+    TriangleListPrimitive {
+        pose: Some(pose(&Point3::origin(), &UnitQuaternion::identity())),
+        points,
+        color: Some(color),
+        ..Default::default()
+    }
+}
+
+/// `/assist/shells`: every SEPF in use, inner and outer surfaces, around the vehicle.
+pub fn shells(state: &VehicleState, shells: &[assist::Shell]) -> SceneUpdate {
+    let triangles = shells
+        .iter()
+        .flat_map(|s| [shell_triangles(s, &state.position_m, true), shell_triangles(s, &state.position_m, false)])
+        .collect();
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(state.time_s)),
+            frame_id: WORLD.into(),
+            id: "shells".into(),
+            triangles,
+            ..Default::default()
+        }],
+    }
+}
+
+/// `/map/occupied`: one cube per occupied voxel (centre, edge), coloured by height.
+pub fn occupied(time_s: f64, voxels: &[(Point3<f64>, f64)]) -> SceneUpdate {
+    let cubes = voxels
+        .iter()
+        .map(|(c, edge)| {
+            let h = (c.z / 3.0).clamp(0.0, 1.0);
+            CubePrimitive {
+                pose: Some(pose(c, &UnitQuaternion::identity())),
+                size: Some(FoxVector3 { x: *edge, y: *edge, z: *edge }),
+                color: Some(Color { r: h, g: 0.4, b: 1.0 - h, a: 0.8 }),
+            }
+        })
+        .collect();
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(time_s)),
+            frame_id: WORLD.into(),
+            id: "occupied".into(),
+            cubes,
+            ..Default::default()
+        }],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scan_round_trips_through_the_point_cloud() {
+        let scan = Scan {
+            capture_time_s: 12.34,
+            world_from_body_position_m: Point3::new(1.0, -2.0, 1.5),
+            world_from_body_rotation: UnitQuaternion::from_euler_angles(0.1, -0.05, 1.2),
+            points: vec![
+                ScanPoint {
+                    position_body_m: Vector3::new(3.0, 0.5, -0.25),
+                    velocity_world_mps: Vector3::zeros(),
+                    object_id: Some(4),
+                },
+                ScanPoint {
+                    position_body_m: Vector3::new(1.0, 0.0, -1.5),
+                    velocity_world_mps: Vector3::new(0.0, 1.0, 0.0),
+                    object_id: None,
+                },
+            ],
+        };
+        let back = super::scan(&point_cloud(&scan)).unwrap();
+        assert!((back.capture_time_s - 12.34).abs() < 1e-9);
+        assert!((back.world_from_body_position_m - scan.world_from_body_position_m).norm() < 1e-12);
+        assert!(back.world_from_body_rotation.angle_to(&scan.world_from_body_rotation) < 1e-12);
+        assert_eq!(back.points.len(), 2);
+        assert_eq!((back.points[0].object_id, back.points[1].object_id), (Some(4), None));
+        assert!((back.points[1].velocity_world_mps - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-6);
+        assert!((back.points[0].position_body_m - scan.points[0].position_body_m).norm() < 1e-6, "float32");
+    }
+
+    #[test]
+    fn arrows_point_along_their_vectors() {
+        let state = VehicleState {
+            time_s: 1.0,
+            position_m: Point3::new(0.0, 0.0, 1.0),
+            attitude: UnitQuaternion::identity(),
+            velocity_mps: Vector3::zeros(),
+        };
+        let update = arrows(&state, &Vector3::new(0.0, 2.0, 0.0), &Vector3::new(-1.0, 0.0, 0.0));
+        let a = &update.entities[0].arrows;
+        assert_eq!(a.len(), 2, "a zero v_r draws nothing");
+        let (_, turn) = from_pose(a[0].pose.as_ref());
+        assert!((turn * Vector3::x() - Vector3::y()).norm() < 1e-9);
+        assert!((a[0].shaft_length + a[0].head_length - 2.0).abs() < 1e-12);
+        let (_, back) = from_pose(a[1].pose.as_ref());
+        assert!((back * Vector3::x() + Vector3::x()).norm() < 1e-9, "straight back");
+    }
+}

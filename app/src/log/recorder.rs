@@ -1,0 +1,196 @@
+//! The recorder: a thread of its own that owns the [`LogWriter`], fed through a bounded channel
+//! so the control loop never waits on the disk. When the writer falls behind, point clouds are
+//! dropped first (a cloud is hundreds of kilobytes, a cycle a few hundred bytes): a cloud is
+//! only queued while fewer than [`CLOUD_BACKLOG`] entries wait; a cycle is dropped only when the
+//! queue is full. Drops are counted, logged as warnings and written into the log's metadata.
+//!
+//! The recorder also keeps its own occupancy map (0.2 m) of every logged scan and writes its
+//! occupied voxels to `/map/occupied` once a second of log time. Headless runs, which outpace
+//! real time, record with `blocking` on and lose nothing.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use anyhow::Context as _;
+use assist::octree::{OccupancyOctree, OccupancyParams};
+
+use super::record::{CycleRecord, ScanRecord};
+use super::writer::LogWriter;
+
+/// Queue length.
+const QUEUE: usize = 1024;
+/// A cloud is queued only while fewer entries than this wait.
+pub const CLOUD_BACKLOG: usize = 32;
+/// Map voxel edge.
+const MAP_VOXEL_M: f64 = 0.2;
+/// How often the map goes out, seconds of log time.
+const MAP_EVERY_S: f64 = 1.0;
+
+enum Entry {
+    Cycle(Box<CycleRecord>),
+    Scan(Box<ScanRecord>),
+    Config(f64, Box<assist::AssistConfig>),
+}
+
+/// What the recorder did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecorderSummary {
+    /// The log.
+    pub path: PathBuf,
+    /// Messages written.
+    pub messages: u64,
+    /// Point clouds dropped because the writer fell behind.
+    pub dropped_clouds: u64,
+    /// Cycles dropped (the queue was full).
+    pub dropped_cycles: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    backlog: AtomicUsize,
+    dropped_clouds: AtomicU64,
+    dropped_cycles: AtomicU64,
+}
+
+/// The control side of a recording.
+pub struct Recorder {
+    tx: Option<SyncSender<Entry>>,
+    counters: Arc<Counters>,
+    blocking: bool,
+    thread: Option<JoinHandle<anyhow::Result<(PathBuf, u64)>>>,
+}
+
+impl Recorder {
+    /// Creates the log at `path` and starts the writer thread; `link` names the vehicle in
+    /// `/link/status`.
+    pub fn start(path: &Path, link: &str, blocking: bool) -> anyhow::Result<Self> {
+        let writer = LogWriter::create(path)?;
+        let (tx, rx) = sync_channel(QUEUE);
+        let counters = Arc::new(Counters::default());
+        let shared = Arc::clone(&counters);
+        let link = link.to_owned();
+        let thread = std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || write_all(writer, rx, &shared, &link))
+            .context("starting the recorder thread")?;
+        Ok(Self { tx: Some(tx), counters, blocking, thread: Some(thread) })
+    }
+
+    fn send(&self, entry: Entry, is_cloud: bool) {
+        let Some(tx) = &self.tx else { return };
+        let c = &self.counters;
+        if self.blocking {
+            if tx.send(entry).is_ok() {
+                c.backlog.fetch_add(1, Ordering::Relaxed);
+            }
+            return;
+        }
+        if is_cloud && c.backlog.load(Ordering::Relaxed) >= CLOUD_BACKLOG {
+            note_drop(&c.dropped_clouds, "point cloud");
+            return;
+        }
+        match tx.try_send(entry) {
+            Ok(()) => {
+                c.backlog.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Full(_)) => {
+                note_drop(if is_cloud { &c.dropped_clouds } else { &c.dropped_cycles }, "entry")
+            }
+            Err(TrySendError::Disconnected(_)) => {}
+        }
+    }
+
+    /// Records one control cycle.
+    pub fn cycle(&self, record: CycleRecord) {
+        self.send(Entry::Cycle(Box::new(record)), false);
+    }
+
+    /// Records one scan.
+    pub fn scan(&self, record: ScanRecord) {
+        self.send(Entry::Scan(Box::new(record)), true);
+    }
+
+    /// Records the assist's settings.
+    pub fn config(&self, time_s: f64, config: &assist::AssistConfig) {
+        self.send(Entry::Config(time_s, Box::new(config.clone())), false);
+    }
+
+    /// Point clouds dropped so far.
+    pub fn dropped_clouds(&self) -> u64 {
+        self.counters.dropped_clouds.load(Ordering::Relaxed)
+    }
+
+    /// Closes the queue, lets the writer finish and returns what it did.
+    pub fn finish(mut self) -> anyhow::Result<RecorderSummary> {
+        self.tx = None;
+        let thread = self.thread.take().context("the recorder was already finished")?;
+        let (path, messages) = thread.join().map_err(|_| anyhow::anyhow!("the recorder thread panicked"))??;
+        Ok(RecorderSummary {
+            path,
+            messages,
+            dropped_clouds: self.counters.dropped_clouds.load(Ordering::Relaxed),
+            dropped_cycles: self.counters.dropped_cycles.load(Ordering::Relaxed),
+        })
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(thread) = self.thread.take() {
+            if let Ok(Err(e)) = thread.join() {
+                tracing::warn!("recorder: {e:#}");
+            }
+        }
+    }
+}
+
+fn note_drop(counter: &AtomicU64, what: &str) {
+    let n = counter.fetch_add(1, Ordering::Relaxed) + 1;
+    if n.is_power_of_two() {
+        tracing::warn!("recorder behind: dropped {n} {what}s so far");
+    }
+}
+
+fn write_all(
+    mut writer: LogWriter,
+    rx: Receiver<Entry>,
+    counters: &Counters,
+    link: &str,
+) -> anyhow::Result<(PathBuf, u64)> {
+    let mut map = OccupancyOctree::new(OccupancyParams::new(MAP_VOXEL_M));
+    let mut last_map_s: Option<f64> = None;
+    for entry in rx {
+        counters.backlog.fetch_sub(1, Ordering::Relaxed);
+        match entry {
+            Entry::Cycle(r) => {
+                writer.cycle(&r, link)?;
+                let t = r.state.time_s;
+                if last_map_s.is_none_or(|at| t - at >= MAP_EVERY_S) {
+                    last_map_s = Some(t);
+                    let voxels: Vec<_> =
+                        map.occupied_cubes().into_iter().map(|(c, edge)| (nalgebra::Point3::from(c), edge)).collect();
+                    writer.map(t, &voxels)?;
+                }
+            }
+            Entry::Scan(r) => {
+                let (origin, points) = crate::runner::octree_scan(&r.scan);
+                map.insert_scan(origin, &points);
+                writer.scan(&r)?;
+            }
+            Entry::Config(t, config) => writer.config(t, &config)?,
+        }
+    }
+    let messages = writer.messages;
+    let counts = BTreeMap::from([
+        ("dropped_clouds".to_owned(), counters.dropped_clouds.load(Ordering::Relaxed).to_string()),
+        ("dropped_cycles".to_owned(), counters.dropped_cycles.load(Ordering::Relaxed).to_string()),
+        ("messages".to_owned(), messages.to_string()),
+        ("link".to_owned(), link.to_owned()),
+    ]);
+    Ok((writer.finish(counts)?, messages))
+}

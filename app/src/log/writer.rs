@@ -1,0 +1,183 @@
+//! The MCAP writer: Foxglove's well-known schemas in protobuf (the schemas and encoders of the
+//! `foxglove` crate) and JSON topics, zstd-compressed chunks of 4 MiB written as they fill, so a
+//! crash loses at most the chunk in progress. Log time is the vehicle clock.
+//!
+//! Per control cycle: `/tf`, `/vehicle/pose`, `/cmd/input`, `/cmd/reference`, `/assist/arrows`;
+//! `/assist/shells` at 5 Hz; `/link/status` at 10 Hz and whenever the link's state or failsafe changes; `/sensor/points`
+//! per scan, in the cycle that received it; `/map/occupied` once a second; `/assist/config` at the
+//! start and on each change. At the end, the recorder's counts go in as MCAP metadata.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use foxglove::Encode;
+use serde::Serialize;
+
+use super::convert;
+use super::record::{CycleRecord, ScanRecord, StatusJson};
+use super::topics;
+
+/// Chunk size before compression.
+pub const CHUNK_BYTES: u64 = 4 << 20;
+/// How often `/link/status` goes out without a change.
+const STATUS_EVERY_S: f64 = 0.1;
+/// How often `/assist/shells` goes out (each is a few thousand triangles).
+const SHELLS_EVERY_S: f64 = 0.2;
+
+/// An open log.
+pub struct LogWriter {
+    path: PathBuf,
+    mcap: mcap::Writer<BufWriter<File>>,
+    channels: BTreeMap<&'static str, u16>,
+    sequence: u32,
+    last_status: Option<(f64, String, String)>,
+    last_shells_s: Option<f64>,
+    buf: Vec<u8>,
+    /// Messages written.
+    pub messages: u64,
+}
+
+fn status_json(r: &CycleRecord, link_name: &str) -> StatusJson {
+    let s = &r.link;
+    StatusJson {
+        link: link_name.to_owned(),
+        state: s.state.label().to_owned(),
+        data_age_s: s.data_age_s.filter(|a| a.is_finite()),
+        battery_percent: s.battery_percent,
+        battery_low: s.battery_low,
+        failsafe: format!("{:?}", s.failsafe).to_lowercase(),
+        failsafe_age_s: s.failsafe_age_s,
+        vehicle_emergency: s.vehicle_emergency,
+    }
+}
+
+impl LogWriter {
+    /// Creates `path` (and its folder) and writes the header and channels.
+    pub fn create(path: &Path) -> anyhow::Result<Self> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("{}: creating the log folder", dir.display()))?;
+        }
+        let file = File::create(path).with_context(|| format!("{}: creating the log", path.display()))?;
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(CHUNK_BYTES))
+            .profile("")
+            .library(format!("groundstation {}", env!("CARGO_PKG_VERSION")));
+        let mcap = options.create(BufWriter::new(file)).with_context(|| format!("{}: MCAP header", path.display()))?;
+        let mut writer = Self {
+            path: path.to_owned(),
+            mcap,
+            channels: BTreeMap::new(),
+            sequence: 0,
+            last_status: None,
+            last_shells_s: None,
+            buf: Vec::new(),
+            messages: 0,
+        };
+        writer.channels()?;
+        Ok(writer)
+    }
+
+    fn channels(&mut self) -> anyhow::Result<()> {
+        use foxglove::messages::{FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
+        let protobuf: [(&'static str, Option<foxglove::Schema>); 6] = [
+            (topics::TF, FrameTransforms::get_schema()),
+            (topics::POSE, PoseInFrame::get_schema()),
+            (topics::POINTS, PointCloud::get_schema()),
+            (topics::MAP, SceneUpdate::get_schema()),
+            (topics::ARROWS, SceneUpdate::get_schema()),
+            (topics::SHELLS, SceneUpdate::get_schema()),
+        ];
+        for (topic, schema) in protobuf {
+            let schema = schema.with_context(|| format!("{topic}: the foxglove crate has no schema"))?;
+            let id = self.mcap.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            let channel = self.mcap.add_channel(id, topic, "protobuf", &BTreeMap::new())?;
+            self.channels.insert(topic, channel);
+        }
+        for topic in [topics::INPUT, topics::REFERENCE, topics::STATUS, topics::CONFIG] {
+            // Schemaless JSON (schema id 0), as MCAP allows for the `json` encoding.
+            let channel = self.mcap.add_channel(0, topic, "json", &BTreeMap::new())?;
+            self.channels.insert(topic, channel);
+        }
+        Ok(())
+    }
+
+    fn raw(&mut self, topic: &'static str, time_s: f64, data: &[u8]) -> anyhow::Result<()> {
+        let channel_id = *self.channels.get(topic).with_context(|| format!("{topic}: no such channel"))?;
+        self.sequence = self.sequence.wrapping_add(1);
+        let ns = convert::nanos(time_s);
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: self.sequence, log_time: ns, publish_time: ns };
+        self.mcap
+            .write_to_known_channel(&header, data)
+            .with_context(|| format!("{}: writing {topic}", self.path.display()))?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    fn proto(&mut self, topic: &'static str, time_s: f64, message: &impl Encode) -> anyhow::Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        message.encode(&mut buf).map_err(|e| anyhow::anyhow!("{topic}: encoding: {e}"))?;
+        let written = self.raw(topic, time_s, &buf);
+        self.buf = buf;
+        written
+    }
+
+    fn json(&mut self, topic: &'static str, time_s: f64, value: &impl Serialize) -> anyhow::Result<()> {
+        let data = serde_json::to_vec(value)?;
+        self.raw(topic, time_s, &data)
+    }
+
+    /// One control cycle's topics.
+    pub fn cycle(&mut self, r: &CycleRecord, link_name: &str) -> anyhow::Result<()> {
+        let t = r.state.time_s;
+        self.proto(topics::TF, t, &convert::transforms(&r.state))?;
+        self.proto(topics::POSE, t, &convert::vehicle_pose(&r.state))?;
+        self.json(topics::INPUT, t, &r.input)?;
+        self.json(topics::REFERENCE, t, &r.reference)?;
+        let (v_in, v_ref) = (super::record::vector(&r.input.v_in), super::record::vector(&r.reference.v_ref));
+        self.proto(topics::ARROWS, t, &convert::arrows(&r.state, &v_in, &v_ref))?;
+        if self.last_shells_s.is_none_or(|at| t - at >= SHELLS_EVERY_S - 1e-9) {
+            self.last_shells_s = Some(t);
+            self.proto(topics::SHELLS, t, &convert::shells(&r.state, &r.shells))?;
+        }
+        let status = status_json(r, link_name);
+        let due = match &self.last_status {
+            None => true,
+            Some((at, state, failsafe)) => {
+                t - at >= STATUS_EVERY_S - 1e-9 || *state != status.state || *failsafe != status.failsafe
+            }
+        };
+        if due {
+            self.last_status = Some((t, status.state.clone(), status.failsafe.clone()));
+            self.json(topics::STATUS, t, &status)?;
+        }
+        Ok(())
+    }
+
+    /// One scan.
+    pub fn scan(&mut self, r: &ScanRecord) -> anyhow::Result<()> {
+        self.proto(topics::POINTS, r.received_s, &convert::point_cloud(&r.scan))
+    }
+
+    /// The occupied voxels now.
+    pub fn map(&mut self, time_s: f64, voxels: &[(nalgebra::Point3<f64>, f64)]) -> anyhow::Result<()> {
+        self.proto(topics::MAP, time_s, &convert::occupied(time_s, voxels))
+    }
+
+    /// The assist's settings.
+    pub fn config(&mut self, time_s: f64, config: &assist::AssistConfig) -> anyhow::Result<()> {
+        self.json(topics::CONFIG, time_s, &super::record::ConfigJson { config: config.clone() })
+    }
+
+    /// Writes the recorder's counts as metadata, the summary and the footer.
+    pub fn finish(mut self, counts: BTreeMap<String, String>) -> anyhow::Result<PathBuf> {
+        self.mcap.write_metadata(&mcap::records::Metadata { name: "recorder".into(), metadata: counts })?;
+        self.mcap.finish().with_context(|| format!("{}: finishing the log", self.path.display()))?;
+        Ok(self.path)
+    }
+}
