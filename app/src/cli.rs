@@ -43,8 +43,13 @@ pub enum Commands {
     Map(MapArgs),
     /// Pretend to be an AR.Drone 2.0 on UDP (the simulator's dynamics driven by PCMD).
     EmulateArdrone(EmulateArgs),
-    /// Fly a scene headless to a time and write the 3-D view then as a PNG.
+    /// Fly a scene headless to a time (or read a log to it) and write the 3-D view then as a PNG.
     Render(RenderArgs),
+    /// Flight logs.
+    #[command(subcommand)]
+    Log(LogCommand),
+    /// Replay a flight log: with `--what-if`, re-run the assist over it with changed settings.
+    Replay(ReplayArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -105,6 +110,13 @@ pub struct FlyArgs {
     /// Window height in pixels.
     #[arg(long, default_value_t = 900)]
     pub height: u32,
+    /// Record the flight here (default: a new file in the logs folder under the user's data
+    /// directory, `$XDG_DATA_HOME/groundstation/logs`).
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
+    pub record: Option<PathBuf>,
+    /// Do not record the flight.
+    #[arg(long)]
+    pub no_record: bool,
 }
 
 /// What the stick commands.
@@ -166,6 +178,49 @@ pub struct EmulateArgs {
     pub seed: u64,
 }
 
+/// `groundstation log`.
+#[derive(Debug, Subcommand)]
+pub enum LogCommand {
+    /// Duration, topics, message counts, interventions, failsafes, minimum clearance.
+    Info(LogInfoArgs),
+}
+
+/// `groundstation log info`.
+#[derive(Debug, clap::Args)]
+pub struct LogInfoArgs {
+    /// The log.
+    pub log: PathBuf,
+    /// Print it as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `groundstation replay`.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The log.
+    pub log: PathBuf,
+    /// Re-run the assist with this setting changed (an `[assist]` key of a scene file, e.g.
+    /// `safety_distance_m=0.5`); repeatable.
+    #[arg(long = "what-if", value_name = "KEY=VALUE")]
+    pub what_if: Vec<String>,
+    /// Print the what-if's summary as one JSON object (headless).
+    #[arg(long)]
+    pub json: bool,
+    /// Window width in pixels.
+    #[arg(long, default_value_t = 1400)]
+    pub width: u32,
+    /// Window height in pixels.
+    #[arg(long, default_value_t = 900)]
+    pub height: u32,
+    /// Close the window after this many seconds and print a JSON report.
+    #[arg(long, value_name = "SECONDS")]
+    pub exit_after: Option<f64>,
+    /// Save the window's last frame as a PNG before closing.
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
+}
+
 /// `groundstation bench`.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
@@ -199,9 +254,9 @@ pub struct SafetyArgs {
 /// `groundstation render`.
 #[derive(Debug, clap::Args)]
 pub struct RenderArgs {
-    /// The scene file.
+    /// The scene file, or a flight log (`.mcap`).
     pub scene: PathBuf,
-    /// Simulated time of the picture, seconds.
+    /// Simulated (or log) time of the picture, seconds.
     #[arg(long, default_value_t = 5.0)]
     pub at: f64,
     /// Output PNG.
@@ -342,6 +397,8 @@ pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> any
         Commands::Map(args) => map(&args, out),
         Commands::EmulateArdrone(args) => emulate(&args, out),
         Commands::Render(args) => render_picture(&args, out),
+        Commands::Log(LogCommand::Info(args)) => log_info(&args, out),
+        Commands::Replay(args) => replay(&args, out),
         Commands::Bench(BenchCommand::Safety(args)) => safety(&args, out),
     }
 }
@@ -392,7 +449,13 @@ fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         assist.mode = mode_of(m);
     }
     let script = args.script.as_deref().map(Scene::load_operator_script).transpose()?;
+    let record = match (&args.record, args.no_record) {
+        (_, true) => None,
+        (Some(path), false) => Some(path.clone()),
+        (None, false) => Some(crate::log::default_path(std::time::SystemTime::now())?),
+    };
     let report = crate::console::run(crate::console::ConsoleOptions {
+        record,
         vehicle,
         angle_mode: args.command == CommandArg::Angle,
         scene,
@@ -517,16 +580,13 @@ fn render_picture(args: &RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> 
     if !(args.at.is_finite() && args.at >= 0.0) {
         bail!("--at must be a time at or after 0 s, got {}", args.at);
     }
+    if args.scene.extension().is_some_and(|e| e == "mcap") {
+        return render_log(args, out);
+    }
     let scene = Scene::load(&args.scene)?;
     let options = RunOptions { map_voxel_m: args.map, ..Default::default() };
     let flight = fly(&scene, &args.scene, &options, args.at)?;
-    let choice = match args.camera {
-        CameraArg::Orbit => CameraChoice::Orbit,
-        CameraArg::Follow => CameraChoice::Follow,
-        CameraArg::Top => CameraChoice::Top,
-        CameraArg::Fpv => CameraChoice::FirstPerson,
-    };
-    let image = picture(&scene, &flight, choice, args.width, args.height)?;
+    let image = picture(&scene, &flight, camera_of(args.camera), args.width, args.height)?;
     image.save(&args.out).with_context(|| format!("{}: writing the picture", args.out.display()))?;
     writeln!(
         out,
@@ -537,6 +597,73 @@ fn render_picture(args: &RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> 
         args.width,
         args.height
     )?;
+    Ok(())
+}
+
+fn camera_of(arg: CameraArg) -> CameraChoice {
+    match arg {
+        CameraArg::Orbit => CameraChoice::Orbit,
+        CameraArg::Follow => CameraChoice::Follow,
+        CameraArg::Top => CameraChoice::Top,
+        CameraArg::Fpv => CameraChoice::FirstPerson,
+    }
+}
+
+fn render_log(args: &RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let log = crate::log::reader::Log::open(&args.scene)?;
+    let (start, end) = log.span_s();
+    if args.at < start || args.at > end {
+        bail!("--at {}: the log spans {start:.2} s to {end:.2} s", args.at);
+    }
+    let radius_m = log.configs.first().map_or(0.35, |(_, c)| c.vehicle_radius_m);
+    let frame = crate::log::picture::frame_at(&log, args.at, radius_m)?;
+    let state = log.cycles[log.cycle_at(args.at)].state;
+    let camera = view::camera(camera_of(args.camera), state.position_m, state.yaw_rad());
+    let ctx = render::RenderContext::headless()?;
+    let renderer = render::Renderer::new(&ctx);
+    let image = render::render_to_image(&ctx, &renderer, &frame, &camera, args.width, args.height)?;
+    image.save(&args.out).with_context(|| format!("{}: writing the picture", args.out.display()))?;
+    writeln!(
+        out,
+        "{}: {} at {:.2} s, {}x{}",
+        args.out.display(),
+        args.scene.display(),
+        state.time_s,
+        args.width,
+        args.height
+    )?;
+    Ok(())
+}
+
+fn log_info(args: &LogInfoArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let log = crate::log::reader::Log::open(&args.log)?;
+    let info = crate::log::info::info(&log);
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&info)?)?;
+    } else {
+        crate::log::info::write_text(&info, out)?;
+    }
+    Ok(())
+}
+
+fn replay(args: &ReplayArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let overrides =
+        args.what_if.iter().map(|o| crate::log::whatif::parse_override(o)).collect::<anyhow::Result<Vec<_>>>()?;
+    if args.json {
+        let log = crate::log::reader::Log::open(&args.log)?;
+        let (_, report) = crate::log::whatif::run(&log, &overrides)?;
+        writeln!(out, "{}", serde_json::to_string(&report)?)?;
+        return Ok(());
+    }
+    let report = crate::console::replay::run(crate::console::replay::ReplayOptions {
+        log: args.log.clone(),
+        overrides,
+        width: args.width,
+        height: args.height,
+        exit_after_s: args.exit_after,
+        screenshot: args.screenshot.clone(),
+    })?;
+    writeln!(out, "{}", serde_json::to_string(&report)?)?;
     Ok(())
 }
 

@@ -59,6 +59,7 @@ impl Console {
             script: Some(ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps)),
             epoch,
             angle_mode,
+            recorder: None,
         };
         let (to, inbox) = sync_channel(64);
         let (outbox, from) = sync_channel(256);

@@ -14,7 +14,7 @@ fn asset(path: &str) -> String {
 fn the_console_flies_a_script_and_saves_its_last_frame() {
     // Kept under the target folder, so a CI run leaves the picture where it can be found.
     let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-playground-tour.png");
-    let bin = env!("CARGO_BIN_EXE_groundstation");
+    let log = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-playground-tour.mcap");
     let args = [
         "fly",
         "--sim",
@@ -29,15 +29,10 @@ fn the_console_flies_a_script_and_saves_its_last_frame() {
         "1200",
         "--height",
         "800",
+        "--record",
+        log.to_str().unwrap(),
     ];
-    let mut command = if std::env::var_os("DISPLAY").is_some() {
-        Command::new(bin)
-    } else {
-        let mut c = Command::new("xvfb-run");
-        c.args(["-a", "-s", "-screen 0 1280x900x24", bin]);
-        c
-    };
-    let out = command.args(args).output().expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    let out = console().args(args).output().expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {stderr}"));
@@ -57,4 +52,36 @@ fn the_console_flies_a_script_and_saves_its_last_frame() {
     assert!(counts.len() > 200, "{} colours", counts.len());
     assert!(most * 10 < total * 6, "one colour covers {most} of {total} pixels");
     println!("screenshot: {} ({report})", shot.display());
+
+    // The flight was recorded, and the replay console opens on the log.
+    assert_eq!(report["log"].as_str(), log.to_str(), "{report}");
+    assert_eq!(report["dropped_clouds"].as_u64(), Some(0), "{report}");
+    let flight = app::log::reader::Log::open(&log).unwrap();
+    assert!(flight.cycles.len() > 500, "{} cycles", flight.cycles.len());
+    assert!(flight.cycles.iter().any(|c| c.reference.phase == "flying"));
+    let replay_shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-replay.png");
+    let out = console()
+        .args(["replay", log.to_str().unwrap(), "--what-if", "safety_distance_m=0.5", "--exit-after", "5"])
+        .args(["--screenshot", replay_shot.to_str().unwrap(), "--width", "1000", "--height", "700"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "replay exit {:?}: {stderr}", out.status);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {stderr}"));
+    assert!(report["frames"].as_u64().unwrap() > 5, "{report}");
+    let image = image::open(&replay_shot).unwrap().to_rgba8();
+    let colours: std::collections::HashSet<[u8; 4]> = image.pixels().map(|p| p.0).collect();
+    assert!(colours.len() > 200, "the replay drew something: {} colours", colours.len());
+}
+
+/// The console binary, under `xvfb-run` unless there is a display.
+fn console() -> Command {
+    let bin = env!("CARGO_BIN_EXE_groundstation");
+    if std::env::var_os("DISPLAY").is_some() {
+        Command::new(bin)
+    } else {
+        let mut c = Command::new("xvfb-run");
+        c.args(["-a", "-s", "-screen 0 1280x900x24", bin]);
+        c
+    }
 }

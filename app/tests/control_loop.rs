@@ -49,6 +49,7 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
         script: None,
         epoch,
         angle_mode: None,
+        recorder: None,
     };
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);

@@ -24,6 +24,8 @@ use super::input::pilot::PilotCommand;
 use super::map::WorldScan;
 use super::period::{PeriodStats, PeriodSummary};
 use crate::held::HeldScan;
+use crate::log::record::{CycleRecord, ScanRecord};
+use crate::log::recorder::Recorder;
 
 /// Control period.
 pub const PERIOD_S: f64 = 0.01;
@@ -52,6 +54,8 @@ pub enum ToControl {
     AssistEnabled(bool),
     /// New assist settings (validated by the loop; an error comes back in the telemetry).
     Config(Box<AssistConfig>),
+    /// Replay: seek, play/pause, speed (ignored by a live loop).
+    Replay(crate::console::replay::ReplayCommand),
     /// Stop the loop.
     Quit,
 }
@@ -102,6 +106,8 @@ pub struct Telemetry {
     pub link_status: LinkStatus,
     /// The command mode flown.
     pub angle_mode: bool,
+    /// Replaying a log: where in it, and the what-if reference.
+    pub replay: Option<crate::console::replay::ReplayState>,
 }
 
 /// The thesis's angle mode (3.3.2, 3.3.4): the stick is an attitude command `A_in` in
@@ -186,10 +192,12 @@ pub struct ControlLoop {
     pub epoch: Instant,
     /// Fly the thesis's angle mode instead of velocity mode.
     pub angle_mode: Option<AngleMode>,
+    /// Record the flight.
+    pub recorder: Option<Recorder>,
 }
 
 /// What the loop hands back when it stops.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Finished {
     /// Final state.
     pub state: VehicleState,
@@ -199,6 +207,8 @@ pub struct Finished {
     pub path_m: f64,
     /// Timing.
     pub period: PeriodSummary,
+    /// The recording, closed (or why it failed).
+    pub recording: Option<Result<crate::log::recorder::RecorderSummary, String>>,
 }
 
 struct Cycle {
@@ -273,7 +283,8 @@ impl ControlLoop {
             }
             sleep_until(deadline);
         }
-        Finished { state: self.link.state(), start_m, path_m, period: stats.summary() }
+        let recording = self.recorder.take().map(|r| r.finish().map_err(|e| format!("{e:#}")));
+        Finished { state: self.link.state(), start_m, path_m, period: stats.summary(), recording }
     }
 
     fn handle(&mut self, message: ToControl, c: &mut Cycle) {
@@ -288,12 +299,15 @@ impl ControlLoop {
                     if let Some(angle) = &mut self.angle_mode {
                         angle.per_mps = config.angle_per_mps;
                     }
+                    if let Some(r) = &self.recorder {
+                        r.config(self.link.state().time_s, &config);
+                    }
                     self.assist = a;
                     c.config_error = None;
                 }
                 Err(e) => c.config_error = Some(e.to_string()),
             },
-            ToControl::Quit => {}
+            ToControl::Replay(_) | ToControl::Quit => {}
         }
     }
 
@@ -319,7 +333,11 @@ impl ControlLoop {
     fn cycle(&mut self, c: &mut Cycle) -> Telemetry {
         let now_s = self.epoch.elapsed().as_secs_f64();
         let state = self.link.state();
-        let scan = self.link.take_scan().map(|scan| {
+        let raw = self.link.take_scan();
+        if let (Some(r), Some(s)) = (&self.recorder, &raw) {
+            r.scan(ScanRecord { received_s: state.time_s, scan: s.clone() });
+        }
+        let scan = raw.map(|scan| {
             c.held.replace(&scan);
             Arc::new(WorldScan {
                 origin_m: scan.world_from_body_position_m,
@@ -371,7 +389,7 @@ impl ControlLoop {
         } else {
             0.0
         };
-        Telemetry {
+        let telemetry = Telemetry {
             state,
             phase: self.flight.phase(),
             gate: c.gate.state(),
@@ -389,7 +407,16 @@ impl ControlLoop {
             link: self.link.name().to_owned(),
             link_status: self.link.status(),
             angle_mode: self.angle_mode.is_some(),
+            replay: None,
+        };
+        if let Some(r) = &self.recorder {
+            let stick = (!scripted).then(|| {
+                let v = c.stick.command.velocity_body_mps;
+                [v.x, v.y, v.z, c.stick.command.yaw_rate_rps]
+            });
+            r.cycle(CycleRecord::from_telemetry(&telemetry, stick, input.command.vector()));
         }
+        telemetry
     }
 }
 
@@ -419,6 +446,7 @@ pub(crate) fn telemetry_for_tests() -> Telemetry {
         link: "simulator".into(),
         link_status: LinkStatus::simulated(),
         angle_mode: false,
+        replay: None,
     }
 }
 

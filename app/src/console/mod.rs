@@ -16,6 +16,7 @@ mod fonts;
 pub mod input;
 pub mod map;
 pub mod period;
+pub mod replay;
 pub mod ui;
 pub mod window;
 
@@ -67,6 +68,8 @@ pub struct ConsoleOptions {
     pub width: u32,
     /// Window height.
     pub height: u32,
+    /// Record the flight to this MCAP log.
+    pub record: Option<PathBuf>,
 }
 
 /// Printed as JSON on stdout when the console closes.
@@ -88,6 +91,10 @@ pub struct ExitReport {
     pub path_m: f64,
     /// Control-loop timing.
     pub period: PeriodSummary,
+    /// The flight log written.
+    pub log: Option<String>,
+    /// Point clouds the recorder dropped.
+    pub dropped_clouds: u64,
 }
 
 /// Where a landed vehicle's centre rests for a scene (on the ground below its start).
@@ -121,7 +128,16 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     });
     let epoch = Instant::now();
     let assist = assist::build_avoidance(options.assist.clone()).context("[assist]")?;
+    let recorder = match &options.record {
+        Some(path) => {
+            let r = crate::log::recorder::Recorder::start(path, link.name(), false)?;
+            r.config(link.state().time_s, &options.assist);
+            Some(r)
+        }
+        None => None,
+    };
     let control = ControlLoop {
+        recorder,
         link,
         assist,
         radius_m: scene.vehicle.radius_m,
@@ -155,5 +171,13 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     report.moved_m = (finished.state.position_m - finished.start_m).norm();
     report.path_m = finished.path_m;
     report.period = finished.period;
+    match finished.recording {
+        Some(Ok(summary)) => {
+            report.log = Some(summary.path.display().to_string());
+            report.dropped_clouds = summary.dropped_clouds;
+        }
+        Some(Err(e)) => anyhow::bail!("the flight log: {e}"),
+        None => {}
+    }
     Ok(report)
 }

@@ -8,9 +8,62 @@
 //! - `info`: `groundstation log info`; `whatif`: the assist re-run over a log.
 
 pub mod convert;
+pub mod info;
+pub mod picture;
+pub mod reader;
 pub mod record;
 pub mod recorder;
+pub mod whatif;
 pub mod writer;
+
+use std::path::PathBuf;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+/// The logs folder: `$XDG_DATA_HOME/groundstation/logs`, else `~/.local/share/groundstation/logs`.
+pub fn logs_folder() -> anyhow::Result<PathBuf> {
+    let data = match (std::env::var_os("XDG_DATA_HOME"), std::env::var_os("HOME")) {
+        (Some(d), _) if !d.is_empty() => PathBuf::from(d),
+        (_, Some(home)) => PathBuf::from(home).join(".local/share"),
+        _ => anyhow::bail!("no XDG_DATA_HOME or HOME to put the logs folder in; say where with --record FILE"),
+    };
+    Ok(data.join("groundstation/logs"))
+}
+
+/// A new log's path in the logs folder, named by the UTC time: `flight-20261214-031502.mcap`.
+pub fn default_path(now: SystemTime) -> anyhow::Result<PathBuf> {
+    Ok(logs_folder()?.join(format!("flight-{}.mcap", utc_stamp(now))))
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC (days to the civil date by Howard Hinnant's algorithm).
+pub fn utc_stamp(t: SystemTime) -> String {
+    let secs = t.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn stamps_are_utc_calendar_times() {
+        assert_eq!(utc_stamp(UNIX_EPOCH), "19700101-000000");
+        // 2026-12-14 03:15:02 UTC.
+        assert_eq!(utc_stamp(UNIX_EPOCH + Duration::from_secs(1_797_218_102)), "20261214-031502");
+        // 2024-02-29 23:59:59 UTC, a leap day.
+        assert_eq!(utc_stamp(UNIX_EPOCH + Duration::from_secs(1_709_251_199)), "20240229-235959");
+    }
+}
 
 /// The topics.
 pub mod topics {

@@ -99,6 +99,47 @@ pub struct ConfigJson {
     pub config: AssistConfig,
 }
 
+impl CycleRecord {
+    /// A console cycle as the log keeps it: `stick` is the shaped stick (none when a script
+    /// flew), `assist_in` what went into the assist.
+    pub fn from_telemetry(
+        t: &crate::console::control::Telemetry,
+        stick: Option<[f64; 4]>,
+        assist_in: Vector3<f64>,
+    ) -> Self {
+        let source = if t.scripted {
+            "script"
+        } else if matches!(t.gate, crate::console::input::gate::GateState::Open) {
+            "stick"
+        } else {
+            "held"
+        };
+        CycleRecord {
+            state: t.state,
+            input: InputJson {
+                stick,
+                source: source.into(),
+                mode: if t.angle_mode { "angle" } else { "velocity" }.into(),
+                v_in: array(&t.command_mps),
+                assist_in: array(&assist_in),
+            },
+            reference: ReferenceJson {
+                assist_out: array(&t.output.reference),
+                v_ref: array(&t.reference_mps),
+                v_r: array(&t.state.velocity_mps),
+                avoidance: array(&(t.output.static_avoidance + t.output.moving_avoidance())),
+                velocity_override: t.output.velocity_override.as_ref().map(array),
+                assist_enabled: t.assist_enabled,
+                intervention: t.intervention,
+                nearest_m: t.nearest.map(|n| n.distance_m),
+                phase: t.phase.label().into(),
+            },
+            link: t.link_status,
+            shells: t.output.shells.clone(),
+        }
+    }
+}
+
 /// A vector as a JSON array.
 pub fn array(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]

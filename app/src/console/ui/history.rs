@@ -25,6 +25,8 @@ pub struct PlotSample {
     pub reference_mps: Vector3<f64>,
     /// `v_r`.
     pub velocity_mps: Vector3<f64>,
+    /// Replay with changed settings: the re-run `V_ref`.
+    pub what_if_mps: Option<Vector3<f64>>,
 }
 
 /// The remembered series.
@@ -85,6 +87,7 @@ mod tests {
             command_mps: Vector3::zeros(),
             reference_mps: Vector3::zeros(),
             velocity_mps: Vector3::zeros(),
+            what_if_mps: None,
         }
     }
 

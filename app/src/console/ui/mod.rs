@@ -7,6 +7,7 @@ pub mod history;
 pub mod instruments;
 pub mod panels;
 pub mod plot;
+pub mod timeline;
 pub mod viewport;
 
 use assist::AssistConfig;
@@ -70,6 +71,7 @@ impl ConsoleUi {
             command_mps: t.command_mps,
             reference_mps: t.reference_mps,
             velocity_mps: s.velocity_mps,
+            what_if_mps: t.replay.as_ref().and_then(|r| r.what_if_mps),
         });
         self.history.visit(s.position_m);
         if let Some(scan) = &t.scan {
@@ -97,7 +99,11 @@ impl ConsoleUi {
         egui::Panel::top("status").show(ui, |ui| panels::status_bar(ui, &t, frame, pilot.scale(), self.fps));
         egui::Panel::right("side").default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                self.flight_controls(ui, &t, pilot, now_s, &mut out);
+                if t.replay.is_some() {
+                    ui.label(RichText::new(format!("REPLAY: {}", t.link)).strong());
+                } else {
+                    self.flight_controls(ui, &t, pilot, now_s, &mut out);
+                }
                 ui.separator();
                 instruments::show(ui, &t.state);
                 egui::CollapsingHeader::new("Assist").default_open(true).show(ui, |ui| {
@@ -127,6 +133,9 @@ impl ConsoleUi {
                 egui::CollapsingHeader::new("Input").show(ui, |ui| panels::input_panel(ui, pilot, frame));
             });
         });
+        if let Some(r) = &t.replay {
+            egui::Panel::bottom("timeline").show(ui, |ui| out.extend(timeline::show(ui, r)));
+        }
         egui::Panel::bottom("plots").default_size(240.0).show(ui, |ui| {
             panels::plots(ui, &self.history, t.state.time_s);
         });

@@ -123,14 +123,17 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     changed.then(|| config.clone())
 }
 
-/// `V_in`, `V_ref` and `v_r` per axis over the plot window.
+/// `V_in`, `V_ref` and `v_r` per axis over the plot window, and in a replay with changed
+/// settings the what-if `V_ref` beside the logged one.
 pub fn plots(ui: &mut Ui, history: &History, now_s: f64) {
+    let what_if = history.samples.iter().any(|s| s.what_if_mps.is_some());
     let axis = |i: usize, name: &str, ui: &mut Ui| {
-        let series = [
+        let mut series: Vec<Series> = [
             ("V_in", Color32::from_rgb(230, 60, 60), 0),
             ("V_ref", Color32::from_rgb(60, 200, 80), 1),
             ("v_r", Color32::from_rgb(80, 130, 255), 2),
         ]
+        .into_iter()
         .map(|(name, color, which)| Series {
             name,
             color,
@@ -142,7 +145,15 @@ pub fn plots(ui: &mut Ui, history: &History, now_s: f64) {
                     [s.time_s, v[i]]
                 })
                 .collect(),
-        });
+        })
+        .collect();
+        if what_if {
+            series.push(Series {
+                name: "what-if V_ref",
+                color: Color32::from_rgb(240, 200, 40),
+                points: history.samples.iter().filter_map(|s| s.what_if_mps.map(|v| [s.time_s, v[i]])).collect(),
+            });
+        }
         plot::show(ui, name, &series, now_s, super::history::PLOT_WINDOW_S, 70.0);
     };
     axis(0, "x (m/s)", ui);

@@ -12,6 +12,9 @@ use super::history::History;
 use crate::console::control::Telemetry;
 use crate::view::{arrows, shell_geometry, solids};
 
+/// The what-if `V_ref` arrow in a replay (yellow).
+const WHAT_IF: render::scene::Rgba = [0.95, 0.8, 0.1, 1.0];
+
 /// Camera modes the view panel offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CameraKind {
@@ -167,6 +170,9 @@ pub fn scene_frame(
     }
     if view.show_arrows {
         frame.arrows = arrows(s.position_m, t.command_mps, s.velocity_mps, t.reference_mps);
+        if let Some(v) = t.replay.as_ref().and_then(|r| r.what_if_mps) {
+            frame.arrows.push(render::scene::Arrow { origin: s.position_m, vector: v, color: WHAT_IF });
+        }
     }
     if view.show_path {
         frame.path = history.path.iter().copied().chain([s.position_m]).collect();

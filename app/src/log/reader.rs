@@ -1,0 +1,326 @@
+//! Reading a log back. Opening makes one linear pass over the file (streamed, decompressing
+//! chunk by chunk) and keeps the small topics: every control cycle (pose from `/tf`, the
+//! `/cmd/input` and `/cmd/reference` of the same instant), the link's status, the assist's
+//! settings, and the log time of every point cloud. Point clouds themselves are fetched on
+//! demand through the MCAP index (the summary's chunk indexes), newest at or before a time, so
+//! seeking does not read the file.
+//!
+//! A log cut short (a crash, a full disk) has no summary: the linear pass keeps what is whole,
+//! stops at the first broken record and says what was lost; its clouds are then kept in memory.
+//! A file that is not MCAP is refused by its first bytes.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context as _};
+use assist::AssistConfig;
+use foxglove::messages::{FrameTransforms, PointCloud, SceneUpdate};
+use foxglove::Decode;
+use link::{Scan, VehicleState};
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
+
+use super::convert::{self, seconds};
+use super::record::{vector, ConfigJson, InputJson, ReferenceJson, StatusJson};
+use super::topics;
+
+/// An occupied voxel: centre and edge.
+pub type Cube = (nalgebra::Point3<f64>, f64);
+
+/// One logged control cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedCycle {
+    /// The vehicle's state (velocity from `/cmd/reference`).
+    pub state: VehicleState,
+    /// `/cmd/input`.
+    pub input: InputJson,
+    /// `/cmd/reference`.
+    pub reference: ReferenceJson,
+}
+
+/// A log, opened.
+pub struct Log {
+    /// The file.
+    pub path: PathBuf,
+    /// Every whole control cycle, in time order.
+    pub cycles: Vec<LoggedCycle>,
+    /// `/link/status`, in time order.
+    pub statuses: Vec<(f64, StatusJson)>,
+    /// `/assist/config`, in time order.
+    pub configs: Vec<(f64, AssistConfig)>,
+    /// Log time of every point cloud, in time order.
+    pub scan_times: Vec<f64>,
+    /// `/map/occupied`: voxel centres and edges, in time order.
+    pub maps: Vec<(f64, Vec<Cube>)>,
+    /// Messages per topic.
+    pub counts: BTreeMap<String, u64>,
+    /// The recorder's metadata (absent in a log cut short).
+    pub metadata: BTreeMap<String, String>,
+    /// What was lost, for a log cut short.
+    pub lost: Option<String>,
+    summary: Option<mcap::Summary>,
+    scans_in_memory: Vec<(f64, Scan)>,
+}
+
+#[derive(Default)]
+struct Partial {
+    pose: Option<(nalgebra::Point3<f64>, nalgebra::UnitQuaternion<f64>)>,
+    input: Option<InputJson>,
+    reference: Option<ReferenceJson>,
+}
+
+/// One message as the linear pass hands it out.
+struct Message<'a> {
+    topic: &'a str,
+    log_time_ns: u64,
+    data: &'a [u8],
+}
+
+/// Streams every whole message of `file` in file order to `visit`; returns the metadata and,
+/// for a file cut short, why the pass stopped.
+fn stream(
+    file: &mut File,
+    mut visit: impl FnMut(Message<'_>) -> anyhow::Result<()>,
+) -> anyhow::Result<(BTreeMap<String, String>, Option<String>)> {
+    file.seek(SeekFrom::Start(0))?;
+    let mut reader = LinearReader::new();
+    let mut channels: BTreeMap<u16, String> = BTreeMap::new();
+    let mut metadata = BTreeMap::new();
+    let mut consumed: u64 = 0;
+    let mut footer = false;
+    while let Some(event) = reader.next_event() {
+        let event = match event {
+            Ok(e) => e,
+            Err(e) => return Ok((metadata, Some(format!("stopped at byte {consumed}: {e}")))),
+        };
+        match event {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = file.read(reader.insert(need))?;
+                consumed += n as u64;
+                reader.notify_read(n);
+                if n == 0 && !footer {
+                    return Ok((metadata, Some(format!("the file ends at byte {consumed} inside a record"))));
+                }
+            }
+            LinearReadEvent::Record { data, opcode } => match mcap::parse_record(opcode, data)? {
+                mcap::records::Record::Channel(c) => {
+                    channels.insert(c.id, c.topic);
+                }
+                mcap::records::Record::Message { header, data } => {
+                    if let Some(topic) = channels.get(&header.channel_id) {
+                        visit(Message { topic, log_time_ns: header.log_time, data: &data })?;
+                    }
+                }
+                mcap::records::Record::Metadata(m) if m.name == "recorder" => metadata = m.metadata,
+                mcap::records::Record::Footer(_) => footer = true,
+                _ => {}
+            },
+        }
+    }
+    Ok((metadata, (!footer).then(|| format!("no footer after byte {consumed}"))))
+}
+
+fn read_summary(file: &mut File) -> anyhow::Result<Option<mcap::Summary>> {
+    let mut reader = SummaryReader::new();
+    while let Some(event) = reader.next_event() {
+        match event? {
+            SummaryReadEvent::ReadRequest(need) => {
+                let n = file.read(reader.insert(need))?;
+                reader.notify_read(n);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let at = file.seek(to)?;
+                reader.notify_seeked(at);
+            }
+        }
+    }
+    Ok(reader.finish())
+}
+
+impl Log {
+    /// Opens and indexes `path`.
+    pub fn open(path: &Path) -> anyhow::Result<Self> {
+        let mut file = File::open(path).with_context(|| format!("{}: cannot open the log", path.display()))?;
+        let mut magic = [0u8; 8];
+        let n = file.read(&mut magic).with_context(|| format!("{}: reading", path.display()))?;
+        if n < magic.len() || magic != mcap::MAGIC {
+            bail!("{}: not an MCAP file (it does not start with MCAP's magic bytes)", path.display());
+        }
+        // A log cut short has no summary; its reader errors or finds none.
+        let summary = read_summary(&mut file).ok().flatten();
+        let mut log = Self {
+            path: path.to_owned(),
+            cycles: Vec::new(),
+            statuses: Vec::new(),
+            configs: Vec::new(),
+            scan_times: Vec::new(),
+            maps: Vec::new(),
+            counts: BTreeMap::new(),
+            metadata: BTreeMap::new(),
+            lost: None,
+            scans_in_memory: Vec::new(),
+            summary: None,
+        };
+        let keep_scans = summary.is_none();
+        let mut partial: BTreeMap<u64, Partial> = BTreeMap::new();
+        let (metadata, lost) = stream(&mut file, |m| log.take(m, &mut partial, keep_scans))
+            .with_context(|| format!("{}: reading", path.display()))?;
+        log.metadata = metadata;
+        log.lost = lost;
+        log.summary = summary;
+        log.assemble(partial);
+        Ok(log)
+    }
+
+    fn take(&mut self, m: Message<'_>, partial: &mut BTreeMap<u64, Partial>, keep_scans: bool) -> anyhow::Result<()> {
+        *self.counts.entry(m.topic.to_owned()).or_default() += 1;
+        let t = seconds(m.log_time_ns);
+        let what = |e: &dyn std::fmt::Display| anyhow::anyhow!("{} at {t:.3} s: {e}", m.topic);
+        match m.topic {
+            topics::TF => {
+                let tf = FrameTransforms::decode(m.data).map_err(|e| what(&e))?;
+                if let Some(f) = tf.transforms.first() {
+                    let p = f
+                        .translation
+                        .as_ref()
+                        .map_or(nalgebra::Point3::origin(), |v| nalgebra::Point3::new(v.x, v.y, v.z));
+                    let q = f.rotation.as_ref().map_or(nalgebra::UnitQuaternion::identity(), |q| {
+                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z))
+                    });
+                    partial.entry(m.log_time_ns).or_default().pose = Some((p, q));
+                }
+            }
+            topics::INPUT => {
+                partial.entry(m.log_time_ns).or_default().input =
+                    Some(serde_json::from_slice(m.data).map_err(|e| what(&e))?)
+            }
+            topics::REFERENCE => {
+                partial.entry(m.log_time_ns).or_default().reference =
+                    Some(serde_json::from_slice(m.data).map_err(|e| what(&e))?)
+            }
+            topics::STATUS => self.statuses.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?)),
+            topics::CONFIG => {
+                let c: ConfigJson = serde_json::from_slice(m.data).map_err(|e| what(&e))?;
+                self.configs.push((t, c.config));
+            }
+            topics::MAP => {
+                let update = SceneUpdate::decode(m.data).map_err(|e| what(&e))?;
+                let voxels = update
+                    .entities
+                    .iter()
+                    .flat_map(|e| &e.cubes)
+                    .map(|c| (convert::from_pose(c.pose.as_ref()).0, c.size.as_ref().map_or(0.0, |s| s.x)))
+                    .collect();
+                self.maps.push((t, voxels));
+            }
+            topics::POINTS => {
+                self.scan_times.push(t);
+                if keep_scans {
+                    let cloud = PointCloud::decode(m.data).map_err(|e| what(&e))?;
+                    let scan = convert::scan(&cloud).ok_or_else(|| what(&"not our point layout"))?;
+                    self.scans_in_memory.push((t, scan));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn assemble(&mut self, partial: BTreeMap<u64, Partial>) {
+        for (ns, p) in partial {
+            let (Some((position_m, attitude)), Some(input), Some(reference)) = (p.pose, p.input, p.reference) else {
+                continue;
+            };
+            let state =
+                VehicleState { time_s: seconds(ns), position_m, attitude, velocity_mps: vector(&reference.v_r) };
+            self.cycles.push(LoggedCycle { state, input, reference });
+        }
+        let by_time = |a: &f64, b: &f64| a.total_cmp(b);
+        self.statuses.sort_by(|a, b| by_time(&a.0, &b.0));
+        self.configs.sort_by(|a, b| by_time(&a.0, &b.0));
+        self.scan_times.sort_by(by_time);
+        self.maps.sort_by(|a, b| by_time(&a.0, &b.0));
+        self.scans_in_memory.sort_by(|a, b| by_time(&a.0, &b.0));
+    }
+
+    /// First to last cycle, seconds.
+    pub fn span_s(&self) -> (f64, f64) {
+        match (self.cycles.first(), self.cycles.last()) {
+            (Some(a), Some(b)) => (a.state.time_s, b.state.time_s),
+            _ => (0.0, 0.0),
+        }
+    }
+
+    /// The index of the last cycle at or before `t_s` (the first if none is).
+    pub fn cycle_at(&self, t_s: f64) -> usize {
+        self.cycles.partition_point(|c| c.state.time_s <= t_s).saturating_sub(1)
+    }
+
+    /// Whether clouds are fetched through the index (false for a log cut short).
+    pub fn indexed(&self) -> bool {
+        self.summary.is_some()
+    }
+
+    /// The newest point cloud logged at or before `t_s`, with its log time.
+    pub fn scan_at(&self, t_s: f64) -> anyhow::Result<Option<(f64, Scan)>> {
+        let Some(summary) = &self.summary else {
+            let i = self.scans_in_memory.partition_point(|(at, _)| *at <= t_s);
+            return Ok(i.checked_sub(1).map(|i| self.scans_in_memory[i].clone()));
+        };
+        let options = IndexedReaderOptions::new()
+            .include_topics([topics::POINTS])
+            .ending_at(convert::nanos(t_s) + 1)
+            .with_order(ReadOrder::ReverseLogTime);
+        let mut reader = IndexedReader::new_with_options(summary, options)?;
+        let mut file =
+            File::open(&self.path).with_context(|| format!("{}: cannot open the log", self.path.display()))?;
+        let mut buf = Vec::new();
+        while let Some(event) = reader.next_event() {
+            match event? {
+                IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                    file.seek(SeekFrom::Start(offset))?;
+                    buf.resize(length, 0);
+                    file.read_exact(&mut buf)?;
+                    reader.insert_chunk_record_data(offset, &buf)?;
+                }
+                IndexedReadEvent::Message { header, data } => {
+                    let t = seconds(header.log_time);
+                    let cloud =
+                        PointCloud::decode(data).map_err(|e| anyhow::anyhow!("/sensor/points at {t:.3} s: {e}"))?;
+                    let scan = convert::scan(&cloud).context("/sensor/points: not our point layout")?;
+                    return Ok(Some((t, scan)));
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// Every point cloud in time order, streamed (for what-if over a whole log).
+    pub fn for_each_scan(&self, mut visit: impl FnMut(f64, Scan)) -> anyhow::Result<()> {
+        if self.summary.is_none() {
+            for (t, s) in &self.scans_in_memory {
+                visit(*t, s.clone());
+            }
+            return Ok(());
+        }
+        let mut file = File::open(&self.path)?;
+        let mut scans = Vec::new();
+        stream(&mut file, |m| {
+            if m.topic == topics::POINTS {
+                let cloud = PointCloud::decode(m.data).map_err(|e| anyhow::anyhow!("/sensor/points: {e}"))?;
+                if let Some(scan) = convert::scan(&cloud) {
+                    scans.push((seconds(m.log_time_ns), scan));
+                }
+            }
+            Ok(())
+        })?;
+        scans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (t, s) in scans {
+            visit(t, s);
+        }
+        Ok(())
+    }
+}

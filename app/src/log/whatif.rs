@@ -1,0 +1,164 @@
+//! What-if: the assist re-run over a log's inputs and point clouds with changed settings. Each
+//! cycle gets what the live loop gave the assist: the newest cloud received by then, held in
+//! the world and carried to the cycle's pose and time, the logged `V_in` (or `A_in`) and the
+//! logged vehicle velocity. With no change the logged reference comes back (to float32 point
+//! rounding); with one, the cycles that differ and by how much.
+//!
+//! The settings start from the log's `/assist/config` (at each change); `KEY=VALUE` overrides
+//! use the `[assist]` keys of a scene file, e.g. `safety_distance_m=0.5` or `mode=sepf`.
+//! Flights that used the occupancy map's points (`use_map`) are re-run on the clouds alone.
+
+use anyhow::{bail, Context as _};
+use assist::{AssistConfig, AssistInput, Avoidance, Command, ObstaclePoint};
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use super::reader::Log;
+use super::record::vector;
+use crate::held::HeldScan;
+
+/// Differences under this (m/s, or angle units) count as equal: float32 points.
+pub const SAME: f64 = 1e-3;
+
+/// One cycle of a what-if.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WhatIfCycle {
+    /// Log time.
+    pub time_s: f64,
+    /// The reference logged.
+    pub logged: Vector3<f64>,
+    /// The reference now.
+    pub rerun: Vector3<f64>,
+}
+
+/// The summary `replay --what-if --json` prints.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WhatIfReport {
+    /// The overrides applied.
+    pub overrides: Vec<String>,
+    /// Cycles re-run.
+    pub cycles: usize,
+    /// Cycles whose reference differs by more than [`SAME`].
+    pub differing_cycles: usize,
+    /// The largest difference.
+    pub max_difference: f64,
+    /// When it happened.
+    pub max_difference_at_s: Option<f64>,
+}
+
+/// Parses `KEY=VALUE`.
+pub fn parse_override(text: &str) -> anyhow::Result<(String, String)> {
+    let (key, value) = text.split_once('=').with_context(|| format!("--what-if {text}: expected KEY=VALUE"))?;
+    let key = key.trim();
+    if key.is_empty() {
+        bail!("--what-if {text}: the key is empty");
+    }
+    Ok((key.to_owned(), value.trim().to_owned()))
+}
+
+/// `config` with `overrides` applied; an unknown key or a bad value is an error naming it.
+pub fn apply(config: &AssistConfig, overrides: &[(String, String)]) -> anyhow::Result<AssistConfig> {
+    let mut table = match toml::Value::try_from(config).context("the logged settings")? {
+        toml::Value::Table(t) => t,
+        _ => bail!("the logged settings are not a table"),
+    };
+    for (key, value) in overrides {
+        if !table.contains_key(key) {
+            bail!(
+                "--what-if {key}: no such assist setting (known: {})",
+                table.keys().cloned().collect::<Vec<_>>().join(", ")
+            );
+        }
+        // A TOML value if it parses as one (numbers, booleans), else a string (`mode=sepf`).
+        let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.clone()));
+        table.insert(key.clone(), parsed);
+    }
+    let changed: AssistConfig = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("--what-if: {}", e.message()))?;
+    changed.validate().map_err(|e| anyhow::anyhow!("--what-if: {e}"))?;
+    Ok(changed)
+}
+
+fn build(config: &AssistConfig, overrides: &[(String, String)]) -> anyhow::Result<Box<dyn Avoidance>> {
+    Ok(assist::build_avoidance(apply(config, overrides)?)?)
+}
+
+/// Re-runs the assist over `log` with `overrides`; returns every cycle and the summary.
+pub fn run(log: &Log, overrides: &[(String, String)]) -> anyhow::Result<(Vec<WhatIfCycle>, WhatIfReport)> {
+    let Some((_, first)) = log.configs.first() else {
+        bail!("{}: the log has no /assist/config to start from", log.path.display());
+    };
+    let mut assist = build(first, overrides)?;
+    let mut next_config = 1;
+    let mut scans = Vec::new();
+    log.for_each_scan(|t, s| scans.push((t, s)))?;
+    let mut next_scan = 0;
+    let mut held = HeldScan::default();
+    let mut points: Vec<ObstaclePoint> = Vec::new();
+    let mut out = Vec::with_capacity(log.cycles.len());
+    for c in &log.cycles {
+        let t = c.state.time_s;
+        while let Some((at, config)) = log.configs.get(next_config).filter(|(at, _)| *at <= t) {
+            let _ = at;
+            assist = build(config, overrides)?;
+            next_config += 1;
+        }
+        while let Some((_, scan)) = scans.get(next_scan).filter(|(at, _)| *at <= t) {
+            held.replace(scan);
+            next_scan += 1;
+        }
+        held.offsets_into(&c.state, &mut points);
+        let command_in = vector(&c.input.assist_in);
+        let command = if c.input.mode == "angle" { Command::Angle(command_in) } else { Command::Velocity(command_in) };
+        let input = AssistInput { command, vehicle_velocity_mps: c.state.velocity_mps, points: &points };
+        let rerun = assist.step(&input).reference;
+        out.push(WhatIfCycle { time_s: t, logged: vector(&c.reference.assist_out), rerun });
+    }
+    let report = summarise(&out, overrides);
+    Ok((out, report))
+}
+
+fn summarise(cycles: &[WhatIfCycle], overrides: &[(String, String)]) -> WhatIfReport {
+    let mut report = WhatIfReport {
+        overrides: overrides.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+        cycles: cycles.len(),
+        differing_cycles: 0,
+        max_difference: 0.0,
+        max_difference_at_s: None,
+    };
+    for c in cycles {
+        let d = (c.rerun - c.logged).norm();
+        if d > SAME {
+            report.differing_cycles += 1;
+        }
+        if d > report.max_difference {
+            report.max_difference = d;
+            report.max_difference_at_s = Some(c.time_s);
+        }
+    }
+    report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_parse_apply_and_refuse_what_they_cannot() {
+        assert_eq!(parse_override("safety_distance_m = 0.5").unwrap(), ("safety_distance_m".into(), "0.5".into()));
+        assert!(parse_override("nothing").is_err());
+        let base = AssistConfig::default();
+        let changed =
+            apply(&base, &[("safety_distance_m".into(), "0.5".into()), ("mode".into(), "sepf".into())]).unwrap();
+        assert_eq!(changed.safety_distance_m, 0.5);
+        assert_eq!(changed.mode, assist::AssistMode::Sepf);
+        let e = apply(&base, &[("no_such_key".into(), "1".into())]).unwrap_err().to_string();
+        assert!(e.contains("no_such_key: no such assist setting"), "{e}");
+        let e = apply(&base, &[("safety_distance_m".into(), "-1".into())]).unwrap_err().to_string();
+        assert!(e.contains("safety_distance_m"), "{e}");
+    }
+}

@@ -1,0 +1,173 @@
+//! Flight logs end to end: a headless flight recorded, read back with every topic and the
+//! right counts, its assist re-run (what-if) to the same reference and to a different one,
+//! `log info` and `render LOG`, a log cut at random offsets, a file that is not MCAP, and the
+//! log decoded by the Python `mcap` readers (when `.ci/test` has set them up).
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use app::log::reader::Log;
+use app::log::topics;
+use rand::{Rng, SeedableRng};
+
+fn groundstation() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_groundstation"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join(name)
+}
+
+/// Records `scene` headless once per test binary run, at `name`.
+fn record(scene: &str, name: &str) -> PathBuf {
+    let path = tmp(name);
+    let scene = format!("{}/../assets/scenes/{scene}.toml", env!("CARGO_MANIFEST_DIR"));
+    let out = groundstation().args(["sim", &scene, "--headless", "--record", path.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    path
+}
+
+#[test]
+fn a_recorded_flight_reads_back_with_every_topic_and_count() {
+    // wall-ahead: 20 s at 100 Hz, the sensor at 20 Hz.
+    let path = record("wall-ahead", "roundtrip.mcap");
+    let log = Log::open(&path).unwrap();
+    assert!(log.lost.is_none(), "{:?}", log.lost);
+    assert!(log.indexed());
+    let count = |t: &str| log.counts.get(t).copied().unwrap_or(0);
+    for topic in topics::ALL {
+        assert!(count(topic) > 0, "{topic} missing: {:?}", log.counts);
+    }
+    for per_cycle in [topics::TF, topics::POSE, topics::INPUT, topics::REFERENCE, topics::ARROWS] {
+        assert_eq!(count(per_cycle), 2000, "{per_cycle}");
+    }
+    assert_eq!(log.cycles.len(), 2000);
+    assert_eq!(count(topics::POINTS), 400);
+    assert_eq!(count(topics::STATUS), 200, "10 Hz");
+    assert_eq!(count(topics::SHELLS), 100, "5 Hz");
+    assert_eq!(count(topics::MAP), 20, "1 Hz");
+    assert_eq!(count(topics::CONFIG), 1);
+    assert_eq!(log.metadata.get("dropped_clouds").map(String::as_str), Some("0"));
+    let (start, end) = log.span_s();
+    assert!(start.abs() < 1e-9 && (end - 19.99).abs() < 1e-6, "{start} {end}");
+    // The last cycle stopped before the wall, as the run did.
+    let last = log.cycles.last().unwrap();
+    assert!(last.state.position_m.x > 6.0 && last.state.position_m.x < 7.4, "{}", last.state.position_m);
+    // Seeking through the index gives the newest cloud at or before the time.
+    let (at, scan) = log.scan_at(10.003).unwrap().unwrap();
+    assert!(at <= 10.003 && at > 9.9, "{at}");
+    assert!(!scan.points.is_empty());
+}
+
+#[test]
+fn what_if_reproduces_the_log_and_then_changes_it() {
+    let path = record("wall-ahead", "whatif.mcap");
+    let log = Log::open(&path).unwrap();
+    let (_, same) = app::log::whatif::run(&log, &[]).unwrap();
+    assert_eq!(same.differing_cycles, 0, "{same:?}");
+    assert!(same.max_difference < 1e-3, "{same:?}");
+    let out = groundstation()
+        .args(["replay", path.to_str().unwrap(), "--what-if", "safety_distance_m=0.5", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["cycles"], 2000);
+    assert!(report["differing_cycles"].as_u64().unwrap() > 100, "{report}");
+    assert!(report["max_difference"].as_f64().unwrap() > 0.05, "{report}");
+    let bad =
+        groundstation().args(["replay", path.to_str().unwrap(), "--what-if", "nope=1", "--json"]).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("nope: no such assist setting"));
+}
+
+#[test]
+fn log_info_and_render_read_the_log() {
+    let path = record("corner", "info.mcap");
+    let out = groundstation().args(["log", "info", path.to_str().unwrap(), "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(info["interventions"].as_u64().unwrap() >= 1, "the corner makes the assist work: {info}");
+    assert!(info["min_clearance_m"].as_f64().unwrap() > 0.0, "{info}");
+    assert_eq!(info["topics"]["/tf"], info["cycles"]);
+    let text = groundstation().args(["log", "info", path.to_str().unwrap()]).output().unwrap();
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("/sensor/points") && text.contains("interventions"), "{text}");
+    let png = tmp("log-render.png");
+    let out = groundstation()
+        .args([
+            "render",
+            path.to_str().unwrap(),
+            "--at",
+            "6",
+            "--out",
+            png.to_str().unwrap(),
+            "--width",
+            "320",
+            "--height",
+            "200",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let image = image::open(&png).unwrap().to_rgba8();
+    assert_eq!(image.dimensions(), (320, 200));
+    let colours: std::collections::HashSet<[u8; 4]> = image.pixels().map(|p| p.0).collect();
+    assert!(colours.len() > 50, "{} colours", colours.len());
+    let late = groundstation()
+        .args(["render", path.to_str().unwrap(), "--at", "999", "--out", png.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&late.stderr).contains("the log spans"));
+}
+
+#[test]
+fn a_log_cut_short_replays_what_is_whole_and_says_what_was_lost() {
+    let path = record("wall-ahead", "whole.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    let whole = Log::open(&path).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for k in 0..6 {
+        let cut = rng.random_range(bytes.len() / 10..bytes.len() - 100);
+        let short = tmp(&format!("cut-{k}.mcap"));
+        std::fs::write(&short, &bytes[..cut]).unwrap();
+        let log = Log::open(&short).unwrap_or_else(|e| panic!("cut at {cut}: {e:#}"));
+        assert!(log.lost.is_some(), "cut at {cut}: says what was lost");
+        assert!(!log.indexed());
+        assert!(log.cycles.len() < whole.cycles.len(), "cut at {cut}");
+        // What is whole is exact: the cycles read are the first ones of the full log.
+        assert_eq!(log.cycles[..], whole.cycles[..log.cycles.len()], "cut at {cut}");
+        if let Some(t) = log.scan_times.last() {
+            assert!(log.scan_at(*t).unwrap().is_some(), "its clouds replay too");
+        }
+        let info = groundstation().args(["log", "info", short.to_str().unwrap()]).output().unwrap();
+        assert!(info.status.success());
+        assert!(String::from_utf8_lossy(&info.stdout).contains("CUT SHORT"));
+    }
+    let text = tmp("not-a-log.mcap");
+    std::fs::write(&text, "name = \"a scene, not a log\"\n").unwrap();
+    let e = Log::open(&text).err().unwrap().to_string();
+    assert!(e.contains("not an MCAP file"), "{e}");
+    let out = groundstation().args(["log", "info", text.to_str().unwrap()]).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not an MCAP file"));
+}
+
+/// A reader no one here wrote: the Python `mcap`, `mcap-protobuf-support` and
+/// `foxglove-schemas-protobuf` packages, in the virtualenv `.ci/test` creates and names in
+/// `GROUNDSTATION_PYTHON`. Without it the test says so and checks nothing else.
+#[test]
+fn the_python_mcap_readers_decode_every_message() {
+    let Some(python) = std::env::var_os("GROUNDSTATION_PYTHON") else {
+        eprintln!("GROUNDSTATION_PYTHON is not set (bash .ci/test sets it up): skipping the Python readers");
+        return;
+    };
+    let path = record("moving-crossing", "python.mcap");
+    let script = format!("{}/../tests/python/read_log.py", env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new(python).args([&script, path.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let counts: std::collections::BTreeMap<String, u64> = serde_json::from_slice(&out.stdout).unwrap();
+    let log = Log::open(&path).unwrap();
+    assert_eq!(counts, log.counts, "the Python readers and ours agree on every topic's count");
+}
