@@ -4,15 +4,16 @@
 //! only queued while fewer than [`CLOUD_BACKLOG`] entries wait; a cycle is dropped only when the
 //! queue is full. Drops are counted, logged as warnings and written into the log's metadata.
 //!
-//! The recorder also keeps its own occupancy map (0.2 m) of every logged scan and writes its
-//! occupied voxels to `/map/occupied` once a second of log time. Headless runs, which outpace
-//! real time, record with `blocking` on and lose nothing.
+//! The recorder also keeps its own occupancy map (0.2 m) and writes its occupied voxels to
+//! `/map/occupied` once a second of log time. The map is built on a thread of its own from the
+//! logged scans, skipping scans while it is busy, so ray casting never slows the writer.
+//! Headless runs, which outpace real time, record with `blocking` on and lose nothing.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use anyhow::Context as _;
@@ -156,13 +157,31 @@ fn note_drop(counter: &AtomicU64, what: &str) {
     }
 }
 
+/// The map's thread: takes scans when free, inserts them.
+fn map_thread(map: Arc<Mutex<OccupancyOctree>>) -> anyhow::Result<(SyncSender<Arc<link::Scan>>, JoinHandle<()>)> {
+    let (tx, rx) = sync_channel::<Arc<link::Scan>>(1);
+    let thread = std::thread::Builder::new()
+        .name("recorder-map".into())
+        .spawn(move || {
+            for scan in rx {
+                let (origin, points) = crate::runner::octree_scan(&scan);
+                if let Ok(mut m) = map.lock() {
+                    m.insert_scan(origin, &points);
+                }
+            }
+        })
+        .context("starting the recorder's map thread")?;
+    Ok((tx, thread))
+}
+
 fn write_all(
     mut writer: LogWriter,
     rx: Receiver<Entry>,
     counters: &Counters,
     link: &str,
 ) -> anyhow::Result<(PathBuf, u64)> {
-    let mut map = OccupancyOctree::new(OccupancyParams::new(MAP_VOXEL_M));
+    let map = Arc::new(Mutex::new(OccupancyOctree::new(OccupancyParams::new(MAP_VOXEL_M))));
+    let (to_map, map_worker) = map_thread(Arc::clone(&map))?;
     let mut last_map_s: Option<f64> = None;
     for entry in rx {
         counters.backlog.fetch_sub(1, Ordering::Relaxed);
@@ -172,19 +191,21 @@ fn write_all(
                 let t = r.state.time_s;
                 if last_map_s.is_none_or(|at| t - at >= MAP_EVERY_S) {
                     last_map_s = Some(t);
-                    let voxels: Vec<_> =
-                        map.occupied_cubes().into_iter().map(|(c, edge)| (nalgebra::Point3::from(c), edge)).collect();
+                    let cubes = map.lock().map(|m| m.occupied_cubes()).unwrap_or_default();
+                    let voxels: Vec<_> = cubes.into_iter().map(|(c, edge)| (nalgebra::Point3::from(c), edge)).collect();
                     writer.map(t, &voxels)?;
                 }
             }
             Entry::Scan(r) => {
-                let (origin, points) = crate::runner::octree_scan(&r.scan);
-                map.insert_scan(origin, &points);
                 writer.scan(&r)?;
+                // The map takes it if it is free; a busy map skips this scan.
+                let _ = to_map.try_send(Arc::new(r.scan));
             }
             Entry::Config(t, config) => writer.config(t, &config)?,
         }
     }
+    drop(to_map);
+    let _ = map_worker.join();
     let messages = writer.messages;
     let counts = BTreeMap::from([
         ("dropped_clouds".to_owned(), counters.dropped_clouds.load(Ordering::Relaxed).to_string()),

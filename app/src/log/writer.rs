@@ -64,6 +64,8 @@ impl LogWriter {
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_BYTES))
+            // zstd's fastest level: point coordinates compress little whatever the level.
+            .compression_level(1)
             .profile("")
             .library(format!("groundstation {}", env!("CARGO_PKG_VERSION")));
         let mcap = options.create(BufWriter::new(file)).with_context(|| format!("{}: MCAP header", path.display()))?;
