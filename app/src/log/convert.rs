@@ -21,9 +21,10 @@ pub const POINT_STRIDE: u32 = 28;
 /// The obstacle id of a ground return.
 const GROUND_ID: u32 = u32::MAX;
 
-/// Seconds as a Foxglove timestamp (negative clamps to zero).
+/// Seconds as a Foxglove timestamp, to the nearest nanosecond (negative clamps to zero).
 pub fn timestamp(t_s: f64) -> Timestamp {
-    Timestamp::saturating_from_epoch_secs_f64(t_s.max(0.0))
+    let ns = nanos(t_s);
+    Timestamp::new(u32::try_from(ns / 1_000_000_000).unwrap_or(u32::MAX), (ns % 1_000_000_000) as u32)
 }
 
 /// Seconds as log-time nanoseconds.
@@ -139,6 +140,19 @@ pub fn scan(cloud: &PointCloud) -> Option<Scan> {
     Some(Scan { capture_time_s, world_from_body_position_m: position, world_from_body_rotation: attitude, points })
 }
 
+/// A scene update of one entity in `world`, stamped and named.
+fn update(time_s: f64, id: &str, entity: SceneEntity) -> SceneUpdate {
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(time_s)),
+            frame_id: WORLD.into(),
+            id: id.into(),
+            ..entity
+        }],
+    }
+}
+
 fn color(r: f64, g: f64, b: f64) -> Option<Color> {
     Some(Color { r, g, b, a: 1.0 })
 }
@@ -172,16 +186,7 @@ pub fn arrows(state: &VehicleState, v_in: &Vector3<f64>, v_ref: &Vector3<f64>) -
     .into_iter()
     .flatten()
     .collect();
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: vec![SceneEntity {
-            timestamp: Some(timestamp(state.time_s)),
-            frame_id: WORLD.into(),
-            id: "arrows".into(),
-            arrows,
-            ..Default::default()
-        }],
-    }
+    update(state.time_s, "arrows", SceneEntity { arrows, ..Default::default() })
 }
 
 /// One shell's surface (inner or outer: the front half for local x >= 0, the back half
@@ -228,16 +233,7 @@ pub fn shells(state: &VehicleState, shells: &[assist::Shell]) -> SceneUpdate {
         .iter()
         .flat_map(|s| [shell_triangles(s, &state.position_m, true), shell_triangles(s, &state.position_m, false)])
         .collect();
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: vec![SceneEntity {
-            timestamp: Some(timestamp(state.time_s)),
-            frame_id: WORLD.into(),
-            id: "shells".into(),
-            triangles,
-            ..Default::default()
-        }],
-    }
+    update(state.time_s, "shells", SceneEntity { triangles, ..Default::default() })
 }
 
 /// `/map/occupied`: one cube per occupied voxel (centre, edge), coloured by height.
@@ -253,16 +249,7 @@ pub fn occupied(time_s: f64, voxels: &[(Point3<f64>, f64)]) -> SceneUpdate {
             }
         })
         .collect();
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: vec![SceneEntity {
-            timestamp: Some(timestamp(time_s)),
-            frame_id: WORLD.into(),
-            id: "occupied".into(),
-            cubes,
-            ..Default::default()
-        }],
-    }
+    update(time_s, "occupied", SceneEntity { cubes, ..Default::default() })
 }
 
 #[cfg(test)]
@@ -289,7 +276,7 @@ mod tests {
             ],
         };
         let back = super::scan(&point_cloud(&scan)).unwrap();
-        assert!((back.capture_time_s - 12.34).abs() < 1e-9);
+        assert!((back.capture_time_s - 12.34).abs() < 1e-9, "{}", back.capture_time_s);
         assert!((back.world_from_body_position_m - scan.world_from_body_position_m).norm() < 1e-12);
         assert!(back.world_from_body_rotation.angle_to(&scan.world_from_body_rotation) < 1e-12);
         assert_eq!(back.points.len(), 2);
