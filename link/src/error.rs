@@ -51,6 +51,9 @@ pub enum LinkError {
     /// An external pose datagram was rejected; the message says why.
     #[error("external pose datagram: {0}")]
     Pose(String),
+    /// A recording could not be replayed; the message says why.
+    #[error("replay: {0}")]
+    Replay(String),
     /// An AT command datagram could not be parsed (the emulator's side).
     #[error("AT command: {0}")]
     AtCommand(String),

@@ -3,12 +3,13 @@
 //! with attitude and thrust dynamics, its on-board velocity and attitude controllers, a 3-D
 //! range sensor and moving obstacles, all built from a scene file, [`scene`], `spec/scenes.md`)
 //! and the Parrot AR.Drone 2.0 ([`ardrone`]: the client over UDP with virtual obstacles from a
-//! scene, and the emulator its tests fly against). Log replay is to come.
+//! scene, and the emulator its tests fly against) and log replay ([`replay`]).
 
 pub mod ardrone;
 pub mod error;
 pub mod frame;
 mod link;
+pub mod replay;
 pub mod scene;
 pub mod sim;
 pub mod status;

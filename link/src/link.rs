@@ -1,5 +1,5 @@
-//! The abstraction every vehicle sits behind: the simulator and the AR.Drone client (log replay
-//! later). A control loop reads the state and the newest scan, then sends one command per
+//! The abstraction every vehicle sits behind: the simulator, the AR.Drone client and log
+//! replay. A control loop reads the state and the newest scan, then sends one command per
 //! control period; it never needs to know which vehicle it flies.
 
 use crate::frame::{Scan, VehicleCommand, VehicleState};

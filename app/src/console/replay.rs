@@ -1,6 +1,6 @@
 //! `groundstation replay LOG.mcap`: the console on a flight log. A player thread takes the
-//! control loop's place: it walks the log's cycles at the chosen speed (0.25x to 8x), seeks where
-//! the timeline is clicked, and sends the window the same [`Telemetry`] a live flight does, so
+//! control loop's place: it drives a [`ReplayLink`] over the log (the log behind the `Link`
+//! abstraction) at the chosen speed (0.25x to 8x), seeks where the timeline is clicked, and sends the window the same [`Telemetry`] a live flight does, so
 //! the 3-D view, panels and plots are the live ones. Clouds are fetched through the MCAP index as
 //! the newest one changes.
 //!
@@ -16,7 +16,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use assist::{AssistConfig, AssistInput, AssistOutput, Avoidance, Command, ObstaclePoint};
-use link::{Failsafe, LinkState, LinkStatus, PoseSource, Scene};
+use link::replay::{RecordedFlight, ReplayLink};
+use link::{Failsafe, Link, LinkState, LinkStatus, PoseSource, Scene};
 use nalgebra::Vector3;
 
 use super::control::{Nearest, Telemetry, ToControl};
@@ -161,20 +162,46 @@ pub fn link_status(s: &StatusJson) -> LinkStatus {
     }
 }
 
+/// A log as the replay link plays it.
+pub struct LogFlight {
+    /// The log.
+    pub log: Log,
+    states: Vec<link::VehicleState>,
+}
+
+impl LogFlight {
+    /// Wraps an opened log.
+    pub fn new(log: Log) -> Self {
+        let states = log.cycles.iter().map(|c| c.state).collect();
+        Self { log, states }
+    }
+}
+
+impl RecordedFlight for LogFlight {
+    fn states(&self) -> &[link::VehicleState] {
+        &self.states
+    }
+
+    fn scan_at(&self, t_s: f64) -> Result<Option<(f64, link::Scan)>, link::LinkError> {
+        self.log.scan_at(t_s).map_err(|e| link::LinkError::Replay(format!("{e:#}")))
+    }
+
+    fn status_at(&self, t_s: f64) -> LinkStatus {
+        let s = self.log.statuses.iter().rev().find(|(t, _)| *t <= t_s).map(|(_, s)| s);
+        s.map_or(LinkStatus::simulated(), link_status)
+    }
+}
+
 /// The player.
 struct Player {
-    log: Log,
+    link: ReplayLink<LogFlight>,
     markers: Arc<Vec<Marker>>,
     logged_config: AssistConfig,
     config: AssistConfig,
     assist: Box<dyn Avoidance>,
     config_error: Option<String>,
     held: HeldScan,
-    held_time_s: Option<f64>,
     points: Vec<ObstaclePoint>,
-    time_s: f64,
-    playing: bool,
-    speed: f64,
 }
 
 impl Player {
@@ -182,34 +209,26 @@ impl Player {
         let logged_config = log.configs.first().map(|(_, c)| c.clone()).unwrap_or_default();
         let config = whatif::apply(&logged_config, overrides)?;
         let assist = assist::build_avoidance(config.clone())?;
-        let (start, _) = log.span_s();
+        let name = format!("log {}", log.path.display());
         Ok(Self {
             markers: Arc::new(markers(&log)),
-            log,
+            link: ReplayLink::new(LogFlight::new(log), &name)?,
             logged_config,
             config,
             assist,
             config_error: None,
             held: HeldScan::default(),
-            held_time_s: None,
             points: Vec::new(),
-            time_s: start,
-            playing: true,
-            speed: 1.0,
         })
     }
 
     fn handle(&mut self, message: ToControl) {
-        let (start, end) = self.log.span_s();
         match message {
-            ToControl::Replay(ReplayCommand::Seek(t)) => self.time_s = t.clamp(start, end),
-            ToControl::Replay(ReplayCommand::Play(on)) => {
-                if on && self.time_s >= end {
-                    self.time_s = start;
-                }
-                self.playing = on;
+            ToControl::Replay(ReplayCommand::Seek(t)) => self.link.seek(t),
+            ToControl::Replay(ReplayCommand::Play(on)) => self.link.play(on),
+            ToControl::Replay(ReplayCommand::Speed(s)) => {
+                self.link.set_speed(s.clamp(SPEEDS[0], SPEEDS[SPEEDS.len() - 1]))
             }
-            ToControl::Replay(ReplayCommand::Speed(s)) => self.speed = s.clamp(SPEEDS[0], SPEEDS[SPEEDS.len() - 1]),
             ToControl::Config(config) => match assist::build_avoidance((*config).clone()) {
                 Ok(a) => {
                     self.assist = a;
@@ -224,29 +243,16 @@ impl Player {
 
     /// Advances by `dt_s` of wall time and describes the cycle shown.
     fn frame(&mut self, dt_s: f64) -> anyhow::Result<Telemetry> {
-        let (_, end) = self.log.span_s();
-        if self.playing {
-            self.time_s += dt_s * self.speed;
-            if self.time_s >= end {
-                self.time_s = end;
-                self.playing = false;
-            }
-        }
-        let c = self.log.cycles[self.log.cycle_at(self.time_s)].clone();
-        let state = c.state;
-        let newest =
-            self.log.scan_times.partition_point(|t| *t <= state.time_s).checked_sub(1).map(|i| self.log.scan_times[i]);
-        let mut scan = None;
-        if newest.is_some() && newest != self.held_time_s {
-            if let Some((at, s)) = self.log.scan_at(state.time_s)? {
-                self.held.replace(&s);
-                self.held_time_s = Some(at);
-                scan = Some(Arc::new(WorldScan {
-                    origin_m: s.world_from_body_position_m,
-                    points: self.held.points().iter().map(|p| p.position_m).collect(),
-                }));
-            }
-        }
+        self.link.command(&link::VehicleCommand::MotorsOff, dt_s)?;
+        let state = self.link.state();
+        let c = self.link.flight().log.cycles[self.link.index()].clone();
+        let scan = self.link.next_scan()?.map(|s| {
+            self.held.replace(&s);
+            Arc::new(WorldScan {
+                origin_m: s.world_from_body_position_m,
+                points: self.held.points().iter().map(|p| p.position_m).collect(),
+            })
+        });
         self.held.offsets_into(&state, &mut self.points);
         let command_in = vector(&c.input.assist_in);
         let angle = c.input.mode == "angle";
@@ -259,8 +265,7 @@ impl Player {
         let per_mps = if angle { self.config.angle_per_mps } else { 1.0 };
         let edited = self.config != self.logged_config;
         let what_if_mps = edited.then(|| output.velocity_override.unwrap_or(output.reference / per_mps));
-        let status = self.log.statuses.iter().rev().find(|(t, _)| *t <= state.time_s).map(|(_, s)| s.clone());
-        let (start_s, end_s) = self.log.span_s();
+        let (start_s, end_s) = self.link.span_s();
         Ok(Telemetry {
             state,
             phase: phase(&c.reference.phase),
@@ -276,18 +281,18 @@ impl Player {
             period: PeriodSummary::default(),
             step_us,
             config_error: self.config_error.clone(),
-            link: format!("log {}", self.log.path.display()),
-            link_status: status.as_ref().map_or(LinkStatus::simulated(), link_status),
+            link: self.link.name().to_owned(),
+            link_status: self.link.status(),
             angle_mode: angle,
             replay: Some(ReplayState {
                 time_s: state.time_s,
                 start_s,
                 end_s,
-                playing: self.playing,
-                speed: self.speed,
+                playing: self.link.playing(),
+                speed: self.link.speed(),
                 markers: Arc::clone(&self.markers),
                 what_if_mps,
-                lost: self.log.lost.clone(),
+                lost: self.link.flight().log.lost.clone(),
             }),
         })
     }

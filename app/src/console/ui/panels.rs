@@ -50,7 +50,10 @@ pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fp
         ui.separator();
         ui.label(format!("{fps:.0} fps"));
         ui.separator();
-        ui.label(format!("loop p50 {:.2} ms, p99 {:.2} ms", t.period.p50_ms, t.period.p99_ms));
+        match &t.replay {
+            Some(r) => ui.label(format!("replay {}x{}", r.speed, if r.playing { "" } else { ", paused" })),
+            None => ui.label(format!("loop p50 {:.2} ms, p99 {:.2} ms", t.period.p50_ms, t.period.p99_ms)),
+        };
     });
 }
 
