@@ -171,3 +171,52 @@ fn the_python_mcap_readers_decode_every_message() {
     let log = Log::open(&path).unwrap();
     assert_eq!(counts, log.counts, "the Python readers and ours agree on every topic's count");
 }
+
+#[test]
+fn a_recorder_that_falls_behind_drops_clouds_first_and_counts_them() {
+    use app::log::record::{CycleRecord, InputJson, ReferenceJson, ScanRecord};
+    use nalgebra::{Point3, UnitQuaternion, Vector3};
+    let path = tmp("behind.mcap");
+    let recorder = app::log::recorder::Recorder::start(&path, "test", false).unwrap();
+    let points = (0..50_000)
+        .map(|i| link::ScanPoint {
+            position_body_m: Vector3::new(1.0 + f64::from(i % 100) * 0.05, f64::from(i / 100) * 0.01, 0.0),
+            velocity_world_mps: Vector3::zeros(),
+            object_id: None,
+        })
+        .collect::<Vec<_>>();
+    for k in 0..1000u32 {
+        let t = f64::from(k) * 0.01;
+        let state = link::VehicleState {
+            time_s: t,
+            position_m: Point3::new(t, 0.0, 1.0),
+            attitude: UnitQuaternion::identity(),
+            velocity_mps: Vector3::x(),
+        };
+        if k % 5 == 0 {
+            let scan = link::Scan {
+                capture_time_s: t,
+                world_from_body_position_m: state.position_m,
+                world_from_body_rotation: state.attitude,
+                points: points.clone(),
+            };
+            recorder.scan(ScanRecord { received_s: t, scan });
+        }
+        recorder.cycle(CycleRecord {
+            state,
+            input: InputJson { source: "script".into(), mode: "velocity".into(), ..Default::default() },
+            reference: ReferenceJson { phase: "flying".into(), ..Default::default() },
+            link: link::LinkStatus::simulated(),
+            shells: Vec::new(),
+        });
+    }
+    // Fed far faster than real time: the writer falls behind.
+    let summary = recorder.finish().unwrap();
+    assert!(summary.dropped_clouds > 0, "{summary:?}");
+    assert_eq!(summary.dropped_cycles, 0, "cycles are kept while clouds go: {summary:?}");
+    let log = Log::open(&path).unwrap();
+    assert_eq!(log.cycles.len(), 1000);
+    assert_eq!(log.scan_times.len() as u64, 200 - summary.dropped_clouds);
+    assert_eq!(log.metadata.get("dropped_clouds"), Some(&summary.dropped_clouds.to_string()));
+    eprintln!("behind: {} of 200 clouds dropped, no cycle", summary.dropped_clouds);
+}
