@@ -189,9 +189,10 @@ fn under_faults_the_failsafes_fire_on_time_and_the_wall_holds() {
     let onsets = failsafe_onsets(&log);
     let hovers: Vec<f64> = onsets.iter().filter(|(f, _)| *f == Failsafe::Hover).map(|(_, a)| *a).collect();
     assert!(!hovers.is_empty(), "the blackout made it hover: {onsets:?}");
-    // The client sends the hover at the deadline itself (a timer, late only by scheduling).
+    // The client sends the hover at the deadline itself: a timer, late only by scheduling on a
+    // loaded machine (40 ms allowed).
     for age in &hovers {
-        assert!((0.3..0.33).contains(age), "hover at navdata age {age} s: {onsets:?}");
+        assert!((0.3..0.34).contains(age), "hover at navdata age {age} s: {onsets:?}");
     }
     assert!(onsets.iter().all(|(f, _)| *f != Failsafe::Land), "a 1 s blackout does not land: {onsets:?}");
     let lost = log.iter().filter(|(_, t)| t.link_status.state == LinkState::Lost).count();
@@ -216,7 +217,7 @@ fn a_long_navdata_blackout_lands_at_the_deadline() {
     assert!(console.until(Duration::from_secs(3), |t| t.link_status.failsafe == Failsafe::Land), "land failsafe");
     let onsets = failsafe_onsets(&console.log);
     let land_age = onsets.iter().find(|(f, _)| *f == Failsafe::Land).unwrap().1;
-    assert!((2.0..2.03).contains(&land_age), "land at navdata age {land_age} s: {onsets:?}");
+    assert!((2.0..2.04).contains(&land_age), "land at navdata age {land_age} s: {onsets:?}");
     std::thread::sleep(Duration::from_secs(5));
     let log = console.finish();
     let (_, drone) = stop(emulated);

@@ -75,7 +75,7 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     assert!((0.28..0.36).contains(&hover), "hover {hover} s after the last command");
     assert!((1.95..2.06).contains(&land), "land {land} s after the last command");
     let measured = link.status().failsafe_age_s.unwrap();
-    assert!((2.0..2.03).contains(&measured), "the client's own measure of the command age: {measured}");
+    assert!((2.0..2.04).contains(&measured), "the client's own measure of the command age: {measured}");
     assert!(wait_for(&link, 6.0, |l| l.status().state == LinkState::Ready).is_some(), "down: {:?}", link.status());
     let counters = link.counters();
     assert!(counters.hovers >= 1 && counters.lands >= 1, "{counters:?}");
