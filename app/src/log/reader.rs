@@ -298,29 +298,29 @@ impl Log {
         Ok(None)
     }
 
-    /// Every point cloud in time order, streamed (for what-if over a whole log).
-    pub fn for_each_scan(&self, mut visit: impl FnMut(f64, Scan)) -> anyhow::Result<()> {
+    /// Every point cloud in time order, streamed one at a time (what-if over a whole log keeps
+    /// only the newest in memory). The recorder writes clouds as they arrive, so file order is
+    /// time order; a cloud out of order is an error naming its time.
+    pub fn for_each_scan(&self, mut visit: impl FnMut(f64, Scan) -> anyhow::Result<()>) -> anyhow::Result<()> {
         if self.summary.is_none() {
             for (t, s) in &self.scans_in_memory {
-                visit(*t, s.clone());
+                visit(*t, s.clone())?;
             }
             return Ok(());
         }
         let mut file = File::open(&self.path)?;
-        let mut scans = Vec::new();
+        let mut last = f64::NEG_INFINITY;
         stream(&mut file, |m| {
-            if m.topic == topics::POINTS {
-                let cloud = PointCloud::decode(m.data).map_err(|e| anyhow::anyhow!("/sensor/points: {e}"))?;
-                if let Some(scan) = convert::scan(&cloud) {
-                    scans.push((seconds(m.log_time_ns), scan));
-                }
+            if m.topic != topics::POINTS {
+                return Ok(());
             }
-            Ok(())
+            let t = seconds(m.log_time_ns);
+            anyhow::ensure!(t >= last, "/sensor/points at {t:.3} s comes after one at {last:.3} s");
+            last = t;
+            let cloud = PointCloud::decode(m.data).map_err(|e| anyhow::anyhow!("/sensor/points at {t:.3} s: {e}"))?;
+            let scan = convert::scan(&cloud).with_context(|| format!("/sensor/points at {t:.3} s: not our layout"))?;
+            visit(t, scan)
         })?;
-        scans.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (t, s) in scans {
-            visit(t, s);
-        }
         Ok(())
     }
 }

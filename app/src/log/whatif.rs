@@ -92,34 +92,61 @@ pub fn run(log: &Log, overrides: &[(String, String)]) -> anyhow::Result<(Vec<Wha
     let Some((_, first)) = log.configs.first() else {
         bail!("{}: the log has no /assist/config to start from", log.path.display());
     };
-    let mut assist = build(first, overrides)?;
-    let mut next_config = 1;
-    let mut scans = Vec::new();
-    log.for_each_scan(|t, s| scans.push((t, s)))?;
-    let mut next_scan = 0;
-    let mut held = HeldScan::default();
-    let mut points: Vec<ObstaclePoint> = Vec::new();
+    let mut rerun = Rerun {
+        assist: build(first, overrides)?,
+        next_config: 1,
+        next_cycle: 0,
+        held: HeldScan::default(),
+        points: Vec::new(),
+    };
     let mut out = Vec::with_capacity(log.cycles.len());
-    for c in &log.cycles {
-        let t = c.state.time_s;
-        while let Some((at, config)) = log.configs.get(next_config).filter(|(at, _)| *at <= t) {
-            let _ = at;
-            assist = build(config, overrides)?;
-            next_config += 1;
-        }
-        while let Some((_, scan)) = scans.get(next_scan).filter(|(at, _)| *at <= t) {
-            held.replace(scan);
-            next_scan += 1;
-        }
-        held.offsets_into(&c.state, &mut points);
-        let command_in = vector(&c.input.assist_in);
-        let command = if c.input.mode == "angle" { Command::Angle(command_in) } else { Command::Velocity(command_in) };
-        let input = AssistInput { command, vehicle_velocity_mps: c.state.velocity_mps, points: &points };
-        let rerun = assist.step(&input).reference;
-        out.push(WhatIfCycle { time_s: t, logged: vector(&c.reference.assist_out), rerun });
-    }
+    // Cycles before each cloud see the cloud before it; the cloud received in a cycle is in
+    // that cycle's view (it was logged in the same cycle, just before it).
+    log.for_each_scan(|t, scan| {
+        rerun.until(log, overrides, |c| c.state.time_s < t, &mut out)?;
+        rerun.held.replace(&scan);
+        Ok(())
+    })?;
+    rerun.until(log, overrides, |_| true, &mut out)?;
     let report = summarise(&out, overrides);
     Ok((out, report))
+}
+
+/// The re-run's state between clouds.
+struct Rerun {
+    assist: Box<dyn Avoidance>,
+    next_config: usize,
+    next_cycle: usize,
+    held: HeldScan,
+    points: Vec<ObstaclePoint>,
+}
+
+impl Rerun {
+    /// Re-runs the cycles from the next one while `before` holds.
+    fn until(
+        &mut self,
+        log: &Log,
+        overrides: &[(String, String)],
+        before: impl Fn(&super::reader::LoggedCycle) -> bool,
+        out: &mut Vec<WhatIfCycle>,
+    ) -> anyhow::Result<()> {
+        while let Some(c) = log.cycles.get(self.next_cycle).filter(|c| before(c)) {
+            let t = c.state.time_s;
+            while let Some((_, config)) = log.configs.get(self.next_config).filter(|(at, _)| *at <= t) {
+                self.assist = build(config, overrides)?;
+                self.next_config += 1;
+            }
+            self.held.offsets_into(&c.state, &mut self.points);
+            let command_in = vector(&c.input.assist_in);
+            let command =
+                if c.input.mode == "angle" { Command::Angle(command_in) } else { Command::Velocity(command_in) };
+            let input = AssistInput { command, vehicle_velocity_mps: c.state.velocity_mps, points: &self.points };
+            let rerun = self.assist.step(&input).reference;
+            out.push(WhatIfCycle { time_s: t, logged: vector(&c.reference.assist_out), rerun });
+            self.next_cycle += 1;
+        }
+        Ok(())
+    }
 }
 
 fn summarise(cycles: &[WhatIfCycle], overrides: &[(String, String)]) -> WhatIfReport {
