@@ -157,7 +157,11 @@ pub fn link_status(s: &StatusJson) -> LinkStatus {
         battery_low: s.battery_low,
         failsafe,
         failsafe_age_s: s.failsafe_age_s,
-        pose: if state == LinkState::Simulated { PoseSource::Simulated } else { PoseSource::DeadReckoning },
+        pose: match s.pose.as_str() {
+            "external" => PoseSource::External,
+            "dead reckoning" => PoseSource::DeadReckoning,
+            _ => PoseSource::Simulated,
+        },
         vehicle_emergency: s.vehicle_emergency,
     }
 }
@@ -372,8 +376,13 @@ mod tests {
         for p in [Phase::Landed, Phase::TakingOff, Phase::Flying, Phase::Landing, Phase::Emergency] {
             assert_eq!(phase(p.label()), p);
         }
-        let s = StatusJson { state: "LOST".into(), failsafe: "hover".into(), ..Default::default() };
+        let s = StatusJson {
+            state: "LOST".into(),
+            failsafe: "hover".into(),
+            pose: "external".into(),
+            ..Default::default()
+        };
         let l = link_status(&s);
-        assert_eq!((l.state, l.failsafe), (LinkState::Lost, Failsafe::Hover));
+        assert_eq!((l.state, l.failsafe, l.pose), (LinkState::Lost, Failsafe::Hover, PoseSource::External));
     }
 }

@@ -90,6 +90,9 @@ pub struct StatusJson {
     pub failsafe_age_s: Option<f64>,
     /// The vehicle reports its emergency state.
     pub vehicle_emergency: bool,
+    /// Where the pose came from: `simulated`, `dead reckoning` or `external`.
+    #[serde(default)]
+    pub pose: String,
 }
 
 /// `/assist/config`: the assist's settings, at the start and at each change.

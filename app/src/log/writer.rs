@@ -51,6 +51,12 @@ fn status_json(r: &CycleRecord, link_name: &str) -> StatusJson {
         failsafe: format!("{:?}", s.failsafe).to_lowercase(),
         failsafe_age_s: s.failsafe_age_s,
         vehicle_emergency: s.vehicle_emergency,
+        pose: match s.pose {
+            link::PoseSource::Simulated => "simulated",
+            link::PoseSource::DeadReckoning => "dead reckoning",
+            link::PoseSource::External => "external",
+        }
+        .into(),
     }
 }
 
