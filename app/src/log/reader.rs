@@ -72,6 +72,9 @@ struct Partial {
     reference: Option<ReferenceJson>,
 }
 
+/// Logs bigger than this show a progress bar while they are read.
+const PROGRESS_OVER_BYTES: u64 = 100_000_000;
+
 /// One message as the linear pass hands it out.
 struct Message<'a> {
     topic: &'a str,
@@ -84,6 +87,28 @@ struct Message<'a> {
 fn stream(
     file: &mut File,
     mut visit: impl FnMut(Message<'_>) -> anyhow::Result<()>,
+) -> anyhow::Result<(BTreeMap<String, String>, Option<String>)> {
+    let total = file.metadata().map_or(0, |m| m.len());
+    // A bar for big logs (indicatif draws nothing when stderr is not a terminal).
+    let progress = (total > PROGRESS_OVER_BYTES).then(|| {
+        let bar = indicatif::ProgressBar::new(total);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("reading the log {bar:40} {bytes}/{total_bytes} {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let result = stream_records(file, &mut visit, progress.as_ref());
+    if let Some(bar) = progress {
+        bar.finish_and_clear();
+    }
+    result
+}
+
+fn stream_records(
+    file: &mut File,
+    visit: &mut impl FnMut(Message<'_>) -> anyhow::Result<()>,
+    progress: Option<&indicatif::ProgressBar>,
 ) -> anyhow::Result<(BTreeMap<String, String>, Option<String>)> {
     file.seek(SeekFrom::Start(0))?;
     let mut reader = LinearReader::new();
@@ -101,6 +126,9 @@ fn stream(
                 let n = file.read(reader.insert(need))?;
                 consumed += n as u64;
                 reader.notify_read(n);
+                if let Some(bar) = progress {
+                    bar.set_position(consumed);
+                }
                 if n == 0 && !footer {
                     return Ok((metadata, Some(format!("the file ends at byte {consumed} inside a record"))));
                 }
