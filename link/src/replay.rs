@@ -14,7 +14,10 @@ use crate::LinkError;
 pub trait RecordedFlight: Send {
     /// Every recorded state, in time order (at least one).
     fn states(&self) -> &[VehicleState];
-    /// The newest scan recorded at or before `t_s`, with its recording time.
+    /// The recording time of the newest scan at or before `t_s` (cheap: asked every period).
+    fn scan_time_at(&self, t_s: f64) -> Option<f64>;
+    /// The newest scan recorded at or before `t_s`, with its recording time (may read the
+    /// recording: asked only when [`RecordedFlight::scan_time_at`] names a new one).
     fn scan_at(&self, t_s: f64) -> Result<Option<(f64, Scan)>, LinkError>;
     /// The link's status recorded at `t_s`.
     fn status_at(&self, t_s: f64) -> LinkStatus;
@@ -112,10 +115,11 @@ impl<F: RecordedFlight> ReplayLink<F> {
     /// The next scan to deliver, if a newer one than the last delivered is due; errors reading
     /// the recording come back as such.
     pub fn next_scan(&mut self) -> Result<Option<Scan>, LinkError> {
-        let Some((at, scan)) = self.flight.scan_at(self.time_s)? else { return Ok(None) };
-        if self.delivered_s == Some(at) {
+        let newest = self.flight.scan_time_at(self.time_s);
+        if newest.is_none() || newest == self.delivered_s {
             return Ok(None);
         }
+        let Some((at, scan)) = self.flight.scan_at(self.time_s)? else { return Ok(None) };
         self.delivered_s = Some(at);
         Ok(Some(scan))
     }
@@ -166,13 +170,18 @@ mod tests {
     struct Fake {
         states: Vec<VehicleState>,
         scans: Vec<(f64, Scan)>,
+        reads: std::cell::Cell<usize>,
     }
 
     impl RecordedFlight for Fake {
         fn states(&self) -> &[VehicleState] {
             &self.states
         }
+        fn scan_time_at(&self, t_s: f64) -> Option<f64> {
+            self.scans.iter().rev().find(|(at, _)| *at <= t_s).map(|(at, _)| *at)
+        }
         fn scan_at(&self, t_s: f64) -> Result<Option<(f64, Scan)>, LinkError> {
+            self.reads.set(self.reads.get() + 1);
             Ok(self.scans.iter().rev().find(|(at, _)| *at <= t_s).cloned())
         }
         fn status_at(&self, _t_s: f64) -> LinkStatus {
@@ -196,6 +205,7 @@ mod tests {
         Fake {
             states: (0..100).map(|k| state(k as f64 * 0.01)).collect(),
             scans: vec![(0.0, scan(0.0)), (0.5, scan(0.5))],
+            reads: std::cell::Cell::new(0),
         }
     }
 
@@ -205,9 +215,12 @@ mod tests {
         assert!(link.take_scan().is_some(), "the first scan");
         assert!(link.take_scan().is_none(), "once");
         link.set_speed(2.0);
-        for _ in 0..25 {
+        for _ in 0..24 {
             link.command(&VehicleCommand::MotorsOff, 0.01).unwrap();
+            assert!(link.take_scan().is_none());
         }
+        assert_eq!(link.flight().reads.get(), 1, "the recording is read only for a new scan");
+        link.command(&VehicleCommand::MotorsOff, 0.01).unwrap();
         assert!((link.state().time_s - 0.5).abs() < 1e-9, "{}", link.state().time_s);
         assert_eq!(link.take_scan().map(|s| s.capture_time_s), Some(0.5));
         link.seek(0.1);
@@ -219,6 +232,7 @@ mod tests {
         assert!(!link.playing(), "stops at the end");
         link.play(true);
         assert!(link.time_s() < 1e-9, "playing from the end starts over");
-        assert!(ReplayLink::new(Fake { states: Vec::new(), scans: Vec::new() }, "empty").is_err());
+        let empty = Fake { states: Vec::new(), scans: Vec::new(), reads: std::cell::Cell::new(0) };
+        assert!(ReplayLink::new(empty, "empty").is_err());
     }
 }

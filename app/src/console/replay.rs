@@ -186,6 +186,11 @@ impl RecordedFlight for LogFlight {
         &self.states
     }
 
+    fn scan_time_at(&self, t_s: f64) -> Option<f64> {
+        let times = &self.log.scan_times;
+        times.partition_point(|t| *t <= t_s).checked_sub(1).map(|i| times[i])
+    }
+
     fn scan_at(&self, t_s: f64) -> Result<Option<(f64, link::Scan)>, link::LinkError> {
         self.log.scan_at(t_s).map_err(|e| link::LinkError::Replay(format!("{e:#}")))
     }
