@@ -339,10 +339,7 @@ impl ControlLoop {
         }
         let scan = raw.map(|scan| {
             c.held.replace(&scan);
-            Arc::new(WorldScan {
-                origin_m: scan.world_from_body_position_m,
-                points: c.held.points().iter().map(|p| p.position_m).collect(),
-            })
+            Arc::new(WorldScan::held(scan.world_from_body_position_m, &c.held))
         });
         c.held.offsets_into(&state, &mut c.points);
         let (stick, yaw_rate, scripted) = self.pilot(c, &state, now_s);

@@ -19,6 +19,13 @@ pub struct WorldScan {
     pub points: Vec<Point3<f64>>,
 }
 
+impl WorldScan {
+    /// The points of a held scan, captured from `origin_m`.
+    pub fn held(origin_m: Point3<f64>, held: &crate::held::HeldScan) -> Self {
+        Self { origin_m, points: held.points().iter().map(|p| p.position_m).collect() }
+    }
+}
+
 enum Job {
     Scan(Arc<WorldScan>),
     Clear,

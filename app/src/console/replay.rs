@@ -15,7 +15,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use assist::{AssistConfig, AssistInput, AssistOutput, Avoidance, Command, ObstaclePoint};
+use assist::{AssistConfig, AssistInput, AssistOutput, Avoidance, ObstaclePoint};
 use link::replay::{RecordedFlight, ReplayLink};
 use link::{Failsafe, Link, LinkState, LinkStatus, PoseSource, Scene};
 use nalgebra::Vector3;
@@ -257,15 +257,11 @@ impl Player {
         let c = self.link.flight().log.cycles[self.link.index()].clone();
         let scan = self.link.next_scan()?.map(|s| {
             self.held.replace(&s);
-            Arc::new(WorldScan {
-                origin_m: s.world_from_body_position_m,
-                points: self.held.points().iter().map(|p| p.position_m).collect(),
-            })
+            Arc::new(WorldScan::held(s.world_from_body_position_m, &self.held))
         });
         self.held.offsets_into(&state, &mut self.points);
-        let command_in = vector(&c.input.assist_in);
-        let angle = c.input.mode == "angle";
-        let command = if angle { Command::Angle(command_in) } else { Command::Velocity(command_in) };
+        let angle = c.input.angle();
+        let command = c.input.assist_command();
         let t0 = Instant::now();
         let output: AssistOutput =
             self.assist.step(&AssistInput { command, vehicle_velocity_mps: state.velocity_mps, points: &self.points });

@@ -3,7 +3,7 @@
 //! by then, the path so far, the vehicle, the `V_in` / `v_r` / `V_ref` arrows, and the SEPF
 //! shells, which come from re-running the assist on that cycle with the settings in force.
 
-use assist::{AssistInput, Command, ObstaclePoint};
+use assist::{AssistInput, ObstaclePoint};
 use render::scene::{Grid, Point, PointColoring, PointSize, SceneFrame, Vehicle};
 
 use super::reader::Log;
@@ -43,9 +43,7 @@ pub fn frame_at(log: &Log, t_s: f64, radius_m: f64) -> anyhow::Result<SceneFrame
         {
             let mut points: Vec<ObstaclePoint> = Vec::new();
             held.offsets_into(&state, &mut points);
-            let command_in = vector(&c.input.assist_in);
-            let command =
-                if c.input.mode == "angle" { Command::Angle(command_in) } else { Command::Velocity(command_in) };
+            let command = c.input.assist_command();
             let mut assist = assist::build_avoidance(config.clone())?;
             let out = assist.step(&AssistInput { command, vehicle_velocity_mps: state.velocity_mps, points: &points });
             frame.shells = out.shells.iter().map(|s| view::shell_geometry(s, state.position_m)).collect();

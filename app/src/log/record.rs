@@ -48,6 +48,23 @@ pub struct InputJson {
     pub assist_in: [f64; 3],
 }
 
+impl InputJson {
+    /// Whether the thesis's angle mode was flown.
+    pub fn angle(&self) -> bool {
+        self.mode == "angle"
+    }
+
+    /// What went into the assist, as the assist takes it again.
+    pub fn assist_command(&self) -> assist::Command {
+        let v = vector(&self.assist_in);
+        if self.angle() {
+            assist::Command::Angle(v)
+        } else {
+            assist::Command::Velocity(v)
+        }
+    }
+}
+
 /// `/cmd/reference`: the assist's answer and what was sent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct ReferenceJson {

@@ -9,7 +9,7 @@
 //! Flights that used the occupancy map's points (`use_map`) are re-run on the clouds alone.
 
 use anyhow::{bail, Context as _};
-use assist::{AssistConfig, AssistInput, Avoidance, Command, ObstaclePoint};
+use assist::{AssistConfig, AssistInput, Avoidance, ObstaclePoint};
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -137,9 +137,7 @@ impl Rerun {
                 self.next_config += 1;
             }
             self.held.offsets_into(&c.state, &mut self.points);
-            let command_in = vector(&c.input.assist_in);
-            let command =
-                if c.input.mode == "angle" { Command::Angle(command_in) } else { Command::Velocity(command_in) };
+            let command = c.input.assist_command();
             let input = AssistInput { command, vehicle_velocity_mps: c.state.velocity_mps, points: &self.points };
             let rerun = self.assist.step(&input).reference;
             out.push(WhatIfCycle { time_s: t, logged: vector(&c.reference.assist_out), rerun });
