@@ -344,15 +344,7 @@ impl Client {
     }
 
     fn command_failsafe(&self, out: &Outgoing) -> Failsafe {
-        let age = out.at.elapsed().as_secs_f64();
-        let d = self.session.deadlines();
-        if age > d.land_after_s {
-            Failsafe::Land
-        } else if age > d.hover_after_s {
-            Failsafe::Hover
-        } else {
-            Failsafe::None
-        }
+        self.session.deadlines().failsafe(out.at.elapsed().as_secs_f64())
     }
 
     /// Sends a new command at once if it differs enough from the last one sent.

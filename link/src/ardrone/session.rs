@@ -30,6 +30,19 @@ pub struct Deadlines {
     pub land_after_s: f64,
 }
 
+impl Deadlines {
+    /// The failsafe for data (navdata, or the pilot's commands) `age_s` old.
+    pub fn failsafe(&self, age_s: f64) -> Failsafe {
+        if age_s > self.land_after_s {
+            Failsafe::Land
+        } else if age_s > self.hover_after_s {
+            Failsafe::Hover
+        } else {
+            Failsafe::None
+        }
+    }
+}
+
 impl Default for Deadlines {
     fn default() -> Self {
         Self { hover_after_s: 0.3, land_after_s: 2.0 }
@@ -230,16 +243,11 @@ impl Session {
         if self.last_navdata_s.is_none() {
             return Failsafe::Land;
         }
-        if age > self.deadlines.hover_after_s {
+        let failsafe = self.deadlines.failsafe(age);
+        if failsafe != Failsafe::None {
             self.phase = LinkPhase::Lost;
         }
-        if age > self.deadlines.land_after_s {
-            Failsafe::Land
-        } else if age > self.deadlines.hover_after_s {
-            Failsafe::Hover
-        } else {
-            Failsafe::None
-        }
+        failsafe
     }
 
     /// Whether the drone warns of a low battery (state bit 15).
