@@ -22,6 +22,15 @@ pub enum LinkState {
 }
 
 impl LinkState {
+    /// Every state.
+    pub const ALL: [Self; 7] =
+        [Self::Simulated, Self::Connecting, Self::Bootstrap, Self::Ready, Self::Flying, Self::Watchdog, Self::Lost];
+
+    /// The state whose [`LinkState::label`] this is.
+    pub fn from_label(label: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.label() == label)
+    }
+
     /// For the status bar.
     pub fn label(self) -> &'static str {
         match self {
@@ -47,6 +56,25 @@ pub enum Failsafe {
     Land,
 }
 
+impl Failsafe {
+    /// Every failsafe.
+    pub const ALL: [Self; 3] = [Self::None, Self::Hover, Self::Land];
+
+    /// A name for logs and displays.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Hover => "hover",
+            Self::Land => "land",
+        }
+    }
+
+    /// The failsafe whose [`Failsafe::label`] this is.
+    pub fn from_label(label: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.label() == label)
+    }
+}
+
 /// Where the pose comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PoseSource {
@@ -56,6 +84,25 @@ pub enum PoseSource {
     DeadReckoning,
     /// An external pose stream (motion capture).
     External,
+}
+
+impl PoseSource {
+    /// Every source.
+    pub const ALL: [Self; 3] = [Self::Simulated, Self::DeadReckoning, Self::External];
+
+    /// A name for logs and displays.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Simulated => "simulated",
+            Self::DeadReckoning => "dead reckoning",
+            Self::External => "external",
+        }
+    }
+
+    /// The source whose [`PoseSource::label`] this is.
+    pub fn from_label(label: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.label() == label)
+    }
 }
 
 /// A link's report on itself.
@@ -93,5 +140,24 @@ impl LinkStatus {
             pose: PoseSource::Simulated,
             vehicle_emergency: false,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_label_reads_back() {
+        for s in LinkState::ALL {
+            assert_eq!(LinkState::from_label(s.label()), Some(s));
+        }
+        for f in Failsafe::ALL {
+            assert_eq!(Failsafe::from_label(f.label()), Some(f));
+        }
+        for p in PoseSource::ALL {
+            assert_eq!(PoseSource::from_label(p.label()), Some(p));
+        }
+        assert_eq!(Failsafe::from_label("panic"), None);
     }
 }

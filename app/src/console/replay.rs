@@ -133,23 +133,8 @@ fn phase(label: &str) -> Phase {
 
 /// A logged `/link/status` as the status bar's [`LinkStatus`].
 pub fn link_status(s: &StatusJson) -> LinkStatus {
-    let state = [
-        LinkState::Simulated,
-        LinkState::Connecting,
-        LinkState::Bootstrap,
-        LinkState::Ready,
-        LinkState::Flying,
-        LinkState::Watchdog,
-        LinkState::Lost,
-    ]
-    .into_iter()
-    .find(|l| l.label() == s.state)
-    .unwrap_or(LinkState::Simulated);
-    let failsafe = match s.failsafe.as_str() {
-        "hover" => Failsafe::Hover,
-        "land" => Failsafe::Land,
-        _ => Failsafe::None,
-    };
+    let state = LinkState::from_label(&s.state).unwrap_or(LinkState::Simulated);
+    let failsafe = Failsafe::from_label(&s.failsafe).unwrap_or(Failsafe::None);
     LinkStatus {
         state,
         data_age_s: s.data_age_s,
@@ -157,11 +142,7 @@ pub fn link_status(s: &StatusJson) -> LinkStatus {
         battery_low: s.battery_low,
         failsafe,
         failsafe_age_s: s.failsafe_age_s,
-        pose: match s.pose.as_str() {
-            "external" => PoseSource::External,
-            "dead reckoning" => PoseSource::DeadReckoning,
-            _ => PoseSource::Simulated,
-        },
+        pose: PoseSource::from_label(&s.pose).unwrap_or(PoseSource::Simulated),
         vehicle_emergency: s.vehicle_emergency,
     }
 }

@@ -63,9 +63,11 @@ pub fn info(log: &Log) -> LogInfo {
         }
     }
     let mut failsafes = Vec::new();
-    let mut last = "none".to_owned();
+    let none = link::Failsafe::None.label();
+    let connecting = link::LinkState::Connecting.label();
+    let mut last = none.to_owned();
     for (t, s) in &log.statuses {
-        if s.failsafe != last && s.failsafe != "none" && s.state != "connecting" {
+        if s.failsafe != last && s.failsafe != none && s.state != connecting {
             failsafes.push((*t, s.failsafe.clone()));
         }
         last = s.failsafe.clone();

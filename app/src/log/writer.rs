@@ -48,15 +48,10 @@ fn status_json(r: &CycleRecord, link_name: &str) -> StatusJson {
         data_age_s: s.data_age_s.filter(|a| a.is_finite()),
         battery_percent: s.battery_percent,
         battery_low: s.battery_low,
-        failsafe: format!("{:?}", s.failsafe).to_lowercase(),
+        failsafe: s.failsafe.label().into(),
         failsafe_age_s: s.failsafe_age_s,
         vehicle_emergency: s.vehicle_emergency,
-        pose: match s.pose {
-            link::PoseSource::Simulated => "simulated",
-            link::PoseSource::DeadReckoning => "dead reckoning",
-            link::PoseSource::External => "external",
-        }
-        .into(),
+        pose: s.pose.label().into(),
     }
 }
 

@@ -202,10 +202,8 @@ pub fn link_line(link: &LinkStatus) -> (String, String) {
     if let Some(age) = link.data_age_s {
         state += &if age.is_finite() { format!(", navdata {:.0} ms", age * 1000.0) } else { ", no navdata".into() };
     }
-    match link.pose {
-        PoseSource::Simulated => {}
-        PoseSource::DeadReckoning => state += ", pose: dead reckoning",
-        PoseSource::External => state += ", pose: external",
+    if link.pose != PoseSource::Simulated {
+        state += &format!(", pose: {}", link.pose.label());
     }
     let battery = match (link.state, link.battery_percent) {
         (LinkState::Simulated, _) => "battery: simulated, full".to_owned(),
