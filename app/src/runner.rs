@@ -19,7 +19,7 @@ use link::{Link, Scan, Scene, Simulator, VehicleCommand, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use crate::held::HeldScan;
-use crate::log::record::{array, CycleRecord, InputJson, ReferenceJson, ScanRecord};
+use crate::log::record::{array, CycleParts, CycleRecord, InputJson, ScanRecord};
 use crate::log::recorder::Recorder;
 use crate::map_points::MapPoints;
 use crate::report::{mean_and_p99, Report};
@@ -233,9 +233,7 @@ impl ClosedLoop {
         link: link::LinkStatus,
     ) -> CycleRecord {
         let nearest = crate::console::control::nearest(&self.points, &state.velocity_mps, self.radius_m);
-        let intervention =
-            if self.enabled && v_in.norm() > 0.05 { ((v_ref - v_in).norm() / v_in.norm()).min(1.0) } else { 0.0 };
-        CycleRecord {
+        CycleRecord::new(CycleParts {
             state: *state,
             input: InputJson {
                 stick: None,
@@ -244,20 +242,13 @@ impl ClosedLoop {
                 v_in: array(&v_in),
                 assist_in: array(&v_in),
             },
-            reference: ReferenceJson {
-                assist_out: array(&out.reference),
-                v_ref: array(&v_ref),
-                v_r: array(&state.velocity_mps),
-                avoidance: array(&(out.static_avoidance + out.moving_avoidance())),
-                velocity_override: out.velocity_override.as_ref().map(array),
-                assist_enabled: self.enabled,
-                intervention,
-                nearest_m: nearest.map(|n| n.distance_m),
-                phase: "flying".into(),
-            },
+            output: out,
+            v_ref,
+            assist_enabled: self.enabled,
+            nearest_m: nearest.map(|n| n.distance_m),
+            phase: "flying",
             link,
-            shells: out.shells.clone(),
-        }
+        })
     }
 }
 

@@ -92,6 +92,13 @@ fn log_info_and_render_read_the_log() {
     assert!(info["interventions"].as_u64().unwrap() >= 1, "the corner makes the assist work: {info}");
     assert!(info["min_clearance_m"].as_f64().unwrap() > 0.0, "{info}");
     assert_eq!(info["topics"]["/tf"], info["cycles"]);
+    // The replay's timeline marks each intervention's start.
+    let log = Log::open(&path).unwrap();
+    let marked = app::console::replay::markers(&log)
+        .iter()
+        .filter(|m| m.kind == app::console::replay::MarkerKind::Intervention)
+        .count() as u64;
+    assert_eq!(Some(marked), info["interventions"].as_u64());
     let text = groundstation().args(["log", "info", path.to_str().unwrap()]).output().unwrap();
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(text.contains("/sensor/points") && text.contains("interventions"), "{text}");

@@ -221,6 +221,16 @@ struct Cycle {
     script_start_s: Option<f64>,
 }
 
+/// How much the assist overrides the stick, 0 to 1: `|V_ref - V_in| / |V_in|`, zero with the
+/// assist off or the stick under 5 cm/s.
+pub fn intervention(assist_enabled: bool, v_in: &Vector3<f64>, v_ref: &Vector3<f64>) -> f64 {
+    if assist_enabled && v_in.norm() > 0.05 {
+        ((v_ref - v_in).norm() / v_in.norm()).min(1.0)
+    } else {
+        0.0
+    }
+}
+
 /// The nearest sensed point: its gap from the vehicle's surface and the time to contact.
 pub fn nearest(points: &[ObstaclePoint], velocity: &Vector3<f64>, radius_m: f64) -> Option<Nearest> {
     let p = points.iter().min_by(|a, b| a.offset_m.norm_squared().total_cmp(&b.offset_m.norm_squared()))?;
@@ -381,11 +391,7 @@ impl ControlLoop {
         if let Err(e) = self.link.command(&command, PERIOD_S) {
             tracing::warn!("link: {e}");
         }
-        let intervention = if c.assist_enabled && command_mps.norm() > 0.05 {
-            ((reference_mps - command_mps).norm() / command_mps.norm()).min(1.0)
-        } else {
-            0.0
-        };
+        let intervention = intervention(c.assist_enabled, &command_mps, &reference_mps);
         let telemetry = Telemetry {
             state,
             phase: self.flight.phase(),

@@ -29,7 +29,6 @@ use super::map::WorldScan;
 use super::period::PeriodSummary;
 use super::{ConsoleOptions, ExitReport, Vehicle};
 use crate::held::HeldScan;
-use crate::log::info::INTERVENING;
 use crate::log::reader::Log;
 use crate::log::record::{vector, StatusJson};
 use crate::log::whatif;
@@ -108,15 +107,10 @@ pub struct ReplayOptions {
 
 /// The timeline's markers: where interventions began and failsafes fired.
 pub fn markers(log: &Log) -> Vec<Marker> {
-    let mut out = Vec::new();
-    let mut was = false;
-    for c in &log.cycles {
-        let now = c.reference.assist_enabled && c.reference.intervention > INTERVENING;
-        if now && !was {
-            out.push(Marker { time_s: c.state.time_s, kind: MarkerKind::Intervention });
-        }
-        was = now;
-    }
+    let mut out: Vec<Marker> = crate::log::info::intervention_starts(log)
+        .into_iter()
+        .map(|time_s| Marker { time_s, kind: MarkerKind::Intervention })
+        .collect();
     out.extend(
         crate::log::info::info(log).failsafes.iter().map(|(t, _)| Marker { time_s: *t, kind: MarkerKind::Failsafe }),
     );

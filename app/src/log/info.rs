@@ -44,18 +44,31 @@ pub struct LogInfo {
     pub lost: Option<String>,
 }
 
+fn intervening(c: &super::reader::LoggedCycle) -> bool {
+    c.reference.assist_enabled && c.reference.intervention > INTERVENING
+}
+
+/// When each stretch of intervention began.
+pub fn intervention_starts(log: &Log) -> Vec<f64> {
+    let mut was = false;
+    let mut starts = Vec::new();
+    for c in &log.cycles {
+        let now = intervening(c);
+        if now && !was {
+            starts.push(c.state.time_s);
+        }
+        was = now;
+    }
+    starts
+}
+
 /// Summarises `log`.
 pub fn info(log: &Log) -> LogInfo {
     let (start_s, end_s) = log.span_s();
-    let mut intervening_cycles = 0;
-    let mut interventions = 0;
-    let mut was = false;
+    let intervening_cycles = log.cycles.iter().filter(|c| intervening(c)).count();
+    let interventions = intervention_starts(log).len();
     let mut min: Option<(f64, f64)> = None;
     for c in &log.cycles {
-        let now = c.reference.assist_enabled && c.reference.intervention > INTERVENING;
-        intervening_cycles += usize::from(now);
-        interventions += usize::from(now && !was);
-        was = now;
         if let Some(d) = c.reference.nearest_m {
             if min.is_none_or(|(m, _)| d < m) {
                 min = Some((d, c.state.time_s));

@@ -119,7 +119,49 @@ pub struct ConfigJson {
     pub config: AssistConfig,
 }
 
+/// What a cycle's record is built from, whichever loop ran it.
+pub struct CycleParts<'a> {
+    /// The state the cycle read.
+    pub state: VehicleState,
+    /// The pilot's side.
+    pub input: InputJson,
+    /// The assist's output.
+    pub output: &'a assist::AssistOutput,
+    /// The velocity sent (or its equivalent in angle mode).
+    pub v_ref: Vector3<f64>,
+    /// The assist's output was used.
+    pub assist_enabled: bool,
+    /// Gap to the nearest sensed point.
+    pub nearest_m: Option<f64>,
+    /// The flight phase's label.
+    pub phase: &'a str,
+    /// The link's report.
+    pub link: LinkStatus,
+}
+
 impl CycleRecord {
+    /// The record of one cycle.
+    pub fn new(p: CycleParts<'_>) -> Self {
+        let intervention = crate::console::control::intervention(p.assist_enabled, &vector(&p.input.v_in), &p.v_ref);
+        CycleRecord {
+            state: p.state,
+            reference: ReferenceJson {
+                assist_out: array(&p.output.reference),
+                v_ref: array(&p.v_ref),
+                v_r: array(&p.state.velocity_mps),
+                avoidance: array(&(p.output.static_avoidance + p.output.moving_avoidance())),
+                velocity_override: p.output.velocity_override.as_ref().map(array),
+                assist_enabled: p.assist_enabled,
+                intervention,
+                nearest_m: p.nearest_m,
+                phase: p.phase.into(),
+            },
+            input: p.input,
+            link: p.link,
+            shells: p.output.shells.clone(),
+        }
+    }
+
     /// A console cycle as the log keeps it: `stick` is the shaped stick (none when a script
     /// flew), `assist_in` what went into the assist.
     pub fn from_telemetry(
@@ -134,7 +176,7 @@ impl CycleRecord {
         } else {
             "held"
         };
-        CycleRecord {
+        Self::new(CycleParts {
             state: t.state,
             input: InputJson {
                 stick,
@@ -143,20 +185,13 @@ impl CycleRecord {
                 v_in: array(&t.command_mps),
                 assist_in: array(&assist_in),
             },
-            reference: ReferenceJson {
-                assist_out: array(&t.output.reference),
-                v_ref: array(&t.reference_mps),
-                v_r: array(&t.state.velocity_mps),
-                avoidance: array(&(t.output.static_avoidance + t.output.moving_avoidance())),
-                velocity_override: t.output.velocity_override.as_ref().map(array),
-                assist_enabled: t.assist_enabled,
-                intervention: t.intervention,
-                nearest_m: t.nearest.map(|n| n.distance_m),
-                phase: t.phase.label().into(),
-            },
+            output: &t.output,
+            v_ref: t.reference_mps,
+            assist_enabled: t.assist_enabled,
+            nearest_m: t.nearest.map(|n| n.distance_m),
+            phase: t.phase.label(),
             link: t.link_status,
-            shells: t.output.shells.clone(),
-        }
+        })
     }
 }
 
