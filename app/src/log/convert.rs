@@ -52,8 +52,13 @@ pub fn pose(position: &Point3<f64>, attitude: &UnitQuaternion<f64>) -> Pose {
 
 /// A Foxglove pose back (identity where a part is missing).
 pub fn from_pose(p: Option<&Pose>) -> (Point3<f64>, UnitQuaternion<f64>) {
-    let position = p.and_then(|p| p.position.as_ref()).map_or(Point3::origin(), |v| Point3::new(v.x, v.y, v.z));
-    let attitude = p.and_then(|p| p.orientation.as_ref()).map_or(UnitQuaternion::identity(), |q| {
+    from_parts(p.and_then(|p| p.position.as_ref()), p.and_then(|p| p.orientation.as_ref()))
+}
+
+/// A Foxglove translation and rotation back (origin and identity where missing).
+pub fn from_parts(position: Option<&FoxVector3>, rotation: Option<&Quaternion>) -> (Point3<f64>, UnitQuaternion<f64>) {
+    let position = position.map_or(Point3::origin(), |v| Point3::new(v.x, v.y, v.z));
+    let attitude = rotation.map_or(UnitQuaternion::identity(), |q| {
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z))
     });
     (position, attitude)

@@ -211,14 +211,8 @@ impl Log {
             topics::TF => {
                 let tf = FrameTransforms::decode(m.data).map_err(|e| what(&e))?;
                 if let Some(f) = tf.transforms.first() {
-                    let p = f
-                        .translation
-                        .as_ref()
-                        .map_or(nalgebra::Point3::origin(), |v| nalgebra::Point3::new(v.x, v.y, v.z));
-                    let q = f.rotation.as_ref().map_or(nalgebra::UnitQuaternion::identity(), |q| {
-                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z))
-                    });
-                    partial.entry(m.log_time_ns).or_default().pose = Some((p, q));
+                    let pose = convert::from_parts(f.translation.as_ref(), f.rotation.as_ref());
+                    partial.entry(m.log_time_ns).or_default().pose = Some(pose);
                 }
             }
             topics::INPUT => {
