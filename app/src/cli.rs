@@ -95,21 +95,12 @@ pub struct FlyArgs {
     /// pilot; the console takes off by itself and starts the script once airborne.
     #[arg(long, value_name = "FILE")]
     pub script: Option<PathBuf>,
-    /// Close the window after this many seconds and print a JSON report on stdout.
-    #[arg(long, value_name = "SECONDS")]
-    pub exit_after: Option<f64>,
-    /// Save the window's last frame as a PNG before closing.
-    #[arg(long, value_name = "FILE.png")]
-    pub screenshot: Option<PathBuf>,
     /// Assist mode.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
-    /// Window width in pixels.
-    #[arg(long, default_value_t = 1400)]
-    pub width: u32,
-    /// Window height in pixels.
-    #[arg(long, default_value_t = 900)]
-    pub height: u32,
+    /// The window.
+    #[command(flatten)]
+    pub window: WindowArgs,
     /// Record the flight here (default: a new file in the logs folder under the user's data
     /// directory, `$XDG_DATA_HOME/groundstation/logs`).
     #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
@@ -207,18 +198,41 @@ pub struct ReplayArgs {
     /// Print the what-if's summary as one JSON object (headless).
     #[arg(long)]
     pub json: bool,
+    /// The window.
+    #[command(flatten)]
+    pub window: WindowArgs,
+}
+
+/// The console window's size and its scripted close, for `fly` and `replay`.
+#[derive(Debug, clap::Args)]
+pub struct WindowArgs {
+    /// Close the window after this many seconds and print a JSON report on stdout.
+    #[arg(long, value_name = "SECONDS")]
+    pub exit_after: Option<f64>,
+    /// Save the window's last frame as a PNG before closing.
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
     /// Window width in pixels.
     #[arg(long, default_value_t = 1400)]
     pub width: u32,
     /// Window height in pixels.
     #[arg(long, default_value_t = 900)]
     pub height: u32,
-    /// Close the window after this many seconds and print a JSON report.
-    #[arg(long, value_name = "SECONDS")]
-    pub exit_after: Option<f64>,
-    /// Save the window's last frame as a PNG before closing.
-    #[arg(long, value_name = "FILE.png")]
-    pub screenshot: Option<PathBuf>,
+}
+
+impl WindowArgs {
+    /// A positive `--exit-after`, and `--screenshot` only with it.
+    fn check(&self) -> anyhow::Result<()> {
+        if let Some(s) = self.exit_after {
+            if !(s.is_finite() && s > 0.0) {
+                bail!("--exit-after must be a positive number of seconds, got {s}");
+            }
+        }
+        if self.screenshot.is_some() && self.exit_after.is_none() {
+            bail!("--screenshot needs --exit-after: the picture is the last frame before the console closes");
+        }
+        Ok(())
+    }
 }
 
 /// `groundstation bench`.
@@ -435,14 +449,7 @@ fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         }
         (None, None) => bail!("say which vehicle: --sim [SCENE] or --ardrone [ADDR]"),
     };
-    if let Some(s) = args.exit_after {
-        if !(s.is_finite() && s > 0.0) {
-            bail!("--exit-after must be a positive number of seconds, got {s}");
-        }
-    }
-    if args.screenshot.is_some() && args.exit_after.is_none() {
-        bail!("--screenshot needs --exit-after: the picture is the last frame before the console closes");
-    }
+    args.window.check()?;
     let scene = Scene::load(path)?;
     let mut assist = scene.assist_config(path)?;
     if let Some(m) = args.mode {
@@ -461,10 +468,10 @@ fn fly_console(args: &FlyArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         scene,
         assist,
         script,
-        exit_after_s: args.exit_after,
-        screenshot: args.screenshot.clone(),
-        width: args.width,
-        height: args.height,
+        exit_after_s: args.window.exit_after,
+        screenshot: args.window.screenshot.clone(),
+        width: args.window.width,
+        height: args.window.height,
     })?;
     writeln!(out, "{}", serde_json::to_string(&report)?)?;
     Ok(())
@@ -655,13 +662,14 @@ fn replay(args: &ReplayArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         writeln!(out, "{}", serde_json::to_string(&report)?)?;
         return Ok(());
     }
+    args.window.check()?;
     let report = crate::console::replay::run(crate::console::replay::ReplayOptions {
         log: args.log.clone(),
         overrides,
-        width: args.width,
-        height: args.height,
-        exit_after_s: args.exit_after,
-        screenshot: args.screenshot.clone(),
+        width: args.window.width,
+        height: args.window.height,
+        exit_after_s: args.window.exit_after,
+        screenshot: args.window.screenshot.clone(),
     })?;
     writeln!(out, "{}", serde_json::to_string(&report)?)?;
     Ok(())

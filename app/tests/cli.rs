@@ -186,6 +186,7 @@ fn vehicle_and_fault_arguments_are_checked_before_anything_starts() {
         (&["fly", "--ardrone", "127.0.0.1", "--land-after", "0.1"], "--land-after must be more than the 0.3 s"),
         (&["fly", "--sim", "--ardrone"], "cannot be used with"),
         (&["fly", "--sim", "--pose-port", "9000"], "--scene and --pose-port go with --ardrone"),
+        (&["replay", "x.mcap", "--screenshot", "x.png"], "--screenshot needs --exit-after"),
         (&["emulate-ardrone", "--loss", "1.5", "--exit-after", "0.1"], "--loss 1.5: a probability must lie in [0, 1]"),
         (&["emulate-ardrone", "--jitter-ms=-3", "--exit-after", "0.1"], "--jitter-ms -3"),
     ] {
