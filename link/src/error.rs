@@ -58,3 +58,8 @@ pub enum LinkError {
     #[error("AT command: {0}")]
     AtCommand(String),
 }
+
+/// A [`LinkError::Network`] maker for I/O errors of `what` (`binding the AT port 5556`).
+pub(crate) fn network(what: &str) -> impl Fn(std::io::Error) -> LinkError + '_ {
+    move |e| LinkError::Network(format!("{what}: {e}"))
+}

@@ -19,6 +19,7 @@ use tokio::time::Instant;
 
 use super::client::{Client, ClientConfig, Counters, Outgoing, Shared, Sockets};
 use super::session::Origin;
+use crate::error::network;
 use crate::frame::{Scan, VehicleCommand, VehicleState};
 use crate::link::Link;
 use crate::scene::Scene;
@@ -42,10 +43,6 @@ pub struct ArDroneLink {
     thread: Option<JoinHandle<()>>,
     epoch: Instant,
     virtual_sensor: Virtual,
-}
-
-fn network(what: &str) -> impl Fn(std::io::Error) -> LinkError + '_ {
-    move |e| LinkError::Network(format!("{what}: {e}"))
 }
 
 impl ArDroneLink {

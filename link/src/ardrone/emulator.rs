@@ -17,6 +17,7 @@ use tokio::sync::watch;
 use super::drone::EmulatedDrone;
 use super::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use super::parse::parse_datagram;
+use crate::error::network;
 use crate::scene::Scene;
 use crate::LinkError;
 
@@ -109,11 +110,10 @@ impl Emulator {
     /// Binds both ports for a drone in `scene`.
     pub async fn bind(scene: &Scene, config: EmulatorConfig) -> Result<Self, LinkError> {
         let bind = |port: u16| UdpSocket::bind(SocketAddr::new(config.bind, port));
-        let io = |what: &str, e: std::io::Error| LinkError::Network(format!("{what}: {e}"));
-        let at = bind(config.at_port).await.map_err(|e| io(&format!("binding the AT port {}", config.at_port), e))?;
+        let at = bind(config.at_port).await.map_err(network(&format!("binding the AT port {}", config.at_port)))?;
         let navdata = bind(config.navdata_port)
             .await
-            .map_err(|e| io(&format!("binding the navdata port {}", config.navdata_port), e))?;
+            .map_err(network(&format!("binding the navdata port {}", config.navdata_port)))?;
         Ok(Self {
             at,
             navdata,
@@ -135,7 +135,7 @@ impl Emulator {
 
     /// The bound AT and navdata addresses.
     pub fn local_addrs(&self) -> Result<(SocketAddr, SocketAddr), LinkError> {
-        let addr = |s: &UdpSocket| s.local_addr().map_err(|e| LinkError::Network(format!("local address: {e}")));
+        let addr = |s: &UdpSocket| s.local_addr().map_err(network("local address"));
         Ok((addr(&self.at)?, addr(&self.navdata)?))
     }
 
@@ -210,7 +210,7 @@ impl Emulator {
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
-            .map_err(|e| LinkError::Network(format!("starting the emulator's runtime: {e}")))?;
+            .map_err(network("starting the emulator's runtime"))?;
         let emulator = runtime.block_on(Self::bind(scene, config))?;
         let (at, navdata) = emulator.local_addrs()?;
         let faults = emulator.faults();
@@ -218,7 +218,7 @@ impl Emulator {
         let thread = std::thread::Builder::new()
             .name("ardrone-emulator".into())
             .spawn(move || runtime.block_on(emulator.run(stopped)))
-            .map_err(|e| LinkError::Network(format!("starting the emulator's thread: {e}")))?;
+            .map_err(network("starting the emulator's thread"))?;
         Ok(RunningEmulator { at, navdata, faults, stop, thread })
     }
 
