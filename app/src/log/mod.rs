@@ -19,6 +19,36 @@ pub mod writer;
 use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
+/// A topic written at a lower rate than the cycles: due when `period_s` has passed since it
+/// last went out (to a nanosecond, so float time steps do not skip a beat).
+#[derive(Debug, Clone, Copy)]
+pub struct Every {
+    period_s: f64,
+    last_s: Option<f64>,
+}
+
+impl Every {
+    /// Due at the first call, then every `period_s`.
+    pub fn new(period_s: f64) -> Self {
+        Self { period_s, last_s: None }
+    }
+
+    /// Whether it is due at `t_s` (or `also` asks for it now); if so, it counts as sent, and
+    /// the next is due a period later.
+    pub fn due_or(&mut self, t_s: f64, also: bool) -> bool {
+        let due = also || self.last_s.is_none_or(|at| t_s - at >= self.period_s - 1e-9);
+        if due {
+            self.last_s = Some(t_s);
+        }
+        due
+    }
+
+    /// Whether it is due at `t_s`; if so, it counts as sent.
+    pub fn due(&mut self, t_s: f64) -> bool {
+        self.due_or(t_s, false)
+    }
+}
+
 /// The logs folder: `$XDG_DATA_HOME/groundstation/logs`, else `~/.local/share/groundstation/logs`.
 pub fn logs_folder() -> anyhow::Result<PathBuf> {
     let data = match (std::env::var_os("XDG_DATA_HOME"), std::env::var_os("HOME")) {
@@ -54,6 +84,17 @@ pub fn utc_stamp(t: SystemTime) -> String {
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    #[test]
+    fn every_is_due_once_a_period_and_when_asked() {
+        let mut e = Every::new(0.1);
+        let due: Vec<bool> = (0..25).map(|k| e.due(f64::from(k) * 0.01)).collect();
+        assert_eq!(due.iter().filter(|d| **d).count(), 3, "0.0, 0.1, 0.2: {due:?}");
+        assert!(due[0] && due[10] && due[20], "float steps do not skip a beat");
+        assert!(e.due_or(0.23, true), "asked");
+        assert!(!e.due(0.3), "the period restarts from the asked one");
+        assert!(e.due(0.33));
+    }
 
     #[test]
     fn stamps_are_utc_calendar_times() {

@@ -182,15 +182,14 @@ fn write_all(
 ) -> anyhow::Result<(PathBuf, u64)> {
     let map = Arc::new(Mutex::new(OccupancyOctree::new(OccupancyParams::new(MAP_VOXEL_M))));
     let (to_map, map_worker) = map_thread(Arc::clone(&map))?;
-    let mut last_map_s: Option<f64> = None;
+    let mut map_every = super::Every::new(MAP_EVERY_S);
     for entry in rx {
         counters.backlog.fetch_sub(1, Ordering::Relaxed);
         match entry {
             Entry::Cycle(r) => {
                 writer.cycle(&r, link)?;
                 let t = r.state.time_s;
-                if last_map_s.is_none_or(|at| t - at >= MAP_EVERY_S) {
-                    last_map_s = Some(t);
+                if map_every.due(t) {
                     let cubes = map.lock().map(|m| m.occupied_cubes()).unwrap_or_default();
                     let voxels: Vec<_> = cubes.into_iter().map(|(c, edge)| (nalgebra::Point3::from(c), edge)).collect();
                     writer.map(t, &voxels)?;

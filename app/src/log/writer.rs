@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use super::convert;
 use super::record::{CycleRecord, ScanRecord, StatusJson};
-use super::topics;
+use super::{topics, Every};
 
 /// Chunk size before compression.
 pub const CHUNK_BYTES: u64 = 4 << 20;
@@ -33,8 +33,9 @@ pub struct LogWriter {
     mcap: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
-    last_status: Option<(f64, String, String)>,
-    last_shells_s: Option<f64>,
+    status_every: Every,
+    last_status: Option<(link::LinkState, link::Failsafe)>,
+    shells_every: Every,
     buf: Vec<u8>,
     /// Messages written.
     pub messages: u64,
@@ -75,8 +76,9 @@ impl LogWriter {
             mcap,
             channels: BTreeMap::new(),
             sequence: 0,
+            status_every: Every::new(STATUS_EVERY_S),
             last_status: None,
-            last_shells_s: None,
+            shells_every: Every::new(SHELLS_EVERY_S),
             buf: Vec::new(),
             messages: 0,
         };
@@ -144,20 +146,15 @@ impl LogWriter {
         self.json(topics::REFERENCE, t, &r.reference)?;
         let (v_in, v_ref) = (super::record::vector(&r.input.v_in), super::record::vector(&r.reference.v_ref));
         self.proto(topics::ARROWS, t, &convert::arrows(&r.state, &v_in, &v_ref))?;
-        if self.last_shells_s.is_none_or(|at| t - at >= SHELLS_EVERY_S - 1e-9) {
-            self.last_shells_s = Some(t);
+        if self.shells_every.due(t) {
             self.proto(topics::SHELLS, t, &convert::shells(&r.state, &r.shells))?;
         }
-        let status = status_json(r, link_name);
-        let due = match &self.last_status {
-            None => true,
-            Some((at, state, failsafe)) => {
-                t - at >= STATUS_EVERY_S - 1e-9 || *state != status.state || *failsafe != status.failsafe
-            }
-        };
-        if due {
-            self.last_status = Some((t, status.state.clone(), status.failsafe.clone()));
-            self.json(topics::STATUS, t, &status)?;
+        // On the clock, and at once when the link's state or failsafe changes.
+        let now = Some((r.link.state, r.link.failsafe));
+        let changed = now != self.last_status;
+        if self.status_every.due_or(t, changed) {
+            self.last_status = now;
+            self.json(topics::STATUS, t, &status_json(r, link_name))?;
         }
         Ok(())
     }
