@@ -112,7 +112,9 @@ pub fn markers(log: &Log) -> Vec<Marker> {
         .map(|time_s| Marker { time_s, kind: MarkerKind::Intervention })
         .collect();
     out.extend(
-        crate::log::info::info(log).failsafes.iter().map(|(t, _)| Marker { time_s: *t, kind: MarkerKind::Failsafe }),
+        crate::log::info::failsafe_onsets(&log.statuses)
+            .into_iter()
+            .map(|(time_s, _)| Marker { time_s, kind: MarkerKind::Failsafe }),
     );
     out.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     out

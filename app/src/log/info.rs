@@ -62,6 +62,22 @@ pub fn intervention_starts(log: &Log) -> Vec<f64> {
     starts
 }
 
+/// When each failsafe began, and which (`hover` or `land`), leaving out the link's wait for
+/// its first data.
+pub fn failsafe_onsets(statuses: &[(f64, super::record::StatusJson)]) -> Vec<(f64, String)> {
+    let none = link::Failsafe::None.label();
+    let connecting = link::LinkState::Connecting.label();
+    let mut onsets = Vec::new();
+    let mut last = none;
+    for (t, s) in statuses {
+        if s.failsafe != last && s.failsafe != none && s.state != connecting {
+            onsets.push((*t, s.failsafe.clone()));
+        }
+        last = &s.failsafe;
+    }
+    onsets
+}
+
 /// Summarises `log`.
 pub fn info(log: &Log) -> LogInfo {
     let (start_s, end_s) = log.span_s();
@@ -75,16 +91,7 @@ pub fn info(log: &Log) -> LogInfo {
             }
         }
     }
-    let mut failsafes = Vec::new();
-    let none = link::Failsafe::None.label();
-    let connecting = link::LinkState::Connecting.label();
-    let mut last = none.to_owned();
-    for (t, s) in &log.statuses {
-        if s.failsafe != last && s.failsafe != none && s.state != connecting {
-            failsafes.push((*t, s.failsafe.clone()));
-        }
-        last = s.failsafe.clone();
-    }
+    let failsafes = failsafe_onsets(&log.statuses);
     LogInfo {
         path: log.path.display().to_string(),
         start_s,
@@ -137,4 +144,29 @@ pub fn write_text(i: &LogInfo, out: &mut dyn std::io::Write) -> std::io::Result<
         writeln!(out, "CUT SHORT      {lost}; everything before it is whole")?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::record::StatusJson;
+
+    #[test]
+    fn failsafe_onsets_are_changes_into_a_failsafe_after_connecting() {
+        let at = |t: f64, state: &str, failsafe: &str| {
+            (t, StatusJson { state: state.into(), failsafe: failsafe.into(), ..Default::default() })
+        };
+        let statuses = [
+            at(0.0, "connecting", "land"),
+            at(0.1, "ready", "none"),
+            at(0.2, "flying", "none"),
+            at(0.3, "LOST", "hover"),
+            at(0.4, "LOST", "hover"),
+            at(2.1, "LOST", "land"),
+            at(2.2, "flying", "none"),
+            at(3.0, "LOST", "hover"),
+        ];
+        let onsets = failsafe_onsets(&statuses);
+        assert_eq!(onsets, vec![(0.3, "hover".into()), (2.1, "land".into()), (3.0, "hover".into())]);
+    }
 }
