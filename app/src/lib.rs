@@ -1,14 +1,27 @@
-//! The `groundstation` application: command-line subcommands over the link and assist crates.
-//! [`cli::run`] is the whole program; `main.rs` only sets up logging and the exit status.
-//! [`runner`] flies a scene headless and builds the [`report::Report`] of `spec/scenes.md`;
-//! [`view`] turns a flight into the renderer's plain data; [`console`] is the pilot's window.
+//! The `groundstation` application, in layers whose imports only point down (ARCHITECTURE.md
+//! at the workspace root has the table, and `app/tests/layers.rs` holds the code to it):
+//!
+//! 0. [`flight`]: the one control cycle, its records, the held scan, the maps, the phases.
+//! 1. [`view`]: a flight as the renderer's plain data.
+//! 2. [`log`]: MCAP flight logs: writer, recorder, reader, info, what-if, pictures.
+//! 3. [`headless`]: the scenario runner; [`console`]: the pilot's window and its drivers.
+//! 4. [`bench`]: the safety benchmark; [`cli`]: the command line, one file per subcommand.
+//!
+//! The items below are the facade tests and benchmarks use.
 
 pub mod bench;
 pub mod cli;
 pub mod console;
-pub mod held;
+pub mod flight;
+pub mod headless;
 pub mod log;
-pub mod map_points;
-pub mod report;
-pub mod runner;
 pub mod view;
+
+pub use console::control::{ControlLoop, Finished};
+pub use console::protocol::{StickReport, Telemetry, ToControl};
+pub use flight::record::{CycleRecord, CycleSink, InputJson, ReferenceJson, ScanRecord};
+pub use flight::{AngleMode, CommandSource, FlightCycle, Phase, Phases, PilotDemand, Request, CONTROL_PERIOD_S};
+pub use headless::{fly, fly_recorded, run_scene, Flight, Report, Run, RunOptions, TraceSample};
+pub use log::reader::Log;
+pub use log::recorder::Recorder;
+pub use view::CameraChoice;

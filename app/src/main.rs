@@ -15,7 +15,8 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => match e.downcast_ref::<clap::Error>() {
             Some(clap_error) => {
-                let _ = clap_error.print();
+                // With nowhere to write the message, the exit status still says it.
+                clap_error.print().ok();
                 ExitCode::from(u8::try_from(clap_error.exit_code()).unwrap_or(2))
             }
             None => {

@@ -1,31 +1,79 @@
 //! The pilot's view of a flight as plain render data: the scene's obstacles where they are now,
 //! the sensor points the assist saw, its SEPF shells, the command, velocity and reference
-//! arrows, the flown path and the vehicle. This is the only place that knows both the link's
-//! and the renderer's types.
+//! arrows, the flown path and the vehicle. The off-screen pictures (`render SCENE`, `render
+//! LOG`) and the console's 3-D view all build their frames from these pieces, one camera
+//! choice and one frame default.
 
 use assist::{Shell, ShellRole};
 use link::scene::{Scene, ShapeKind};
 use link::sim::world::World;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use assist::ObstaclePoint;
+use link::VehicleState;
 use render::scene::{
     colors, Arrow, Grid, HalfShell, Point, PointColoring, PointSize, SceneFrame, ShellGeometry, ShellKind, Solid,
     SolidShape, Vehicle, Voxel,
 };
 use render::{Camera, CameraMode};
 
-use crate::runner::Flight;
+use crate::flight::map::Cube;
+use crate::flight::CycleOutcome;
 
-/// Which camera a picture uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Half the edge of the ground grid drawn under every view.
+pub const GRID_HALF_EXTENT_M: f64 = 30.0;
+
+/// Which camera a view uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum CameraChoice {
-    /// Orbiting the vehicle from behind and to the left.
+    /// Orbiting the vehicle from behind and to the left (in the console: with the mouse).
+    #[default]
     Orbit,
     /// Behind the vehicle, heading-locked.
     Follow,
     /// Straight down.
     Top,
     /// From the vehicle.
+    #[value(name = "fpv")]
     FirstPerson,
+}
+
+impl CameraChoice {
+    /// Every camera.
+    pub const ALL: [Self; 4] = [Self::Orbit, Self::Follow, Self::Top, Self::FirstPerson];
+
+    /// Its name, as the command line (`--camera`) has it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Orbit => "orbit",
+            Self::Follow => "follow",
+            Self::Top => "top",
+            Self::FirstPerson => "fpv",
+        }
+    }
+}
+
+impl std::fmt::Display for CameraChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A frame with every view's defaults: points coloured by height over 0-3 m, 3 px, the ground
+/// grid, and the vehicle in `state`.
+pub fn frame(state: &VehicleState, radius_m: f64) -> SceneFrame {
+    SceneFrame {
+        time_s: state.time_s as f32,
+        point_coloring: PointColoring::Height { z_min_m: 0.0, z_max_m: 3.0 },
+        point_size: PointSize::Pixels(3.0),
+        vehicle: Some(Vehicle { position: state.position_m, attitude: state.attitude, radius_m }),
+        grid: Some(Grid { half_extent_m: GRID_HALF_EXTENT_M, spacing_m: 1.0 }),
+        ..Default::default()
+    }
+}
+
+/// World points as render points carrying `value` (a time, for colouring by age).
+pub fn points(world: impl IntoIterator<Item = Point3<f64>>, value: f32) -> impl Iterator<Item = Point> {
+    world.into_iter().map(move |w| Point { position: [w.x as f32, w.y as f32, w.z as f32], value })
 }
 
 /// The camera for a choice, around the vehicle's current pose.
@@ -97,48 +145,43 @@ pub fn arrows(
         .collect()
 }
 
-/// A map's occupied leaves as voxels (a pruned node as one larger cube); the renderer colours
-/// them by height.
-pub fn map_voxels(map: &assist::octree::OccupancyOctree) -> Vec<Voxel> {
-    map.occupied_cubes()
-        .into_iter()
-        .map(|(c, edge)| Voxel { center: c.map(|v| v as f32), size_m: edge as f32 })
-        .collect()
+/// Occupied cubes as voxels (a pruned node as one larger cube); the renderer colours them by
+/// height.
+pub fn map_voxels(cubes: &[Cube]) -> Vec<Voxel> {
+    cubes.iter().map(|(c, edge)| Voxel { center: [c.x as f32, c.y as f32, c.z as f32], size_m: *edge as f32 }).collect()
 }
 
-/// The whole picture of a flight at its last cycle.
-pub fn scene_frame(scene: &Scene, flight: &Flight) -> SceneFrame {
-    let state = flight.sim.state();
+/// A simulated flight at one cycle, as [`scene_frame`] draws it.
+pub struct FlightPicture<'a> {
+    /// The scene flown.
+    pub scene: &'a Scene,
+    /// Its world (the obstacles' motion).
+    pub world: &'a World,
+    /// The vehicle now.
+    pub state: VehicleState,
+    /// The flown path.
+    pub path: Vec<Point3<f64>>,
+    /// The last cycle's points (offsets from `state`'s position) and what it decided.
+    pub last: Option<(&'a [ObstaclePoint], &'a CycleOutcome)>,
+    /// The occupancy map's cubes.
+    pub map: Option<Vec<Cube>>,
+}
+
+/// The whole picture of a simulated flight at one cycle.
+pub fn scene_frame(p: &FlightPicture<'_>) -> SceneFrame {
+    let state = &p.state;
     let t = state.time_s;
-    let mut frame = SceneFrame {
-        time_s: t as f32,
-        point_coloring: PointColoring::Height { z_min_m: 0.0, z_max_m: 3.0 },
-        point_size: PointSize::Pixels(3.0),
-        solids: solids(scene, flight.sim.world(), t),
-        path: flight.run.trace.iter().step_by(5).map(|s| s.position_m).chain([state.position_m]).collect(),
-        vehicle: Some(Vehicle {
-            position: state.position_m,
-            attitude: state.attitude,
-            radius_m: scene.vehicle.radius_m,
-        }),
-        grid: Some(Grid { half_extent_m: 30.0, spacing_m: 1.0 }),
-        ..Default::default()
-    };
-    if let Some(last) = &flight.last {
-        let origin = last.state.position_m;
-        frame.points = last
-            .points
-            .iter()
-            .map(|p| {
-                let w = origin + p.offset_m;
-                Point { position: [w.x as f32, w.y as f32, w.z as f32], value: t as f32 }
-            })
-            .collect();
-        frame.shells = last.output.shells.iter().map(|s| shell_geometry(s, state.position_m)).collect();
-        frame.arrows = arrows(state.position_m, last.command_mps, state.velocity_mps, last.reference_mps);
+    let mut frame = frame(state, p.scene.vehicle.radius_m);
+    frame.solids = solids(p.scene, p.world, t);
+    frame.path = p.path.iter().copied().chain([state.position_m]).collect();
+    if let Some((offsets, outcome)) = p.last {
+        let origin = state.position_m;
+        frame.points = points(offsets.iter().map(|o| origin + o.offset_m), t as f32).collect();
+        frame.shells = outcome.output.shells.iter().map(|s| shell_geometry(s, state.position_m)).collect();
+        frame.arrows = arrows(state.position_m, outcome.command_mps, state.velocity_mps, outcome.reference_mps);
     }
-    if let Some(map) = &flight.map {
-        frame.voxels = map_voxels(map);
+    if let Some(cubes) = &p.map {
+        frame.voxels = map_voxels(cubes);
     }
     frame
 }

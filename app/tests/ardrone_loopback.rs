@@ -10,8 +10,7 @@ use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
 
-use app::console::control::{AngleMode, ControlLoop, Telemetry, ToControl};
-use app::console::flight::{Flight, Phase, Request};
+use app::{AngleMode, ControlLoop, FlightCycle, Phase, Phases, Request, Telemetry, ToControl};
 use link::ardrone::drone::{DronePhase, EmulatedDrone};
 use link::ardrone::emulator::{Emulator, EmulatorConfig, EmulatorStats, RunningEmulator};
 use link::ardrone::faults::Faults;
@@ -35,7 +34,7 @@ fn emulate(scene: &Scene, faults: Faults, seed: u64) -> RunningEmulator {
 struct Console {
     to: SyncSender<ToControl>,
     from: Receiver<Telemetry>,
-    thread: std::thread::JoinHandle<app::console::control::Finished>,
+    thread: std::thread::JoinHandle<app::Finished>,
     log: Vec<(f64, Telemetry)>,
     epoch: Instant,
 }
@@ -51,16 +50,14 @@ impl Console {
         config.navdata_addr = emulated.navdata;
         let link = ArDroneLink::connect(config, scene).unwrap();
         let epoch = Instant::now();
-        let control = ControlLoop {
-            link: Box::new(link),
-            assist: assist::build_avoidance(scene.assist_config(Path::new("ardrone-wall")).unwrap()).unwrap(),
-            radius_m: scene.vehicle.radius_m,
-            flight: Flight::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
-            script: Some(ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps)),
+        let config = scene.assist_config(Path::new("ardrone-wall")).unwrap();
+        let control = ControlLoop::new(
+            Box::new(link),
+            FlightCycle::new(config, scene.vehicle.radius_m, angle_mode).unwrap(),
+            Phases::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
             epoch,
-            angle_mode,
-            recorder: None,
-        };
+        )
+        .with_script(ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps));
         let (to, inbox) = sync_channel(64);
         let (outbox, from) = sync_channel(256);
         let thread = std::thread::spawn(move || control.run(inbox, outbox));
@@ -267,6 +264,6 @@ fn angle_mode_flies_at_the_wall_and_stops_short() {
         max_x(&log),
         drone.min_obstacle_clearance_m()
     );
-    assert!(log.iter().any(|(_, t)| t.angle_mode));
+    assert!(log.iter().any(|(_, t)| t.mode == app::flight::CommandMode::Angle));
     assert_stopped_short(&log, &drone, scene.vehicle.radius_m);
 }

@@ -58,7 +58,7 @@ fn the_console_flies_a_script_and_saves_its_last_frame() {
     assert_eq!(report["dropped_clouds"].as_u64(), Some(0), "{report}");
     let flight = app::log::reader::Log::open(&log).unwrap();
     assert!(flight.cycles.len() > 500, "{} cycles", flight.cycles.len());
-    assert!(flight.cycles.iter().any(|c| c.reference.phase == "flying"));
+    assert!(flight.cycles.iter().any(|c| c.reference.phase == app::Phase::Flying));
     let replay_shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-replay.png");
     let out = console()
         .args(["replay", log.to_str().unwrap(), "--what-if", "safety_distance_m=0.5", "--exit-after", "5"])

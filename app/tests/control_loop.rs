@@ -8,10 +8,9 @@ use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
 use std::time::{Duration, Instant};
 
-use app::console::control::{ControlLoop, StickReport, Telemetry, ToControl};
-use app::console::flight::{Flight, Phase, Request};
 use app::console::input::gate::{Closed, GateState};
 use app::console::input::pilot::PilotCommand;
+use app::{ControlLoop, FlightCycle, Phase, Phases, Request, StickReport, Telemetry, ToControl};
 use link::{Scene, Simulator};
 use nalgebra::Vector3;
 
@@ -41,16 +40,13 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
     let mut landed = scene.clone();
     landed.vehicle.start[2] = scene.vehicle.radius_m;
     let epoch = Instant::now();
-    let control = ControlLoop {
-        link: Box::new(Simulator::new(&landed)),
-        assist: assist::build_avoidance(scene.assist_config(Path::new("playground")).unwrap()).unwrap(),
-        radius_m: scene.vehicle.radius_m,
-        flight: Flight::landed(scene.vehicle.radius_m, 1.5),
-        script: None,
+    let config = scene.assist_config(Path::new("playground")).unwrap();
+    let control = ControlLoop::new(
+        Box::new(Simulator::new(&landed)),
+        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
+        Phases::landed(scene.vehicle.radius_m, 1.5),
         epoch,
-        angle_mode: None,
-        recorder: None,
-    };
+    );
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);
     let handle = std::thread::spawn(move || control.run(inbox, outbox));

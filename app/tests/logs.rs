@@ -94,9 +94,9 @@ fn log_info_and_render_read_the_log() {
     assert_eq!(info["topics"]["/tf"], info["cycles"]);
     // The replay's timeline marks each intervention's start.
     let log = Log::open(&path).unwrap();
-    let marked = app::console::replay::markers(&log)
+    let marked = app::log::info::markers(&log)
         .iter()
-        .filter(|m| m.kind == app::console::replay::MarkerKind::Intervention)
+        .filter(|m| m.kind == app::log::info::MarkerKind::Intervention)
         .count() as u64;
     assert_eq!(Some(marked), info["interventions"].as_u64());
     let text = groundstation().args(["log", "info", path.to_str().unwrap()]).output().unwrap();
@@ -181,10 +181,10 @@ fn the_python_mcap_readers_decode_every_message() {
 
 #[test]
 fn a_recorder_that_falls_behind_drops_clouds_first_and_counts_them() {
-    use app::log::record::{CycleRecord, InputJson, ReferenceJson, ScanRecord};
+    use app::{CommandSource, CycleRecord, CycleSink as _, InputJson, Phase, Recorder, ReferenceJson, ScanRecord};
     use nalgebra::{Point3, UnitQuaternion, Vector3};
     let path = tmp("behind.mcap");
-    let recorder = app::log::recorder::Recorder::start(&path, "test", false).unwrap();
+    let recorder = Recorder::start(&path, "test", false).unwrap();
     let points = (0..50_000)
         .map(|i| link::ScanPoint {
             position_body_m: Vector3::new(1.0 + f64::from(i % 100) * 0.05, f64::from(i / 100) * 0.01, 0.0),
@@ -211,8 +211,8 @@ fn a_recorder_that_falls_behind_drops_clouds_first_and_counts_them() {
         }
         recorder.cycle(CycleRecord {
             state,
-            input: InputJson { source: "script".into(), mode: "velocity".into(), ..Default::default() },
-            reference: ReferenceJson { phase: "flying".into(), ..Default::default() },
+            input: InputJson { source: CommandSource::Script, ..Default::default() },
+            reference: ReferenceJson { phase: Phase::Flying, ..Default::default() },
             link: link::LinkStatus::simulated(),
             shells: Vec::new(),
         });

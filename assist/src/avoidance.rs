@@ -7,37 +7,23 @@ use crate::{Assist, AssistConfig, AssistError, AssistInput, AssistMode, AssistOu
 
 /// A collision-avoidance method run once per control cycle.
 pub trait Avoidance: Send {
-    /// The mode it implements.
-    fn mode(&self) -> AssistMode;
     /// One control cycle.
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput;
 }
 
 impl Avoidance for Assist {
-    fn mode(&self) -> AssistMode {
-        self.config().mode
-    }
-
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
         Assist::step(self, input)
     }
 }
 
 impl Avoidance for Px4Cp {
-    fn mode(&self) -> AssistMode {
-        AssistMode::Px4Cp
-    }
-
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
         Px4Cp::step(self, input)
     }
 }
 
 impl Avoidance for Cbf {
-    fn mode(&self) -> AssistMode {
-        AssistMode::Cbf
-    }
-
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
         Cbf::step(self, input)
     }

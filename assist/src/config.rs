@@ -12,6 +12,7 @@ use crate::AssistError;
 /// Which SEPFs the static case builds (section 3.3.3). `Both` is the thesis's method; the
 /// others exist to run its ablations (Figs. 4.4a and 4.5a).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum Directions {
     /// One SEPF on the command direction and one on the motion direction.
@@ -25,6 +26,7 @@ pub enum Directions {
 
 /// What the assist does with the SEPF's output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub enum AssistMode {
     /// Nothing: `V_ref = V_in` (shells and vectors are still computed, for display).
     #[serde(rename = "none")]
@@ -48,6 +50,9 @@ pub enum AssistMode {
 }
 
 impl AssistMode {
+    /// Every mode, ours first.
+    pub const ALL: [Self; 5] = [Self::SepfGuard, Self::Sepf, Self::None, Self::Px4Cp, Self::Cbf];
+
     /// The name used in scenes and on the command line.
     pub fn name(&self) -> &'static str {
         match self {
@@ -60,8 +65,35 @@ impl AssistMode {
     }
 }
 
+impl std::fmt::Display for AssistMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Directions {
+    /// Every choice.
+    pub const ALL: [Self; 3] = [Self::Both, Self::Command, Self::Motion];
+
+    /// The name used in scenes and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Both => "both",
+            Self::Command => "command",
+            Self::Motion => "motion",
+        }
+    }
+}
+
+impl std::fmt::Display for Directions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// How the per-point vectors are combined into one (section 3.3.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum Combine {
     /// Per axis: largest positive component plus most negative component. The thesis's choice.
@@ -73,8 +105,29 @@ pub enum Combine {
     Mean,
 }
 
+impl Combine {
+    /// Every rule.
+    pub const ALL: [Self; 3] = [Self::MaxMin, Self::Sum, Self::Mean];
+
+    /// The name used in scenes and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::MaxMin => "max-min",
+            Self::Sum => "sum",
+            Self::Mean => "mean",
+        }
+    }
+}
+
+impl std::fmt::Display for Combine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Every parameter of the assist. See `spec/sepf.md` for the symbols.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(default, deny_unknown_fields)]
 pub struct AssistConfig {
     /// `R_U`: radius of the smallest sphere around the vehicle. Default 0.35 m.
@@ -278,6 +331,25 @@ impl AssistConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn display_is_the_scene_file_word() {
+        #[derive(Deserialize)]
+        struct Words {
+            mode: AssistMode,
+            directions: Directions,
+            combine: Combine,
+        }
+        for m in AssistMode::ALL {
+            for d in Directions::ALL {
+                for c in Combine::ALL {
+                    let text = format!("mode = \"{m}\"\ndirections = \"{d}\"\ncombine = \"{c}\"\n");
+                    let w: Words = toml::from_str(&text).unwrap();
+                    assert_eq!((w.mode, w.directions, w.combine), (m, d, c), "{text}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn defaults_are_valid() {

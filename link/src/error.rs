@@ -45,15 +45,30 @@ pub enum LinkError {
     /// A navdata packet was rejected; the reason names the field or option.
     #[error("navdata packet: {0}")]
     Navdata(String),
-    /// A socket could not be bound or used; the message says which and why.
-    #[error("network: {0}")]
-    Network(String),
+    /// A socket or the thread serving it could not be started or used.
+    #[error("network: {what}")]
+    Network {
+        /// Which socket or thread, doing what.
+        what: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The link's own task or thread has stopped (it panicked, or was dropped).
+    #[error("{0} has stopped")]
+    Stopped(&'static str),
     /// An external pose datagram was rejected; the message says why.
     #[error("external pose datagram: {0}")]
     Pose(String),
-    /// A recording could not be replayed; the message says why.
-    #[error("replay: {0}")]
-    Replay(String),
+    /// A recording could not be replayed.
+    #[error("replay: {what}")]
+    Replay {
+        /// What could not be done.
+        what: String,
+        /// The recording's own error, if it gave one.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     /// An AT command datagram could not be parsed (the emulator's side).
     #[error("AT command: {0}")]
     AtCommand(String),
@@ -61,5 +76,5 @@ pub enum LinkError {
 
 /// A [`LinkError::Network`] maker for I/O errors of `what` (`binding the AT port 5556`).
 pub(crate) fn network(what: &str) -> impl Fn(std::io::Error) -> LinkError + '_ {
-    move |e| LinkError::Network(format!("{what}: {e}"))
+    move |source| LinkError::Network { what: what.to_owned(), source }
 }

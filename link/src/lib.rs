@@ -19,4 +19,4 @@ pub use frame::{Scan, ScanPoint, VehicleCommand, VehicleState};
 pub use link::Link;
 pub use scene::Scene;
 pub use sim::Simulator;
-pub use status::{Failsafe, LinkState, LinkStatus, PoseSource};
+pub use status::{Failsafe, LinkState, LinkStatus, NotReady, PoseSource, Truth};

@@ -3,7 +3,7 @@
 //! control period; it never needs to know which vehicle it flies.
 
 use crate::frame::{Scan, VehicleCommand, VehicleState};
-use crate::status::LinkStatus;
+use crate::status::{LinkStatus, NotReady, Truth};
 use crate::LinkError;
 
 /// One vehicle, driven one control period at a time.
@@ -23,6 +23,16 @@ pub trait Link {
 
     /// How the connection stands. Never waits on the network.
     fn status(&self) -> LinkStatus;
+
+    /// The simulator's truth about clearance and collisions; `None` where the link cannot know.
+    fn truth(&self) -> Option<Truth> {
+        None
+    }
+
+    /// Puts a crashed simulated vehicle back at its start; whether the link could.
+    fn reset(&mut self) -> bool {
+        false
+    }
 }
 
 impl Link for crate::Simulator {
@@ -44,6 +54,21 @@ impl Link for crate::Simulator {
     }
 
     fn status(&self) -> LinkStatus {
-        LinkStatus::simulated()
+        LinkStatus { not_ready: self.crashed().then_some(NotReady::Crashed), ..LinkStatus::simulated() }
+    }
+
+    fn truth(&self) -> Option<Truth> {
+        let c = self.contacts();
+        Some(Truth {
+            clearance_m: c.clearance_m,
+            min_clearance_m: c.min_clearance.map(|m| m.distance_m),
+            first_collision_s: c.first_collision_s,
+            crashed: self.crashed(),
+        })
+    }
+
+    fn reset(&mut self) -> bool {
+        crate::Simulator::reset(self);
+        true
     }
 }

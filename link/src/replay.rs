@@ -46,7 +46,7 @@ impl<F: RecordedFlight> ReplayLink<F> {
             .states()
             .first()
             .map(|s| s.time_s)
-            .ok_or_else(|| LinkError::Replay("the recording has no state".into()))?;
+            .ok_or_else(|| LinkError::Replay { what: "the recording has no state".into(), source: None })?;
         Ok(Self {
             flight,
             name: name.to_owned(),
@@ -134,12 +134,24 @@ impl<F: RecordedFlight> Link for ReplayLink<F> {
         self.flight.states()[self.index()]
     }
 
-    /// A scan that cannot be read is kept as [`ReplayLink::read_error`] and delivers nothing.
+    /// A scan that cannot be read is kept, with its causes, as [`ReplayLink::read_error`]
+    /// (until a read succeeds) and delivers nothing.
     fn take_scan(&mut self) -> Option<Scan> {
         match self.next_scan() {
-            Ok(scan) => scan,
+            Ok(scan) => {
+                if scan.is_some() {
+                    self.read_error = None;
+                }
+                scan
+            }
             Err(e) => {
-                self.read_error = Some(e.to_string());
+                let mut text = e.to_string();
+                let mut cause = std::error::Error::source(&e);
+                while let Some(c) = cause {
+                    text = format!("{text}: {c}");
+                    cause = c.source();
+                }
+                self.read_error = Some(text);
                 None
             }
         }

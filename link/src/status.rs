@@ -3,7 +3,9 @@
 //! console's status bar shows it; the simulator's is always the same.
 
 /// How the connection stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
+#[serde(rename_all = "kebab-case")]
 pub enum LinkState {
     /// The internal simulator: always there.
     Simulated,
@@ -26,13 +28,8 @@ impl LinkState {
     pub const ALL: [Self; 7] =
         [Self::Simulated, Self::Connecting, Self::Bootstrap, Self::Ready, Self::Flying, Self::Watchdog, Self::Lost];
 
-    /// The state whose [`LinkState::label`] this is.
-    pub fn from_label(label: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|s| s.label() == label)
-    }
-
-    /// For the status bar.
-    pub fn label(self) -> &'static str {
+    /// Its name: what logs keep and the status bar shows.
+    pub fn name(self) -> &'static str {
         match self {
             Self::Simulated => "simulated",
             Self::Connecting => "connecting",
@@ -40,13 +37,15 @@ impl LinkState {
             Self::Ready => "ready",
             Self::Flying => "flying",
             Self::Watchdog => "watchdog",
-            Self::Lost => "LOST",
+            Self::Lost => "lost",
         }
     }
 }
 
 /// What the link's failsafes demand now.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
+#[serde(rename_all = "kebab-case")]
 pub enum Failsafe {
     /// Nothing: the pilot's command flies.
     None,
@@ -60,23 +59,20 @@ impl Failsafe {
     /// Every failsafe.
     pub const ALL: [Self; 3] = [Self::None, Self::Hover, Self::Land];
 
-    /// A name for logs and displays.
-    pub fn label(self) -> &'static str {
+    /// Its name: what logs keep and the status bar shows.
+    pub fn name(self) -> &'static str {
         match self {
             Self::None => "none",
             Self::Hover => "hover",
             Self::Land => "land",
         }
     }
-
-    /// The failsafe whose [`Failsafe::label`] this is.
-    pub fn from_label(label: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|f| f.label() == label)
-    }
 }
 
 /// Where the pose comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
+#[serde(rename_all = "kebab-case")]
 pub enum PoseSource {
     /// The simulator's truth.
     Simulated,
@@ -90,23 +86,91 @@ impl PoseSource {
     /// Every source.
     pub const ALL: [Self; 3] = [Self::Simulated, Self::DeadReckoning, Self::External];
 
-    /// A name for logs and displays.
-    pub fn label(self) -> &'static str {
+    /// Its name: what logs keep and the status bar shows.
+    pub fn name(self) -> &'static str {
         match self {
             Self::Simulated => "simulated",
-            Self::DeadReckoning => "dead reckoning",
+            Self::DeadReckoning => "dead-reckoning",
             Self::External => "external",
         }
     }
+}
 
-    /// The source whose [`PoseSource::label`] this is.
-    pub fn from_label(label: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|p| p.label() == label)
+macro_rules! display_by_name {
+    ($($t:ty),*) => {$(
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    )*};
+}
+display_by_name!(LinkState, Failsafe, PoseSource, NotReady);
+
+/// Why the vehicle may not take off yet (or arm): the console refuses a take-off and shows this.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
+#[serde(rename_all = "kebab-case")]
+pub enum NotReady {
+    /// No fresh telemetry from the vehicle.
+    NoTelemetry,
+    /// The link's configuration is not acknowledged yet.
+    Configuring,
+    /// The vehicle does not report itself on the ground.
+    NotOnGround,
+    /// The vehicle reports its emergency state.
+    VehicleEmergency,
+    /// The sensors are not trimmed yet (the AR.Drone's flat trim).
+    NotTrimmed,
+    /// The simulated vehicle crashed: reset it first.
+    Crashed,
+}
+
+impl NotReady {
+    /// Its name, as logs keep it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::NoTelemetry => "no-telemetry",
+            Self::Configuring => "configuring",
+            Self::NotOnGround => "not-on-ground",
+            Self::VehicleEmergency => "vehicle-emergency",
+            Self::NotTrimmed => "not-trimmed",
+            Self::Crashed => "crashed",
+        }
+    }
+
+    /// The reason in a sentence, for the pilot.
+    pub fn reason(self) -> &'static str {
+        match self {
+            Self::NoTelemetry => "no fresh telemetry from the vehicle yet",
+            Self::Configuring => "the vehicle has not acknowledged its configuration yet",
+            Self::NotOnGround => "the vehicle does not report itself on the ground",
+            Self::VehicleEmergency => "the vehicle reports an emergency state",
+            Self::NotTrimmed => "the flat trim has not been sent yet",
+            Self::Crashed => "the vehicle crashed: reset it first",
+        }
     }
 }
 
-/// A link's report on itself.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What only a simulated vehicle knows: its true distance to the world's surfaces and its
+/// collisions. A real vehicle's link has none; the console then knows only the sensed points.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
+pub struct Truth {
+    /// Gap from the vehicle's sphere to the nearest surface now (negative: overlapping).
+    pub clearance_m: Option<f64>,
+    /// The smallest gap so far.
+    pub min_clearance_m: Option<f64>,
+    /// When the vehicle first touched a surface too hard.
+    pub first_collision_s: Option<f64>,
+    /// It has crashed and waits for a reset.
+    pub crashed: bool,
+}
+
+/// A link's report on itself. Logs keep it as JSON (an unknown data age, before the first
+/// packet, as `null`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct LinkStatus {
     /// The connection.
     pub state: LinkState,
@@ -125,6 +189,9 @@ pub struct LinkStatus {
     pub pose: PoseSource,
     /// The vehicle reports its emergency state (motors cut).
     pub vehicle_emergency: bool,
+    /// Why a take-off would be refused now; `None` when the link is ready for one.
+    #[serde(default)]
+    pub not_ready: Option<NotReady>,
 }
 
 impl LinkStatus {
@@ -139,6 +206,7 @@ impl LinkStatus {
             failsafe_age_s: None,
             pose: PoseSource::Simulated,
             vehicle_emergency: false,
+            not_ready: None,
         }
     }
 }
@@ -147,17 +215,21 @@ impl LinkStatus {
 mod tests {
     use super::*;
 
+    fn word<T: serde::Serialize>(t: &T) -> String {
+        toml::Value::try_from(t).unwrap().as_str().unwrap().to_owned()
+    }
+
     #[test]
-    fn every_label_reads_back() {
+    fn the_logged_word_is_the_displayed_word() {
         for s in LinkState::ALL {
-            assert_eq!(LinkState::from_label(s.label()), Some(s));
+            assert_eq!(word(&s), s.to_string());
         }
         for f in Failsafe::ALL {
-            assert_eq!(Failsafe::from_label(f.label()), Some(f));
+            assert_eq!(word(&f), f.to_string());
         }
         for p in PoseSource::ALL {
-            assert_eq!(PoseSource::from_label(p.label()), Some(p));
+            assert_eq!(word(&p), p.to_string());
         }
-        assert_eq!(Failsafe::from_label("panic"), None);
+        assert_eq!(word(&NotReady::NotTrimmed), NotReady::NotTrimmed.to_string());
     }
 }

@@ -11,9 +11,8 @@
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::time::{Duration, Instant};
 
-use app::log::reader::Log;
-use app::log::record::{CycleRecord, InputJson, ReferenceJson, ScanRecord};
-use app::log::recorder::Recorder;
+use app::flight::stats::percentile;
+use app::{CommandSource, CycleRecord, CycleSink as _, InputJson, Log, Phase, Recorder, ReferenceJson, ScanRecord};
 use link::{LinkStatus, Scan, ScanPoint, Scene, Simulator, VehicleCommand};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -57,20 +56,14 @@ fn cycle(t: f64) -> CycleRecord {
             velocity_mps: Vector3::new(0.3 * t.cos(), 0.2, 0.0),
         },
         input: InputJson {
-            source: "script".into(),
-            mode: "velocity".into(),
+            source: CommandSource::Script,
             v_in: [0.5, 0.2, 0.0],
             ..Default::default()
         },
-        reference: ReferenceJson { v_ref: [0.4, 0.2, 0.0], phase: "flying".into(), ..Default::default() },
+        reference: ReferenceJson { v_ref: [0.4, 0.2, 0.0], phase: Phase::Flying, ..Default::default() },
         link: LinkStatus::simulated(),
         shells: Vec::new(),
     }
-}
-
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() as f64 - 1.0) * q).round() as usize]
 }
 
 fn main() -> anyhow::Result<()> {
@@ -159,8 +152,10 @@ fn main() -> anyhow::Result<()> {
         file.read_exact(&mut buf)?;
         reads.push(t0.elapsed().as_secs_f64() * 1e3);
     }
-    let (s50, s99) = (percentile(&mut seeks, 0.5), percentile(&mut seeks, 0.99));
-    let r50 = percentile(&mut reads, 0.5);
+    seeks.sort_by(f64::total_cmp);
+    reads.sort_by(f64::total_cmp);
+    let (s50, s99) = (percentile(&seeks, 0.5), percentile(&seeks, 0.99));
+    let r50 = percentile(&reads, 0.5);
     println!("  open (one linear pass, {} cycles indexed): {open_s:.2} s", log.cycles.len());
     println!(
         "  seek to a random time (newest cloud through the index): p50 {s50:.1} ms, p99 {s99:.1} ms (target 100 ms)"

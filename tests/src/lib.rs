@@ -7,7 +7,7 @@ pub mod snapshot;
 
 use std::path::{Path, PathBuf};
 
-use app::runner::{run_scene, Run, RunOptions};
+use app::{run_scene, Run, RunOptions};
 use link::Scene;
 
 /// `assets/scenes/NAME.toml` in this workspace.

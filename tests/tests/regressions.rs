@@ -6,7 +6,7 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use app::runner::{run_scene, RunOptions};
+use app::{run_scene, RunOptions};
 use assist::AssistMode;
 use e2e::{fly_with, scene_path};
 use link::Scene;
@@ -19,7 +19,7 @@ const GUARDED: [&str; 5] = [
     "closed-corner-behind-wall",
 ];
 
-fn flown(name: &str, mode: AssistMode) -> app::report::Report {
+fn flown(name: &str, mode: AssistMode) -> app::Report {
     fly_with(&format!("regressions/{name}"), RunOptions { mode: Some(mode), ..Default::default() }).report
 }
 
@@ -44,7 +44,7 @@ fn known_limit_a_thin_pole_seen_too_late_still_collides() {
 }
 
 /// Flies a regression scene in the default mode with its sensor's `interleave` set as given.
-fn pole_flight(name: &str, interleave: bool) -> app::report::Report {
+fn pole_flight(name: &str, interleave: bool) -> app::Report {
     let path = scene_path(&format!("regressions/{name}"));
     let mut scene = Scene::load(&path).unwrap();
     scene.sensor.interleave = interleave;

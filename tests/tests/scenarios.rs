@@ -5,8 +5,8 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use app::report::Report;
-use app::runner::{Run, RunOptions};
+use app::Report;
+use app::{Run, RunOptions};
 use e2e::{fly, fly_with};
 
 const SAFETY_M: f64 = 0.3;
@@ -178,7 +178,7 @@ fn stops_hold_with_a_noisy_late_coarse_sensor() {
         scene.sensor.latency_s = 0.1;
         scene.sensor.horizontal_rays = 120;
         scene.sensor.vertical_rays = 60;
-        let r = app::runner::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+        let r = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
         no_collision(&r);
         stopped(&r);
         assert!(r.min_clearance_m > 0.2, "{name}: clearance {}", r.min_clearance_m);
@@ -189,11 +189,11 @@ fn stops_hold_with_a_noisy_late_coarse_sensor() {
 fn beyond_the_thesis_the_map_protects_a_narrow_sensor_moving_sideways() {
     let path = e2e::scene_path("narrow-fov-side-wall");
     let scene = link::Scene::load(&path).unwrap();
-    let with_map = app::runner::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    let with_map = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
     no_collision(&with_map);
     assert!(with_map.min_clearance_m > 0.2, "the mapped wall is kept off: {}", with_map.min_clearance_m);
     let mut latest_only = scene.clone();
     latest_only.assist.0.insert("use_map".into(), false.into());
-    let without = app::runner::run_scene(&latest_only, &path, &RunOptions::default()).unwrap().report;
+    let without = app::run_scene(&latest_only, &path, &RunOptions::default()).unwrap().report;
     assert!(without.collided, "observed: the latest scan never shows the wall beside the vehicle");
 }

@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::runner::Flight;
+use crate::headless::Flight;
 
 /// Clearance above which a cycle counts as open space for the tracking error.
 const OPEN_SPACE_M: f64 = 2.0;
@@ -47,7 +47,7 @@ pub struct FlightMetrics {
 pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> FlightMetrics {
     let trace = &flight.run.trace;
     let world = flight.sim.world();
-    let dt = crate::runner::CONTROL_PERIOD_S;
+    let dt = crate::flight::CONTROL_PERIOD_S;
     let mut cycles_inside = 0;
     let mut min_clearance = f64::INFINITY;
     let (mut along, mut asked) = (0.0, 0.0);
@@ -94,7 +94,7 @@ pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> F
 
 /// Largest jerk over the trace, skipping [`STEP_RESPONSE_S`] after every stick step (the first
 /// cycle's stick counts as a step from rest).
-fn peak_jerk_mps3(trace: &[crate::runner::TraceSample], dt: f64) -> f64 {
+fn peak_jerk_mps3(trace: &[crate::headless::TraceSample], dt: f64) -> f64 {
     let mut last_step_s = trace.first().map_or(0.0, |s| s.time_s);
     let mut peak: f64 = 0.0;
     for w in trace.windows(3) {
@@ -112,7 +112,7 @@ fn peak_jerk_mps3(trace: &[crate::runner::TraceSample], dt: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runner::TraceSample;
+    use crate::headless::TraceSample;
     use nalgebra::{Point3, Vector3};
 
     fn sample(t: f64, command: f64, velocity: f64) -> TraceSample {

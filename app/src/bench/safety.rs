@@ -13,7 +13,8 @@ use serde::Serialize;
 
 use crate::bench::generate::{flight, FLIGHT_S};
 use crate::bench::metrics::{measure, FlightMetrics};
-use crate::runner::{fly, RunOptions};
+use crate::flight::stats::percentile;
+use crate::headless::{fly, RunOptions};
 
 /// One mode's summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -56,13 +57,6 @@ pub struct ModeSummary {
     pub worst: Vec<(String, f64)>,
     /// Collisions by geometry kind (`corridor`, `poles`, ...).
     pub collisions_by_kind: std::collections::BTreeMap<String, usize>,
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSummary {

@@ -3,19 +3,17 @@
 //! loop that runs the vehicle's link (the simulator or the AR.Drone client) and the assist at
 //! 100 Hz on its own thread.
 //!
-//! - `control`: the real-time loop and its messages; `flight`: take-off, landing, emergency;
-//!   `period`: its timing statistics.
+//! - `protocol`: the messages between the window and its driver.
+//! - `control`: the live driver, the real-time loop around the flight cycle.
+//! - `replay`: the replay driver, the player around the same cycle on a log.
 //! - `input`: devices, stick shaping, the stale/disconnect gate, hold-to-confirm.
-//! - `map`: the occupancy map on its own thread.
 //! - `ui`: panels, plots, instruments, the 3-D view's settings and camera.
 //! - `window`: winit, wgpu and egui glue.
 
 pub mod control;
-pub mod flight;
 mod fonts;
 pub mod input;
-pub mod map;
-pub mod period;
+pub mod protocol;
 pub mod replay;
 pub mod ui;
 pub mod window;
@@ -28,15 +26,17 @@ use assist::AssistConfig;
 use link::ardrone::{ArDroneLink, ClientConfig};
 use link::scene::{OperatorEntry, Scene};
 use link::sim::operator::ScriptedOperator;
+use link::sim::OnCollision;
 use link::{Link, Simulator};
 use nalgebra::Point3;
 use serde::Serialize;
 
-use control::{AngleMode, ControlLoop};
-use flight::Flight;
+use crate::flight::stats::PeriodSummary;
+use crate::flight::{AngleMode, CommandMode, FlightCycle, Phases};
+use control::ControlLoop;
 use input::pilot::PilotLimits;
 use input::Pilot;
-use period::PeriodSummary;
+use protocol::ToControl;
 
 /// Which vehicle the console flies.
 #[derive(Debug, Clone)]
@@ -52,8 +52,10 @@ pub enum Vehicle {
 pub struct ConsoleOptions {
     /// The vehicle.
     pub vehicle: Vehicle,
-    /// Fly the thesis's angle mode (stick = attitude) instead of velocity mode.
-    pub angle_mode: bool,
+    /// What the stick commands: a velocity, or (the thesis's angle mode) an attitude.
+    pub mode: CommandMode,
+    /// What the simulator does on a collision (the console's default: a crash).
+    pub on_collision: OnCollision,
     /// The scene flown (for a real drone: its virtual obstacles and its start).
     pub scene: Scene,
     /// Its assist settings.
@@ -95,6 +97,12 @@ pub struct ExitReport {
     pub log: Option<String>,
     /// Point clouds the recorder dropped.
     pub dropped_clouds: u64,
+    /// The vehicle collided (`null` where the link cannot know: a real vehicle).
+    pub collided: Option<bool>,
+    /// When it first did (`null` when it did not, or cannot be known).
+    pub first_collision_s: Option<f64>,
+    /// The smallest true clearance to any surface (`null` where the link cannot know).
+    pub min_clearance_m: Option<f64>,
 }
 
 /// Where a landed vehicle's centre rests for a scene (on the ground below its start).
@@ -109,7 +117,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     let scene = &options.scene;
     let takeoff_z = scene.vehicle.start[2];
     let link: Box<dyn Link + Send> = match &options.vehicle {
-        Vehicle::Simulator => Box::new(Simulator::new(&landed_start(scene))),
+        Vehicle::Simulator => Box::new(Simulator::new(&landed_start(scene)).with_on_collision(options.on_collision)),
         Vehicle::ArDrone(config) => Box::new(ArDroneLink::connect((**config).clone(), scene)?),
     };
     let limits = PilotLimits {
@@ -121,44 +129,34 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         Vehicle::Simulator => scene.vehicle.max_tilt_deg.to_radians(),
         Vehicle::ArDrone(config) => config.commander.limits.euler_max_rad,
     };
-    let angle_mode = options.angle_mode.then_some(AngleMode {
+    let angle = (options.mode == CommandMode::Angle).then_some(AngleMode {
         per_mps: options.assist.angle_per_mps,
         max_tilt_rad,
         max_speed_mps: limits.max_speed_mps,
     });
-    let epoch = Instant::now();
-    let assist = assist::build_avoidance(options.assist.clone()).context("[assist]")?;
     let recorder = match &options.record {
-        Some(path) => {
-            let r = crate::log::recorder::Recorder::start(path, link.name(), false)?;
-            r.config(link.state().time_s, &options.assist);
-            Some(r)
-        }
+        Some(path) => Some(crate::log::recorder::Recorder::start(path, link.name(), false)?),
         None => None,
     };
-    let control = ControlLoop {
-        recorder,
-        link,
-        assist,
-        radius_m: scene.vehicle.radius_m,
-        flight: Flight::landed(scene.vehicle.radius_m, takeoff_z),
-        script: options.script.as_ref().map(|s| ScriptedOperator::new(s, scene.vehicle.max_speed_mps)),
-        epoch,
-        angle_mode,
-    };
-    let scripted = options.script.is_some();
+    let epoch = Instant::now();
+    let cycle = FlightCycle::new(options.assist.clone(), scene.vehicle.radius_m, angle).context("[assist]")?;
+    let mut control = ControlLoop::new(link, cycle, Phases::landed(scene.vehicle.radius_m, takeoff_z), epoch);
+    if let Some(script) = &options.script {
+        control = control.with_script(ScriptedOperator::new(script, scene.vehicle.max_speed_mps));
+    }
+    if let Some(recorder) = recorder {
+        control = control.with_recorder(recorder);
+    }
     let (to_control, inbox) = std::sync::mpsc::sync_channel(64);
     let (outbox, telemetry) = std::sync::mpsc::sync_channel(8);
     let handle = std::thread::Builder::new()
         .name("control".into())
         .spawn(move || control.run(inbox, outbox))
         .context("starting the control thread")?;
-    if scripted {
-        let _ = to_control.send(control::ToControl::Request(flight::Request::Takeoff));
-    }
     let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch)?;
     let ran = window::run(&mut app);
-    let _ = to_control.send(control::ToControl::Quit);
+    // The loop may have stopped already (the window's channel closing ends it too).
+    to_control.send(ToControl::Quit).ok();
     let finished = handle.join().map_err(|_| anyhow::anyhow!("the control thread panicked"))?;
     ran?;
     if let Some(e) = app.error.take() {
@@ -171,12 +169,17 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     report.moved_m = (finished.state.position_m - finished.start_m).norm();
     report.path_m = finished.path_m;
     report.period = finished.period;
+    if let Some(truth) = finished.truth {
+        report.collided = Some(truth.first_collision_s.is_some());
+        report.first_collision_s = truth.first_collision_s;
+        report.min_clearance_m = truth.min_clearance_m;
+    }
     match finished.recording {
         Some(Ok(summary)) => {
             report.log = Some(summary.path.display().to_string());
             report.dropped_clouds = summary.dropped_clouds;
         }
-        Some(Err(e)) => anyhow::bail!("the flight log: {e}"),
+        Some(Err(e)) => return Err(e.context("the flight log")),
         None => {}
     }
     Ok(report)

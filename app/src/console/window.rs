@@ -7,7 +7,7 @@
 //! size, paint egui into the surface and present. With `--exit-after` the last frame is also
 //! painted into an off-screen texture and saved for `--screenshot`.
 
-use std::sync::mpsc::{Receiver, SyncSender};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -21,7 +21,7 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::PhysicalKey;
 use winit::window::{Window, WindowId};
 
-use super::control::{Telemetry, ToControl};
+use super::protocol::{Telemetry, ToControl};
 use super::input::pilot::PilotInput as _;
 use super::input::Pilot;
 use super::ui::{viewport, ConsoleUi};
@@ -159,13 +159,13 @@ impl ConsoleApp {
         self.last_frame = Instant::now();
         self.ui.fps = if self.ui.fps == 0.0 { 1.0 / dt.max(1e-3) } else { 0.9 * self.ui.fps + 0.1 / dt.max(1e-3) };
         let pilot_frame = self.pilot.frame(now_s, self.ui.screen_holds);
-        let _ = self.to_control.try_send(ToControl::Stick(pilot_frame.report));
+        self.tell(ToControl::Stick(pilot_frame.report))?;
         for r in &pilot_frame.requests {
-            let _ = self.to_control.try_send(ToControl::Request(*r));
+            self.tell(ToControl::Request(*r))?;
         }
         if pilot_frame.toggle_assist {
             self.ui.assist_enabled = !self.ui.assist_enabled;
-            let _ = self.to_control.try_send(ToControl::AssistEnabled(self.ui.assist_enabled));
+            self.tell(ToControl::AssistEnabled(self.ui.assist_enabled))?;
         }
         while let Ok(t) = self.telemetry.try_recv() {
             self.ui.absorb(t);
@@ -195,7 +195,7 @@ impl ConsoleApp {
             });
         });
         for m in messages {
-            let _ = self.to_control.try_send(m);
+            tell(&self.to_control, m)?;
         }
         gpu.egui_state.handle_platform_output(&gpu.window, full.platform_output);
         let ppp = full.pixels_per_point;
@@ -241,8 +241,22 @@ impl ConsoleApp {
             screenshot: self.options.screenshot.as_ref().map(|p| p.display().to_string()),
             ..ExitReport::default()
         });
-        let _ = self.to_control.send(ToControl::Quit);
+        // The driver may have stopped first; then there is no one to tell.
+        self.to_control.send(ToControl::Quit).ok();
         event_loop.exit();
+    }
+
+    fn tell(&self, message: ToControl) -> anyhow::Result<()> {
+        tell(&self.to_control, message)
+    }
+}
+
+/// Sends the driver a message without waiting: one that finds the queue full is dropped (the
+/// stick goes again next frame); a driver that is gone ends the window.
+fn tell(to: &SyncSender<ToControl>, message: ToControl) -> anyhow::Result<()> {
+    match to.try_send(message) {
+        Ok(()) | Err(TrySendError::Full(_)) => Ok(()),
+        Err(TrySendError::Disconnected(_)) => anyhow::bail!("the control loop has stopped"),
     }
 }
 
@@ -287,7 +301,7 @@ fn draw_view(gpu: &mut Gpu, scene: &Scene, world: &World, ui: &ConsoleUi, size: 
         gpu.view = Some(ViewTarget { color, depth, id });
     }
     let Some(target) = &gpu.view else { return };
-    let frame = viewport::scene_frame(scene, world, t, &ui.history, &ui.map.latest.voxels, &ui.view);
+    let frame = viewport::scene_frame(scene, world, t, &ui.history, &ui.map.latest.cubes, &ui.view);
     let camera = viewport::camera(ui.view.camera, &ui.orbit, t.state.position_m, t.state.yaw_rad());
     let color = target.color.create_view(&Default::default());
     let depth = target.depth.create_view(&Default::default());
@@ -366,7 +380,8 @@ impl ApplicationHandler for ConsoleApp {
             }
             Err(e) => {
                 self.error = Some(e);
-                let _ = self.to_control.send(ToControl::Quit);
+                // The driver may have stopped first; then there is no one to tell.
+                self.to_control.send(ToControl::Quit).ok();
                 event_loop.exit();
             }
         }

@@ -1,12 +1,56 @@
 //! `groundstation log info`: what a log holds: its span, topics and message counts, how often
-//! and how long the assist intervened, the failsafe events, the smallest clearance, what the
-//! recorder dropped, and what a log cut short lost.
+//! and how long the assist intervened, the failsafe events, the smallest clearance (the
+//! simulator's true one when the log has it, else the nearest sensed point, and it says which),
+//! the collisions, what the recorder dropped, and what a log cut short lost. Also the replay
+//! timeline's markers, from the same onsets.
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use link::{Failsafe, LinkState};
+
 use super::reader::Log;
+use crate::flight::record::StatusJson;
+
+/// What a log's clearance figure measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClearanceSource {
+    /// The simulator's distance to the world's surfaces.
+    True,
+    /// The nearest sensed point (all a real vehicle's log knows).
+    Sensed,
+}
+
+/// What a marker on the replay's timeline marks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MarkerKind {
+    /// The assist began to intervene.
+    Intervention,
+    /// A failsafe fired.
+    Failsafe,
+}
+
+/// A marker on the replay's timeline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker {
+    /// Log time.
+    pub time_s: f64,
+    /// What.
+    pub kind: MarkerKind,
+}
+
+/// The timeline's markers: where interventions began and failsafes fired, in time order.
+pub fn markers(log: &Log) -> Vec<Marker> {
+    let mut out: Vec<Marker> =
+        intervention_starts(log).into_iter().map(|time_s| Marker { time_s, kind: MarkerKind::Intervention }).collect();
+    out.extend(
+        failsafe_onsets(&log.statuses).into_iter().map(|(time_s, _)| Marker { time_s, kind: MarkerKind::Failsafe }),
+    );
+    out.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    out
+}
 
 /// Above this `intervention` a cycle counts as intervened.
 pub const INTERVENING: f64 = 0.05;
@@ -31,11 +75,17 @@ pub struct LogInfo {
     /// Separate stretches of intervention.
     pub interventions: usize,
     /// Failsafe onsets: (time, `hover` or `land`).
-    pub failsafes: Vec<(f64, String)>,
-    /// The smallest gap from the vehicle's surface to a sensed point, and when.
+    pub failsafes: Vec<(f64, Failsafe)>,
+    /// The smallest gap from the vehicle's surface to a surface (true) or a sensed point.
     pub min_clearance_m: Option<f64>,
     /// When.
     pub min_clearance_at_s: Option<f64>,
+    /// Where the clearance comes from.
+    pub clearance: ClearanceSource,
+    /// Whether the vehicle collided (`None`: the log has no simulator truth to tell).
+    pub collided: Option<bool>,
+    /// When it first did.
+    pub first_collision_s: Option<f64>,
     /// Clouds the recorder dropped (unknown for a log cut short).
     pub dropped_clouds: Option<u64>,
     /// Clouds are fetched through the index.
@@ -64,16 +114,15 @@ pub fn intervention_starts(log: &Log) -> Vec<f64> {
 
 /// When each failsafe began, and which (`hover` or `land`), leaving out the link's wait for
 /// its first data.
-pub fn failsafe_onsets(statuses: &[(f64, super::record::StatusJson)]) -> Vec<(f64, String)> {
-    let none = link::Failsafe::None.label();
-    let connecting = link::LinkState::Connecting.label();
+pub fn failsafe_onsets(statuses: &[(f64, StatusJson)]) -> Vec<(f64, Failsafe)> {
     let mut onsets = Vec::new();
-    let mut last = none;
+    let mut last = Failsafe::None;
     for (t, s) in statuses {
-        if s.failsafe != last && s.failsafe != none && s.state != connecting {
-            onsets.push((*t, s.failsafe.clone()));
+        let (failsafe, state) = (s.status.failsafe, s.status.state);
+        if failsafe != last && failsafe != Failsafe::None && state != LinkState::Connecting {
+            onsets.push((*t, failsafe));
         }
-        last = &s.failsafe;
+        last = failsafe;
     }
     onsets
 }
@@ -83,14 +132,22 @@ pub fn info(log: &Log) -> LogInfo {
     let (start_s, end_s) = log.span_s();
     let intervening_cycles = log.cycles.iter().filter(|c| intervening(c)).count();
     let interventions = intervention_starts(log).len();
+    // The simulator's truth where the log has it; the nearest sensed point otherwise.
+    let has_truth = log.cycles.iter().any(|c| c.reference.truth.is_some());
+    let clearance = if has_truth { ClearanceSource::True } else { ClearanceSource::Sensed };
     let mut min: Option<(f64, f64)> = None;
     for c in &log.cycles {
-        if let Some(d) = c.reference.nearest_m {
+        let d = match clearance {
+            ClearanceSource::True => c.reference.truth.and_then(|t| t.clearance_m),
+            ClearanceSource::Sensed => c.reference.nearest_m,
+        };
+        if let Some(d) = d {
             if min.is_none_or(|(m, _)| d < m) {
                 min = Some((d, c.state.time_s));
             }
         }
     }
+    let first_collision_s = log.cycles.iter().rev().find_map(|c| c.reference.truth.and_then(|t| t.first_collision_s));
     let failsafes = failsafe_onsets(&log.statuses);
     LogInfo {
         path: log.path.display().to_string(),
@@ -104,6 +161,9 @@ pub fn info(log: &Log) -> LogInfo {
         failsafes,
         min_clearance_m: min.map(|m| m.0),
         min_clearance_at_s: min.map(|m| m.1),
+        clearance,
+        collided: has_truth.then_some(first_collision_s.is_some()),
+        first_collision_s,
         dropped_clouds: log.metadata.get("dropped_clouds").and_then(|v| v.parse().ok()),
         indexed: log.indexed(),
         lost: log.lost.clone(),
@@ -129,9 +189,18 @@ pub fn write_text(i: &LogInfo, out: &mut dyn std::io::Write) -> std::io::Result<
         i.intervening_cycles,
         100.0 * i.intervening_cycles as f64 / i.cycles.max(1) as f64
     )?;
+    let source = match i.clearance {
+        ClearanceSource::True => "true, from the simulator",
+        ClearanceSource::Sensed => "sensed: the nearest sensed point; the log has no true clearance",
+    };
     match (i.min_clearance_m, i.min_clearance_at_s) {
-        (Some(d), Some(t)) => writeln!(out, "min clearance  {d:.3} m at {t:.2} s")?,
+        (Some(d), Some(t)) => writeln!(out, "min clearance  {d:.3} m at {t:.2} s ({source})")?,
         _ => writeln!(out, "min clearance  nothing sensed")?,
+    }
+    match (i.collided, i.first_collision_s) {
+        (Some(true), Some(t)) => writeln!(out, "collided       yes, first at {t:.2} s")?,
+        (Some(_), _) => writeln!(out, "collided       no")?,
+        (None, _) => writeln!(out, "collided       unknown (a real vehicle's log has no true clearance)")?,
     }
     let failsafes: Vec<String> = i.failsafes.iter().map(|(t, f)| format!("{f} at {t:.2} s")).collect();
     writeln!(out, "failsafes      {}", if failsafes.is_empty() { "none".into() } else { failsafes.join(", ") })?;
@@ -149,24 +218,26 @@ pub fn write_text(i: &LogInfo, out: &mut dyn std::io::Write) -> std::io::Result<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::log::record::StatusJson;
+    use link::LinkStatus;
 
     #[test]
     fn failsafe_onsets_are_changes_into_a_failsafe_after_connecting() {
-        let at = |t: f64, state: &str, failsafe: &str| {
-            (t, StatusJson { state: state.into(), failsafe: failsafe.into(), ..Default::default() })
+        use Failsafe::{Hover, Land, None as Clear};
+        use LinkState::{Connecting, Flying, Lost, Ready};
+        let at = |t: f64, state: LinkState, failsafe: Failsafe| {
+            (t, StatusJson { link: "x".into(), status: LinkStatus { state, failsafe, ..LinkStatus::simulated() } })
         };
         let statuses = [
-            at(0.0, "connecting", "land"),
-            at(0.1, "ready", "none"),
-            at(0.2, "flying", "none"),
-            at(0.3, "LOST", "hover"),
-            at(0.4, "LOST", "hover"),
-            at(2.1, "LOST", "land"),
-            at(2.2, "flying", "none"),
-            at(3.0, "LOST", "hover"),
+            at(0.0, Connecting, Land),
+            at(0.1, Ready, Clear),
+            at(0.2, Flying, Clear),
+            at(0.3, Lost, Hover),
+            at(0.4, Lost, Hover),
+            at(2.1, Lost, Land),
+            at(2.2, Flying, Clear),
+            at(3.0, Lost, Hover),
         ];
         let onsets = failsafe_onsets(&statuses);
-        assert_eq!(onsets, vec![(0.3, "hover".into()), (2.1, "land".into()), (3.0, "hover".into())]);
+        assert_eq!(onsets, vec![(0.3, Hover), (2.1, Land), (3.0, Hover)]);
     }
 }

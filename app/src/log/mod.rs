@@ -1,17 +1,18 @@
 //! Flight logs (`spec/map-and-logs.md`): every flight, simulated or real, recorded to MCAP with
 //! Foxglove's well-known schemas, and read back for `log info`, replay, what-if and pictures.
 //!
-//! - `record`: what a cycle and a scan log, and the JSON payloads.
+//! What a cycle and a scan log, and the JSON payloads, are `crate::flight::record`'s.
+//!
 //! - `convert`: our types as Foxglove messages and back.
 //! - `writer`: the MCAP writer; `recorder`: its thread, which never blocks the control loop.
 //! - `reader`: the indexed reader (and the linear one for a log cut short by a crash).
-//! - `info`: `groundstation log info`; `whatif`: the assist re-run over a log.
+//! - `info`: `groundstation log info` and the replay's markers; `whatif`: the flight cycle re-run
+//!   over a log; `picture`: a log's 3-D view at one time.
 
 pub mod convert;
 pub mod info;
 pub mod picture;
 pub mod reader;
-pub mod record;
 pub mod recorder;
 pub mod whatif;
 pub mod writer;

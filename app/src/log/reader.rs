@@ -7,7 +7,9 @@
 //!
 //! A log cut short (a crash, a full disk) has no summary: the linear pass keeps what is whole,
 //! stops at the first broken record and says what was lost; its clouds are then kept in memory.
-//! A file that is not MCAP is refused by its first bytes.
+//! A file that is not MCAP is refused by its first bytes, and a log whose channels carry another
+//! payload format version ([`FORMAT_VERSION`]; none at all means version 1) is refused by name
+//! before a message of it is read, so an old log is never misread.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -15,7 +17,6 @@ use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _};
-use assist::AssistConfig;
 use foxglove::messages::{FrameTransforms, PointCloud, SceneUpdate};
 use foxglove::Decode;
 use link::{Scan, VehicleState};
@@ -24,11 +25,10 @@ use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
 
 use super::convert::{self, seconds};
-use super::record::{vector, ConfigJson, InputJson, ReferenceJson, StatusJson};
 use super::topics;
-
-/// An occupied voxel: centre and edge.
-pub type Cube = (nalgebra::Point3<f64>, f64);
+use super::writer::FORMAT_KEY;
+use crate::flight::map::Cube;
+use crate::flight::record::{vector, ConfigJson, InputJson, ReferenceJson, StatusJson, FORMAT_VERSION};
 
 /// One logged control cycle.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,7 +50,7 @@ pub struct Log {
     /// `/link/status`, in time order.
     pub statuses: Vec<(f64, StatusJson)>,
     /// `/assist/config`, in time order.
-    pub configs: Vec<(f64, AssistConfig)>,
+    pub configs: Vec<(f64, ConfigJson)>,
     /// Log time of every point cloud, in time order.
     pub scan_times: Vec<f64>,
     /// `/map/occupied`: voxel centres and edges, in time order.
@@ -135,6 +135,7 @@ fn stream_records(
             }
             LinearReadEvent::Record { data, opcode } => match mcap::parse_record(opcode, data)? {
                 mcap::records::Record::Channel(c) => {
+                    check_format(&c.topic, &c.metadata)?;
                     channels.insert(c.id, c.topic);
                 }
                 mcap::records::Record::Message { header, data } => {
@@ -149,6 +150,21 @@ fn stream_records(
         }
     }
     Ok((metadata, (!footer).then(|| format!("no footer after byte {consumed}"))))
+}
+
+/// Refuses a channel of ours whose payloads are of another format version.
+fn check_format(topic: &str, metadata: &BTreeMap<String, String>) -> anyhow::Result<()> {
+    if !topics::ALL.contains(&topic) {
+        return Ok(());
+    }
+    let version = metadata.get(FORMAT_KEY).map_or("1", String::as_str);
+    if version != FORMAT_VERSION.to_string() {
+        bail!(
+            "{topic} is in log format {version}, and this groundstation reads format {FORMAT_VERSION} only \
+             (format 1 logs came from groundstation builds before December 2026; open them with one of those)"
+        );
+    }
+    Ok(())
 }
 
 fn read_summary(file: &mut File) -> anyhow::Result<Option<mcap::Summary>> {
@@ -225,8 +241,7 @@ impl Log {
             }
             topics::STATUS => self.statuses.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?)),
             topics::CONFIG => {
-                let c: ConfigJson = serde_json::from_slice(m.data).map_err(|e| what(&e))?;
-                self.configs.push((t, c.config));
+                self.configs.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?));
             }
             topics::MAP => {
                 let update = SceneUpdate::decode(m.data).map_err(|e| what(&e))?;

@@ -4,37 +4,37 @@
 //! only queued while fewer than [`CLOUD_BACKLOG`] entries wait; a cycle is dropped only when the
 //! queue is full. Drops are counted, logged as warnings and written into the log's metadata.
 //!
-//! The recorder also keeps its own occupancy map (0.2 m) and writes its occupied voxels to
-//! `/map/occupied` once a second of log time. The map is built on a thread of its own from the
-//! logged scans, skipping scans while it is busy, so ray casting never slows the writer.
+//! The recorder also keeps an occupancy map (a [`MapWorker`], at the one map resolution) and
+//! writes its occupied voxels to `/map/occupied` once a second of log time. The map is built on
+//! a thread of its own from the logged scans, skipping scans while it is busy, so ray casting
+//! never slows the writer.
 //! Headless runs, which outpace real time, record with `blocking` on and lose nothing.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use anyhow::Context as _;
-use assist::octree::{OccupancyOctree, OccupancyParams};
 
-use super::record::{CycleRecord, ScanRecord};
 use super::writer::LogWriter;
+use crate::flight::held::WorldScan;
+use crate::flight::map::MapWorker;
+use crate::flight::record::{ConfigJson, CycleRecord, CycleSink, ScanRecord};
 
 /// Queue length.
 const QUEUE: usize = 1024;
 /// A cloud is queued only while fewer entries than this wait.
 pub const CLOUD_BACKLOG: usize = 32;
-/// Map voxel edge.
-const MAP_VOXEL_M: f64 = 0.2;
 /// How often the map goes out, seconds of log time.
 const MAP_EVERY_S: f64 = 1.0;
 
 enum Entry {
     Cycle(Box<CycleRecord>),
     Scan(Box<ScanRecord>),
-    Config(f64, Box<assist::AssistConfig>),
+    Settings(f64, Box<ConfigJson>),
 }
 
 /// What the recorder did.
@@ -105,24 +105,9 @@ impl Recorder {
         }
     }
 
-    /// Records one control cycle.
-    pub fn cycle(&self, record: CycleRecord) {
-        self.send(Entry::Cycle(Box::new(record)), false);
-    }
-
-    /// Records one scan.
-    pub fn scan(&self, record: ScanRecord) {
-        self.send(Entry::Scan(Box::new(record)), true);
-    }
-
-    /// Records the assist's settings.
-    pub fn config(&self, time_s: f64, config: &assist::AssistConfig) {
-        self.send(Entry::Config(time_s, Box::new(config.clone())), false);
-    }
-
-    /// Point clouds dropped so far.
-    pub fn dropped_clouds(&self) -> u64 {
-        self.counters.dropped_clouds.load(Ordering::Relaxed)
+    /// Records the settings flown from `time_s`.
+    pub fn settings(&self, time_s: f64, settings: &ConfigJson) {
+        self.send(Entry::Settings(time_s, Box::new(settings.clone())), false);
     }
 
     /// Closes the queue, lets the writer finish and returns what it did.
@@ -136,6 +121,16 @@ impl Recorder {
             dropped_clouds: self.counters.dropped_clouds.load(Ordering::Relaxed),
             dropped_cycles: self.counters.dropped_cycles.load(Ordering::Relaxed),
         })
+    }
+}
+
+impl CycleSink for Recorder {
+    fn cycle(&self, record: CycleRecord) {
+        self.send(Entry::Cycle(Box::new(record)), false);
+    }
+
+    fn scan(&self, record: ScanRecord) {
+        self.send(Entry::Scan(Box::new(record)), true);
     }
 }
 
@@ -157,31 +152,13 @@ fn note_drop(counter: &AtomicU64, what: &str) {
     }
 }
 
-/// The map's thread: takes scans when free, inserts them.
-fn map_thread(map: Arc<Mutex<OccupancyOctree>>) -> anyhow::Result<(SyncSender<Arc<link::Scan>>, JoinHandle<()>)> {
-    let (tx, rx) = sync_channel::<Arc<link::Scan>>(1);
-    let thread = std::thread::Builder::new()
-        .name("recorder-map".into())
-        .spawn(move || {
-            for scan in rx {
-                let (origin, points) = crate::runner::octree_scan(&scan);
-                if let Ok(mut m) = map.lock() {
-                    m.insert_scan(origin, &points);
-                }
-            }
-        })
-        .context("starting the recorder's map thread")?;
-    Ok((tx, thread))
-}
-
 fn write_all(
     mut writer: LogWriter,
     rx: Receiver<Entry>,
     counters: &Counters,
     link: &str,
 ) -> anyhow::Result<(PathBuf, u64)> {
-    let map = Arc::new(Mutex::new(OccupancyOctree::new(OccupancyParams::new(MAP_VOXEL_M))));
-    let (to_map, map_worker) = map_thread(Arc::clone(&map))?;
+    let mut map = MapWorker::start("recorder-map").context("starting the recorder's map thread")?;
     let mut map_every = super::Every::new(MAP_EVERY_S);
     for entry in rx {
         counters.backlog.fetch_sub(1, Ordering::Relaxed);
@@ -190,21 +167,18 @@ fn write_all(
                 writer.cycle(&r, link)?;
                 let t = r.state.time_s;
                 if map_every.due(t) {
-                    let cubes = map.lock().map(|m| m.occupied_cubes()).unwrap_or_default();
-                    let voxels: Vec<_> = cubes.into_iter().map(|(c, edge)| (nalgebra::Point3::from(c), edge)).collect();
-                    writer.map(t, &voxels)?;
+                    map.poll();
+                    writer.map(t, &map.latest.cubes)?;
                 }
             }
             Entry::Scan(r) => {
                 writer.scan(&r)?;
                 // The map takes it if it is free; a busy map skips this scan.
-                let _ = to_map.try_send(Arc::new(r.scan));
+                map.scan(Arc::new(WorldScan::of(&r.scan)));
             }
-            Entry::Config(t, config) => writer.config(t, &config)?,
+            Entry::Settings(t, settings) => writer.settings(t, &settings)?,
         }
     }
-    drop(to_map);
-    let _ = map_worker.join();
     let messages = writer.messages;
     let counts = BTreeMap::from([
         ("dropped_clouds".to_owned(), counters.dropped_clouds.load(Ordering::Relaxed).to_string()),

@@ -1,21 +1,21 @@
-//! What-if: the assist re-run over a log's inputs and point clouds with changed settings. Each
-//! cycle gets what the live loop gave the assist: the newest cloud received by then, held in
-//! the world and carried to the cycle's pose and time, the logged `V_in` (or `A_in`) and the
-//! logged vehicle velocity. With no change the logged reference comes back (to float32 point
-//! rounding); with one, the cycles that differ and by how much.
+//! What-if: the flight cycle re-run over a log's inputs and point clouds with changed settings.
+//! Each cycle goes through the same [`FlightCycle`] the live loop flew: the clouds are received
+//! in the cycles that received them (held in the world and, with `use_map`, mapped again), and
+//! each logged cycle's state and pilot demand (phase, `V_in`, assist on or off) is decided
+//! again. With no change the logged reference comes back (to float32 point rounding); with
+//! one, the cycles that differ and by how much.
 //!
 //! The settings start from the log's `/assist/config` (at each change); `KEY=VALUE` overrides
 //! use the `[assist]` keys of a scene file, e.g. `safety_distance_m=0.5` or `mode=sepf`.
-//! Flights that used the occupancy map's points (`use_map`) are re-run on the clouds alone.
 
 use anyhow::{bail, Context as _};
-use assist::{AssistConfig, AssistInput, Avoidance, ObstaclePoint};
+use assist::AssistConfig;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use super::reader::Log;
-use super::record::vector;
-use crate::held::HeldScan;
+use super::reader::{Log, LoggedCycle};
+use crate::flight::record::{vector, ConfigJson};
+use crate::flight::{FlightCycle, PilotDemand};
 
 /// Differences under this (m/s, or angle units) count as equal: float32 points.
 pub const SAME: f64 = 1e-3;
@@ -25,10 +25,14 @@ pub const SAME: f64 = 1e-3;
 pub struct WhatIfCycle {
     /// Log time.
     pub time_s: f64,
-    /// The reference logged.
+    /// The assist's output logged (`V_ref`, or `A_ref` in angle mode).
     pub logged: Vector3<f64>,
-    /// The reference now.
+    /// The assist's output now.
     pub rerun: Vector3<f64>,
+    /// The velocity logged as sent (`V_ref`, or its equivalent in angle mode).
+    pub logged_v_ref: Vector3<f64>,
+    /// The velocity the cycle sends now.
+    pub rerun_v_ref: Vector3<f64>,
 }
 
 /// The summary `replay --what-if --json` prints.
@@ -44,16 +48,6 @@ pub struct WhatIfReport {
     pub max_difference: f64,
     /// When it happened.
     pub max_difference_at_s: Option<f64>,
-}
-
-/// Parses `KEY=VALUE`.
-pub fn parse_override(text: &str) -> anyhow::Result<(String, String)> {
-    let (key, value) = text.split_once('=').with_context(|| format!("--what-if {text}: expected KEY=VALUE"))?;
-    let key = key.trim();
-    if key.is_empty() {
-        bail!("--what-if {text}: the key is empty");
-    }
-    Ok((key.to_owned(), value.trim().to_owned()))
 }
 
 /// `config` with `overrides` applied; an unknown key or a bad value is an error naming it.
@@ -83,28 +77,25 @@ pub fn apply(config: &AssistConfig, overrides: &[(String, String)]) -> anyhow::R
     Ok(changed)
 }
 
-fn build(config: &AssistConfig, overrides: &[(String, String)]) -> anyhow::Result<Box<dyn Avoidance>> {
-    Ok(assist::build_avoidance(apply(config, overrides)?)?)
+/// A flight cycle with the logged settings and the overrides.
+pub fn cycle_for(settings: &ConfigJson, overrides: &[(String, String)]) -> anyhow::Result<FlightCycle> {
+    let config = apply(&settings.config, overrides)?;
+    let radius_m = config.vehicle_radius_m;
+    Ok(FlightCycle::new(config, radius_m, settings.angle)?)
 }
 
-/// Re-runs the assist over `log` with `overrides`; returns every cycle and the summary.
+/// Re-runs the flight cycle over `log` with `overrides`; returns every cycle and the summary.
 pub fn run(log: &Log, overrides: &[(String, String)]) -> anyhow::Result<(Vec<WhatIfCycle>, WhatIfReport)> {
     let Some((_, first)) = log.configs.first() else {
         bail!("{}: the log has no /assist/config to start from", log.path.display());
     };
-    let mut rerun = Rerun {
-        assist: build(first, overrides)?,
-        next_config: 1,
-        next_cycle: 0,
-        held: HeldScan::default(),
-        points: Vec::new(),
-    };
+    let mut rerun = Rerun { cycle: cycle_for(first, overrides)?, next_config: 1, next_cycle: 0 };
     let mut out = Vec::with_capacity(log.cycles.len());
     // Cycles before each cloud see the cloud before it; the cloud received in a cycle is in
     // that cycle's view (it was logged in the same cycle, just before it).
     log.for_each_scan(|t, scan| {
         rerun.until(log, overrides, |c| c.state.time_s < t, &mut out)?;
-        rerun.held.replace(&scan);
+        rerun.cycle.receive(&scan);
         Ok(())
     })?;
     rerun.until(log, overrides, |_| true, &mut out)?;
@@ -114,11 +105,9 @@ pub fn run(log: &Log, overrides: &[(String, String)]) -> anyhow::Result<(Vec<Wha
 
 /// The re-run's state between clouds.
 struct Rerun {
-    assist: Box<dyn Avoidance>,
+    cycle: FlightCycle,
     next_config: usize,
     next_cycle: usize,
-    held: HeldScan,
-    points: Vec<ObstaclePoint>,
 }
 
 impl Rerun {
@@ -127,20 +116,23 @@ impl Rerun {
         &mut self,
         log: &Log,
         overrides: &[(String, String)],
-        before: impl Fn(&super::reader::LoggedCycle) -> bool,
+        before: impl Fn(&LoggedCycle) -> bool,
         out: &mut Vec<WhatIfCycle>,
     ) -> anyhow::Result<()> {
         while let Some(c) = log.cycles.get(self.next_cycle).filter(|c| before(c)) {
             let t = c.state.time_s;
-            while let Some((_, config)) = log.configs.get(self.next_config).filter(|(at, _)| *at <= t) {
-                self.assist = build(config, overrides)?;
+            while let Some((_, settings)) = log.configs.get(self.next_config).filter(|(at, _)| *at <= t) {
+                self.cycle.reconfigure(apply(&settings.config, overrides)?)?;
                 self.next_config += 1;
             }
-            self.held.offsets_into(&c.state, &mut self.points);
-            let command = c.input.assist_command();
-            let input = AssistInput { command, vehicle_velocity_mps: c.state.velocity_mps, points: &self.points };
-            let rerun = self.assist.step(&input).reference;
-            out.push(WhatIfCycle { time_s: t, logged: vector(&c.reference.assist_out), rerun });
+            let decided = self.cycle.decide(&c.state, &PilotDemand::logged(&c.input, &c.reference));
+            out.push(WhatIfCycle {
+                time_s: t,
+                logged: vector(&c.reference.assist_out),
+                rerun: decided.output.reference,
+                logged_v_ref: vector(&c.reference.v_ref),
+                rerun_v_ref: decided.reference_mps,
+            });
             self.next_cycle += 1;
         }
         Ok(())
@@ -173,9 +165,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn overrides_parse_apply_and_refuse_what_they_cannot() {
-        assert_eq!(parse_override("safety_distance_m = 0.5").unwrap(), ("safety_distance_m".into(), "0.5".into()));
-        assert!(parse_override("nothing").is_err());
+    fn overrides_apply_and_refuse_what_they_cannot() {
         let base = AssistConfig::default();
         let changed =
             apply(&base, &[("safety_distance_m".into(), "0.5".into()), ("mode".into(), "sepf".into())]).unwrap();

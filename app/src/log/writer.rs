@@ -6,6 +6,10 @@
 //! `/assist/shells` at 5 Hz; `/link/status` at 10 Hz and whenever the link's state or failsafe changes; `/sensor/points`
 //! per scan, in the cycle that received it; `/map/occupied` once a second; `/assist/config` at the
 //! start and on each change. At the end, the recorder's counts go in as MCAP metadata.
+//!
+//! The JSON topics carry the JSON schemas their payload types derive, so Foxglove shows typed
+//! fields, and every channel carries the payloads' format version (`groundstation.format`), which
+//! the reader checks before it reads a message.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -14,11 +18,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use foxglove::Encode;
-use serde::Serialize;
 
 use super::convert;
-use super::record::{CycleRecord, ScanRecord, StatusJson};
 use super::{topics, Every};
+use crate::flight::record::{
+    vector, ConfigJson, CycleRecord, InputJson, ReferenceJson, ScanRecord, StatusJson, FORMAT_VERSION,
+};
+
+/// The channel metadata key that holds the payloads' format version.
+pub const FORMAT_KEY: &str = "groundstation.format";
 
 /// Chunk size before compression.
 pub const CHUNK_BYTES: u64 = 4 << 20;
@@ -39,21 +47,6 @@ pub struct LogWriter {
     buf: Vec<u8>,
     /// Messages written.
     pub messages: u64,
-}
-
-fn status_json(r: &CycleRecord, link_name: &str) -> StatusJson {
-    let s = &r.link;
-    StatusJson {
-        link: link_name.to_owned(),
-        state: s.state.label().to_owned(),
-        data_age_s: s.data_age_s.filter(|a| a.is_finite()),
-        battery_percent: s.battery_percent,
-        battery_low: s.battery_low,
-        failsafe: s.failsafe.label().into(),
-        failsafe_age_s: s.failsafe_age_s,
-        vehicle_emergency: s.vehicle_emergency,
-        pose: s.pose.label().into(),
-    }
 }
 
 impl LogWriter {
@@ -88,23 +81,23 @@ impl LogWriter {
 
     fn channels(&mut self) -> anyhow::Result<()> {
         use foxglove::messages::{FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
-        let protobuf: [(&'static str, Option<foxglove::Schema>); 6] = [
-            (topics::TF, FrameTransforms::get_schema()),
-            (topics::POSE, PoseInFrame::get_schema()),
-            (topics::POINTS, PointCloud::get_schema()),
-            (topics::MAP, SceneUpdate::get_schema()),
-            (topics::ARROWS, SceneUpdate::get_schema()),
-            (topics::SHELLS, SceneUpdate::get_schema()),
+        let schemas: [(&'static str, Option<foxglove::Schema>, String); 10] = [
+            (topics::TF, FrameTransforms::get_schema(), FrameTransforms::get_message_encoding()),
+            (topics::POSE, PoseInFrame::get_schema(), PoseInFrame::get_message_encoding()),
+            (topics::POINTS, PointCloud::get_schema(), PointCloud::get_message_encoding()),
+            (topics::MAP, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+            (topics::ARROWS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+            (topics::SHELLS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+            (topics::INPUT, InputJson::get_schema(), InputJson::get_message_encoding()),
+            (topics::REFERENCE, ReferenceJson::get_schema(), ReferenceJson::get_message_encoding()),
+            (topics::STATUS, StatusJson::get_schema(), StatusJson::get_message_encoding()),
+            (topics::CONFIG, ConfigJson::get_schema(), ConfigJson::get_message_encoding()),
         ];
-        for (topic, schema) in protobuf {
-            let schema = schema.with_context(|| format!("{topic}: the foxglove crate has no schema"))?;
+        let metadata = BTreeMap::from([(FORMAT_KEY.to_owned(), FORMAT_VERSION.to_string())]);
+        for (topic, schema, encoding) in schemas {
+            let schema = schema.with_context(|| format!("{topic}: no schema"))?;
             let id = self.mcap.add_schema(&schema.name, &schema.encoding, &schema.data)?;
-            let channel = self.mcap.add_channel(id, topic, "protobuf", &BTreeMap::new())?;
-            self.channels.insert(topic, channel);
-        }
-        for topic in [topics::INPUT, topics::REFERENCE, topics::STATUS, topics::CONFIG] {
-            // Schemaless JSON (schema id 0), as MCAP allows for the `json` encoding.
-            let channel = self.mcap.add_channel(0, topic, "json", &BTreeMap::new())?;
+            let channel = self.mcap.add_channel(id, topic, &encoding, &metadata)?;
             self.channels.insert(topic, channel);
         }
         Ok(())
@@ -123,6 +116,7 @@ impl LogWriter {
         Ok(())
     }
 
+    /// One message of a type that encodes itself (protobuf, or JSON with its schema).
     fn proto(&mut self, topic: &'static str, time_s: f64, message: &impl Encode) -> anyhow::Result<()> {
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
@@ -132,19 +126,15 @@ impl LogWriter {
         written
     }
 
-    fn json(&mut self, topic: &'static str, time_s: f64, value: &impl Serialize) -> anyhow::Result<()> {
-        let data = serde_json::to_vec(value)?;
-        self.raw(topic, time_s, &data)
-    }
 
     /// One control cycle's topics.
     pub fn cycle(&mut self, r: &CycleRecord, link_name: &str) -> anyhow::Result<()> {
         let t = r.state.time_s;
         self.proto(topics::TF, t, &convert::transforms(&r.state))?;
         self.proto(topics::POSE, t, &convert::vehicle_pose(&r.state))?;
-        self.json(topics::INPUT, t, &r.input)?;
-        self.json(topics::REFERENCE, t, &r.reference)?;
-        let (v_in, v_ref) = (super::record::vector(&r.input.v_in), super::record::vector(&r.reference.v_ref));
+        self.proto(topics::INPUT, t, &r.input)?;
+        self.proto(topics::REFERENCE, t, &r.reference)?;
+        let (v_in, v_ref) = (vector(&r.input.v_in), vector(&r.reference.v_ref));
         self.proto(topics::ARROWS, t, &convert::arrows(&r.state, &v_in, &v_ref))?;
         if self.shells_every.due(t) {
             self.proto(topics::SHELLS, t, &convert::shells(&r.state, &r.shells))?;
@@ -154,7 +144,7 @@ impl LogWriter {
         let changed = now != self.last_status;
         if self.status_every.due_or(t, changed) {
             self.last_status = now;
-            self.json(topics::STATUS, t, &status_json(r, link_name))?;
+            self.proto(topics::STATUS, t, &StatusJson { link: link_name.to_owned(), status: r.link })?;
         }
         Ok(())
     }
@@ -165,13 +155,13 @@ impl LogWriter {
     }
 
     /// The occupied voxels now.
-    pub fn map(&mut self, time_s: f64, voxels: &[(nalgebra::Point3<f64>, f64)]) -> anyhow::Result<()> {
+    pub fn map(&mut self, time_s: f64, voxels: &[crate::flight::map::Cube]) -> anyhow::Result<()> {
         self.proto(topics::MAP, time_s, &convert::occupied(time_s, voxels))
     }
 
-    /// The assist's settings.
-    pub fn config(&mut self, time_s: f64, config: &assist::AssistConfig) -> anyhow::Result<()> {
-        self.json(topics::CONFIG, time_s, &super::record::ConfigJson { config: config.clone() })
+    /// The settings flown.
+    pub fn settings(&mut self, time_s: f64, settings: &ConfigJson) -> anyhow::Result<()> {
+        self.proto(topics::CONFIG, time_s, settings)
     }
 
     /// Writes the recorder's counts as metadata, the summary and the footer.

@@ -25,7 +25,7 @@ use super::navdata::decode;
 use super::pose::{self, ExternalPose, EXTERNAL_POSE_FRESH_S};
 use super::session::{Deadlines, Failsafe, LinkPhase, Origin, Reckoned, Session};
 use crate::frame::VehicleCommand;
-use crate::status::PoseSource;
+use crate::status::{NotReady, PoseSource};
 
 /// The navdata handshake datagram.
 const HANDSHAKE: [u8; 4] = [1, 0, 0, 0];
@@ -90,6 +90,7 @@ pub(crate) struct Shared {
     pub(crate) failsafe_age_s: Option<f64>,
     pub(crate) battery_low: bool,
     pub(crate) drone_emergency: bool,
+    pub(crate) not_ready: Option<NotReady>,
     pub(crate) counters: Counters,
 }
 
@@ -127,6 +128,7 @@ impl Shared {
             failsafe_age_s: None,
             battery_low: false,
             drone_emergency: false,
+            not_ready: Some(NotReady::NoTelemetry),
             counters: Counters::default(),
         }
     }
@@ -381,9 +383,15 @@ impl Client {
             }
             self.failsafe = failsafe;
         }
+        // The flat trim goes out once the drone is on the ground, streaming and configured, so
+        // it is done before a take-off can be asked for (readiness waits for it).
         let on_ground = self.session.phase() == LinkPhase::Ready;
-        let wants_to_fly = matches!(out.command, VehicleCommand::Velocity { .. } | VehicleCommand::Attitude { .. });
-        if self.config.flat_trim && !self.trimmed && on_ground && wants_to_fly {
+        if self.config.flat_trim
+            && !self.trimmed
+            && on_ground
+            && navdata == Failsafe::None
+            && self.session.configs_pending() == 0
+        {
             commands.push(AtCommand::Ftrim);
             self.trimmed = true;
         }
@@ -401,6 +409,21 @@ impl Client {
         self.publish();
     }
 
+    /// Why a take-off would be refused now: fresh demo navdata, every configuration key
+    /// acknowledged, on the ground, no emergency, and the flat trim sent.
+    fn not_ready(&self) -> Option<NotReady> {
+        let fresh = self.session.navdata_age_s(self.now_s()) < self.session.deadlines().hover_after_s;
+        match self.session.phase() {
+            LinkPhase::Connecting | LinkPhase::Bootstrap | LinkPhase::Lost => Some(NotReady::NoTelemetry),
+            _ if !fresh => Some(NotReady::NoTelemetry),
+            _ if self.session.configs_pending() > 0 => Some(NotReady::Configuring),
+            _ if self.session.drone_emergency() => Some(NotReady::VehicleEmergency),
+            LinkPhase::Ready if self.config.flat_trim && !self.trimmed => Some(NotReady::NotTrimmed),
+            LinkPhase::Ready => None,
+            _ => Some(NotReady::NotOnGround),
+        }
+    }
+
     fn publish(&self) {
         let (pose, pose_source) = self.pose();
         let navdata_at = self.session.last_navdata_s().map(|t| self.epoch + Duration::from_secs_f64(t));
@@ -413,6 +436,7 @@ impl Client {
             failsafe_age_s: self.failsafe_age_s,
             battery_low: self.session.battery_low(),
             drone_emergency: self.session.drone_emergency(),
+            not_ready: self.not_ready(),
             counters: self.counters,
         };
         if let Ok(mut s) = self.shared.lock() {

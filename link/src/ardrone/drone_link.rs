@@ -133,7 +133,7 @@ impl Link for ArDroneLink {
 
     fn command(&mut self, command: &VehicleCommand, _period_s: f64) -> Result<(), LinkError> {
         if self.thread.as_ref().is_none_or(JoinHandle::is_finished) {
-            return Err(LinkError::Network("the AR.Drone client has stopped".into()));
+            return Err(LinkError::Stopped("the AR.Drone client"));
         }
         self.commands.send_replace(Outgoing { command: *command, at: Instant::now() });
         Ok(())
@@ -150,6 +150,7 @@ impl Link for ArDroneLink {
             failsafe_age_s: s.failsafe_age_s,
             pose: s.pose_source,
             vehicle_emergency: s.drone_emergency,
+            not_ready: s.not_ready,
         }
     }
 }
@@ -158,8 +159,9 @@ impl Drop for ArDroneLink {
     fn drop(&mut self) {
         self.stop.send_replace(true);
         if let Some(thread) = self.thread.take() {
-            // The task sends its landing commands and returns; a panic there is already reported.
-            let _ = thread.join();
+            // The task sends its landing commands and returns; a panic there was already
+            // reported by the panic hook, and a drop has no one to hand it to.
+            thread.join().ok();
         }
     }
 }

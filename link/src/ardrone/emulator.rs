@@ -95,7 +95,7 @@ impl RunningEmulator {
     /// Stops it; returns the counts and the drone as it ended.
     pub fn stop(self) -> Result<(EmulatorStats, EmulatedDrone), LinkError> {
         self.stop.send_replace(true);
-        self.thread.join().map_err(|_| LinkError::Network("the emulator's thread panicked".into()))
+        self.thread.join().map_err(|_| LinkError::Stopped("the emulator's thread"))
     }
 }
 

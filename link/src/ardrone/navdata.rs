@@ -251,14 +251,16 @@ mod tests {
     proptest! {
         #[test]
         fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..600)) {
-            let _ = decode(&bytes);
+            // Any answer is fine; only a panic fails.
+            decode(&bytes).ok();
         }
 
         #[test]
         fn arbitrary_options_after_a_valid_header_never_panic(tail in prop::collection::vec(any::<u8>(), 0..300)) {
             let mut p = BOOTSTRAP[..16].to_vec();
             p.extend(tail);
-            let _ = decode(&p);
+            // Any answer is fine; only a panic fails.
+            decode(&p).ok();
         }
     }
 }

@@ -172,12 +172,12 @@ mod tests {
     proptest! {
         #[test]
         fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..400)) {
-            let _ = parse_datagram(&bytes);
+            drop(parse_datagram(&bytes));
         }
 
         #[test]
         fn arbitrary_text_after_the_prefix_never_panics(tail in "[A-Z_]{0,10}=[-0-9,\"a-z:]{0,60}") {
-            let _ = parse_datagram(format!("AT*{tail}\r").as_bytes());
+            drop(parse_datagram(format!("AT*{tail}\r").as_bytes()));
         }
     }
 }

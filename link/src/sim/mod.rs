@@ -30,6 +30,34 @@ pub const PHYSICS_DT_S: f64 = 0.002;
 /// Fastest ground contact, vertical or sideways, that is a landing rather than a crash.
 pub const TOUCHDOWN_MPS: f64 = 0.5;
 
+/// What the simulator does when the vehicle touches a surface too hard.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnCollision {
+    /// Record it and fly on through (the headless runner's reports, as `spec/scenes.md` has them).
+    #[default]
+    Pass,
+    /// A crash: the vehicle stops dead, its motors cut and it drops; it flies again only after
+    /// [`Simulator::reset`].
+    Crash,
+}
+
+impl OnCollision {
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Pass => "pass",
+            Self::Crash => "crash",
+        }
+    }
+}
+
+impl std::fmt::Display for OnCollision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Contact bookkeeping over a run.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ContactLog {
@@ -39,6 +67,8 @@ pub struct ContactLog {
     pub min_clearance: Option<Clearance>,
     /// Physics steps spent overlapping something.
     pub colliding_steps: u64,
+    /// The clearance at the last physics step.
+    pub clearance_m: Option<f64>,
 }
 
 /// The simulated vehicle and world.
@@ -52,6 +82,9 @@ pub struct Simulator {
     time_s: f64,
     contacts: ContactLog,
     on_ground: bool,
+    on_collision: OnCollision,
+    crashed: bool,
+    start: Quadrotor,
 }
 
 impl Simulator {
@@ -70,20 +103,43 @@ impl Simulator {
             max_accel_mps2: v.max_decel_mps2,
             max_tilt_rad: v.max_tilt_deg.to_radians(),
         };
+        let quad = Quadrotor::hovering(params, Point3::from(v.start), v.yaw_deg.to_radians());
         let mut sim = Self {
             world: World::new(&scene.obstacle, scene.world.ground),
-            quad: Quadrotor::hovering(params, Point3::from(v.start), v.yaw_deg.to_radians()),
+            start: quad.clone(),
+            quad,
             controller,
             sensor: RangeSensor::new(&scene.sensor, scene.seed),
             radius_m: v.radius_m,
             time_s: 0.0,
             contacts: ContactLog::default(),
             on_ground: false,
+            on_collision: OnCollision::Pass,
+            crashed: false,
         };
         sim.ground_contact();
         sim.check_contacts();
         sim.capture();
         sim
+    }
+
+    /// The same simulator with `on_collision` as its rule for collisions.
+    pub fn with_on_collision(mut self, on_collision: OnCollision) -> Self {
+        self.on_collision = on_collision;
+        self
+    }
+
+    /// Whether the vehicle has crashed (only under [`OnCollision::Crash`]).
+    pub fn crashed(&self) -> bool {
+        self.crashed
+    }
+
+    /// Puts the vehicle back where it started, at rest, and clears a crash; the clock and the
+    /// contact history go on.
+    pub fn reset(&mut self) {
+        self.quad = self.start.clone();
+        self.crashed = false;
+        self.ground_contact();
     }
 
     /// The vehicle's state now.
@@ -115,6 +171,8 @@ impl Simulator {
     pub fn step(&mut self, command: &VehicleCommand, dt_s: f64) {
         let steps = (dt_s / PHYSICS_DT_S).round().max(1.0) as usize;
         for _ in 0..steps {
+            // A crashed vehicle has no motors.
+            let command = if self.crashed { &VehicleCommand::MotorsOff } else { command };
             let setpoint = self.controller.setpoint(&self.quad, command);
             self.quad.step(&setpoint, PHYSICS_DT_S);
             self.time_s += PHYSICS_DT_S;
@@ -161,11 +219,17 @@ impl Simulator {
     fn record_collision(&mut self) {
         self.contacts.colliding_steps += 1;
         self.contacts.first_collision_s.get_or_insert(self.time_s);
+        if self.on_collision == OnCollision::Crash && !self.crashed {
+            // Stopped dead by what it hit; the motors cut and it drops from there.
+            self.crashed = true;
+            self.quad.velocity_mps = nalgebra::Vector3::zeros();
+        }
     }
 
     fn check_contacts(&mut self) {
         let at = self.world.at(self.time_s);
         let Some(c) = at.clearance(&self.quad.position_m, self.radius_m, !self.on_ground) else { return };
+        self.contacts.clearance_m = Some(c.distance_m);
         if c.distance_m < 0.0 {
             self.record_collision();
         }
@@ -215,6 +279,29 @@ mod tests {
         fly(&mut fast, Vector3::new(0.0, 0.0, -2.0), 3.0);
         assert!(fast.contacts().first_collision_s.is_some());
         assert!(fast.state().position_m.z >= 0.35 - 1e-9, "the ground holds the vehicle up");
+    }
+
+    #[test]
+    fn a_crash_stops_the_vehicle_drops_it_and_a_reset_puts_it_back() {
+        let text = "name = \"c\"\n[vehicle]\nstart = [0.0, 0.0, 1.5]\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
+                    [[obstacle]]\nshape = \"box\"\ncenter = [3.0, 0.0, 2.0]\nsize = [0.2, 4.0, 4.0]\n";
+        let scene = Scene::parse(text, Path::new("c.toml")).unwrap();
+        let mut pass = Simulator::new(&scene);
+        fly(&mut pass, Vector3::new(1.5, 0.0, 0.0), 6.0);
+        assert!(pass.contacts().first_collision_s.is_some() && !pass.crashed());
+        assert!(pass.state().position_m.x > 4.0, "passes through: {}", pass.state().position_m);
+        let mut crash = Simulator::new(&scene).with_on_collision(OnCollision::Crash);
+        fly(&mut crash, Vector3::new(1.5, 0.0, 0.0), 6.0);
+        assert!(crash.crashed());
+        let p = crash.state().position_m;
+        assert!(p.x < 3.0, "stopped at the wall: {p}");
+        assert!(crash.on_ground(), "dropped to the ground: {p}");
+        assert!(crash.contacts().clearance_m.unwrap() < 0.0, "still against the wall");
+        crash.reset();
+        assert!(!crash.crashed());
+        assert!((crash.state().position_m - Point3::new(0.0, 0.0, 1.5)).norm() < 1e-9);
+        fly(&mut crash, Vector3::new(0.0, 0.0, 0.3), 1.0);
+        assert!(crash.state().position_m.z > 1.6, "flies again");
     }
 
     #[test]

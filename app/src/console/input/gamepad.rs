@@ -102,7 +102,8 @@ impl PilotInput for GamepadInput {
         }
         if let Some((_, effect)) = &self.rumble {
             // A failed gain update only loses feedback; flying goes on.
-            let _ = effect.set_gain(strength.clamp(0.0, 1.0));
+            // A pad that refuses a new gain keeps the old one; rumble is a cue, not a control.
+            effect.set_gain(strength.clamp(0.0, 1.0)).ok();
         }
     }
 }

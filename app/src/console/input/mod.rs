@@ -11,8 +11,8 @@ pub mod shaping;
 use gate::{Edge, HoldToConfirm};
 use pilot::{InputSample, PilotInput, PilotLimits, ShapedSticks, Shaping, SPEED_SCALES};
 
-use super::control::StickReport;
-use super::flight::Request;
+use super::protocol::StickReport;
+use crate::flight::Request;
 
 /// Hold time that confirms a take-off or a landing.
 pub const CONFIRM_HOLD_S: f64 = 1.0;

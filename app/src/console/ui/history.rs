@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::console::map::WorldScan;
+use crate::flight::held::WorldScan;
 
 /// Seconds of plot history.
 pub const PLOT_WINDOW_S: f64 = 20.0;

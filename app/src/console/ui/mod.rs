@@ -13,17 +13,14 @@ pub mod viewport;
 use assist::AssistConfig;
 use egui::{Color32, RichText, Ui};
 
-use crate::console::control::{Telemetry, ToControl};
-use crate::console::flight::{Phase, Request};
 use crate::console::input::gate::GateState;
 use crate::console::input::{Pilot, PilotFrame};
-use crate::console::map::MapWorker;
+use crate::console::protocol::{Telemetry, ToControl};
+use crate::flight::map::MapWorker;
+use crate::flight::{CommandSource, Phase, Request};
 use history::{History, PlotSample};
 use link::{Failsafe, LinkState, LinkStatus, PoseSource};
 use viewport::{Orbit, ViewSettings};
-
-/// Voxel edge of the console's occupancy map.
-pub const MAP_RESOLUTION_M: f64 = 0.1;
 
 /// Everything the UI keeps between frames.
 pub struct ConsoleUi {
@@ -53,7 +50,7 @@ impl ConsoleUi {
         Ok(Self {
             telemetry: None,
             history: History::default(),
-            map: MapWorker::start(MAP_RESOLUTION_M)?,
+            map: MapWorker::start("map")?,
             view: ViewSettings::default(),
             orbit: Orbit::default(),
             config,
@@ -122,7 +119,7 @@ impl ConsoleUi {
                     let m = &self.map.latest;
                     ui.label(format!(
                         "map: {} voxel cubes at {} m from {} scans, {:.1} MB; {} scans dropped, {} points rejected",
-                        m.voxels.len(),
+                        m.cubes.len(),
                         self.map.resolution_m,
                         m.scans,
                         m.memory_bytes as f64 / 1e6,
@@ -139,9 +136,9 @@ impl ConsoleUi {
         egui::Panel::bottom("plots").default_size(240.0).show(ui, |ui| {
             panels::plots(ui, &self.history, t.state.time_s);
         });
-        if let Some(banner) = banner(&t) {
+        if let Some((banner, color)) = banner(&t) {
             egui::Panel::top("banner").show(ui, |ui| {
-                ui.label(RichText::new(banner).strong().size(18.0).color(Color32::from_rgb(240, 170, 30)));
+                ui.label(RichText::new(banner).strong().size(18.0).color(color));
             });
         }
         out
@@ -166,13 +163,27 @@ impl ConsoleUi {
         if emergency > 0.0 {
             ui.label(format!("emergency hold {:.0}%", emergency * 100.0));
         }
-        ui.label(RichText::new(format!("state: {}", t.phase.label())).strong());
+        ui.label(RichText::new(format!("state: {}", t.phase)).strong());
+        if t.truth.is_some_and(|truth| truth.crashed) {
+            let reset = egui::Button::new(RichText::new("Reset to the start").strong()).min_size(egui::vec2(248.0, 28.0));
+            if ui.add(reset).clicked() {
+                out.push(ToControl::Reset);
+            }
+        }
     }
 }
 
 /// The banner line, if the pilot needs telling something: the emergency stop, a link
 /// failsafe, the drone's own emergency state, a low battery, a held stick.
-pub fn banner(t: &Telemetry) -> Option<String> {
+pub fn banner(t: &Telemetry) -> Option<(String, Color32)> {
+    if let Some(truth) = t.truth.filter(|truth| truth.crashed) {
+        let at = truth.first_collision_s.map_or(String::new(), |s| format!(" at {s:.1} s"));
+        return Some((format!("CRASHED{at}: the vehicle hit an obstacle; reset to the start"), Color32::RED));
+    }
+    warning(t).map(|text| (text, Color32::from_rgb(240, 170, 30)))
+}
+
+fn warning(t: &Telemetry) -> Option<String> {
     if t.phase == Phase::Emergency {
         return Some("EMERGENCY STOP: motors off".into());
     }
@@ -191,19 +202,21 @@ pub fn banner(t: &Telemetry) -> Option<String> {
         return Some(format!("LOW BATTERY ({:.0}%): land soon", link.battery_percent.unwrap_or(0.0)));
     }
     match t.gate {
-        GateState::Closed(why) if !t.scripted && matches!(t.phase, Phase::Flying) => Some(why.banner().into()),
+        GateState::Closed(why) if t.source != CommandSource::Script && matches!(t.phase, Phase::Flying) => {
+            Some(why.banner().into())
+        }
         _ => None,
     }
 }
 
 /// The status bar's link part: the state, data age, pose source and battery.
 pub fn link_line(link: &LinkStatus) -> (String, String) {
-    let mut state = link.state.label().to_owned();
+    let mut state = link.state.to_string();
     if let Some(age) = link.data_age_s {
         state += &if age.is_finite() { format!(", navdata {:.0} ms", age * 1000.0) } else { ", no navdata".into() };
     }
     if link.pose != PoseSource::Simulated {
-        state += &format!(", pose: {}", link.pose.label());
+        state += &format!(", pose: {}", link.pose);
     }
     let battery = match (link.state, link.battery_percent) {
         (LinkState::Simulated, _) => "battery: simulated, full".to_owned(),
@@ -227,34 +240,38 @@ mod tests {
             failsafe_age_s: None,
             pose: PoseSource::DeadReckoning,
             vehicle_emergency: false,
+            not_ready: None,
         }
     }
 
     #[test]
     fn the_link_line_says_state_age_pose_and_battery() {
         let (state, battery) = link_line(&drone(LinkState::Flying, Failsafe::None, 0.042));
-        assert_eq!(state, "flying, navdata 42 ms, pose: dead reckoning");
+        assert_eq!(state, "flying, navdata 42 ms, pose: dead-reckoning");
         assert_eq!(battery, "battery: 41%");
         let (state, _) = link_line(&drone(LinkState::Connecting, Failsafe::Land, f64::INFINITY));
-        assert_eq!(state, "connecting, no navdata, pose: dead reckoning");
+        assert_eq!(state, "connecting, no navdata, pose: dead-reckoning");
         let (state, battery) = link_line(&LinkStatus::simulated());
         assert_eq!((state.as_str(), battery.as_str()), ("simulated", "battery: simulated, full"));
     }
 
     #[test]
     fn link_failsafes_and_the_battery_raise_the_banner() {
-        let mut t = crate::console::control::telemetry_for_tests();
+        let mut t = Telemetry::landed();
         t.phase = Phase::Flying;
         t.link_status = drone(LinkState::Lost, Failsafe::Hover, 0.45);
-        assert_eq!(banner(&t).unwrap(), "LINK LOST: no navdata for 0.5 s, hovering");
+        assert_eq!(banner(&t).unwrap().0, "LINK LOST: no navdata for 0.5 s, hovering");
         t.link_status = drone(LinkState::Lost, Failsafe::Land, 2.2);
-        assert!(banner(&t).unwrap().ends_with("landing"));
+        assert!(banner(&t).unwrap().0.ends_with("landing"));
         t.link_status = LinkStatus { battery_low: true, ..drone(LinkState::Flying, Failsafe::None, 0.05) };
-        assert_eq!(banner(&t).unwrap(), "LOW BATTERY (41%): land soon");
+        assert_eq!(banner(&t).unwrap().0, "LOW BATTERY (41%): land soon");
         t.link_status = drone(LinkState::Flying, Failsafe::None, 0.05);
         assert_eq!(banner(&t), None, "{t:?}", t = t.link_status);
         t.phase = Phase::Landed;
         t.link_status = drone(LinkState::Connecting, Failsafe::Land, f64::INFINITY);
         assert_eq!(banner(&t), None, "on the ground the land failsafe is no news");
+        t.truth = Some(link::Truth { crashed: true, first_collision_s: Some(4.25), ..Default::default() });
+        let (text, color) = banner(&t).unwrap();
+        assert!(text.starts_with("CRASHED at 4.2 s") && color == Color32::RED, "{text}");
     }
 }

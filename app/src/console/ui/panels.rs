@@ -7,11 +7,12 @@ use egui::{Color32, RichText, Ui};
 
 use super::history::History;
 use super::plot::{self, Series};
-use super::viewport::{CameraKind, ColorMode, ViewSettings};
-use crate::console::control::Telemetry;
-use crate::console::flight::Phase;
+use super::viewport::{ColorMode, ViewSettings};
 use crate::console::input::gate::GateState;
 use crate::console::input::PilotFrame;
+use crate::console::protocol::Telemetry;
+use crate::flight::{CommandMode, CommandSource, Phase};
+use crate::view::CameraChoice;
 
 /// The status bar's line.
 pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fps: f64) {
@@ -21,15 +22,18 @@ pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fp
         let trouble = t.link_status.failsafe != link::Failsafe::None && t.phase != Phase::Landed;
         ui.label(if trouble { link.color(Color32::RED) } else { link });
         ui.separator();
-        let phase = RichText::new(t.phase.label()).strong();
+        let phase = RichText::new(t.phase.to_string()).strong();
         ui.label(if t.phase == Phase::Emergency { phase.color(Color32::RED) } else { phase });
         ui.separator();
         let battery = RichText::new(battery);
         ui.label(if t.link_status.battery_low { battery.color(Color32::from_rgb(240, 170, 30)) } else { battery });
         ui.separator();
-        ui.label(if t.angle_mode { "command: angle (A_in)" } else { "command: velocity (V_in)" });
+        ui.label(match t.mode {
+            CommandMode::Angle => "command: angle (A_in)",
+            CommandMode::Velocity => "command: velocity (V_in)",
+        });
         ui.separator();
-        let input = if t.scripted {
+        let input = if t.source == CommandSource::Script {
             "script".to_owned()
         } else {
             let state = match t.gate {
@@ -54,6 +58,10 @@ pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fp
             Some(r) => ui.label(format!("replay {}x{}", r.speed, if r.playing { "" } else { ", paused" })),
             None => ui.label(format!("loop p50 {:.2} ms, p99 {:.2} ms", t.period.p50_ms, t.period.p99_ms)),
         };
+        if let Some(notice) = &t.notice {
+            ui.separator();
+            ui.colored_label(Color32::from_rgb(240, 170, 30), notice);
+        }
     });
 }
 
@@ -66,7 +74,7 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     let mut changed = false;
     ui.checkbox(enabled, "assist on (Y / G)");
     egui::ComboBox::from_label("mode").selected_text(config.mode.name()).show_ui(ui, |ui| {
-        for m in [AssistMode::SepfGuard, AssistMode::Sepf, AssistMode::None, AssistMode::Px4Cp, AssistMode::Cbf] {
+        for m in AssistMode::ALL {
             changed |= ui.selectable_value(&mut config.mode, m, m.name()).changed();
         }
     });
@@ -92,16 +100,17 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     changed |= slider(ui, "command threshold", &mut config.command_threshold, 0.0..=0.5, "");
     changed |= slider(ui, "motion threshold", &mut config.motion_threshold_mps, 0.0..=0.5, " m/s");
     changed |= slider(ui, "guard reaction time", &mut config.guard_delay_s, 0.0..=1.0, " s");
-    egui::ComboBox::from_label("combination").selected_text(format!("{:?}", config.combine)).show_ui(ui, |ui| {
-        for c in [Combine::MaxMin, Combine::Sum, Combine::Mean] {
-            changed |= ui.selectable_value(&mut config.combine, c, format!("{c:?}")).changed();
+    egui::ComboBox::from_label("combination").selected_text(config.combine.name()).show_ui(ui, |ui| {
+        for c in Combine::ALL {
+            changed |= ui.selectable_value(&mut config.combine, c, c.name()).changed();
         }
     });
-    egui::ComboBox::from_label("directions").selected_text(format!("{:?}", config.directions)).show_ui(ui, |ui| {
-        for d in [Directions::Both, Directions::Command, Directions::Motion] {
-            changed |= ui.selectable_value(&mut config.directions, d, format!("{d:?}")).changed();
+    egui::ComboBox::from_label("directions").selected_text(config.directions.name()).show_ui(ui, |ui| {
+        for d in Directions::ALL {
+            changed |= ui.selectable_value(&mut config.directions, d, d.name()).changed();
         }
     });
+    changed |= ui.checkbox(&mut config.use_map, "use the map (voxels of earlier scans)").changed();
     if let Some(e) = &t.config_error {
         ui.colored_label(Color32::RED, e);
     }
@@ -167,9 +176,9 @@ pub fn plots(ui: &mut Ui, history: &History, now_s: f64) {
 /// The view panel; returns true when "clear map" was pressed.
 pub fn view_panel(ui: &mut Ui, v: &mut ViewSettings) -> bool {
     ui.add(egui::Slider::new(&mut v.point_size_px, 1.0..=10.0).text("point size").suffix(" px"));
-    egui::ComboBox::from_label("colour").selected_text(format!("{:?}", v.color_mode)).show_ui(ui, |ui| {
-        for c in [ColorMode::Height, ColorMode::Age, ColorMode::Flat] {
-            ui.selectable_value(&mut v.color_mode, c, format!("{c:?}"));
+    egui::ComboBox::from_label("colour").selected_text(v.color_mode.name()).show_ui(ui, |ui| {
+        for c in ColorMode::ALL {
+            ui.selectable_value(&mut v.color_mode, c, c.name());
         }
     });
     ui.add(egui::Slider::new(&mut v.decay_s, 0.1..=10.0).text("decay").suffix(" s"));
@@ -178,9 +187,9 @@ pub fn view_panel(ui: &mut Ui, v: &mut ViewSettings) -> bool {
     ui.checkbox(&mut v.show_arrows, "arrows (V_in red, v_r blue, V_ref green)");
     ui.checkbox(&mut v.show_path, "path");
     ui.checkbox(&mut v.show_obstacles, "obstacles");
-    egui::ComboBox::from_label("camera").selected_text(format!("{:?}", v.camera)).show_ui(ui, |ui| {
-        for c in [CameraKind::Orbit, CameraKind::Follow, CameraKind::Top, CameraKind::FirstPerson] {
-            ui.selectable_value(&mut v.camera, c, format!("{c:?}"));
+    egui::ComboBox::from_label("camera").selected_text(v.camera.name()).show_ui(ui, |ui| {
+        for c in CameraChoice::ALL {
+            ui.selectable_value(&mut v.camera, c, c.name());
         }
     });
     ui.label("orbit: drag to turn, right- or shift-drag to pan, scroll to zoom");

@@ -4,8 +4,9 @@
 
 use egui::{Color32, Rect, Sense, Stroke, Ui};
 
-use crate::console::control::ToControl;
-use crate::console::replay::{MarkerKind, ReplayCommand, ReplayState, SPEEDS};
+use crate::console::protocol::{ReplayCommand, ReplayState, ToControl};
+use crate::console::replay::SPEEDS;
+use crate::log::info::MarkerKind;
 
 /// Where on a bar from `left` of `width` pixels the time `t_s` of `[start_s, end_s]` falls.
 pub fn x_of(t_s: f64, start_s: f64, end_s: f64, left: f32, width: f32) -> f32 {

@@ -5,28 +5,16 @@
 use link::scene::Scene;
 use link::sim::world::World;
 use nalgebra::{Point3, Vector3};
-use render::scene::{Grid, Point, PointColoring, PointSize, SceneFrame, Vehicle, Voxel};
+use render::scene::{PointColoring, PointSize, SceneFrame};
 use render::{Camera, CameraMode};
 
 use super::history::History;
-use crate::console::control::Telemetry;
-use crate::view::{arrows, shell_geometry, solids};
+use crate::console::protocol::Telemetry;
+use crate::flight::map::Cube;
+use crate::view::{self, arrows, shell_geometry, solids, CameraChoice};
 
 /// The what-if `V_ref` arrow in a replay (yellow).
 const WHAT_IF: render::scene::Rgba = [0.95, 0.8, 0.1, 1.0];
-
-/// Camera modes the view panel offers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CameraKind {
-    /// Orbit around the vehicle with the mouse.
-    Orbit,
-    /// Behind the vehicle.
-    Follow,
-    /// From above.
-    Top,
-    /// From the vehicle.
-    FirstPerson,
-}
 
 /// How points are coloured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,6 +25,20 @@ pub enum ColorMode {
     Age,
     /// One colour.
     Flat,
+}
+
+impl ColorMode {
+    /// Every colouring.
+    pub const ALL: [Self; 3] = [Self::Height, Self::Age, Self::Flat];
+
+    /// Its name in the view panel.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Height => "height",
+            Self::Age => "age",
+            Self::Flat => "flat",
+        }
+    }
 }
 
 /// The view panel's settings.
@@ -59,7 +61,7 @@ pub struct ViewSettings {
     /// The scene's obstacles (the simulator's truth; a real vehicle has none).
     pub show_obstacles: bool,
     /// Camera.
-    pub camera: CameraKind,
+    pub camera: CameraChoice,
 }
 
 impl Default for ViewSettings {
@@ -73,7 +75,7 @@ impl Default for ViewSettings {
             show_arrows: true,
             show_path: true,
             show_obstacles: true,
-            camera: CameraKind::Orbit,
+            camera: CameraChoice::Orbit,
         }
     }
 }
@@ -116,20 +118,20 @@ impl Orbit {
     }
 }
 
-/// The camera for the settings around the vehicle.
-pub fn camera(kind: CameraKind, orbit: &Orbit, vehicle: Point3<f64>, yaw_rad: f64) -> Camera {
-    let mode = match kind {
-        CameraKind::Orbit => CameraMode::Orbit {
-            target: vehicle + orbit.pan_m,
-            yaw_rad: orbit.yaw_rad,
-            pitch_rad: orbit.pitch_rad,
-            distance_m: orbit.distance_m,
-        },
-        CameraKind::Follow => CameraMode::Follow { behind_m: 5.0, above_m: 2.5 },
-        CameraKind::Top => CameraMode::Top { height_m: 22.0 },
-        CameraKind::FirstPerson => CameraMode::FirstPerson,
-    };
-    Camera::place(mode, vehicle, yaw_rad)
+/// The camera for the settings around the vehicle: the mouse's orbit, or the pictures' camera.
+pub fn camera(choice: CameraChoice, orbit: &Orbit, vehicle: Point3<f64>, yaw_rad: f64) -> Camera {
+    match choice {
+        CameraChoice::Orbit => {
+            let mode = CameraMode::Orbit {
+                target: vehicle + orbit.pan_m,
+                yaw_rad: orbit.yaw_rad,
+                pitch_rad: orbit.pitch_rad,
+                distance_m: orbit.distance_m,
+            };
+            Camera::place(mode, vehicle, yaw_rad)
+        }
+        other => view::camera(other, vehicle, yaw_rad),
+    }
 }
 
 /// The picture of the latest telemetry.
@@ -138,29 +140,22 @@ pub fn scene_frame(
     world: &World,
     t: &Telemetry,
     history: &History,
-    map: &[Voxel],
+    map: &[Cube],
     view: &ViewSettings,
 ) -> SceneFrame {
     let s = &t.state;
-    let time = s.time_s as f32;
-    let mut frame = SceneFrame {
-        time_s: time,
-        point_coloring: match view.color_mode {
-            ColorMode::Height => PointColoring::Height { z_min_m: 0.0, z_max_m: 3.0 },
-            ColorMode::Age => {
+    let mut frame = view::frame(s, scene.vehicle.radius_m);
+    match view.color_mode {
+        ColorMode::Height => {}
+        ColorMode::Age => {
+            frame.point_coloring =
                 PointColoring::Age { color: [0.95, 0.85, 0.2, 1.0], decay_s: view.decay_s.max(0.05) as f32 }
-            }
-            ColorMode::Flat => PointColoring::Flat([0.95, 0.85, 0.2, 1.0]),
-        },
-        point_size: PointSize::Pixels(view.point_size_px),
-        vehicle: Some(Vehicle { position: s.position_m, attitude: s.attitude, radius_m: scene.vehicle.radius_m }),
-        grid: Some(Grid { half_extent_m: 40.0, spacing_m: 1.0 }),
-        ..Default::default()
-    };
+        }
+        ColorMode::Flat => frame.point_coloring = PointColoring::Flat([0.95, 0.85, 0.2, 1.0]),
+    }
+    frame.point_size = PointSize::Pixels(view.point_size_px);
     for (at, scan) in &history.scans {
-        frame.points.extend(
-            scan.points.iter().map(|p| Point { position: [p.x as f32, p.y as f32, p.z as f32], value: *at as f32 }),
-        );
+        frame.points.extend(view::points(scan.points.iter().copied(), *at as f32));
     }
     if view.show_obstacles {
         frame.solids = solids(scene, world, s.time_s);
@@ -178,7 +173,7 @@ pub fn scene_frame(
         frame.path = history.path.iter().copied().chain([s.position_m]).collect();
     }
     if view.show_map {
-        frame.voxels = map.to_vec();
+        frame.voxels = view::map_voxels(map);
     }
     frame
 }
@@ -199,7 +194,7 @@ mod tests {
         let before = o.pan_m;
         o.drag(10.0, 0.0, true);
         assert!((o.pan_m - before).z.abs() < 1e-12 && (o.pan_m - before).norm() > 0.0, "horizontal drag pans sideways");
-        let cam = camera(CameraKind::Orbit, &o, Point3::new(1.0, 2.0, 3.0), 0.0);
+        let cam = camera(CameraChoice::Orbit, &o, Point3::new(1.0, 2.0, 3.0), 0.0);
         assert!((cam.target - (Point3::new(1.0, 2.0, 3.0) + o.pan_m)).norm() < 1e-12);
     }
 }

@@ -1,4 +1,4 @@
-//! The headless run report of `spec/scenes.md`, and the running statistics behind it.
+//! The headless run report of `spec/scenes.md`.
 
 use serde::Serialize;
 
@@ -53,29 +53,4 @@ pub struct Report {
     pub skipped_points: u64,
     /// Extra: simulated seconds per wall-clock second.
     pub realtime_factor: f64,
-}
-
-/// Mean and 99th percentile of a set of samples.
-pub fn mean_and_p99(samples: &mut [f64]) -> (f64, f64) {
-    if samples.is_empty() {
-        return (0.0, 0.0);
-    }
-    let mean = samples.iter().sum::<f64>() / samples.len() as f64;
-    samples.sort_by(f64::total_cmp);
-    let rank = ((samples.len() as f64) * 0.99).ceil() as usize;
-    (mean, samples[rank.clamp(1, samples.len()) - 1])
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn p99_is_the_sample_below_which_99_percent_lie() {
-        let mut v: Vec<f64> = (1..=200).map(f64::from).rev().collect();
-        let (mean, p99) = mean_and_p99(&mut v);
-        assert_eq!(mean, 100.5);
-        assert_eq!(p99, 198.0);
-        assert_eq!(mean_and_p99(&mut []), (0.0, 0.0));
-    }
 }

@@ -1,5 +1,29 @@
-//! Control-loop timing: a histogram of the measured periods (start to start), so the p50 and
-//! p99 the console shows cost nothing to keep for a flight of any length.
+//! Statistics of a flight: the one percentile rule (nearest rank: the smallest sample with at
+//! least a fraction `q` of the samples at or below it), over a sorted slice or over the control
+//! loop's period histogram, which keeps p50 and p99 for a flight of any length at no cost.
+
+/// The 1-based nearest rank of quantile `q` among `n` samples (at least 1).
+pub fn rank(n: usize, q: f64) -> usize {
+    ((n as f64 * q).ceil() as usize).clamp(1, n.max(1))
+}
+
+/// The `q` quantile of `sorted` (ascending) by nearest rank; NaN when empty.
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[rank(sorted.len(), q) - 1]
+}
+
+/// Mean and 99th percentile of a set of samples (sorted in place); zeros when empty.
+pub fn mean_and_p99(samples: &mut [f64]) -> (f64, f64) {
+    if samples.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+    samples.sort_by(f64::total_cmp);
+    (mean, percentile(samples, 0.99))
+}
 
 /// Width of one histogram bin.
 const BIN_S: f64 = 1e-5;
@@ -54,7 +78,7 @@ impl PeriodStats {
         if self.count == 0 {
             return f64::NAN;
         }
-        let rank = ((self.count as f64 * q).ceil() as u64).max(1);
+        let rank = rank(self.count as usize, q) as u64;
         let mut seen = 0u64;
         for (i, n) in self.bins.iter().enumerate() {
             seen += u64::from(*n);
@@ -80,6 +104,18 @@ impl PeriodStats {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn p99_is_the_sample_below_which_99_percent_lie() {
+        let mut v: Vec<f64> = (1..=200).map(f64::from).rev().collect();
+        let (mean, p99) = mean_and_p99(&mut v);
+        assert_eq!(mean, 100.5);
+        assert_eq!(p99, 198.0);
+        assert_eq!(percentile(&v, 0.5), 100.0);
+        assert_eq!(percentile(&v, 0.0), 1.0, "the smallest");
+        assert_eq!(mean_and_p99(&mut []), (0.0, 0.0));
+        assert!(percentile(&[], 0.5).is_nan());
+    }
 
     #[test]
     fn percentiles_of_a_known_distribution() {

@@ -5,6 +5,8 @@
 //! down. Pure: the control loop feeds it the vehicle's state and the pilot's requests.
 
 use nalgebra::Vector3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Climb rate of the automatic take-off.
 pub const TAKEOFF_CLIMB_MPS: f64 = 0.8;
@@ -15,10 +17,12 @@ pub const LANDING_DESCENT_MPS: f64 = 0.35;
 /// Height above resting at which the vehicle counts as down.
 const ON_GROUND_M: f64 = 0.02;
 
-/// Where the flight is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Where the flight is. Logs keep it by its name, which is also what the status bar shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
 pub enum Phase {
     /// On the ground, motors off.
+    #[default]
     Landed,
     /// Climbing to the take-off height.
     TakingOff,
@@ -31,15 +35,24 @@ pub enum Phase {
 }
 
 impl Phase {
-    /// For the status bar.
-    pub fn label(self) -> &'static str {
+    /// Every phase.
+    pub const ALL: [Self; 5] = [Self::Landed, Self::TakingOff, Self::Flying, Self::Landing, Self::Emergency];
+
+    /// Its name, as logs keep it.
+    pub fn name(self) -> &'static str {
         match self {
             Self::Landed => "landed",
-            Self::TakingOff => "taking off",
+            Self::TakingOff => "taking-off",
             Self::Flying => "flying",
             Self::Landing => "landing",
-            Self::Emergency => "EMERGENCY STOP",
+            Self::Emergency => "emergency",
         }
+    }
+}
+
+impl std::fmt::Display for Phase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -59,6 +72,8 @@ pub enum Request {
 pub enum Demand {
     /// Motors off.
     MotorsOff,
+    /// The emergency stop: motors cut wherever the vehicle is.
+    Emergency,
     /// This velocity, through the assist (the pilot's stick).
     Assisted(Vector3<f64>),
     /// This velocity, straight to the vehicle: the take-off and landing, which go to and from
@@ -66,9 +81,29 @@ pub enum Demand {
     Direct(Vector3<f64>),
 }
 
+impl Demand {
+    /// The demand a phase made of `v_mps` (`V_in`): how a logged cycle's demand comes back.
+    pub fn of_phase(phase: Phase, v_mps: Vector3<f64>) -> Self {
+        match phase {
+            Phase::Landed => Self::MotorsOff,
+            Phase::Emergency => Self::Emergency,
+            Phase::TakingOff | Phase::Landing => Self::Direct(v_mps),
+            Phase::Flying => Self::Assisted(v_mps),
+        }
+    }
+
+    /// `V_in`: the velocity asked for (zero with the motors off).
+    pub fn velocity_mps(&self) -> Vector3<f64> {
+        match self {
+            Self::Assisted(v) | Self::Direct(v) => *v,
+            Self::MotorsOff | Self::Emergency => Vector3::zeros(),
+        }
+    }
+}
+
 /// The phase machine.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Flight {
+pub struct Phases {
     phase: Phase,
     /// Height of the vehicle's centre when resting on the ground.
     resting_z_m: f64,
@@ -76,10 +111,15 @@ pub struct Flight {
     takeoff_z_m: f64,
 }
 
-impl Flight {
+impl Phases {
     /// A landed vehicle whose centre rests at `resting_z_m` and takes off to `takeoff_z_m`.
     pub fn landed(resting_z_m: f64, takeoff_z_m: f64) -> Self {
         Self { phase: Phase::Landed, resting_z_m, takeoff_z_m: takeoff_z_m.max(resting_z_m + 0.3) }
+    }
+
+    /// Back on the ground, landed (after a crashed vehicle's reset).
+    pub fn reset(&mut self) {
+        self.phase = Phase::Landed;
     }
 
     /// The phase now.
@@ -111,7 +151,8 @@ impl Flight {
             _ => {}
         }
         match self.phase {
-            Phase::Landed | Phase::Emergency => Demand::MotorsOff,
+            Phase::Landed => Demand::MotorsOff,
+            Phase::Emergency => Demand::Emergency,
             // Straight up, slowing over the last metre so the climb ends at the height. Not
             // through the assist: on the ground the vehicle is inside the ground's shells, and
             // the SEPF's push away from it doubles the climb.
@@ -131,7 +172,7 @@ mod tests {
 
     #[test]
     fn take_off_fly_land() {
-        let mut f = Flight::landed(0.35, 1.5);
+        let mut f = Phases::landed(0.35, 1.5);
         assert_eq!(f.step(0.35, Vector3::new(1.0, 0.0, 0.0)), Demand::MotorsOff, "no stick while landed");
         assert!(!f.request(Request::Land));
         assert!(f.request(Request::Takeoff));
@@ -151,12 +192,25 @@ mod tests {
     }
 
     #[test]
+    fn names_read_back_and_logged_demands_come_back() {
+        for p in Phase::ALL {
+            let json = serde_json::to_string(&p).unwrap();
+            assert_eq!(json, format!("\"{p}\""), "the log's word is the display word");
+            assert_eq!(serde_json::from_str::<Phase>(&json).unwrap(), p);
+        }
+        let v = Vector3::new(1.0, 0.0, 0.0);
+        assert_eq!(Demand::of_phase(Phase::Flying, v), Demand::Assisted(v));
+        assert_eq!(Demand::of_phase(Phase::Landing, v), Demand::Direct(v));
+        assert_eq!(Demand::of_phase(Phase::Emergency, v).velocity_mps(), Vector3::zeros());
+    }
+
+    #[test]
     fn emergency_cuts_the_motors_from_any_phase_until_down() {
-        let mut f = Flight::landed(0.35, 1.5);
+        let mut f = Phases::landed(0.35, 1.5);
         f.request(Request::Takeoff);
         f.step(1.5, Vector3::zeros());
         assert!(f.request(Request::Emergency));
-        assert_eq!(f.step(1.2, Vector3::new(2.0, 0.0, 0.0)), Demand::MotorsOff);
+        assert_eq!(f.step(1.2, Vector3::new(2.0, 0.0, 0.0)), Demand::Emergency);
         assert_eq!(f.phase(), Phase::Emergency);
         assert!(!f.request(Request::Takeoff), "no take-off until down");
         f.step(0.35, Vector3::zeros());

@@ -18,6 +18,25 @@ pub struct WorldPoint {
     pub object_id: Option<u32>,
 }
 
+/// One scan in the world frame, as the views draw it and the view's map takes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldScan {
+    /// Where the sensor was.
+    pub origin_m: Point3<f64>,
+    /// The returns.
+    pub points: Vec<Point3<f64>>,
+}
+
+impl WorldScan {
+    /// A scan's returns in the world frame, seen from where it was taken.
+    pub fn of(scan: &Scan) -> Self {
+        Self {
+            origin_m: scan.world_from_body_position_m,
+            points: scan.points.iter().map(|p| scan.world_point(p)).collect(),
+        }
+    }
+}
+
 /// The newest scan's points and when it was captured.
 #[derive(Debug, Clone, Default)]
 pub struct HeldScan {
@@ -35,6 +54,11 @@ impl HeldScan {
             object_id: p.object_id,
         }));
         self.capture_time_s = scan.capture_time_s;
+    }
+
+    /// The held points as a [`WorldScan`] seen from `origin_m`.
+    pub fn world_scan(&self, origin_m: Point3<f64>) -> WorldScan {
+        WorldScan { origin_m, points: self.points.iter().map(|p| p.position_m).collect() }
     }
 
     /// The held points as they were captured.

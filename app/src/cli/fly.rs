@@ -1,0 +1,148 @@
+//! `groundstation fly`: the pilot console on the simulator or an AR.Drone 2.0.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+use link::sim::OnCollision;
+use link::Scene;
+
+use super::{parse, scene_or_playground, usage, ModeArg, WindowArgs};
+use crate::console::{ConsoleOptions, Vehicle};
+use crate::flight::CommandMode;
+
+/// `groundstation fly`.
+#[derive(Debug, clap::Args)]
+pub struct FlyArgs {
+    /// Fly the internal simulator, in SCENE (default: the built-in playground scene).
+    #[arg(long, value_name = "SCENE", num_args = 0..=1, conflicts_with = "ardrone")]
+    pub sim: Option<Option<PathBuf>>,
+    /// Fly an AR.Drone 2.0 at ADDR (default 192.168.1.1, the drone's own Wi-Fi), with the
+    /// obstacles of `--scene` as virtual ones.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "192.168.1.1")]
+    pub ardrone: Option<std::net::IpAddr>,
+    /// With `--ardrone`: the scene whose obstacles the virtual range sensor sees and whose start
+    /// is where the drone stands (default: the built-in playground scene).
+    #[arg(long, value_name = "SCENE", requires = "ardrone")]
+    pub scene: Option<PathBuf>,
+    /// With `--ardrone`: the drone's AT command port.
+    #[arg(long, default_value_t = 5556)]
+    pub at_port: u16,
+    /// With `--ardrone`: the drone's navdata port.
+    #[arg(long, default_value_t = 5554)]
+    pub navdata_port: u16,
+    /// With `--ardrone`: listen for an external pose stream (motion capture) on this UDP port;
+    /// see the README for the datagram format. Fresh poses replace dead reckoning.
+    #[arg(long, value_name = "PORT", requires = "ardrone")]
+    pub pose_port: Option<u16>,
+    /// With `--ardrone`: land when navdata has been silent this long, seconds (it hovers after
+    /// 0.3 s).
+    #[arg(long, default_value_t = 2.0, value_name = "SECONDS", value_parser = parse::land_after_s)]
+    pub land_after: f64,
+    /// What the stick commands: a velocity (tracked by a velocity loop), or, as in the thesis's
+    /// AR.Drone experiments, an attitude (the assist then shapes the tilt).
+    #[arg(long, value_enum, default_value = "velocity")]
+    pub command: CommandArg,
+    /// With `--sim`: what a collision does: `crash` stops the vehicle and drops it until it is
+    /// reset (a button on screen), `pass` flies on through as the headless runner does.
+    #[arg(long, value_enum, default_value = "crash")]
+    pub on_collision: OnCollisionArg,
+    /// Fly this stick script (a file of `[[operator]]` entries as in a scene) instead of the
+    /// pilot; the console takes off by itself once the link is ready and starts the script
+    /// once airborne.
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// Assist mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// The window.
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Record the flight here (default: a new file in the logs folder under the user's data
+    /// directory, `$XDG_DATA_HOME/groundstation/logs`).
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
+    pub record: Option<PathBuf>,
+    /// Do not record the flight.
+    #[arg(long)]
+    pub no_record: bool,
+}
+
+/// What the stick commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CommandArg {
+    /// `V_in`, m/s.
+    Velocity,
+    /// `A_in`, fractions of the maximum tilt.
+    Angle,
+}
+
+impl From<CommandArg> for CommandMode {
+    fn from(c: CommandArg) -> Self {
+        match c {
+            CommandArg::Velocity => Self::Velocity,
+            CommandArg::Angle => Self::Angle,
+        }
+    }
+}
+
+/// What a collision does in the simulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnCollisionArg {
+    /// The vehicle stops and drops until reset.
+    Crash,
+    /// It flies on through.
+    Pass,
+}
+
+impl From<OnCollisionArg> for OnCollision {
+    fn from(c: OnCollisionArg) -> Self {
+        match c {
+            OnCollisionArg::Crash => Self::Crash,
+            OnCollisionArg::Pass => Self::Pass,
+        }
+    }
+}
+
+impl FlyArgs {
+    /// Opens the console and prints its report when it closes.
+    pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+        let (scene_path, vehicle) = match (&self.sim, self.ardrone) {
+            (Some(path), _) => (path.as_deref(), Vehicle::Simulator),
+            (None, Some(host)) => {
+                let mut config = link::ardrone::ClientConfig::for_drone(host);
+                config.at_addr.set_port(self.at_port);
+                config.navdata_addr.set_port(self.navdata_port);
+                config.deadlines.land_after_s = self.land_after;
+                config.pose_bind = self.pose_port.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
+                (self.scene.as_deref(), Vehicle::ArDrone(Box::new(config)))
+            }
+            (None, None) => return Err(usage("say which vehicle: --sim [SCENE] or --ardrone [ADDR]")),
+        };
+        let (scene, path) = scene_or_playground(scene_path)?;
+        let mut assist = scene.assist_config(&path)?;
+        if let Some(m) = self.mode {
+            assist.mode = m.into();
+        }
+        let script = self.script.as_deref().map(Scene::load_operator_script).transpose()?;
+        let record = match (&self.record, self.no_record) {
+            (_, true) => None,
+            (Some(path), false) => Some(path.clone()),
+            (None, false) => Some(crate::log::default_path(std::time::SystemTime::now())?),
+        };
+        let report = crate::console::run(ConsoleOptions {
+            record,
+            vehicle,
+            mode: self.command.into(),
+            on_collision: self.on_collision.into(),
+            scene,
+            assist,
+            script,
+            exit_after_s: self.window.exit_after,
+            screenshot: self.window.screenshot.clone(),
+            width: self.window.width,
+            height: self.window.height,
+        })?;
+        writeln!(out, "{}", serde_json::to_string(&report)?)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,139 @@
+//! Value parsers for the flags that take a number in a range or a file of a kind: a value out
+//! of range is a usage error (exit status 2) naming the flag, which clap adds to the reason
+//! given here.
+
+use std::path::PathBuf;
+
+fn number(text: &str) -> Result<f64, String> {
+    text.trim().parse::<f64>().map_err(|_| format!("`{text}` is not a number"))
+}
+
+fn finite(text: &str) -> Result<f64, String> {
+    let v = number(text)?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a finite number"))
+    }
+}
+
+/// A time at or after 0 s.
+pub fn time_s(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a time at or after 0 s, got {v}"))
+    }
+}
+
+/// A positive number of seconds.
+pub fn positive_seconds(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a positive number of seconds, got {v}"))
+    }
+}
+
+/// The AR.Drone's land deadline: beyond the 0.3 s hover deadline.
+pub fn land_after_s(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if v > 0.3 {
+        Ok(v)
+    } else {
+        Err(format!("must be more than the 0.3 s hover deadline, got {v}"))
+    }
+}
+
+/// A voxel edge: 1 mm to 10 m.
+pub fn voxel_m(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if (0.001..=10.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("a voxel edge must lie in [0.001, 10] m, got {v}"))
+    }
+}
+
+/// A probability.
+pub fn probability(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("a probability must lie in [0, 1], got {v}"))
+    }
+}
+
+/// A non-negative number of milliseconds.
+pub fn milliseconds(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a non-negative number of milliseconds, got {v}"))
+    }
+}
+
+/// A picture or window edge: 1 to 16384 pixels.
+pub fn pixels(text: &str) -> Result<u32, String> {
+    match text.trim().parse::<u32>() {
+        Ok(v) if (1..=16384).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("must lie in [1, 16384] pixels, got {v}")),
+        Err(_) => Err(format!("`{text}` is not a whole number of pixels")),
+    }
+}
+
+/// A count of one or more.
+pub fn count(text: &str) -> Result<u64, String> {
+    match text.trim().parse::<u64>() {
+        Ok(v) if v >= 1 => Ok(v),
+        Ok(v) => Err(format!("must be at least 1, got {v}")),
+        Err(_) => Err(format!("`{text}` is not a whole number")),
+    }
+}
+
+/// A thread count of one or more.
+pub fn threads(text: &str) -> Result<usize, String> {
+    count(text).and_then(|n| usize::try_from(n).map_err(|e| e.to_string()))
+}
+
+/// An OctoMap file: `.bt` or `.ot`.
+pub fn octomap_file(text: &str) -> Result<PathBuf, String> {
+    let path = PathBuf::from(text);
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("bt" | "ot") => Ok(path),
+        _ => Err(format!("{text}: the map file must end in .bt or .ot")),
+    }
+}
+
+/// `KEY=VALUE`.
+pub fn key_value(text: &str) -> Result<(String, String), String> {
+    let (key, value) = text.split_once('=').ok_or_else(|| format!("{text}: expected KEY=VALUE"))?;
+    let key = key.trim();
+    if key.is_empty() {
+        return Err(format!("{text}: the key is empty"));
+    }
+    Ok((key.to_owned(), value.trim().to_owned()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_hold_and_say_why() {
+        assert_eq!(time_s("0"), Ok(0.0));
+        assert!(time_s("-1").unwrap_err().contains("at or after 0 s"));
+        assert!(time_s("nan").is_err());
+        assert!(voxel_m("0").unwrap_err().contains("[0.001, 10]"));
+        assert!(pixels("0").is_err() && pixels("640").is_ok());
+        assert!(count("0").is_err() && count("3") == Ok(3));
+        assert!(probability("1.5").unwrap_err().contains("a probability must lie in [0, 1]"));
+        assert!(octomap_file("x.png").is_err() && octomap_file("x.bt").is_ok());
+        assert_eq!(key_value("safety_distance_m = 0.5"), Ok(("safety_distance_m".into(), "0.5".into())));
+        assert!(key_value("nothing").is_err());
+    }
+}

@@ -1,0 +1,375 @@
+//! The one control cycle every driver runs: the headless runner, the console's 100 Hz loop, the
+//! replay player, what-if and log pictures. A driver keeps only its clock and its I/O; the
+//! sequence and its state live here.
+//!
+//! [`FlightCycle::fly`], once per control period on any [`Link`]:
+//! 1. read the vehicle's state and take the newest scan, if one came: record it, hold it in the
+//!    world frame ([`HeldScan`]) and, with `use_map`, add it to the assist's map
+//!    ([`MapPoints`]);
+//! 2. ask the driver's pilot for this cycle's demand ([`PilotDemand`]: the phase's demand,
+//!    where it came from, assist on or off);
+//! 3. [`FlightCycle::decide`]: the held points carried to the vehicle's pose and time, plus the
+//!    map's voxels, go to the assist with `V_in` (or `A_in` in angle mode); the step is timed;
+//!    the reference is chosen (assist on or off, velocity or angle mode, the phase's direct
+//!    climb or descent, motors off, emergency); the nearest point, its time to contact and the
+//!    intervention figure are worked out;
+//! 4. record the cycle ([`CycleRecord::new`]) and command the link for one period.
+//!
+//! What-if and pictures have no link: they call [`FlightCycle::receive`] and
+//! [`FlightCycle::decide`] with the logged scans and inputs, the same two steps `fly` takes.
+
+use std::time::Instant;
+
+use assist::octree::OccupancyOctree;
+use assist::{AssistConfig, AssistError, AssistInput, AssistOutput, Avoidance, Command, ObstaclePoint};
+use link::{Link, LinkError, LinkStatus, Scan, Truth, VehicleCommand, VehicleState};
+use nalgebra::Vector3;
+
+use super::angle::AngleMode;
+use super::held::HeldScan;
+use super::map::MapPoints;
+use super::phase::{Demand, Phase};
+use super::record::{
+    vector, CommandMode, CommandSource, ConfigJson, CycleRecord, CycleSink, InputJson, ReferenceJson, ScanRecord,
+};
+
+/// What the pilot (or its stand-in: a script, a log) asks of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotDemand {
+    /// The flight phase's demand, with `V_in` in the world frame.
+    pub demand: Demand,
+    /// The yaw rate asked for.
+    pub yaw_rate_rps: f64,
+    /// Where the command came from.
+    pub source: CommandSource,
+    /// The shaped stick (body frame, with the yaw rate), when a stick flew.
+    pub stick: Option<[f64; 4]>,
+    /// The flight phase.
+    pub phase: Phase,
+    /// Use the assist's reference (off: `V_in` goes straight to the vehicle).
+    pub assist_enabled: bool,
+}
+
+impl PilotDemand {
+    /// Flying on `v_in_mps` (world frame) from `source`.
+    pub fn flying(v_in_mps: Vector3<f64>, yaw_rate_rps: f64, source: CommandSource, assist_enabled: bool) -> Self {
+        Self {
+            demand: Demand::Assisted(v_in_mps),
+            yaw_rate_rps,
+            source,
+            stick: None,
+            phase: Phase::Flying,
+            assist_enabled,
+        }
+    }
+
+    /// What a logged cycle's pilot asked.
+    pub fn logged(input: &InputJson, reference: &ReferenceJson) -> Self {
+        Self {
+            demand: Demand::of_phase(reference.phase, vector(&input.v_in)),
+            yaw_rate_rps: input.yaw_rate_rps,
+            source: input.source,
+            stick: input.stick,
+            phase: reference.phase,
+            assist_enabled: reference.assist_enabled,
+        }
+    }
+}
+
+/// The nearest sensed point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nearest {
+    /// Gap from the vehicle's surface.
+    pub distance_m: f64,
+    /// Time to contact at the present closing speed, if closing.
+    pub time_to_contact_s: Option<f64>,
+}
+
+/// What one cycle decided.
+#[derive(Debug, Clone)]
+pub struct CycleOutcome {
+    /// The command for the link.
+    pub command: VehicleCommand,
+    /// Velocity or angle mode.
+    pub mode: CommandMode,
+    /// `V_in`, world frame.
+    pub command_mps: Vector3<f64>,
+    /// What went into the assist.
+    pub assist_in: Command,
+    /// The velocity sent, or its equivalent in angle mode.
+    pub reference_mps: Vector3<f64>,
+    /// The assist's output.
+    pub output: AssistOutput,
+    /// Wall time of the assist step, microseconds.
+    pub step_us: f64,
+    /// The nearest point fed to the assist.
+    pub nearest: Option<Nearest>,
+    /// How much the assist overrides the stick, 0 to 1.
+    pub intervention: f64,
+}
+
+/// One flown cycle, for the driver's telemetry and tallies.
+#[derive(Debug)]
+pub struct Flown {
+    /// The state the cycle read.
+    pub state: VehicleState,
+    /// What the pilot asked.
+    pub pilot: PilotDemand,
+    /// What the cycle decided.
+    pub outcome: CycleOutcome,
+    /// The scan that came this cycle (it is the held one now).
+    pub scan: Option<Scan>,
+    /// The link's report.
+    pub link: LinkStatus,
+    /// The simulator's truth.
+    pub truth: Option<Truth>,
+    /// The link refused the command.
+    pub command_error: Option<LinkError>,
+}
+
+/// How much the assist overrides the stick, 0 to 1: `|V_ref - V_in| / |V_in|`, zero with the
+/// assist off or the stick under 5 cm/s.
+pub fn intervention(assist_enabled: bool, v_in: &Vector3<f64>, v_ref: &Vector3<f64>) -> f64 {
+    if assist_enabled && v_in.norm() > 0.05 {
+        ((v_ref - v_in).norm() / v_in.norm()).min(1.0)
+    } else {
+        0.0
+    }
+}
+
+/// The nearest point: its gap from the vehicle's surface and the time to contact.
+pub fn nearest(points: &[ObstaclePoint], velocity: &Vector3<f64>, radius_m: f64) -> Option<Nearest> {
+    let p = points.iter().min_by(|a, b| a.offset_m.norm_squared().total_cmp(&b.offset_m.norm_squared()))?;
+    let d = p.offset_m.norm();
+    let n = p.offset_m / d.max(1e-9);
+    let closing = (velocity - p.velocity_mps.unwrap_or_default()).dot(&n);
+    let distance_m = d - radius_m;
+    Some(Nearest { distance_m, time_to_contact_s: (closing > 0.05).then(|| distance_m.max(0.0) / closing) })
+}
+
+/// The cycle's state: the assist, the held scan, the map points, and the points buffer.
+pub struct FlightCycle {
+    assist: Box<dyn Avoidance>,
+    config: AssistConfig,
+    angle: Option<AngleMode>,
+    radius_m: f64,
+    held: HeldScan,
+    map: Option<MapPoints>,
+    points: Vec<ObstaclePoint>,
+}
+
+impl FlightCycle {
+    /// A cycle with the assist built from `config` (its `use_map` starts an empty map), for a
+    /// vehicle of `radius_m`, in angle mode when `angle` is given.
+    pub fn new(config: AssistConfig, radius_m: f64, angle: Option<AngleMode>) -> Result<Self, AssistError> {
+        let mut cycle = Self {
+            assist: assist::build_avoidance(config.clone())?,
+            config: AssistConfig::default(),
+            angle,
+            radius_m,
+            held: HeldScan::default(),
+            map: None,
+            points: Vec::new(),
+        };
+        cycle.adopt(config);
+        Ok(cycle)
+    }
+
+    /// Rebuilds the assist with new settings; on an error the old ones stay. A map kept for
+    /// `use_map` survives a change of other settings.
+    pub fn reconfigure(&mut self, config: AssistConfig) -> Result<(), AssistError> {
+        self.assist = assist::build_avoidance(config.clone())?;
+        self.adopt(config);
+        Ok(())
+    }
+
+    fn adopt(&mut self, config: AssistConfig) {
+        match (&mut self.map, config.use_map) {
+            (Some(m), true) => m.set_range(config.sensor_range_m),
+            (None, true) => self.map = Some(MapPoints::new(config.sensor_range_m)),
+            (_, false) => self.map = None,
+        }
+        if let Some(a) = &mut self.angle {
+            a.per_mps = config.angle_per_mps;
+        }
+        self.config = config;
+    }
+
+    /// The assist's settings.
+    pub fn config(&self) -> &AssistConfig {
+        &self.config
+    }
+
+    /// The settings as the log keeps them.
+    pub fn settings(&self) -> ConfigJson {
+        ConfigJson { config: self.config.clone(), angle: self.angle }
+    }
+
+    /// Velocity or angle mode.
+    pub fn mode(&self) -> CommandMode {
+        if self.angle.is_some() {
+            CommandMode::Angle
+        } else {
+            CommandMode::Velocity
+        }
+    }
+
+    /// Takes a new scan: held in the world frame, and into the map with `use_map`.
+    pub fn receive(&mut self, scan: &Scan) {
+        self.held.replace(scan);
+        if let Some(m) = &mut self.map {
+            m.scan(scan);
+        }
+    }
+
+    /// The held scan.
+    pub fn held(&self) -> &HeldScan {
+        &self.held
+    }
+
+    /// The assist's map, with `use_map`.
+    pub fn map(&self) -> Option<&OccupancyOctree> {
+        self.map.as_ref().map(MapPoints::map)
+    }
+
+    /// The points the last decision fed the assist (offsets from the vehicle, world axes).
+    pub fn points(&self) -> &[ObstaclePoint] {
+        &self.points
+    }
+
+    /// Decides one cycle for the vehicle in `state` and the pilot's demand.
+    pub fn decide(&mut self, state: &VehicleState, pilot: &PilotDemand) -> CycleOutcome {
+        self.held.offsets_into(state, &mut self.points);
+        if let Some(m) = &self.map {
+            m.append_offsets(&state.position_m, &mut self.points);
+        }
+        let command_mps = pilot.demand.velocity_mps();
+        let assist_in = match self.angle {
+            Some(a) => Command::Angle(a.angle_in(&command_mps)),
+            None => Command::Velocity(command_mps),
+        };
+        let input = AssistInput { command: assist_in, vehicle_velocity_mps: state.velocity_mps, points: &self.points };
+        let t0 = Instant::now();
+        let output = self.assist.step(&input);
+        let step_us = t0.elapsed().as_secs_f64() * 1e6;
+        let yaw_rate_rps = pilot.yaw_rate_rps;
+        let (command, reference_mps) = match pilot.demand {
+            Demand::Emergency => (VehicleCommand::Emergency, Vector3::zeros()),
+            Demand::MotorsOff => (VehicleCommand::MotorsOff, Vector3::zeros()),
+            // The take-off and landing go to and from the ground the assist would hold the
+            // vehicle off, without turning.
+            Demand::Direct(v) => (VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.0 }, v),
+            Demand::Assisted(v) => match self.angle {
+                Some(a) => {
+                    let (a_ref, brake) = if pilot.assist_enabled {
+                        (output.reference, output.velocity_override)
+                    } else {
+                        (a.angle_in(&v), None)
+                    };
+                    a.command(&a_ref, brake, state, yaw_rate_rps)
+                }
+                None => {
+                    let r = if pilot.assist_enabled { output.reference } else { v };
+                    (VehicleCommand::Velocity { velocity_mps: r, yaw_rate_rps }, r)
+                }
+            },
+        };
+        CycleOutcome {
+            command,
+            mode: self.mode(),
+            command_mps,
+            assist_in,
+            reference_mps,
+            nearest: nearest(&self.points, &state.velocity_mps, self.radius_m),
+            intervention: intervention(pilot.assist_enabled, &command_mps, &reference_mps),
+            output,
+            step_us,
+        }
+    }
+
+    /// One whole cycle on `link` for `period_s` (see the module's doc); `pilot` gives the
+    /// demand for the state read. A refused command is handed back in [`Flown`], for the driver
+    /// to report.
+    pub fn fly(
+        &mut self,
+        link: &mut dyn Link,
+        period_s: f64,
+        pilot: impl FnOnce(&VehicleState) -> PilotDemand,
+        sink: Option<&dyn CycleSink>,
+    ) -> Flown {
+        let state = link.state();
+        let scan = link.take_scan();
+        if let Some(scan) = &scan {
+            self.receive(scan);
+            if let Some(s) = sink {
+                s.scan(ScanRecord { received_s: state.time_s, scan: scan.clone() });
+            }
+        }
+        let pilot = pilot(&state);
+        let outcome = self.decide(&state, &pilot);
+        let (status, truth) = (link.status(), link.truth());
+        if let Some(s) = sink {
+            s.cycle(CycleRecord::new(&state, &pilot, &outcome, status, truth));
+        }
+        let command_error = link.command(&outcome.command, period_s).err();
+        Flown { state, pilot, outcome, scan, link: status, truth, command_error }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, UnitQuaternion};
+
+    fn state() -> VehicleState {
+        VehicleState {
+            time_s: 0.0,
+            position_m: Point3::new(0.0, 0.0, 1.5),
+            attitude: UnitQuaternion::identity(),
+            velocity_mps: Vector3::zeros(),
+        }
+    }
+
+    #[test]
+    fn nearest_gap_and_time_to_contact() {
+        let points =
+            [ObstaclePoint::fixed(Vector3::new(3.0, 0.0, 0.0)), ObstaclePoint::fixed(Vector3::new(0.0, 2.0, 0.0))];
+        let n = nearest(&points, &Vector3::new(0.0, 1.0, 0.0), 0.5).unwrap();
+        assert!((n.distance_m - 1.5).abs() < 1e-12);
+        assert!((n.time_to_contact_s.unwrap() - 1.5).abs() < 1e-12);
+        let away = nearest(&points, &Vector3::new(0.0, -1.0, 0.0), 0.5).unwrap();
+        assert_eq!(away.time_to_contact_s, None);
+        assert!(nearest(&[], &Vector3::zeros(), 0.5).is_none());
+    }
+
+    #[test]
+    fn the_demand_picks_the_reference() {
+        let mut c = FlightCycle::new(AssistConfig::default(), 0.35, None).unwrap();
+        let v = Vector3::new(1.0, 0.0, 0.0);
+        let flying = c.decide(&state(), &PilotDemand::flying(v, 0.2, CommandSource::Stick, true));
+        assert_eq!(flying.command, VehicleCommand::Velocity { velocity_mps: flying.reference_mps, yaw_rate_rps: 0.2 });
+        assert!((flying.reference_mps - v).norm() < 1e-9, "nothing sensed: the stick flies");
+        let direct = PilotDemand { demand: Demand::Direct(Vector3::z()), phase: Phase::TakingOff, ..flying_demand() };
+        let out = c.decide(&state(), &direct);
+        assert_eq!(out.command, VehicleCommand::Velocity { velocity_mps: Vector3::z(), yaw_rate_rps: 0.0 });
+        let stop = PilotDemand { demand: Demand::Emergency, phase: Phase::Emergency, ..flying_demand() };
+        assert_eq!(c.decide(&state(), &stop).command, VehicleCommand::Emergency);
+        let off = PilotDemand { demand: Demand::MotorsOff, phase: Phase::Landed, ..flying_demand() };
+        assert_eq!(c.decide(&state(), &off).command, VehicleCommand::MotorsOff);
+    }
+
+    fn flying_demand() -> PilotDemand {
+        PilotDemand::flying(Vector3::zeros(), 0.0, CommandSource::Script, true)
+    }
+
+    #[test]
+    fn use_map_is_switched_with_the_settings() {
+        let mut c = FlightCycle::new(AssistConfig::default(), 0.35, None).unwrap();
+        assert!(c.map().is_none());
+        c.reconfigure(AssistConfig { use_map: true, ..AssistConfig::default() }).unwrap();
+        assert!(c.map().is_some());
+        let bad = AssistConfig { safety_distance_m: -1.0, ..AssistConfig::default() };
+        assert!(c.reconfigure(bad).is_err());
+        assert!(c.config().use_map, "a refused change keeps the old settings");
+    }
+}

@@ -1,0 +1,27 @@
+//! The bottom layer of the application: one control cycle and everything it owns, used by every
+//! driver above (the headless runner, the console's control loop, the replay player, what-if,
+//! log pictures). Nothing here imports another of app's modules.
+//!
+//! - `cycle`: [`FlightCycle`], the per-cycle sequence (scan, assist, reference, command, record).
+//! - `phase`: take-off, flying, landing and the emergency stop, and what each demands.
+//! - `angle`: the thesis's angle mode.
+//! - `held`: the newest scan, held in the world frame between deliveries.
+//! - `map`: occupancy maps at the one resolution: the assist's `use_map` and the map thread.
+//! - `record`: what a cycle and a scan put in the log, and the one builder of a cycle's record.
+//! - `stats`: the one percentile rule and the loop's period histogram.
+
+pub mod angle;
+pub mod cycle;
+pub mod held;
+pub mod map;
+pub mod phase;
+pub mod record;
+pub mod stats;
+
+pub use angle::AngleMode;
+pub use cycle::{CycleOutcome, FlightCycle, Flown, Nearest, PilotDemand};
+pub use phase::{Demand, Phase, Phases, Request};
+pub use record::{CommandMode, CommandSource, CycleRecord, CycleSink, ScanRecord};
+
+/// The control period of every driver that flies: 100 Hz.
+pub const CONTROL_PERIOD_S: f64 = 0.01;
