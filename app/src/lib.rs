@@ -5,7 +5,8 @@
 //! 1. [`view`]: a flight as the renderer's plain data.
 //! 2. [`log`]: MCAP flight logs: writer, recorder, reader, info, what-if, pictures.
 //! 3. [`headless`]: the scenario runner; [`console`]: the pilot's window and its drivers.
-//! 4. [`bench`]: the safety benchmark; [`cli`]: the command line, one file per subcommand.
+//! 4. [`bench`]: the safety benchmark.
+//! 5. [`cli`]: the command line, one file per subcommand.
 //!
 //! The items below are the facade tests and benchmarks use.
 

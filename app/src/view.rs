@@ -4,12 +4,12 @@
 //! LOG`) and the console's 3-D view all build their frames from these pieces, one camera
 //! choice and one frame default.
 
+use assist::ObstaclePoint;
 use assist::{Shell, ShellRole};
 use link::scene::{Scene, ShapeKind};
 use link::sim::world::World;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use assist::ObstaclePoint;
 use link::VehicleState;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use render::scene::{
     colors, Arrow, Grid, HalfShell, Point, PointColoring, PointSize, SceneFrame, ShellGeometry, ShellKind, Solid,
     SolidShape, Vehicle, Voxel,

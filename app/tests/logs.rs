@@ -94,10 +94,9 @@ fn log_info_and_render_read_the_log() {
     assert_eq!(info["topics"]["/tf"], info["cycles"]);
     // The replay's timeline marks each intervention's start.
     let log = Log::open(&path).unwrap();
-    let marked = app::log::info::markers(&log)
-        .iter()
-        .filter(|m| m.kind == app::log::info::MarkerKind::Intervention)
-        .count() as u64;
+    let marked =
+        app::log::info::markers(&log).iter().filter(|m| m.kind == app::log::info::MarkerKind::Intervention).count()
+            as u64;
     assert_eq!(Some(marked), info["interventions"].as_u64());
     let text = groundstation().args(["log", "info", path.to_str().unwrap()]).output().unwrap();
     let text = String::from_utf8_lossy(&text.stdout);

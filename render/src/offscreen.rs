@@ -74,9 +74,11 @@ pub fn read_texture(
     );
     ctx.queue.submit([encoder.finish()]);
     let slice = readback.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
+    // One answer comes back: a channel of one.
+    let (tx, rx) = std::sync::mpsc::sync_channel(1);
     slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
+        // The receiver waits below; if it is gone the readback has already failed.
+        tx.send(r).ok();
     });
     ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
     rx.recv().map_err(|e| RenderError::Readback(e.to_string()))?.map_err(|e| RenderError::Readback(e.to_string()))?;

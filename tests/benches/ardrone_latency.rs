@@ -39,7 +39,8 @@ fn fake_drone() -> (SocketAddr, SocketAddr, mpsc::Receiver<(Instant, f32)>) {
             std::thread::sleep(Duration::from_millis(66));
         }
     });
-    let (tx, rx) = mpsc::channel();
+    // Room for every datagram of the run, so the receiving thread never blocks.
+    let (tx, rx) = mpsc::sync_channel(EVENTS * 8);
     std::thread::spawn(move || {
         let mut buf = [0u8; 2048];
         while let Ok(n) = at.recv(&mut buf) {
@@ -72,7 +73,7 @@ fn baseline(len: usize) -> Vec<f64> {
     let rx = UdpSocket::bind("127.0.0.1:0").expect("a socket");
     let tx = UdpSocket::bind("127.0.0.1:0").expect("a socket");
     let to = rx.local_addr().expect("its address");
-    let (stamps, arrivals) = mpsc::channel();
+    let (stamps, arrivals) = mpsc::sync_channel(EVENTS * 8);
     std::thread::spawn(move || {
         let mut buf = [0u8; 2048];
         while rx.recv(&mut buf).is_ok() {

@@ -55,11 +55,7 @@ fn cycle(t: f64) -> CycleRecord {
             attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, 0.1 * t),
             velocity_mps: Vector3::new(0.3 * t.cos(), 0.2, 0.0),
         },
-        input: InputJson {
-            source: CommandSource::Script,
-            v_in: [0.5, 0.2, 0.0],
-            ..Default::default()
-        },
+        input: InputJson { source: CommandSource::Script, v_in: [0.5, 0.2, 0.0], ..Default::default() },
         reference: ReferenceJson { v_ref: [0.4, 0.2, 0.0], phase: Phase::Flying, ..Default::default() },
         link: LinkStatus::simulated(),
         shells: Vec::new(),

@@ -57,8 +57,7 @@ pub fn assert_snapshot(name: &str, image: &RgbaImage) {
     if std::env::var_os("UPDATE_SNAPSHOTS").is_some_and(|v| v == "1") {
         std::fs::create_dir_all(&dir).expect("snapshot folder");
         image.save(&golden_path).expect("golden written");
-        let _ = std::fs::remove_file(&new_path);
-        let _ = std::fs::remove_file(&diff_path);
+        remove_stale(&[&new_path, &diff_path]);
         return;
     }
     let golden = match image::open(&golden_path) {
@@ -92,8 +91,16 @@ pub fn assert_snapshot(name: &str, image: &RgbaImage) {
             diff_path.display()
         );
     }
-    let _ = std::fs::remove_file(&new_path);
-    let _ = std::fs::remove_file(&diff_path);
+    remove_stale(&[&new_path, &diff_path]);
+}
+
+/// Removes the last failure's pictures; most runs have none to remove.
+fn remove_stale(paths: &[&std::path::Path]) {
+    for p in paths {
+        if let Err(e) = std::fs::remove_file(p) {
+            assert!(e.kind() == std::io::ErrorKind::NotFound, "{}: {e}", p.display());
+        }
+    }
 }
 
 #[cfg(test)]

@@ -4,8 +4,8 @@
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
 use app::cli::picture;
-use app::{fly, RunOptions};
 use app::CameraChoice;
+use app::{fly, RunOptions};
 use e2e::snapshot::assert_snapshot;
 use link::Scene;
 use render::{CameraMode, RenderContext, Renderer};

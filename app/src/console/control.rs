@@ -232,7 +232,10 @@ impl ControlLoop {
         );
         match (&flown.command_error, m.refusing) {
             (Some(e), false) => {
-                tracing::warn!("link {}: {e}; further refusals are not logged until it takes a command", self.link.name());
+                tracing::warn!(
+                    "link {}: {e}; further refusals are not logged until it takes a command",
+                    self.link.name()
+                );
                 m.notice = Some(format!("link: {e}"));
                 m.refusing = true;
             }

@@ -80,10 +80,9 @@ impl RecordedFlight for LogFlight {
     }
 
     fn scan_at(&self, t_s: f64) -> Result<Option<(f64, link::Scan)>, link::LinkError> {
-        self.log.scan_at(t_s).map_err(|e| link::LinkError::Replay {
-            what: format!("the cloud at {t_s:.2} s"),
-            source: Some(e.into()),
-        })
+        self.log
+            .scan_at(t_s)
+            .map_err(|e| link::LinkError::Replay { what: format!("the cloud at {t_s:.2} s"), source: Some(e.into()) })
     }
 
     fn status_at(&self, t_s: f64) -> LinkStatus {
@@ -103,10 +102,11 @@ struct Player {
 
 impl Player {
     fn new(log: Log, overrides: &[(String, String)]) -> anyhow::Result<Self> {
-        let logged = log.configs.first().map(|(_, c)| c.clone()).unwrap_or(ConfigJson {
-            config: assist::AssistConfig::default(),
-            angle: None,
-        });
+        let logged = log
+            .configs
+            .first()
+            .map(|(_, c)| c.clone())
+            .unwrap_or(ConfigJson { config: assist::AssistConfig::default(), angle: None });
         let cycle = whatif::cycle_for(&logged, overrides)?;
         let name = format!("log {}", log.path.display());
         Ok(Self {

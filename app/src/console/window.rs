@@ -21,9 +21,9 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::PhysicalKey;
 use winit::window::{Window, WindowId};
 
-use super::protocol::{Telemetry, ToControl};
 use super::input::pilot::PilotInput as _;
 use super::input::Pilot;
+use super::protocol::{Telemetry, ToControl};
 use super::ui::{viewport, ConsoleUi};
 use super::{ConsoleOptions, ExitReport};
 

@@ -16,9 +16,9 @@ use link::{Scene, Simulator};
 use nalgebra::{Point3, Vector3};
 
 use crate::flight::map;
-use crate::log::recorder::Recorder;
 use crate::flight::stats::mean_and_p99;
 use crate::flight::{CommandSource, CycleOutcome, FlightCycle, PilotDemand, CONTROL_PERIOD_S};
+use crate::log::recorder::Recorder;
 use crate::view::FlightPicture;
 pub use report::Report;
 
@@ -126,7 +126,6 @@ impl Flight {
         }
     }
 }
-
 
 /// Runs a scene headless for its `duration_s`.
 pub fn run_scene(scene: &Scene, file: &Path, options: &RunOptions) -> anyhow::Result<Run> {

@@ -126,7 +126,6 @@ impl LogWriter {
         written
     }
 
-
     /// One control cycle's topics.
     pub fn cycle(&mut self, r: &CycleRecord, link_name: &str) -> anyhow::Result<()> {
         let t = r.state.time_s;

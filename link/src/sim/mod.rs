@@ -106,7 +106,7 @@ impl Simulator {
         let quad = Quadrotor::hovering(params, Point3::from(v.start), v.yaw_deg.to_radians());
         let mut sim = Self {
             world: World::new(&scene.obstacle, scene.world.ground),
-            start: quad.clone(),
+            start: quad,
             quad,
             controller,
             sensor: RangeSensor::new(&scene.sensor, scene.seed),
@@ -137,7 +137,7 @@ impl Simulator {
     /// Puts the vehicle back where it started, at rest, and clears a crash; the clock and the
     /// contact history go on.
     pub fn reset(&mut self) {
-        self.quad = self.start.clone();
+        self.quad = self.start;
         self.crashed = false;
         self.ground_contact();
     }
@@ -283,7 +283,8 @@ mod tests {
 
     #[test]
     fn a_crash_stops_the_vehicle_drops_it_and_a_reset_puts_it_back() {
-        let text = "name = \"c\"\n[vehicle]\nstart = [0.0, 0.0, 1.5]\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
+        let text =
+            "name = \"c\"\n[vehicle]\nstart = [0.0, 0.0, 1.5]\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
                     [[obstacle]]\nshape = \"box\"\ncenter = [3.0, 0.0, 2.0]\nsize = [0.2, 4.0, 4.0]\n";
         let scene = Scene::parse(text, Path::new("c.toml")).unwrap();
         let mut pass = Simulator::new(&scene);

@@ -165,7 +165,8 @@ impl ConsoleUi {
         }
         ui.label(RichText::new(format!("state: {}", t.phase)).strong());
         if t.truth.is_some_and(|truth| truth.crashed) {
-            let reset = egui::Button::new(RichText::new("Reset to the start").strong()).min_size(egui::vec2(248.0, 28.0));
+            let reset =
+                egui::Button::new(RichText::new("Reset to the start").strong()).min_size(egui::vec2(248.0, 28.0));
             if ui.add(reset).clicked() {
                 out.push(ToControl::Reset);
             }
