@@ -132,7 +132,11 @@ fn wall_flight(
     let mut console = Console::start(&scene, &emulated);
     assert!(console.until(Duration::from_secs(6), |t| t.link_status.state == LinkState::Ready), "the handshake");
     console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
-    assert!(console.until(Duration::from_secs(8), |t| t.phase == Phase::Flying), "airborne");
+    // Take-off waits for every configuration key's ACK and the flat trim: under 30 % loss that
+    // takes a few round trips more.
+    let airborne = console.until(Duration::from_secs(12), |t| t.phase == Phase::Flying);
+    let last = &console.log.last().unwrap().1;
+    assert!(airborne, "airborne: {:?}, {:?}, {:?}", last.phase, last.link_status, last.notice);
     console.record(Duration::from_secs(5));
     if let Some(b) = blackout {
         emulated.faults.blackout(b);
@@ -266,4 +270,63 @@ fn angle_mode_flies_at_the_wall_and_stops_short() {
     );
     assert!(log.iter().any(|(_, t)| t.mode == app::flight::CommandMode::Angle));
     assert_stopped_short(&log, &drone, scene.vehicle.radius_m);
+}
+
+#[test]
+fn take_off_waits_for_the_handshake_the_demo_ack_and_the_flat_trim() {
+    let scene = scene();
+    let emulated = emulate(&scene, Faults::default(), 3);
+    let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
+    config.at_addr = emulated.at;
+    config.navdata_addr = emulated.navdata;
+    let link = ArDroneLink::connect(config, &scene).unwrap();
+    let assist = scene.assist_config(Path::new("ardrone-wall")).unwrap();
+    let control = ControlLoop::new(
+        Box::new(link),
+        FlightCycle::new(assist, scene.vehicle.radius_m, None).unwrap(),
+        Phases::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
+        Instant::now(),
+    );
+    let (to, inbox) = sync_channel(64);
+    let (outbox, from) = sync_channel(256);
+    let thread = std::thread::spawn(move || control.run(inbox, outbox));
+    // At once, before a single navdata packet: refused, and the pilot is told why.
+    to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    let until = Instant::now() + Duration::from_secs(1);
+    let mut refused = None;
+    while refused.is_none() && Instant::now() < until {
+        if let Ok(t) = from.recv_timeout(Duration::from_millis(20)) {
+            assert_ne!(t.phase, Phase::TakingOff, "took off before the link was ready");
+            refused = t.notice.filter(|n| n.starts_with("take-off refused"));
+        }
+    }
+    let refused = refused.expect("a refusal on screen");
+    assert!(refused.contains("telemetry") || refused.contains("configuration"), "{refused}");
+    // Once the link says it is ready, the same request is taken.
+    let until = Instant::now() + Duration::from_secs(6);
+    let mut ready = false;
+    while !ready && Instant::now() < until {
+        if let Ok(t) = from.recv_timeout(Duration::from_millis(20)) {
+            ready = t.link_status.not_ready.is_none();
+        }
+    }
+    assert!(ready, "the link became ready");
+    to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    let until = Instant::now() + Duration::from_secs(4);
+    let mut climbing = false;
+    while !climbing && Instant::now() < until {
+        if let Ok(t) = from.recv_timeout(Duration::from_millis(20)) {
+            climbing = t.phase == Phase::TakingOff || t.phase == Phase::Flying;
+        }
+    }
+    assert!(climbing, "taking off");
+    std::thread::sleep(Duration::from_millis(300));
+    to.send(ToControl::Quit).unwrap();
+    thread.join().unwrap();
+    let (_, drone) = stop(emulated);
+    let m = drone.milestones();
+    let order = [m.handshake_s, m.demo_config_s, m.demo_ack_s, m.flat_trim_s, m.takeoff_s];
+    let times: Vec<f64> = order.iter().map(|t| t.unwrap_or_else(|| panic!("a step is missing: {m:?}"))).collect();
+    assert!(times.windows(2).all(|w| w[0] < w[1]), "handshake, demo, ACK, FTRIM, take-off in order: {m:?}");
+    eprintln!("start-up: {m:?}");
 }

@@ -138,7 +138,7 @@ fn render_writes_a_png_of_the_requested_size() {
         .args(["render", &scene("corner"), "--at=-1", "--out", path.to_str().unwrap()])
         .output()
         .unwrap();
-    assert_eq!(bad.status.code(), Some(1));
+    assert_eq!(bad.status.code(), Some(2), "a bad argument");
 }
 
 #[test]
@@ -183,16 +183,59 @@ fn the_emulator_binds_loopback_answers_a_handshake_and_stops() {
 fn vehicle_and_fault_arguments_are_checked_before_anything_starts() {
     for (args, why) in [
         (&["fly"][..], "say which vehicle: --sim [SCENE] or --ardrone [ADDR]"),
-        (&["fly", "--ardrone", "127.0.0.1", "--land-after", "0.1"], "--land-after must be more than the 0.3 s"),
+        (&["fly", "--ardrone", "127.0.0.1", "--land-after", "0.1"], "must be more than the 0.3 s hover deadline"),
         (&["fly", "--sim", "--ardrone"], "cannot be used with"),
         (&["fly", "--sim", "--pose-port", "9000"], "--scene and --pose-port go with --ardrone"),
-        (&["replay", "x.mcap", "--screenshot", "x.png"], "--screenshot needs --exit-after"),
-        (&["emulate-ardrone", "--loss", "1.5", "--exit-after", "0.1"], "--loss 1.5: a probability must lie in [0, 1]"),
-        (&["emulate-ardrone", "--jitter-ms=-3", "--exit-after", "0.1"], "--jitter-ms -3"),
+        (&["replay", "x.mcap", "--screenshot", "x.png"], "--exit-after"),
+        (&["emulate-ardrone", "--loss", "1.5", "--exit-after", "0.1"], "a probability must lie in [0, 1], got 1.5"),
+        (&["emulate-ardrone", "--jitter-ms=-3", "--exit-after", "0.1"], "'--jitter-ms <MS>'"),
     ] {
         let out = groundstation().args(args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} succeeded");
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains(why), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
+fn every_bad_argument_exits_2_naming_its_flag() {
+    let png = std::env::temp_dir().join("gs-bad.png");
+    let png = png.to_str().unwrap();
+    let wall = scene("wall-ahead");
+    for (args, flag) in [
+        (vec!["render", &wall, "--at=-1", "--out", png], "--at"),
+        (vec!["render", &wall, "--width", "0", "--out", png], "--width"),
+        (vec!["map", &wall, "--out", "/tmp/x.bt", "--resolution", "0"], "--resolution"),
+        (vec!["map", &wall, "--out", "/tmp/x.png"], "--out"),
+        (vec!["bench", "safety", "--flights", "0"], "--flights"),
+        (vec!["emulate-ardrone", "--loss", "1.5"], "--loss"),
+        (vec!["fly", "--sim", "--exit-after", "0"], "--exit-after"),
+        (vec!["fly"], "--sim"),
+        (vec!["replay", "x.mcap", "--what-if", "nothing"], "--what-if"),
+    ] {
+        let out = groundstation().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(flag), "{args:?} does not name {flag}: {stderr}");
+    }
+}
+
+#[test]
+fn a_log_of_the_old_format_is_refused_by_name() {
+    // A version-1 log as groundstation wrote it before the typed records: schemaless JSON
+    // channels without a format version, the phase as display text.
+    let path = std::env::temp_dir().join(format!("gs-old-{}.mcap", std::process::id()));
+    let mut w =
+        mcap::WriteOptions::new().create(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
+    let channel = w.add_channel(0, "/cmd/reference", "json", &Default::default()).unwrap();
+    let header = mcap::records::MessageHeader { channel_id: channel, sequence: 1, log_time: 0, publish_time: 0 };
+    w.write_to_known_channel(&header, br#"{"phase":"EMERGENCY STOP"}"#).unwrap();
+    w.finish().unwrap();
+    drop(w);
+    for args in [vec!["log", "info"], vec!["replay", "--json"]] {
+        let out = groundstation().args(&args).arg(&path).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains("log format 1") && stderr.contains("reads format 2"), "{args:?}: {stderr}");
     }
 }

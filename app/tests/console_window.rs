@@ -85,3 +85,60 @@ fn console() -> Command {
         c
     }
 }
+
+#[test]
+fn fly_sim_opens_the_built_in_scene_from_anywhere_and_reports_collisions() {
+    // Outside the repository: no assets/ beside the working directory.
+    let dir = std::env::temp_dir().join(format!("gs-elsewhere-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = console()
+        .current_dir(&dir)
+        .args(["fly", "--sim", "--exit-after", "3", "--no-record", "--width", "640", "--height", "480"])
+        .output()
+        .expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {stderr}"));
+    assert!(report["frames"].as_u64().unwrap() > 1, "{report}");
+    assert_eq!(report["collided"], false, "the simulator's truth is in the report: {report}");
+    assert!(report["first_collision_s"].is_null(), "{report}");
+    assert!(report["min_clearance_m"].as_f64().is_some(), "{report}");
+
+    // narrow-fov-side-wall with its own script and the map off: the vehicle crashes into the
+    // wall (the console's default), stops there instead of passing through, and says so.
+    let scene = asset("scenes/narrow-fov-side-wall.toml");
+    let nomap = dir.join("nomap.toml");
+    std::fs::write(&nomap, std::fs::read_to_string(&scene).unwrap().replace("use_map = true", "use_map = false"))
+        .unwrap();
+    let log = dir.join("crash.mcap");
+    let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-crash.png");
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let operator = text.find("[[operator]]").unwrap();
+    let end = text.find("[[obstacle]]").unwrap();
+    let script = dir.join("script.toml");
+    std::fs::write(&script, &text[operator..end]).unwrap();
+    let out = console()
+        .current_dir(&dir)
+        .args(["fly", "--sim", nomap.to_str().unwrap(), "--script", script.to_str().unwrap()])
+        .args(["--exit-after", "13", "--record", log.to_str().unwrap(), "--width", "900", "--height", "600"])
+        .args(["--screenshot", shot.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {stderr}"));
+    eprintln!("narrow-fov-side-wall, map off, in the console: {report}");
+    assert_eq!(report["collided"], true, "{report}");
+    assert!(report["first_collision_s"].as_f64().is_some(), "{report}");
+    assert!(report["min_clearance_m"].as_f64().unwrap() < 0.0, "{report}");
+    let final_y = report["final_m"][1].as_f64().unwrap();
+    assert!(final_y > -1.6, "stopped at the wall (face at y = -1.5), not through it: {final_y}");
+    // The log says what the simulator knew.
+    let info = Command::new(env!("CARGO_BIN_EXE_groundstation"))
+        .args(["log", "info", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(text.contains("collided       yes"), "{text}");
+    assert!(text.contains("(true, from the simulator)"), "{text}");
+}

@@ -87,3 +87,90 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
     // The loop must hold its 10 ms period on average even on a loaded 2-core machine.
     assert!((finished.period.p50_ms - 10.0).abs() < 1.0, "{:?}", finished.period);
 }
+
+/// The console's real control loop, in real time, flying `narrow-fov-side-wall`'s own stick
+/// script after its automatic take-off, recording to `log`; with `use_map` as given.
+fn console_flight(use_map: bool, log: &Path) -> app::Finished {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
+    let scene = Scene::load(&path).unwrap();
+    let mut landed = scene.clone();
+    landed.vehicle.start[2] = scene.vehicle.radius_m;
+    let mut config = scene.assist_config(&path).unwrap();
+    config.use_map = use_map;
+    // Collisions pass, as in the headless runner, so both report the same thing.
+    let control = ControlLoop::new(
+        Box::new(Simulator::new(&landed)),
+        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
+        Phases::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
+        Instant::now(),
+    )
+    .with_script(link::sim::operator::ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps))
+    .with_recorder(app::Recorder::start(log, "simulator", false).unwrap());
+    let (tx, inbox) = sync_channel(64);
+    let (outbox, rx) = sync_channel(8);
+    let handle = std::thread::spawn(move || control.run(inbox, outbox));
+    // Take-off (about 2 s) and the script's 10 s, with a second to spare.
+    let until = Instant::now() + Duration::from_secs(13);
+    while Instant::now() < until {
+        while rx.try_recv().is_ok() {}
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    tx.send(ToControl::Quit).unwrap();
+    handle.join().unwrap()
+}
+
+#[test]
+fn the_console_keeps_off_the_side_wall_with_the_map_and_hits_it_without() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let (with_log, without_log) = (dir.join("side-wall-map.mcap"), dir.join("side-wall-nomap.mcap"));
+    let without = std::thread::spawn({
+        let log = without_log.clone();
+        move || console_flight(false, &log)
+    });
+    let with = console_flight(true, &with_log);
+    let without = without.join().unwrap();
+    let (w, wo) = (with.truth.unwrap(), without.truth.unwrap());
+    eprintln!("console, use_map on: {w:?}, final {}", with.state.position_m);
+    eprintln!("console, use_map off: {wo:?}, final {}", without.state.position_m);
+    assert_eq!(w.first_collision_s, None, "with the map: {w:?}");
+    assert!(w.min_clearance_m.unwrap() > 0.0, "{w:?}");
+    assert!(wo.first_collision_s.is_some(), "without the map the wall is never seen: {wo:?}");
+    // The headless runner gives the same outcome on the same scene.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
+    let scene = Scene::load(&path).unwrap();
+    let headless = app::run_scene(&scene, &path, &app::RunOptions::default()).unwrap().report;
+    assert!(!headless.collided, "headless with the map: {headless:?}");
+
+    // What-if re-runs the console's recorded flight through the same cycle: every cycle's V_ref
+    // comes back, map points included.
+    for (finished, log) in [(with, &with_log), (without, &without_log)] {
+        let summary = finished.recording.unwrap().unwrap();
+        assert_eq!(summary.dropped_cycles, 0, "{summary:?}");
+        let log = app::Log::open(log).unwrap();
+        let (cycles, report) = app::log::whatif::run(&log, &[]).unwrap();
+        assert_eq!(cycles.len(), log.cycles.len());
+        let worst = cycles.iter().map(|c| (c.rerun_v_ref - c.logged_v_ref).norm()).fold(0.0, f64::max);
+        assert_eq!(report.differing_cycles, 0, "{report:?}");
+        assert!(worst < app::log::whatif::SAME, "V_ref re-run differs by {worst} m/s");
+    }
+}
+
+#[test]
+fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
+    let scene = Scene::load(&path).unwrap();
+    let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join("side-wall-headless.mcap");
+    let recorder = app::Recorder::start(&log, "simulator", true).unwrap();
+    let flight = app::fly_recorded(&scene, &path, &app::RunOptions::default(), 10.0, Some(&recorder)).unwrap();
+    recorder.finish().unwrap();
+    let log = app::Log::open(&log).unwrap();
+    assert_eq!(log.cycles.len(), flight.run.trace.len());
+    let (cycles, report) = app::log::whatif::run(&log, &[]).unwrap();
+    assert_eq!(report.differing_cycles, 0, "{report:?}");
+    for (c, s) in cycles.iter().zip(&flight.run.trace) {
+        assert!((c.rerun_v_ref - s.reference_mps).norm() < app::log::whatif::SAME, "at {} s", s.time_s);
+    }
+    // A change shows: the map off makes the same input turn into the wall.
+    let (_, changed) = app::log::whatif::run(&log, &[("use_map".into(), "false".into())]).unwrap();
+    assert!(changed.differing_cycles > 0, "{changed:?}");
+}

@@ -23,7 +23,7 @@ pub struct FlyArgs {
     pub ardrone: Option<std::net::IpAddr>,
     /// With `--ardrone`: the scene whose obstacles the virtual range sensor sees and whose start
     /// is where the drone stands (default: the built-in playground scene).
-    #[arg(long, value_name = "SCENE", requires = "ardrone")]
+    #[arg(long, value_name = "SCENE")]
     pub scene: Option<PathBuf>,
     /// With `--ardrone`: the drone's AT command port.
     #[arg(long, default_value_t = 5556)]
@@ -33,7 +33,7 @@ pub struct FlyArgs {
     pub navdata_port: u16,
     /// With `--ardrone`: listen for an external pose stream (motion capture) on this UDP port;
     /// see the README for the datagram format. Fresh poses replace dead reckoning.
-    #[arg(long, value_name = "PORT", requires = "ardrone")]
+    #[arg(long, value_name = "PORT")]
     pub pose_port: Option<u16>,
     /// With `--ardrone`: land when navdata has been silent this long, seconds (it hovers after
     /// 0.3 s).
@@ -107,6 +107,11 @@ impl FlyArgs {
     /// Opens the console and prints its report when it closes.
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
         let (scene_path, vehicle) = match (&self.sim, self.ardrone) {
+            (Some(_), _) if self.scene.is_some() || self.pose_port.is_some() => {
+                return Err(usage(
+                    "--scene and --pose-port go with --ardrone; the simulator takes its scene as --sim SCENE",
+                ))
+            }
             (Some(path), _) => (path.as_deref(), Vehicle::Simulator),
             (None, Some(host)) => {
                 let mut config = link::ardrone::ClientConfig::for_drone(host);

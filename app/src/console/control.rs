@@ -144,23 +144,27 @@ impl ControlLoop {
         }
     }
 
-    /// Takes a request, refusing a take-off the link is not ready for.
-    fn request(&mut self, request: Request, m: &mut Memory) {
+    /// Takes a request, refusing a take-off the link is not ready for; whether it was taken.
+    fn request(&mut self, request: Request, m: &mut Memory) -> bool {
         if request == Request::Takeoff && self.phases.phase() == Phase::Landed {
             if let Some(why) = self.link.status().not_ready {
                 m.notice = Some(format!("take-off refused: {}", why.reason()));
-                return;
+                return false;
             }
         }
-        if self.phases.request(request) {
+        let taken = self.phases.request(request);
+        if taken {
             m.notice = None;
         }
+        taken
     }
 
     fn handle(&mut self, message: ToControl, m: &mut Memory) {
         match message {
             ToControl::Stick(s) => m.stick = s,
-            ToControl::Request(r) => self.request(r, m),
+            ToControl::Request(r) => {
+                self.request(r, m);
+            }
             ToControl::Reset => {
                 if self.link.reset() {
                     self.phases.reset();
@@ -218,9 +222,10 @@ impl ControlLoop {
 
     fn step(&mut self, m: &mut Memory) -> Telemetry {
         let now_s = self.epoch.elapsed().as_secs_f64();
-        if self.script.is_some() && !m.script_took_off && self.link.status().not_ready.is_none() {
-            m.script_took_off = true;
-            self.request(Request::Takeoff, m);
+        // A script takes off by itself, once, as soon as the link lets it (until then the
+        // refusal's reason is on screen).
+        if self.script.is_some() && !m.script_took_off && self.phases.phase() == Phase::Landed {
+            m.script_took_off = self.request(Request::Takeoff, m);
         }
         let sink = self.recorder.as_ref().map(|r| r as &dyn CycleSink);
         let (phases, script) = (&mut self.phases, self.script.as_ref());

@@ -101,8 +101,8 @@ pub struct Flight {
     pub sim: Simulator,
     /// The cycle: its held scan, its map and the points of its last decision.
     pub cycle: FlightCycle,
-    /// The last control cycle's decision, if any ran.
-    pub last: Option<CycleOutcome>,
+    /// The last control cycle's position and decision, if any ran.
+    pub last: Option<(Point3<f64>, CycleOutcome)>,
     /// The occupancy map of every scan at `map_voxel_m`, when asked for one other than the
     /// cycle's own `use_map` map.
     extra_map: Option<OccupancyOctree>,
@@ -121,7 +121,7 @@ impl Flight {
             world: self.sim.world(),
             state: self.sim.state(),
             path: self.run.trace.iter().step_by(5).map(|s| s.position_m).collect(),
-            last: self.last.as_ref().map(|o| (self.cycle.points(), o)),
+            last: self.last.as_ref().map(|(p, o)| (*p, self.cycle.points(), o)),
             map: self.map().map(map::cubes),
         }
     }
@@ -203,7 +203,7 @@ pub fn fly_recorded(
             command_mps: v_in,
             reference_mps: out.reference_mps,
         });
-        last = Some(flown.outcome);
+        last = Some((state.position_m, flown.outcome));
     }
 
     let wall_s = started.elapsed().as_secs_f64();

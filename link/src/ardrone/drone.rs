@@ -53,9 +53,26 @@ impl DronePhase {
     }
 }
 
+/// When the emulated drone first saw each step of a client's start-up, seconds since the
+/// emulator started (a fixed set, so it costs nothing over a long run).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Milestones {
+    /// The navdata handshake datagram.
+    pub handshake_s: Option<f64>,
+    /// `general:navdata_demo` configured.
+    pub demo_config_s: Option<f64>,
+    /// The configuration ACK cleared by `CTRL 5` after the demo key.
+    pub demo_ack_s: Option<f64>,
+    /// `FTRIM`.
+    pub flat_trim_s: Option<f64>,
+    /// The first `REF` with the take-off bit.
+    pub takeoff_s: Option<f64>,
+}
+
 /// The emulated drone.
 #[derive(Debug, Clone)]
 pub struct EmulatedDrone {
+    milestones: Milestones,
     sim: Simulator,
     resting_z_m: f64,
     phase: DronePhase,
@@ -78,6 +95,7 @@ impl EmulatedDrone {
         let mut landed = scene.clone();
         landed.vehicle.start[2] = scene.vehicle.radius_m;
         Self {
+            milestones: Milestones::default(),
             sim: Simulator::new(&landed),
             resting_z_m: scene.vehicle.radius_m,
             phase: DronePhase::Landed,
@@ -105,6 +123,16 @@ impl EmulatedDrone {
         self.min_obstacle_clearance_m
     }
 
+    /// When each start-up step first came.
+    pub fn milestones(&self) -> Milestones {
+        self.milestones
+    }
+
+    /// Notes the client's handshake at `now_s`.
+    pub fn handshake(&mut self, now_s: f64) {
+        self.milestones.handshake_s.get_or_insert(now_s);
+    }
+
     /// The phase now.
     pub fn phase(&self) -> DronePhase {
         self.phase
@@ -118,6 +146,22 @@ impl EmulatedDrone {
         }
         self.last_seq = seq;
         self.last_command_s = Some(now_s);
+        let m = &mut self.milestones;
+        match command {
+            AtCommand::Config { key, .. } if key == "general:navdata_demo" => {
+                m.demo_config_s.get_or_insert(now_s);
+            }
+            AtCommand::Ctrl { mode: 5 } if m.demo_config_s.is_some() => {
+                m.demo_ack_s.get_or_insert(now_s);
+            }
+            AtCommand::Ftrim => {
+                m.flat_trim_s.get_or_insert(now_s);
+            }
+            AtCommand::Ref(bits) if bits & REF_TAKEOFF != 0 => {
+                m.takeoff_s.get_or_insert(now_s);
+            }
+            _ => {}
+        }
         match command {
             AtCommand::Ref(bits) => self.reference(*bits),
             AtCommand::Pcmd { flag, roll, pitch, gaz, yaw }

@@ -176,6 +176,7 @@ impl Emulator {
                     if let Ok((n, from)) = received {
                         if n >= 1 && nav_buf[0] == 1 {
                             client = Some(from);
+                            self.drone.handshake(started.elapsed().as_secs_f64());
                         }
                     }
                 }
