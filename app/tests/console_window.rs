@@ -140,5 +140,6 @@ fn fly_sim_opens_the_built_in_scene_from_anywhere_and_reports_collisions() {
         .unwrap();
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("collided       yes"), "{text}");
-    assert!(text.contains("(true, from the simulator)"), "{text}");
+    assert!(text.contains("(to an obstacle, true, from the simulator)"), "{text}");
+    assert!(report["min_obstacle_clearance_m"].as_f64().unwrap() < 0.0, "{report}");
 }

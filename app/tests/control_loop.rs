@@ -133,13 +133,21 @@ fn the_console_keeps_off_the_side_wall_with_the_map_and_hits_it_without() {
     eprintln!("console, use_map on: {w:?}, final {}", with.state.position_m);
     eprintln!("console, use_map off: {wo:?}, final {}", without.state.position_m);
     assert_eq!(w.first_collision_s, None, "with the map: {w:?}");
-    assert!(w.min_clearance_m.unwrap() > 0.0, "{w:?}");
+    assert!(w.min_obstacle_clearance_m.unwrap() > 0.0, "{w:?}");
     assert!(wo.first_collision_s.is_some(), "without the map the wall is never seen: {wo:?}");
     // The headless runner gives the same outcome on the same scene.
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
     let scene = Scene::load(&path).unwrap();
     let headless = app::run_scene(&scene, &path, &app::RunOptions::default()).unwrap().report;
     assert!(!headless.collided, "headless with the map: {headless:?}");
+    let mut nomap = scene.clone();
+    nomap.assist.0.insert("use_map".into(), false.into());
+    let headless_nomap = app::run_scene(&nomap, &path, &app::RunOptions::default()).unwrap().report;
+    assert!(headless_nomap.collided, "headless without the map: {headless_nomap:?}");
+    eprintln!(
+        "headless: map on min clearance {:.3} m; map off collides at {:?} s",
+        headless.min_clearance_m, headless_nomap.first_collision_s
+    );
 
     // What-if re-runs the console's recorded flight through the same cycle: every cycle's V_ref
     // comes back, map points included.

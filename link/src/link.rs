@@ -62,6 +62,8 @@ impl Link for crate::Simulator {
         Some(Truth {
             clearance_m: c.clearance_m,
             min_clearance_m: c.min_clearance.map(|m| m.distance_m),
+            obstacle_clearance_m: c.obstacle_clearance_m,
+            min_obstacle_clearance_m: c.min_obstacle_clearance_m,
             first_collision_s: c.first_collision_s,
             crashed: self.crashed(),
         })

@@ -161,6 +161,13 @@ pub struct Truth {
     pub clearance_m: Option<f64>,
     /// The smallest gap so far.
     pub min_clearance_m: Option<f64>,
+    /// Gap to the nearest obstacle now, the ground left out.
+    #[serde(default)]
+    pub obstacle_clearance_m: Option<f64>,
+    /// The smallest gap to an obstacle so far (a take-off or landing touches the ground, which
+    /// is no near miss).
+    #[serde(default)]
+    pub min_obstacle_clearance_m: Option<f64>,
     /// When the vehicle first touched a surface too hard.
     pub first_collision_s: Option<f64>,
     /// It has crashed and waits for a reset.

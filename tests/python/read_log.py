@@ -2,14 +2,17 @@
 
 The `mcap` package reads the file (summary, chunks, CRCs); `mcap-protobuf-support` decodes the
 protobuf topics against the schemas in the file (Foxglove's well-known ones, checked against
-`foxglove-schemas-protobuf`); JSON topics go through `json.loads`. Prints one JSON object with
-the message count per topic; exits non-zero on the first error.
+`foxglove-schemas-protobuf`); JSON topics go through `json.loads` and are validated against the
+JSON schema their channel carries with the `jsonschema` package. Prints one JSON object with the
+message count per topic; exits non-zero on the first error.
 
 Usage: python read_log.py LOG.mcap
 """
 
 import json
 import sys
+
+import jsonschema
 
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
@@ -25,6 +28,7 @@ WELL_KNOWN = {
 
 def main(path):
     counts = {}
+    validators = {}
     factory = DecoderFactory()
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
@@ -44,7 +48,15 @@ def main(path):
                     raise SystemExit(f"{channel.topic}: data is not a whole number of points")
                 del decoded
             elif channel.message_encoding == "json":
-                json.loads(message.data)
+                if schema is None or schema.encoding != "jsonschema":
+                    raise SystemExit(f"{channel.topic}: a JSON channel without a JSON schema")
+                if schema.id not in validators:
+                    document = json.loads(schema.data)
+                    jsonschema.Draft7Validator.check_schema(document)
+                    validators[schema.id] = jsonschema.Draft7Validator(document)
+                errors = list(validators[schema.id].iter_errors(json.loads(message.data)))
+                if errors:
+                    raise SystemExit(f"{channel.topic} at {message.log_time} ns: {errors[0].message}")
             else:
                 raise SystemExit(f"{channel.topic}: unexpected encoding {channel.message_encoding}")
             counts[channel.topic] = counts.get(channel.topic, 0) + 1

@@ -101,8 +101,13 @@ pub struct ExitReport {
     pub collided: Option<bool>,
     /// When it first did (`null` when it did not, or cannot be known).
     pub first_collision_s: Option<f64>,
-    /// The smallest true clearance to any surface (`null` where the link cannot know).
+    /// The smallest true clearance to any surface, the ground included (`null` where the link
+    /// cannot know), as the headless report has it; a flight that starts landed touches the
+    /// ground, so this is about 0 for it.
     pub min_clearance_m: Option<f64>,
+    /// The smallest true clearance to an obstacle, the ground left out (`null` where the link
+    /// cannot know or the scene has no obstacle).
+    pub min_obstacle_clearance_m: Option<f64>,
 }
 
 /// Where a landed vehicle's centre rests for a scene (on the ground below its start).
@@ -173,6 +178,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         report.collided = Some(truth.first_collision_s.is_some());
         report.first_collision_s = truth.first_collision_s;
         report.min_clearance_m = truth.min_clearance_m;
+        report.min_obstacle_clearance_m = truth.min_obstacle_clearance_m;
     }
     match finished.recording {
         Some(Ok(summary)) => {

@@ -17,7 +17,8 @@ use crate::flight::record::StatusJson;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ClearanceSource {
-    /// The simulator's distance to the world's surfaces.
+    /// The simulator's distance to the nearest obstacle (the ground, which every take-off and
+    /// landing touches, left out).
     True,
     /// The nearest sensed point (all a real vehicle's log knows).
     Sensed,
@@ -138,7 +139,7 @@ pub fn info(log: &Log) -> LogInfo {
     let mut min: Option<(f64, f64)> = None;
     for c in &log.cycles {
         let d = match clearance {
-            ClearanceSource::True => c.reference.truth.and_then(|t| t.clearance_m),
+            ClearanceSource::True => c.reference.truth.and_then(|t| t.obstacle_clearance_m),
             ClearanceSource::Sensed => c.reference.nearest_m,
         };
         if let Some(d) = d {
@@ -190,7 +191,7 @@ pub fn write_text(i: &LogInfo, out: &mut dyn std::io::Write) -> std::io::Result<
         100.0 * i.intervening_cycles as f64 / i.cycles.max(1) as f64
     )?;
     let source = match i.clearance {
-        ClearanceSource::True => "true, from the simulator",
+        ClearanceSource::True => "to an obstacle, true, from the simulator",
         ClearanceSource::Sensed => "sensed: the nearest sensed point; the log has no true clearance",
     };
     match (i.min_clearance_m, i.min_clearance_at_s) {

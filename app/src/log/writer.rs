@@ -96,7 +96,12 @@ impl LogWriter {
         let metadata = BTreeMap::from([(FORMAT_KEY.to_owned(), FORMAT_VERSION.to_string())]);
         for (topic, schema, encoding) in schemas {
             let schema = schema.with_context(|| format!("{topic}: no schema"))?;
-            let id = self.mcap.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            // Our own JSON types go by the project's name, not Rust's module path.
+            let name = match schema.name.rsplit_once("::") {
+                Some((_, short)) => format!("groundstation.{short}"),
+                None => schema.name.clone(),
+            };
+            let id = self.mcap.add_schema(&name, &schema.encoding, &schema.data)?;
             let channel = self.mcap.add_channel(id, topic, &encoding, &metadata)?;
             self.channels.insert(topic, channel);
         }

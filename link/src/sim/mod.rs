@@ -69,6 +69,11 @@ pub struct ContactLog {
     pub colliding_steps: u64,
     /// The clearance at the last physics step.
     pub clearance_m: Option<f64>,
+    /// The clearance to the nearest obstacle (the ground left out) at the last physics step.
+    pub obstacle_clearance_m: Option<f64>,
+    /// The smallest clearance to an obstacle so far: a take-off or a landing touches the
+    /// ground, which is no near miss.
+    pub min_obstacle_clearance_m: Option<f64>,
 }
 
 /// The simulated vehicle and world.
@@ -228,7 +233,21 @@ impl Simulator {
 
     fn check_contacts(&mut self) {
         let at = self.world.at(self.time_s);
-        let Some(c) = at.clearance(&self.quad.position_m, self.radius_m, !self.on_ground) else { return };
+        let obstacle = at.clearance(&self.quad.position_m, self.radius_m, false);
+        let ground = (self.world.ground && !self.on_ground)
+            .then(|| Clearance { distance_m: self.quad.position_m.z - self.radius_m, obstacle: None });
+        if let Some(o) = obstacle {
+            let log = &mut self.contacts;
+            log.obstacle_clearance_m = Some(o.distance_m);
+            log.min_obstacle_clearance_m =
+                Some(log.min_obstacle_clearance_m.map_or(o.distance_m, |m| m.min(o.distance_m)));
+        }
+        // The nearer of the two; the ground wins a tie (the first of equals), as it did when one
+        // query did both.
+        let Some(c) = [ground, obstacle].into_iter().flatten().min_by(|a, b| a.distance_m.total_cmp(&b.distance_m))
+        else {
+            return;
+        };
         self.contacts.clearance_m = Some(c.distance_m);
         if c.distance_m < 0.0 {
             self.record_collision();
