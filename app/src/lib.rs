@@ -18,11 +18,20 @@ pub mod headless;
 pub mod log;
 pub mod view;
 
+pub use cli::picture;
 pub use console::control::{ControlLoop, Finished};
+pub use console::input::gate::{Closed, GateState};
+pub use console::input::pilot::PilotCommand;
 pub use console::protocol::{StickReport, Telemetry, ToControl};
+pub use flight::map::octree_scan;
 pub use flight::record::{CycleRecord, CycleSink, InputJson, ReferenceJson, ScanRecord};
-pub use flight::{AngleMode, CommandSource, FlightCycle, Phase, Phases, PilotDemand, Request, CONTROL_PERIOD_S};
+pub use flight::stats::percentile;
+pub use flight::{
+    AngleMode, CommandMode, CommandSource, FlightCycle, Phase, Phases, PilotDemand, Request, CONTROL_PERIOD_S,
+};
 pub use headless::{fly, fly_recorded, run_scene, Flight, Report, Run, RunOptions, TraceSample};
+pub use log::info::{markers, Marker, MarkerKind};
 pub use log::reader::Log;
 pub use log::recorder::Recorder;
-pub use view::CameraChoice;
+pub use log::{topics, whatif};
+pub use view::{scene_frame, CameraChoice};

@@ -268,7 +268,7 @@ fn angle_mode_flies_at_the_wall_and_stops_short() {
         max_x(&log),
         drone.min_obstacle_clearance_m()
     );
-    assert!(log.iter().any(|(_, t)| t.mode == app::flight::CommandMode::Angle));
+    assert!(log.iter().any(|(_, t)| t.mode == app::CommandMode::Angle));
     assert_stopped_short(&log, &drone, scene.vehicle.radius_m);
 }
 

@@ -56,7 +56,7 @@ fn the_console_flies_a_script_and_saves_its_last_frame() {
     // The flight was recorded, and the replay console opens on the log.
     assert_eq!(report["log"].as_str(), log.to_str(), "{report}");
     assert_eq!(report["dropped_clouds"].as_u64(), Some(0), "{report}");
-    let flight = app::log::reader::Log::open(&log).unwrap();
+    let flight = app::Log::open(&log).unwrap();
     assert!(flight.cycles.len() > 500, "{} cycles", flight.cycles.len());
     assert!(flight.cycles.iter().any(|c| c.reference.phase == app::Phase::Flying));
     let replay_shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-replay.png");

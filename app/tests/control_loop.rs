@@ -8,8 +8,8 @@ use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
 use std::time::{Duration, Instant};
 
-use app::console::input::gate::{Closed, GateState};
-use app::console::input::pilot::PilotCommand;
+use app::PilotCommand;
+use app::{Closed, GateState};
 use app::{ControlLoop, FlightCycle, Phase, Phases, Request, StickReport, Telemetry, ToControl};
 use link::{Scene, Simulator};
 use nalgebra::Vector3;
@@ -130,8 +130,8 @@ fn the_console_keeps_off_the_side_wall_with_the_map_and_hits_it_without() {
     let with = console_flight(true, &with_log);
     let without = without.join().unwrap();
     let (w, wo) = (with.truth.unwrap(), without.truth.unwrap());
-    eprintln!("console, use_map on: {w:?}, final {}", with.state.position_m);
-    eprintln!("console, use_map off: {wo:?}, final {}", without.state.position_m);
+    eprintln!("console, use_map on: {w:?}, final {}, period {:?}", with.state.position_m, with.period);
+    eprintln!("console, use_map off: {wo:?}, final {}, period {:?}", without.state.position_m, without.period);
     assert_eq!(w.first_collision_s, None, "with the map: {w:?}");
     assert!(w.min_obstacle_clearance_m.unwrap() > 0.0, "{w:?}");
     assert!(wo.first_collision_s.is_some(), "without the map the wall is never seen: {wo:?}");
@@ -155,11 +155,11 @@ fn the_console_keeps_off_the_side_wall_with_the_map_and_hits_it_without() {
         let summary = finished.recording.unwrap().unwrap();
         assert_eq!(summary.dropped_cycles, 0, "{summary:?}");
         let log = app::Log::open(log).unwrap();
-        let (cycles, report) = app::log::whatif::run(&log, &[]).unwrap();
+        let (cycles, report) = app::whatif::run(&log, &[]).unwrap();
         assert_eq!(cycles.len(), log.cycles.len());
         let worst = cycles.iter().map(|c| (c.rerun_v_ref - c.logged_v_ref).norm()).fold(0.0, f64::max);
         assert_eq!(report.differing_cycles, 0, "{report:?}");
-        assert!(worst < app::log::whatif::SAME, "V_ref re-run differs by {worst} m/s");
+        assert!(worst < app::whatif::SAME, "V_ref re-run differs by {worst} m/s");
     }
 }
 
@@ -173,12 +173,12 @@ fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
     recorder.finish().unwrap();
     let log = app::Log::open(&log).unwrap();
     assert_eq!(log.cycles.len(), flight.run.trace.len());
-    let (cycles, report) = app::log::whatif::run(&log, &[]).unwrap();
+    let (cycles, report) = app::whatif::run(&log, &[]).unwrap();
     assert_eq!(report.differing_cycles, 0, "{report:?}");
     for (c, s) in cycles.iter().zip(&flight.run.trace) {
-        assert!((c.rerun_v_ref - s.reference_mps).norm() < app::log::whatif::SAME, "at {} s", s.time_s);
+        assert!((c.rerun_v_ref - s.reference_mps).norm() < app::whatif::SAME, "at {} s", s.time_s);
     }
     // A change shows: the map off makes the same input turn into the wall.
-    let (_, changed) = app::log::whatif::run(&log, &[("use_map".into(), "false".into())]).unwrap();
+    let (_, changed) = app::whatif::run(&log, &[("use_map".into(), "false".into())]).unwrap();
     assert!(changed.differing_cycles > 0, "{changed:?}");
 }

@@ -8,8 +8,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use app::log::reader::Log;
-use app::log::topics;
+use app::topics;
+use app::Log;
 use rand::{Rng, SeedableRng};
 
 fn groundstation() -> Command {
@@ -65,7 +65,7 @@ fn a_recorded_flight_reads_back_with_every_topic_and_count() {
 fn what_if_reproduces_the_log_and_then_changes_it() {
     let path = record("wall-ahead", "whatif.mcap");
     let log = Log::open(&path).unwrap();
-    let (_, same) = app::log::whatif::run(&log, &[]).unwrap();
+    let (_, same) = app::whatif::run(&log, &[]).unwrap();
     assert_eq!(same.differing_cycles, 0, "{same:?}");
     assert!(same.max_difference < 1e-3, "{same:?}");
     let out = groundstation()
@@ -94,9 +94,7 @@ fn log_info_and_render_read_the_log() {
     assert_eq!(info["topics"]["/tf"], info["cycles"]);
     // The replay's timeline marks each intervention's start.
     let log = Log::open(&path).unwrap();
-    let marked =
-        app::log::info::markers(&log).iter().filter(|m| m.kind == app::log::info::MarkerKind::Intervention).count()
-            as u64;
+    let marked = app::markers(&log).iter().filter(|m| m.kind == app::MarkerKind::Intervention).count() as u64;
     assert_eq!(Some(marked), info["interventions"].as_u64());
     let text = groundstation().args(["log", "info", path.to_str().unwrap()]).output().unwrap();
     let text = String::from_utf8_lossy(&text.stdout);

@@ -64,7 +64,7 @@ fn pcmd_pitch(command: &str) -> Option<f32> {
 
 fn percentiles(mut us: Vec<f64>) -> (f64, f64, f64) {
     us.sort_by(f64::total_cmp);
-    let at = |q: f64| app::flight::stats::percentile(&us, q);
+    let at = |q: f64| app::percentile(&us, q);
     (at(0.5), at(0.99), at(1.0))
 }
 

@@ -11,7 +11,7 @@
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::time::{Duration, Instant};
 
-use app::flight::stats::percentile;
+use app::percentile;
 use app::{CommandSource, CycleRecord, CycleSink as _, InputJson, Log, Phase, Recorder, ReferenceJson, ScanRecord};
 use link::{LinkStatus, Scan, ScanPoint, Scene, Simulator, VehicleCommand};
 use nalgebra::{Point3, UnitQuaternion, Vector3};

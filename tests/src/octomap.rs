@@ -22,7 +22,7 @@ pub fn simulated_scans(scene: &Scene, count: usize, command: impl Fn(f64) -> Veh
         sim.step(&command(t), 0.01);
         t += 0.01;
         if let Some(scan) = sim.take_scan() {
-            scans.push(app::flight::map::octree_scan(&scan));
+            scans.push(app::octree_scan(&scan));
         }
     }
     scans

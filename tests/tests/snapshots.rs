@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use app::cli::picture;
+use app::picture;
 use app::CameraChoice;
 use app::{fly, RunOptions};
 use e2e::snapshot::assert_snapshot;
@@ -50,7 +50,7 @@ fn close_up_of_the_shells() {
     let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
     let renderer = Renderer::new(&ctx);
     let state = flight.sim.state();
-    let mut frame = app::view::scene_frame(&flight.picture(&scene));
+    let mut frame = app::scene_frame(&flight.picture(&scene));
     frame.shell_wireframe = true;
     let camera = render::Camera::place(
         CameraMode::Orbit { target: state.position_m, yaw_rad: 1.9, pitch_rad: 0.35, distance_m: 4.0 },
