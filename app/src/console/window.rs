@@ -351,6 +351,11 @@ fn present(gpu: &mut Gpu, jobs: &[egui::ClippedPrimitive], screen: &egui_wgpu::S
     paint_egui(gpu, &view, jobs, screen);
     gpu.window.pre_present_notify();
     gpu.ctx.queue.present(frame);
+    // Frees what finished submissions held (per-frame buffers, bind groups, command buffers):
+    // wgpu only reclaims them when the device is polled, and nothing else polls it.
+    if let Err(e) = gpu.ctx.device.poll(wgpu::PollType::Poll) {
+        tracing::warn!("polling the graphics device: {e}");
+    }
     Ok(())
 }
 

@@ -21,10 +21,10 @@ struct VertexOut {
 fn vs_main(v: VertexIn) -> VertexOut {
     var out: VertexOut;
     let world = v.voxel.xyz + v.position * (0.5 * v.voxel.w);
-    out.clip = frame.clip_from_world * vec4<f32>(world, 1.0);
-    if !all(v.voxel == v.voxel) {
-        out.clip = vec4<f32>(0.0, 0.0, -2.0, 1.0);
-    }
+    // A NaN voxel's cube lies outside the clip volume. A `select`, not an `if`: lavapipe leaks
+    // memory on every draw of a vertex shader that branches (see points.wgsl).
+    let clip = frame.clip_from_world * vec4<f32>(world, 1.0);
+    out.clip = select(vec4<f32>(0.0, 0.0, -2.0, 1.0), clip, all(v.voxel == v.voxel));
     let t = (v.voxel.z - range.z.x) / max(range.z.y - range.z.x, 1e-6);
     out.color = turbo(t) * (0.45 + 0.55 * abs(dot(v.normal, LIGHT)));
     return out;
