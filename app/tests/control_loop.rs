@@ -182,3 +182,49 @@ fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
     let (_, changed) = app::whatif::run(&log, &[("use_map".into(), "false".into())]).unwrap();
     assert!(changed.differing_cycles > 0, "{changed:?}");
 }
+
+#[test]
+fn the_stick_reaches_the_loop_while_no_window_draws() {
+    use app::console::input::pilot::PilotLimits;
+    use app::console::input::{Pilot, PilotReader};
+    let scene = scene();
+    let mut landed = scene.clone();
+    landed.vehicle.start[2] = scene.vehicle.radius_m;
+    let epoch = Instant::now();
+    let config = scene.assist_config(Path::new("playground")).unwrap();
+    let control = ControlLoop::new(
+        Box::new(Simulator::new(&landed)),
+        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
+        Phases::landed(scene.vehicle.radius_m, 1.5),
+        epoch,
+    );
+    let (tx, inbox) = sync_channel(64);
+    let (outbox, rx) = sync_channel(8);
+    let handle = std::thread::spawn(move || control.run(inbox, outbox));
+    let limits = PilotLimits { max_speed_mps: 1.0, max_climb_mps: 1.0, max_yaw_rate_rps: 1.0 };
+    let reader = PilotReader::start(Pilot::new(limits), epoch, tx.clone()).unwrap();
+    reader.pilot().keyboard.focus(true);
+    tx.send(ToControl::Request(Request::Takeoff)).unwrap();
+    let t = latest(&rx, Duration::from_millis(3500));
+    assert_eq!(t.phase, Phase::Flying, "airborne: z = {}", t.state.position_m.z);
+    // No window draws a frame from here on (a stalled UI): only the reader runs. Hold S, back.
+    reader.pilot().keyboard.key(winit::keyboard::KeyCode::KeyS, true);
+    let x0 = t.state.position_m.x;
+    let until = Instant::now() + Duration::from_secs(2);
+    let (mut open, mut closed) = (0, 0);
+    while Instant::now() < until {
+        if let Ok(t) = rx.recv_timeout(Duration::from_millis(50)) {
+            if t.gate == GateState::Open {
+                open += 1;
+            } else {
+                closed += 1;
+            }
+        }
+    }
+    let t = latest(&rx, Duration::from_millis(10));
+    assert_eq!(closed, 0, "the gate closed in {closed} of {} cycles while the key was held", open + closed);
+    assert!(x0 - t.state.position_m.x > 1.0, "flew back on the held key: {} m", x0 - t.state.position_m.x);
+    drop(reader);
+    tx.send(ToControl::Quit).unwrap();
+    handle.join().unwrap();
+}

@@ -144,6 +144,7 @@ impl FlyArgs {
             script,
             exit_after_s: self.window.exit_after,
             screenshot: self.window.screenshot.clone(),
+            stats: self.window.stats(),
             width: self.window.width,
             height: self.window.height,
         })?;

@@ -118,6 +118,20 @@ pub struct WindowArgs {
     /// Window height in pixels.
     #[arg(long, default_value_t = 900, value_parser = parse::pixels)]
     pub height: u32,
+    /// Write the console's resident memory, CPU share, frame rate and control-loop timing to
+    /// this file, one JSON line every `--stats-every` seconds (for long sessions and soaks).
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub stats: Option<std::path::PathBuf>,
+    /// The interval of `--stats`, seconds.
+    #[arg(long, default_value_t = 60.0, value_name = "SECONDS", value_parser = parse::positive_seconds)]
+    pub stats_every: f64,
+}
+
+impl WindowArgs {
+    /// `--stats` with its interval.
+    pub fn stats(&self) -> Option<(std::path::PathBuf, f64)> {
+        self.stats.clone().map(|p| (p, self.stats_every))
+    }
 }
 
 /// `on` / `off`.

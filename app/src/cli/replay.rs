@@ -42,6 +42,7 @@ impl ReplayArgs {
             height: self.window.height,
             exit_after_s: self.window.exit_after,
             screenshot: self.window.screenshot.clone(),
+            stats: self.window.stats(),
         })?;
         writeln!(out, "{}", serde_json::to_string(&report)?)?;
         Ok(())

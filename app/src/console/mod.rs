@@ -16,6 +16,7 @@ pub mod input;
 pub mod protocol;
 pub mod replay;
 pub mod ui;
+pub mod usage;
 pub mod window;
 
 use std::path::PathBuf;
@@ -66,6 +67,8 @@ pub struct ConsoleOptions {
     pub exit_after_s: Option<f64>,
     /// Save the last frame here.
     pub screenshot: Option<PathBuf>,
+    /// Write memory, CPU, frame rate and loop timing here, one JSON line per interval.
+    pub stats: Option<(PathBuf, f64)>,
     /// Window size in pixels.
     pub width: u32,
     /// Window height.

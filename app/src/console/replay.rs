@@ -52,6 +52,8 @@ pub struct ReplayOptions {
     pub exit_after_s: Option<f64>,
     /// Save the last frame here.
     pub screenshot: Option<PathBuf>,
+    /// The usage log and its interval.
+    pub stats: Option<(PathBuf, f64)>,
 }
 
 /// A log as the replay link plays it.
@@ -233,6 +235,7 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
         script: None,
         exit_after_s: options.exit_after_s,
         screenshot: options.screenshot,
+        stats: options.stats,
         width: options.width,
         height: options.height,
         record: None,

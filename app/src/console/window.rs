@@ -2,8 +2,8 @@
 //! egui-wgpu for the panels, and the `render` crate drawing the 3-D view into a texture that
 //! egui shows in the central panel (the same draw call the off-screen pictures use).
 //!
-//! Every frame: read the pilot's device and send the stick to the control loop, take every
-//! telemetry message waiting, lay out the panels, draw the 3-D view at the central panel's
+//! Every frame: show the pilot reader's newest reading (the reader sends the stick to the
+//! control loop from its own thread), take every telemetry message waiting, lay out the panels, draw the 3-D view at the central panel's
 //! size, paint egui into the surface and present. With `--exit-after` the last frame is also
 //! painted into an off-screen texture and saved for `--screenshot`.
 
@@ -22,7 +22,7 @@ use winit::keyboard::PhysicalKey;
 use winit::window::{Window, WindowId};
 
 use super::input::pilot::PilotInput as _;
-use super::input::Pilot;
+use super::input::{Pilot, PilotReader};
 use super::protocol::{Telemetry, ToControl};
 use super::ui::{viewport, ConsoleUi};
 use super::{ConsoleOptions, ExitReport};
@@ -53,13 +53,14 @@ pub struct ConsoleApp {
     gpu: Option<Gpu>,
     egui_ctx: egui::Context,
     ui: ConsoleUi,
-    pilot: Pilot,
+    pilot: PilotReader,
     to_control: SyncSender<ToControl>,
     telemetry: Receiver<Telemetry>,
     epoch: Instant,
     started: Instant,
     last_frame: Instant,
     frames: u64,
+    usage: Option<super::usage::UsageLog>,
     /// The first error, which ends the run.
     pub error: Option<anyhow::Error>,
     /// Set when the run ends normally.
@@ -79,19 +80,24 @@ impl ConsoleApp {
         let egui_ctx = egui::Context::default();
         super::fonts::install(&egui_ctx);
         let ui = ConsoleUi::new(options.assist.clone()).context("starting the map thread")?;
+        let usage = match &options.stats {
+            Some((path, every_s)) => Some(super::usage::UsageLog::create(path, *every_s)?),
+            None => None,
+        };
         Ok(Self {
             options,
             world,
             gpu: None,
             egui_ctx,
             ui,
-            pilot,
+            pilot: PilotReader::start(pilot, epoch, to_control.clone()).context("starting the pilot's reader")?,
             to_control,
             telemetry,
             epoch,
             started: Instant::now(),
             last_frame: Instant::now(),
             frames: 0,
+            usage,
             error: None,
             report: None,
         })
@@ -137,7 +143,9 @@ impl ConsoleApp {
             color_space: wgpu::SurfaceColorSpace::Auto,
         };
         surface.configure(&device, &config);
-        tracing::info!("window on {} ({:?}), surface {format:?}", adapter.get_info().name, adapter.get_info().backend);
+        let info = adapter.get_info();
+        tracing::info!("window on {} ({:?}), surface {format:?}", info.name, info.backend);
+        self.ui.renderer = renderer_name(&info);
         let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
         let ctx = RenderContext::new(device, queue, render::OFFSCREEN_FORMAT, adapter.get_info());
         let renderer = Renderer::new(&ctx);
@@ -158,12 +166,11 @@ impl ConsoleApp {
         let dt = self.last_frame.elapsed().as_secs_f64();
         self.last_frame = Instant::now();
         self.ui.fps = if self.ui.fps == 0.0 { 1.0 / dt.max(1e-3) } else { 0.9 * self.ui.fps + 0.1 / dt.max(1e-3) };
-        let pilot_frame = self.pilot.frame(now_s, self.ui.screen_holds);
-        self.tell(ToControl::Stick(pilot_frame.report))?;
-        for r in &pilot_frame.requests {
-            self.tell(ToControl::Request(*r))?;
-        }
-        if pilot_frame.toggle_assist {
+        // The stick and requests went to the control loop from the reader's thread; the window
+        // only shows the newest reading and takes the assist toggle.
+        self.pilot.set_screen_holds(self.ui.screen_holds);
+        let pilot_frame = self.pilot.latest();
+        for _ in 0..self.pilot.take_assist_toggles() {
             self.ui.assist_enabled = !self.ui.assist_enabled;
             self.tell(ToControl::AssistEnabled(self.ui.assist_enabled))?;
         }
@@ -172,7 +179,7 @@ impl ConsoleApp {
         }
         self.ui.map.poll();
         if let Some(t) = &self.ui.telemetry {
-            self.pilot.gamepad.rumble(t.intervention as f32);
+            self.pilot.pilot().gamepad.rumble(t.intervention as f32);
         }
         let exiting = self.options.exit_after_s.is_some_and(|s| self.started.elapsed().as_secs_f64() >= s);
 
@@ -182,7 +189,7 @@ impl ConsoleApp {
         let mut view_rect = egui::Rect::NOTHING;
         let view_id = gpu.view.as_ref().map(|v| v.id);
         let mut full = self.egui_ctx.run_ui(raw_input, |ui| {
-            messages = self.ui.panels(ui, &mut self.pilot, &pilot_frame, now_s);
+            messages = self.ui.panels(ui, &mut self.pilot.pilot(), &pilot_frame, now_s);
             egui::CentralPanel::no_frame().show(ui, |ui| {
                 let rect = ui.available_rect_before_wrap();
                 view_rect = rect;
@@ -225,6 +232,9 @@ impl ConsoleApp {
             gpu.egui_renderer.free_texture(id);
         }
         self.frames += 1;
+        if let (Some(usage), Some(t)) = (&mut self.usage, &self.ui.telemetry) {
+            usage.frame(self.frames, t.period)?;
+        }
         if exiting {
             self.finish(event_loop);
         } else {
@@ -257,6 +267,15 @@ fn tell(to: &SyncSender<ToControl>, message: ToControl) -> anyhow::Result<()> {
     match to.try_send(message) {
         Ok(()) | Err(TrySendError::Full(_)) => Ok(()),
         Err(TrySendError::Disconnected(_)) => anyhow::bail!("the control loop has stopped"),
+    }
+}
+
+/// The adapter as the status bar names it: "software: NAME" for a CPU rasterizer (lavapipe,
+/// llvmpipe), which draws slowly and shares the control loop's cores.
+fn renderer_name(info: &wgpu::AdapterInfo) -> String {
+    match info.device_type {
+        wgpu::DeviceType::Cpu => format!("software: {}", info.name),
+        _ => info.name.clone(),
     }
 }
 
@@ -399,14 +418,14 @@ impl ApplicationHandler for ConsoleApp {
                 // Flying keys go to the pilot unless a text field has the keyboard.
                 if let PhysicalKey::Code(code) = key.physical_key {
                     if !(response.consumed && self.egui_ctx.egui_wants_keyboard_input()) {
-                        self.pilot.keyboard.key(code, key.state == ElementState::Pressed);
+                        self.pilot.pilot().keyboard.key(code, key.state == ElementState::Pressed);
                     }
                 }
             }
         }
         match event {
             WindowEvent::CloseRequested => self.finish(event_loop),
-            WindowEvent::Focused(f) => self.pilot.keyboard.focus(f),
+            WindowEvent::Focused(f) => self.pilot.pilot().keyboard.focus(f),
             WindowEvent::Resized(size) => {
                 if let Some(gpu) = &mut self.gpu {
                     gpu.config.width = size.width.max(1);

@@ -107,3 +107,4 @@ impl PilotInput for GamepadInput {
         }
     }
 }
+

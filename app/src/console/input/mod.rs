@@ -1,6 +1,9 @@
 //! Pilot input: devices behind [`pilot::PilotInput`] (a gamepad through gilrs, the keyboard),
 //! stick shaping, the input gate's stale/disconnect rules, and [`Pilot`], which turns the
-//! device in use into a stick report and confirmed requests each UI frame.
+//! device in use into a stick report and confirmed requests. [`PilotReader`] reads it on a
+//! thread of its own at 100 Hz and sends the control loop each report at once, so the stick
+//! reaches the vehicle within a control period whatever the window's frame rate: a slow or
+//! stalled window never makes the input gate call a live stick stale.
 
 pub mod gamepad;
 pub mod gate;
@@ -8,11 +11,19 @@ pub mod keyboard;
 pub mod pilot;
 pub mod shaping;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
 use gate::{Edge, HoldToConfirm};
 use pilot::{InputSample, PilotInput, PilotLimits, ShapedSticks, Shaping, SPEED_SCALES};
 
-use super::protocol::StickReport;
+use super::protocol::{StickReport, ToControl};
 use crate::flight::Request;
+
+/// How often the reader polls the devices.
+pub const READ_PERIOD: Duration = Duration::from_millis(10);
 
 /// Hold time that confirms a take-off or a landing.
 pub const CONFIRM_HOLD_S: f64 = 1.0;
@@ -114,6 +125,89 @@ impl Pilot {
             stamp_s: sample.stamp_s,
         };
         PilotFrame { sample, shaped, report, requests, toggle_assist }
+    }
+}
+
+/// What the reader shares with the window.
+struct Shared {
+    latest: PilotFrame,
+    screen_holds: [bool; 2],
+    assist_toggles: u32,
+}
+
+/// The devices read on their own thread (see the module's doc).
+pub struct PilotReader {
+    pilot: Arc<Mutex<Pilot>>,
+    shared: Arc<Mutex<Shared>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic while holding the lock leaves plain data behind; reading it on is safe.
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl PilotReader {
+    /// Starts reading `pilot` every [`READ_PERIOD`] on the console clock `epoch`, sending each
+    /// stick report and confirmed request to `to`; stops when the receiver goes or on drop.
+    pub fn start(mut pilot: Pilot, epoch: Instant, to: SyncSender<ToControl>) -> std::io::Result<Self> {
+        let first = pilot.frame(epoch.elapsed().as_secs_f64(), [false; 2]);
+        let pilot = Arc::new(Mutex::new(pilot));
+        let shared = Arc::new(Mutex::new(Shared { latest: first, screen_holds: [false; 2], assist_toggles: 0 }));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (p, s, halt) = (Arc::clone(&pilot), Arc::clone(&shared), Arc::clone(&stop));
+        let thread = std::thread::Builder::new().name("pilot".into()).spawn(move || {
+            while !halt.load(Ordering::Relaxed) {
+                let holds = lock(&s).screen_holds;
+                let frame = lock(&p).frame(epoch.elapsed().as_secs_f64(), holds);
+                let messages =
+                    std::iter::once(ToControl::Stick(frame.report)).chain(frame.requests.iter().map(|r| ToControl::Request(*r)));
+                for m in messages {
+                    // A full queue drops this report (the next comes in 10 ms); a gone
+                    // receiver ends the reader.
+                    if let Err(TrySendError::Disconnected(_)) = to.try_send(m) {
+                        return;
+                    }
+                }
+                let mut shared = lock(&s);
+                shared.assist_toggles += u32::from(frame.toggle_assist);
+                shared.latest = frame;
+                drop(shared);
+                std::thread::sleep(READ_PERIOD);
+            }
+        })?;
+        Ok(Self { pilot, shared, stop, thread: Some(thread) })
+    }
+
+    /// The devices and settings, for the panels and the window's key events.
+    pub fn pilot(&self) -> MutexGuard<'_, Pilot> {
+        lock(&self.pilot)
+    }
+
+    /// The newest reading.
+    pub fn latest(&self) -> PilotFrame {
+        lock(&self.shared).latest.clone()
+    }
+
+    /// Tells the reader whether the on-screen take-off and landing buttons are held.
+    pub fn set_screen_holds(&self, holds: [bool; 2]) {
+        lock(&self.shared).screen_holds = holds;
+    }
+
+    /// Presses of the assist toggle since the last call.
+    pub fn take_assist_toggles(&self) -> u32 {
+        std::mem::take(&mut lock(&self.shared).assist_toggles)
+    }
+}
+
+impl Drop for PilotReader {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            // A panic in the reader was reported by the panic hook; a drop cannot pass it on.
+            thread.join().ok();
+        }
     }
 }
 

@@ -42,6 +42,8 @@ pub struct ConsoleUi {
     pub screen_holds: [bool; 2],
     /// Frames per second, smoothed.
     pub fps: f64,
+    /// What draws the window: the graphics adapter's name, or "software" and its name.
+    pub renderer: String,
 }
 
 impl ConsoleUi {
@@ -57,6 +59,7 @@ impl ConsoleUi {
             assist_enabled: true,
             screen_holds: [false; 2],
             fps: 0.0,
+            renderer: String::new(),
         })
     }
 
@@ -93,7 +96,9 @@ impl ConsoleUi {
             ui.label("waiting for the control loop...");
             return out;
         };
-        egui::Panel::top("status").show(ui, |ui| panels::status_bar(ui, &t, frame, pilot.scale(), self.fps));
+        egui::Panel::top("status").show(ui, |ui| {
+            panels::status_bar(ui, &t, frame, pilot.scale(), self.fps, &self.renderer)
+        });
         egui::Panel::right("side").default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 if t.replay.is_some() {

@@ -15,7 +15,7 @@ use crate::flight::{CommandMode, CommandSource, Phase};
 use crate::view::CameraChoice;
 
 /// The status bar's line.
-pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fps: f64) {
+pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fps: f64, renderer: &str) {
     ui.horizontal_wrapped(|ui| {
         let (link_state, battery) = super::link_line(&t.link_status);
         let link = RichText::new(format!("link: {} ({link_state})", t.link)).strong();
@@ -52,7 +52,7 @@ pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fp
         };
         ui.label(assist);
         ui.separator();
-        ui.label(format!("{fps:.0} fps"));
+        ui.label(format!("{fps:.0} fps ({renderer})"));
         ui.separator();
         match &t.replay {
             Some(r) => ui.label(format!("replay {}x{}", r.speed, if r.playing { "" } else { ", paused" })),
