@@ -145,18 +145,21 @@ fn fly_sim_opens_the_built_in_scene_from_anywhere_and_reports_collisions() {
 }
 
 #[test]
-fn the_console_s_memory_stays_flat_after_its_first_minute() {
-    // Two minutes of the playground tour, again and again, recorded; memory every 10 s.
+fn the_console_s_memory_stays_flat_after_its_warm_up() {
+    // Four minutes of the playground tour, again and again, recorded; memory every 10 s. The
+    // first three are warm-up: the maps fill with what the tour sees (the 30-minute soak levels
+    // off there too); the fourth must be flat.
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-memory");
     std::fs::create_dir_all(&dir).unwrap();
     let tour = std::fs::read_to_string(asset("scripts/playground-tour.toml")).unwrap();
     let entries: Vec<&str> = tour.split("\n[[operator]]\n").skip(1).collect();
     let mut script = String::new();
-    for k in 0..9 {
+    for k in 0..18 {
         for e in &entries {
             let mut lines = e.trim().lines();
             let t: f64 = lines.next().unwrap().trim_start_matches("t = ").parse().unwrap();
-            script += &format!("[[operator]]\nt = {}\n{}\n\n", t + 15.0 * f64::from(k), lines.collect::<Vec<_>>().join("\n"));
+            script +=
+                &format!("[[operator]]\nt = {}\n{}\n\n", t + 15.0 * f64::from(k), lines.collect::<Vec<_>>().join("\n"));
         }
     }
     let script_path = dir.join("tour.toml");
@@ -164,7 +167,7 @@ fn the_console_s_memory_stays_flat_after_its_first_minute() {
     let stats = dir.join("stats.jsonl");
     let log = dir.join("flight.mcap");
     let out = console()
-        .args(["fly", "--sim", "--script", script_path.to_str().unwrap(), "--exit-after", "125"])
+        .args(["fly", "--sim", "--script", script_path.to_str().unwrap(), "--exit-after", "245"])
         .args(["--record", log.to_str().unwrap(), "--stats", stats.to_str().unwrap(), "--stats-every", "10"])
         .args(["--width", "1000", "--height", "700"])
         .output()
@@ -174,13 +177,14 @@ fn the_console_s_memory_stays_flat_after_its_first_minute() {
     let lines: Vec<serde_json::Value> =
         std::fs::read_to_string(&stats).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let rss = |l: &serde_json::Value| l["rss_mb"].as_f64().unwrap();
-    let after_a_minute: Vec<&serde_json::Value> = lines.iter().filter(|l| l["t_s"].as_f64().unwrap() >= 60.0).collect();
-    assert!(after_a_minute.len() >= 5, "{} lines after the first minute", after_a_minute.len());
-    let first = rss(after_a_minute[0]);
-    let peak = after_a_minute.iter().map(|l| rss(l)).fold(f64::MIN, f64::max);
+    let warm: Vec<&serde_json::Value> = lines.iter().filter(|l| l["t_s"].as_f64().unwrap() >= 180.0).collect();
+    assert!(warm.len() >= 5, "{} lines after the warm-up", warm.len());
+    let first = rss(warm[0]);
+    let peak = warm.iter().map(|l| rss(l)).fold(f64::MIN, f64::max);
     eprintln!("resident memory: {:?}", lines.iter().map(rss).map(|m| format!("{m:.0}")).collect::<Vec<_>>());
-    // The leak this guards against grew 170 MB a minute; allocator noise is a few MB.
-    assert!(peak - first < 16.0, "grew {:.1} MB in the second minute: {lines:?}", peak - first);
+    // The leak this guards against grew 170 MB a minute; over 30 minutes the soak moved within
+    // 26 MB after its warm-up.
+    assert!(peak - first < 24.0, "grew {:.1} MB in the fourth minute: {lines:?}", peak - first);
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(report["path_m"].as_f64().unwrap() > 20.0, "the tour flew: {report}");
 }

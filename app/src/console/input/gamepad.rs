@@ -107,4 +107,3 @@ impl PilotInput for GamepadInput {
         }
     }
 }
-

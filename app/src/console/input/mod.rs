@@ -161,8 +161,8 @@ impl PilotReader {
             while !halt.load(Ordering::Relaxed) {
                 let holds = lock(&s).screen_holds;
                 let frame = lock(&p).frame(epoch.elapsed().as_secs_f64(), holds);
-                let messages =
-                    std::iter::once(ToControl::Stick(frame.report)).chain(frame.requests.iter().map(|r| ToControl::Request(*r)));
+                let messages = std::iter::once(ToControl::Stick(frame.report))
+                    .chain(frame.requests.iter().map(|r| ToControl::Request(*r)));
                 for m in messages {
                     // A full queue drops this report (the next comes in 10 ms); a gone
                     // receiver ends the reader.

@@ -96,9 +96,8 @@ impl ConsoleUi {
             ui.label("waiting for the control loop...");
             return out;
         };
-        egui::Panel::top("status").show(ui, |ui| {
-            panels::status_bar(ui, &t, frame, pilot.scale(), self.fps, &self.renderer)
-        });
+        egui::Panel::top("status")
+            .show(ui, |ui| panels::status_bar(ui, &t, frame, pilot.scale(), self.fps, &self.renderer));
         egui::Panel::right("side").default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 if t.replay.is_some() {
