@@ -19,6 +19,19 @@ fn scene() -> Scene {
     Scene::load(&path).unwrap()
 }
 
+/// The console's control loop on the simulator, the vehicle landed below the scene's start,
+/// taking off to `takeoff_z_m`.
+fn landed_loop(scene: &Scene, config: assist::AssistConfig, takeoff_z_m: f64, epoch: Instant) -> ControlLoop {
+    let mut landed = scene.clone();
+    landed.vehicle.start[2] = scene.vehicle.radius_m;
+    ControlLoop::new(
+        Box::new(Simulator::new(&landed)),
+        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
+        Phases::landed(scene.vehicle.radius_m, takeoff_z_m),
+        epoch,
+    )
+}
+
 /// The newest telemetry after waiting `wait`.
 fn latest(rx: &Receiver<Telemetry>, wait: Duration) -> Telemetry {
     let until = Instant::now() + wait;
@@ -37,16 +50,8 @@ fn latest(rx: &Receiver<Telemetry>, wait: Duration) -> Telemetry {
 #[test]
 fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
     let scene = scene();
-    let mut landed = scene.clone();
-    landed.vehicle.start[2] = scene.vehicle.radius_m;
     let epoch = Instant::now();
-    let config = scene.assist_config(Path::new("playground")).unwrap();
-    let control = ControlLoop::new(
-        Box::new(Simulator::new(&landed)),
-        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
-        Phases::landed(scene.vehicle.radius_m, 1.5),
-        epoch,
-    );
+    let control = landed_loop(&scene, scene.assist_config(Path::new("playground")).unwrap(), 1.5, epoch);
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);
     let handle = std::thread::spawn(move || control.run(inbox, outbox));
@@ -93,19 +98,12 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
 fn console_flight(use_map: bool, log: &Path) -> app::Finished {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
     let scene = Scene::load(&path).unwrap();
-    let mut landed = scene.clone();
-    landed.vehicle.start[2] = scene.vehicle.radius_m;
     let mut config = scene.assist_config(&path).unwrap();
     config.use_map = use_map;
     // Collisions pass, as in the headless runner, so both report the same thing.
-    let control = ControlLoop::new(
-        Box::new(Simulator::new(&landed)),
-        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
-        Phases::landed(scene.vehicle.radius_m, scene.vehicle.start[2]),
-        Instant::now(),
-    )
-    .with_script(link::sim::operator::ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps))
-    .with_recorder(app::Recorder::start(log, "simulator", false).unwrap());
+    let control = landed_loop(&scene, config, scene.vehicle.start[2], Instant::now())
+        .with_script(link::sim::operator::ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps))
+        .with_recorder(app::Recorder::start(log, "simulator", false).unwrap());
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);
     let handle = std::thread::spawn(move || control.run(inbox, outbox));
@@ -188,16 +186,8 @@ fn the_stick_reaches_the_loop_while_no_window_draws() {
     use app::console::input::pilot::PilotLimits;
     use app::console::input::{Pilot, PilotReader};
     let scene = scene();
-    let mut landed = scene.clone();
-    landed.vehicle.start[2] = scene.vehicle.radius_m;
     let epoch = Instant::now();
-    let config = scene.assist_config(Path::new("playground")).unwrap();
-    let control = ControlLoop::new(
-        Box::new(Simulator::new(&landed)),
-        FlightCycle::new(config, scene.vehicle.radius_m, None).unwrap(),
-        Phases::landed(scene.vehicle.radius_m, 1.5),
-        epoch,
-    );
+    let control = landed_loop(&scene, scene.assist_config(Path::new("playground")).unwrap(), 1.5, epoch);
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);
     let handle = std::thread::spawn(move || control.run(inbox, outbox));

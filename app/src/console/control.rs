@@ -24,7 +24,6 @@ use nalgebra::{Point3, Vector3};
 
 use super::input::gate::InputGate;
 use super::protocol::{StickReport, Telemetry, ToControl};
-use crate::flight::held::WorldScan;
 use crate::flight::stats::{PeriodStats, PeriodSummary};
 use crate::flight::{CommandSource, CycleSink, FlightCycle, Phase, Phases, PilotDemand, Request, CONTROL_PERIOD_S};
 use crate::log::recorder::{Recorder, RecorderSummary};
@@ -261,7 +260,8 @@ impl ControlLoop {
             nearest: out.nearest,
             assist_enabled: flown.pilot.assist_enabled,
             intervention: out.intervention,
-            scan: flown.scan.as_ref().map(|s| Arc::new(WorldScan::of(s))),
+            // The cycle holds the new scan's points in the world already.
+            scan: flown.scan.as_ref().map(|s| Arc::new(self.cycle.held().world_scan(s.world_from_body_position_m))),
             period: PeriodSummary::default(),
             step_us: out.step_us,
             config_error: m.config_error.clone(),

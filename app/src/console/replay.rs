@@ -24,7 +24,6 @@ use super::input::pilot::PilotLimits;
 use super::input::Pilot;
 use super::protocol::{ReplayCommand, ReplayState, Telemetry, ToControl};
 use super::{ConsoleOptions, ExitReport, Vehicle};
-use crate::flight::held::WorldScan;
 use crate::flight::record::{vector, ConfigJson};
 use crate::flight::stats::PeriodSummary;
 use crate::flight::{FlightCycle, Nearest, PilotDemand};
@@ -162,7 +161,8 @@ impl Player {
                 .reference
                 .nearest_m
                 .map(|distance_m| Nearest { distance_m, time_to_contact_s: c.reference.time_to_contact_s }),
-            scan: flown.scan.as_ref().map(|s| Arc::new(WorldScan::of(s))),
+            // The cycle holds the new scan's points in the world already.
+            scan: flown.scan.as_ref().map(|s| Arc::new(self.cycle.held().world_scan(s.world_from_body_position_m))),
             period: PeriodSummary::default(),
             step_us: flown.outcome.step_us,
             config_error: self.config_error.clone(),

@@ -62,15 +62,17 @@ impl UsageLog {
     /// Called every frame with the frames drawn so far; writes a line when one is due.
     pub fn frame(&mut self, frames: u64, period: PeriodSummary) -> anyhow::Result<()> {
         let now = Instant::now();
+        // Read /proc only when a line is due, not on every frame.
+        let due = self.last.is_none_or(|(at, _, _)| (now - at).as_secs_f64() >= self.every_s);
+        if !due {
+            return Ok(());
+        }
         let ticks = std::fs::read_to_string("/proc/self/stat").ok().and_then(|s| cpu_ticks(&s));
         let Some((at, last_frames, last_ticks)) = self.last else {
             self.last = Some((now, frames, ticks.unwrap_or(0)));
             return Ok(());
         };
         let dt = (now - at).as_secs_f64();
-        if dt < self.every_s {
-            return Ok(());
-        }
         let line = UsageLine {
             t_s: (now - self.started).as_secs_f64(),
             rss_mb: std::fs::read_to_string("/proc/self/status")

@@ -122,7 +122,7 @@ impl LogWriter {
     }
 
     /// One message of a type that encodes itself (protobuf, or JSON with its schema).
-    fn proto(&mut self, topic: &'static str, time_s: f64, message: &impl Encode) -> anyhow::Result<()> {
+    fn encoded(&mut self, topic: &'static str, time_s: f64, message: &impl Encode) -> anyhow::Result<()> {
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
         message.encode(&mut buf).map_err(|e| anyhow::anyhow!("{topic}: encoding: {e}"))?;
@@ -134,38 +134,38 @@ impl LogWriter {
     /// One control cycle's topics.
     pub fn cycle(&mut self, r: &CycleRecord, link_name: &str) -> anyhow::Result<()> {
         let t = r.state.time_s;
-        self.proto(topics::TF, t, &convert::transforms(&r.state))?;
-        self.proto(topics::POSE, t, &convert::vehicle_pose(&r.state))?;
-        self.proto(topics::INPUT, t, &r.input)?;
-        self.proto(topics::REFERENCE, t, &r.reference)?;
+        self.encoded(topics::TF, t, &convert::transforms(&r.state))?;
+        self.encoded(topics::POSE, t, &convert::vehicle_pose(&r.state))?;
+        self.encoded(topics::INPUT, t, &r.input)?;
+        self.encoded(topics::REFERENCE, t, &r.reference)?;
         let (v_in, v_ref) = (vector(&r.input.v_in), vector(&r.reference.v_ref));
-        self.proto(topics::ARROWS, t, &convert::arrows(&r.state, &v_in, &v_ref))?;
+        self.encoded(topics::ARROWS, t, &convert::arrows(&r.state, &v_in, &v_ref))?;
         if self.shells_every.due(t) {
-            self.proto(topics::SHELLS, t, &convert::shells(&r.state, &r.shells))?;
+            self.encoded(topics::SHELLS, t, &convert::shells(&r.state, &r.shells))?;
         }
         // On the clock, and at once when the link's state or failsafe changes.
         let now = Some((r.link.state, r.link.failsafe));
         let changed = now != self.last_status;
         if self.status_every.due_or(t, changed) {
             self.last_status = now;
-            self.proto(topics::STATUS, t, &StatusJson { link: link_name.to_owned(), status: r.link })?;
+            self.encoded(topics::STATUS, t, &StatusJson { link: link_name.to_owned(), status: r.link })?;
         }
         Ok(())
     }
 
     /// One scan.
     pub fn scan(&mut self, r: &ScanRecord) -> anyhow::Result<()> {
-        self.proto(topics::POINTS, r.received_s, &convert::point_cloud(&r.scan))
+        self.encoded(topics::POINTS, r.received_s, &convert::point_cloud(&r.scan))
     }
 
     /// The occupied voxels now.
     pub fn map(&mut self, time_s: f64, voxels: &[crate::flight::map::Cube]) -> anyhow::Result<()> {
-        self.proto(topics::MAP, time_s, &convert::occupied(time_s, voxels))
+        self.encoded(topics::MAP, time_s, &convert::occupied(time_s, voxels))
     }
 
     /// The settings flown.
     pub fn settings(&mut self, time_s: f64, settings: &ConfigJson) -> anyhow::Result<()> {
-        self.proto(topics::CONFIG, time_s, settings)
+        self.encoded(topics::CONFIG, time_s, settings)
     }
 
     /// Writes the recorder's counts as metadata, the summary and the footer.
