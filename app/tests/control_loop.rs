@@ -216,5 +216,9 @@ fn the_stick_reaches_the_loop_while_no_window_draws() {
     assert!(x0 - t.state.position_m.x > 1.0, "flew back on the held key: {} m", x0 - t.state.position_m.x);
     drop(reader);
     tx.send(ToControl::Quit).unwrap();
-    handle.join().unwrap();
+    let finished = handle.join().unwrap();
+    // Every cycle that flew the stick flew a reading younger than the gate's staleness limit.
+    let age = finished.stick_age;
+    assert!(age.cycles > 150, "{age:?}");
+    assert!(age.max_ms < 200.0, "the stick reached the loop {} ms old", age.max_ms);
 }

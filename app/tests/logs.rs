@@ -204,7 +204,7 @@ fn a_recorder_that_falls_behind_drops_clouds_first_and_counts_them() {
                 world_from_body_rotation: state.attitude,
                 points: points.clone(),
             };
-            recorder.scan(ScanRecord { received_s: t, scan });
+            recorder.scan(ScanRecord { received_s: t, scan: scan.into() });
         }
         recorder.cycle(CycleRecord {
             state,

@@ -6,6 +6,7 @@
 //! scene, and the emulator its tests fly against) and log replay ([`replay`]).
 
 pub mod ardrone;
+pub mod background;
 pub mod error;
 pub mod frame;
 mod link;

@@ -95,7 +95,7 @@ fn main() -> anyhow::Result<()> {
         for c in 0..10 {
             recorder.cycle(cycle(k as f64 * 0.1 + c as f64 * 0.01));
         }
-        recorder.scan(ScanRecord { received_s: k as f64 * 0.1, scan: cloud(&base, k, &mut rng) });
+        recorder.scan(ScanRecord { received_s: k as f64 * 0.1, scan: cloud(&base, k, &mut rng).into() });
         k += 1;
         if k % 20 == 0 && std::fs::metadata(&path)?.len() >= target_mb * 1_000_000 {
             break;
@@ -168,7 +168,7 @@ fn main() -> anyhow::Result<()> {
     for step in 0..1000u64 {
         let t = step as f64 * 0.01;
         if step % 10 == 0 {
-            recorder.scan(ScanRecord { received_s: t, scan: cloud(&big, step / 10, &mut rng) });
+            recorder.scan(ScanRecord { received_s: t, scan: cloud(&big, step / 10, &mut rng).into() });
         }
         recorder.cycle(cycle(t));
         let due = Duration::from_secs_f64(t + 0.01);

@@ -15,7 +15,6 @@
 //! of bursting to catch up.
 
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use link::sim::operator::ScriptedOperator;
@@ -49,6 +48,8 @@ pub struct Finished {
     pub path_m: f64,
     /// Timing.
     pub period: PeriodSummary,
+    /// The stick's age when flown: from the device's reading to the command.
+    pub stick_age: PeriodSummary,
     /// The simulator's truth at the end; `None` for a real vehicle.
     pub truth: Option<Truth>,
     /// The recording, closed (or why it failed).
@@ -66,6 +67,7 @@ struct Memory {
     script_start_s: Option<f64>,
     script_took_off: bool,
     refusing: bool,
+    stick_age: PeriodStats,
 }
 
 fn body_to_world(v: &Vector3<f64>, yaw_rad: f64) -> Vector3<f64> {
@@ -120,6 +122,7 @@ impl ControlLoop {
             let mut telemetry = self.step(&mut m);
             path_m += (self.link.state().position_m - before).norm();
             telemetry.period = stats.summary();
+            telemetry.stick_age = m.stick_age.summary();
             match outbox.try_send(telemetry) {
                 Ok(()) | Err(TrySendError::Full(_)) => {}
                 Err(TrySendError::Disconnected(_)) => break,
@@ -138,6 +141,7 @@ impl ControlLoop {
             start_m,
             path_m,
             period: stats.summary(),
+            stick_age: m.stick_age.summary(),
             truth: self.link.truth(),
             recording,
         }
@@ -206,6 +210,7 @@ impl ControlLoop {
             None => {
                 m.gate.update(m.stick.connected, now_s - m.stick.stamp_s, m.stick.centred);
                 if m.gate.is_open() {
+                    m.stick_age.record((now_s - m.stick.stamp_s).max(0.0));
                     let c = m.stick.command;
                     let v = c.velocity_body_mps;
                     let stick = [v.x, v.y, v.z, c.yaw_rate_rps];
@@ -261,8 +266,9 @@ impl ControlLoop {
             assist_enabled: flown.pilot.assist_enabled,
             intervention: out.intervention,
             // The cycle holds the new scan's points in the world already.
-            scan: flown.scan.as_ref().map(|s| Arc::new(self.cycle.held().world_scan(s.world_from_body_position_m))),
+            scan: flown.scan.is_some().then(|| self.cycle.held().world_scan()),
             period: PeriodSummary::default(),
+            stick_age: PeriodSummary::default(),
             step_us: out.step_us,
             config_error: m.config_error.clone(),
             notice: m.notice.clone(),

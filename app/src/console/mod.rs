@@ -96,6 +96,9 @@ pub struct ExitReport {
     pub path_m: f64,
     /// Control-loop timing.
     pub period: PeriodSummary,
+    /// The stick's age when a cycle flew it, from the device's reading to the command
+    /// (`cycles` counts the cycles that flew the stick; no overruns).
+    pub stick_age: PeriodSummary,
     /// The flight log written.
     pub log: Option<String>,
     /// Point clouds the recorder dropped.
@@ -125,7 +128,13 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     let scene = &options.scene;
     let takeoff_z = scene.vehicle.start[2];
     let link: Box<dyn Link + Send> = match &options.vehicle {
-        Vehicle::Simulator => Box::new(Simulator::new(&landed_start(scene)).with_on_collision(options.on_collision)),
+        // The sensor casts on its own thread, so a dense scan never costs the loop its period.
+        Vehicle::Simulator => Box::new(
+            Simulator::new(&landed_start(scene))
+                .with_on_collision(options.on_collision)
+                .with_sensor_thread()
+                .context("starting the simulated sensor's thread")?,
+        ),
         Vehicle::ArDrone(config) => Box::new(ArDroneLink::connect((**config).clone(), scene)?),
     };
     let limits = PilotLimits {
@@ -177,6 +186,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     report.moved_m = (finished.state.position_m - finished.start_m).norm();
     report.path_m = finished.path_m;
     report.period = finished.period;
+    report.stick_age = finished.stick_age;
     if let Some(truth) = finished.truth {
         report.collided = Some(truth.first_collision_s.is_some());
         report.first_collision_s = truth.first_collision_s;

@@ -107,6 +107,8 @@ pub struct Telemetry {
     pub scan: Option<Arc<WorldScan>>,
     /// Loop timing so far.
     pub period: PeriodSummary,
+    /// How old the stick report was when a cycle flew it (device reading to command), so far.
+    pub stick_age: PeriodSummary,
     /// Assist step time, microseconds.
     pub step_us: f64,
     /// Why the last settings were refused.
@@ -147,6 +149,7 @@ impl Telemetry {
             nearest: None,
             scan: None,
             period: PeriodSummary::default(),
+            stick_age: PeriodSummary::default(),
             step_us: 0.0,
             config_error: None,
             notice: None,

@@ -162,8 +162,9 @@ impl Player {
                 .nearest_m
                 .map(|distance_m| Nearest { distance_m, time_to_contact_s: c.reference.time_to_contact_s }),
             // The cycle holds the new scan's points in the world already.
-            scan: flown.scan.as_ref().map(|s| Arc::new(self.cycle.held().world_scan(s.world_from_body_position_m))),
+            scan: flown.scan.is_some().then(|| self.cycle.held().world_scan()),
             period: PeriodSummary::default(),
+            stick_age: PeriodSummary::default(),
             step_us: flown.outcome.step_us,
             config_error: self.config_error.clone(),
             notice,

@@ -24,6 +24,8 @@ pub struct UsageLine {
     pub fps: f64,
     /// The control loop's timing since it started.
     pub period: PeriodSummary,
+    /// The stick's age when flown, since the loop started.
+    pub stick_age: PeriodSummary,
 }
 
 /// Resident memory in kB from the text of `/proc/self/status`.
@@ -60,7 +62,7 @@ impl UsageLog {
     }
 
     /// Called every frame with the frames drawn so far; writes a line when one is due.
-    pub fn frame(&mut self, frames: u64, period: PeriodSummary) -> anyhow::Result<()> {
+    pub fn frame(&mut self, frames: u64, period: PeriodSummary, stick_age: PeriodSummary) -> anyhow::Result<()> {
         let now = Instant::now();
         // Read /proc only when a line is due, not on every frame.
         let due = self.last.is_none_or(|(at, _, _)| (now - at).as_secs_f64() >= self.every_s);
@@ -82,6 +84,7 @@ impl UsageLog {
             cpu_percent: ticks.map(|t| 100.0 * (t.saturating_sub(last_ticks)) as f64 / TICKS_PER_S / dt),
             fps: (frames - last_frames) as f64 / dt,
             period,
+            stick_age,
         };
         writeln!(self.out, "{}", serde_json::to_string(&line)?)?;
         self.out.flush()?;

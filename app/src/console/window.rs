@@ -233,7 +233,7 @@ impl ConsoleApp {
         }
         self.frames += 1;
         if let (Some(usage), Some(t)) = (&mut self.usage, &self.ui.telemetry) {
-            usage.frame(self.frames, t.period)?;
+            usage.frame(self.frames, t.period, t.stick_age)?;
         }
         if exiting {
             self.finish(event_loop);
@@ -448,8 +448,13 @@ impl ApplicationHandler for ConsoleApp {
     }
 }
 
-/// Runs the window until it closes or `--exit-after` passes.
+/// Runs the window until it closes or `--exit-after` passes. The window's thread (and the
+/// renderer's threads it starts: a software renderer's workers) runs in the background
+/// ([`link::background`]): the control loop and the pilot's reader, started before, win the CPU.
 pub fn run(app: &mut ConsoleApp) -> anyhow::Result<()> {
+    if let Err(e) = link::background::run_in_background() {
+        tracing::warn!("the window draws at the control loop's priority: {e}");
+    }
     let event_loop = EventLoop::new().context("starting the window system (is there a display? try xvfb-run)")?;
     event_loop.run_app(app).context("running the window")?;
     Ok(())

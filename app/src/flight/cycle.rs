@@ -18,6 +18,7 @@
 //! What-if and pictures have no link: they call [`FlightCycle::receive`] and
 //! [`FlightCycle::decide`] with the logged scans and inputs, the same two steps `fly` takes.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use assist::octree::OccupancyOctree;
@@ -118,7 +119,7 @@ pub struct Flown {
     /// What the cycle decided.
     pub outcome: CycleOutcome,
     /// The scan that came this cycle (it is the held one now).
-    pub scan: Option<Scan>,
+    pub scan: Option<Arc<Scan>>,
     /// The link's report.
     pub link: LinkStatus,
     /// The simulator's truth.
@@ -298,11 +299,11 @@ impl FlightCycle {
         sink: Option<&dyn CycleSink>,
     ) -> Flown {
         let state = link.state();
-        let scan = link.take_scan();
+        let scan = link.take_scan().map(Arc::new);
         if let Some(scan) = &scan {
             self.receive(scan);
             if let Some(s) = sink {
-                s.scan(ScanRecord { received_s: state.time_s, scan: scan.clone() });
+                s.scan(ScanRecord { received_s: state.time_s, scan: Arc::clone(scan) });
             }
         }
         let pilot = pilot(&state);

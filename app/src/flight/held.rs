@@ -5,18 +5,9 @@
 
 use assist::ObstaclePoint;
 use link::{Scan, VehicleState};
-use nalgebra::{Point3, Vector3};
+use std::sync::Arc;
 
-/// A sensor point in the world frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WorldPoint {
-    /// Where it was at capture.
-    pub position_m: Point3<f64>,
-    /// The surface's velocity (zero when static).
-    pub velocity_mps: Vector3<f64>,
-    /// The obstacle it belongs to, `None` for the ground.
-    pub object_id: Option<u32>,
-}
+use nalgebra::{Point3, Vector3};
 
 /// One scan in the world frame, as the views draw it and the view's map takes it.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,33 +28,46 @@ impl WorldScan {
     }
 }
 
-/// The newest scan's points and when it was captured.
-#[derive(Debug, Clone, Default)]
+/// How a held point moves: its surface's velocity and the obstacle it belongs to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Motion {
+    velocity_mps: Vector3<f64>,
+    object_id: Option<u32>,
+}
+
+/// The newest scan's points and when it was captured. The world positions are shared
+/// ([`HeldScan::world_scan`]), so the views get the same points without a copy per scan.
+#[derive(Debug, Clone)]
 pub struct HeldScan {
-    points: Vec<WorldPoint>,
+    world: Arc<WorldScan>,
+    motion: Vec<Motion>,
     capture_time_s: f64,
+}
+
+impl Default for HeldScan {
+    fn default() -> Self {
+        Self {
+            world: Arc::new(WorldScan { origin_m: Point3::origin(), points: Vec::new() }),
+            motion: Vec::new(),
+            capture_time_s: 0.0,
+        }
+    }
 }
 
 impl HeldScan {
     /// Replaces the held points with a new scan's.
     pub fn replace(&mut self, scan: &Scan) {
-        self.points.clear();
-        self.points.extend(scan.points.iter().map(|p| WorldPoint {
-            position_m: scan.world_point(p),
-            velocity_mps: p.velocity_world_mps,
-            object_id: p.object_id,
-        }));
+        // A view may still hold the last scan's points; a fresh buffer then, never a copy.
+        self.world = Arc::new(WorldScan::of(scan));
+        self.motion.clear();
+        self.motion
+            .extend(scan.points.iter().map(|p| Motion { velocity_mps: p.velocity_world_mps, object_id: p.object_id }));
         self.capture_time_s = scan.capture_time_s;
     }
 
-    /// The held points as a [`WorldScan`] seen from `origin_m`.
-    pub fn world_scan(&self, origin_m: Point3<f64>) -> WorldScan {
-        WorldScan { origin_m, points: self.points.iter().map(|p| p.position_m).collect() }
-    }
-
-    /// The held points as they were captured.
-    pub fn points(&self) -> &[WorldPoint] {
-        &self.points
+    /// The held points as they were captured, in the world, seen from the sensor.
+    pub fn world_scan(&self) -> Arc<WorldScan> {
+        Arc::clone(&self.world)
     }
 
     /// The points relative to the vehicle in `state`, carried forward to its time, into `out`
@@ -71,10 +75,10 @@ impl HeldScan {
     pub fn offsets_into(&self, state: &VehicleState, out: &mut Vec<ObstaclePoint>) {
         let age_s = state.time_s - self.capture_time_s;
         out.clear();
-        out.extend(self.points.iter().map(|p| ObstaclePoint {
-            offset_m: (p.position_m + p.velocity_mps * age_s) - state.position_m,
-            velocity_mps: Some(p.velocity_mps),
-            object_id: p.object_id,
+        out.extend(self.world.points.iter().zip(&self.motion).map(|(p, m)| ObstaclePoint {
+            offset_m: (p + m.velocity_mps * age_s) - state.position_m,
+            velocity_mps: Some(m.velocity_mps),
+            object_id: m.object_id,
         }));
     }
 }
@@ -106,7 +110,7 @@ mod tests {
         };
         let mut held = HeldScan::default();
         held.replace(&scan);
-        assert!((held.points()[0].position_m - Point3::new(1.0, 2.0, 1.0)).norm() < 1e-12);
+        assert!((held.world_scan().points[0] - Point3::new(1.0, 2.0, 1.0)).norm() < 1e-12);
         let state = VehicleState {
             time_s: 1.5,
             position_m: Point3::new(1.0, 1.0, 1.0),

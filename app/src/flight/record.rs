@@ -8,6 +8,8 @@
 //! [`CycleRecord::new`] is the one builder of a cycle's record, from the flight cycle's
 //! outcome; the headless runner and the console both record through it.
 
+use std::sync::Arc;
+
 use assist::AssistConfig;
 use link::{LinkStatus, Scan, Truth, VehicleState};
 use nalgebra::Vector3;
@@ -42,8 +44,9 @@ pub struct CycleRecord {
 pub struct ScanRecord {
     /// The cycle's time (the log time).
     pub received_s: f64,
-    /// The scan, with its capture time and pose.
-    pub scan: Scan,
+    /// The scan, with its capture time and pose (shared with the cycle: a dense scan is never
+    /// copied to be logged).
+    pub scan: Arc<Scan>,
 }
 
 /// Where a cycle's command came from.

@@ -70,7 +70,7 @@ pub struct Milestones {
 }
 
 /// The emulated drone.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct EmulatedDrone {
     milestones: Milestones,
     sim: Simulator,
@@ -96,7 +96,8 @@ impl EmulatedDrone {
         landed.vehicle.start[2] = scene.vehicle.radius_m;
         Self {
             milestones: Milestones::default(),
-            sim: Simulator::new(&landed),
+            // The real drone has no range sensor (the link's virtual one stands in for it).
+            sim: Simulator::new(&landed).without_sensor(),
             resting_z_m: scene.vehicle.radius_m,
             phase: DronePhase::Landed,
             demo: false,

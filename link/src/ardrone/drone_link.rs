@@ -28,12 +28,6 @@ use crate::sim::world::World;
 use crate::status::LinkStatus;
 use crate::LinkError;
 
-/// The scene's obstacles and a virtual sensor over them.
-struct Virtual {
-    world: World,
-    sensor: RangeSensor,
-}
-
 /// A connected (or connecting) AR.Drone 2.0.
 pub struct ArDroneLink {
     name: String,
@@ -42,7 +36,8 @@ pub struct ArDroneLink {
     shared: Arc<Mutex<Shared>>,
     thread: Option<JoinHandle<()>>,
     epoch: Instant,
-    virtual_sensor: Virtual,
+    /// The virtual sensor over the scene's obstacles, casting on its own thread.
+    virtual_sensor: RangeSensor,
 }
 
 impl ArDroneLink {
@@ -73,23 +68,16 @@ impl ArDroneLink {
             watch::channel(Outgoing { command: VehicleCommand::MotorsOff, at: Instant::now() });
         let (stop, stop_rx) = watch::channel(false);
         let name = format!("AR.Drone {}", config.at_addr.ip());
+        let world = Arc::new(World::new(&scene.obstacle, scene.world.ground));
+        let virtual_sensor = RangeSensor::new(&scene.sensor, scene.seed, world)
+            .on_thread()
+            .map_err(network("starting the virtual sensor's thread"))?;
         let client = Client::new(config, sockets, origin, Arc::clone(&shared));
         let thread = std::thread::Builder::new()
             .name("ardrone-client".into())
             .spawn(move || runtime.block_on(client.run(commands_rx, stop_rx)))
             .map_err(network("starting the AR.Drone client's thread"))?;
-        Ok(Self {
-            name,
-            commands,
-            stop,
-            shared,
-            thread: Some(thread),
-            epoch: Instant::now(),
-            virtual_sensor: Virtual {
-                world: World::new(&scene.obstacle, scene.world.ground),
-                sensor: RangeSensor::new(&scene.sensor, scene.seed),
-            },
-        })
+        Ok(Self { name, commands, stop, shared, thread: Some(thread), epoch: Instant::now(), virtual_sensor })
     }
 
     fn shared(&self) -> Shared {
@@ -126,9 +114,8 @@ impl Link for ArDroneLink {
 
     fn take_scan(&mut self) -> Option<Scan> {
         let s = self.state();
-        let v = &mut self.virtual_sensor;
-        v.sensor.capture_if_due(&v.world, s.time_s, &s.position_m, &s.attitude);
-        v.sensor.deliver(s.time_s)
+        self.virtual_sensor.capture_if_due(s.time_s, &s.position_m, &s.attitude);
+        self.virtual_sensor.deliver(s.time_s)
     }
 
     fn command(&mut self, command: &VehicleCommand, _period_s: f64) -> Result<(), LinkError> {

@@ -15,6 +15,8 @@ pub mod quadrotor;
 pub mod sensor;
 pub mod world;
 
+use std::sync::Arc;
+
 use nalgebra::Point3;
 
 use crate::frame::{Scan, VehicleCommand, VehicleState};
@@ -77,12 +79,13 @@ pub struct ContactLog {
 }
 
 /// The simulated vehicle and world.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Simulator {
-    world: World,
+    world: Arc<World>,
     quad: Quadrotor,
     controller: Controller,
-    sensor: RangeSensor,
+    /// `None` for a vehicle without a range sensor ([`Simulator::without_sensor`]).
+    sensor: Option<RangeSensor>,
     radius_m: f64,
     time_s: f64,
     contacts: ContactLog,
@@ -109,12 +112,13 @@ impl Simulator {
             max_tilt_rad: v.max_tilt_deg.to_radians(),
         };
         let quad = Quadrotor::hovering(params, Point3::from(v.start), v.yaw_deg.to_radians());
+        let world = Arc::new(World::new(&scene.obstacle, scene.world.ground));
         let mut sim = Self {
-            world: World::new(&scene.obstacle, scene.world.ground),
+            sensor: Some(RangeSensor::new(&scene.sensor, scene.seed, Arc::clone(&world))),
+            world,
             start: quad,
             quad,
             controller,
-            sensor: RangeSensor::new(&scene.sensor, scene.seed),
             radius_m: v.radius_m,
             time_s: 0.0,
             contacts: ContactLog::default(),
@@ -126,6 +130,21 @@ impl Simulator {
         sim.check_contacts();
         sim.capture();
         sim
+    }
+
+    /// The same simulator with its sensor casting on a thread of its own, as a real sensor
+    /// delivers ([`RangeSensor::on_thread`]): for a control loop in real time, where a dense
+    /// scan must not cost the loop its period. The first scan, captured at t = 0, was cast here.
+    pub fn with_sensor_thread(mut self) -> std::io::Result<Self> {
+        self.sensor = self.sensor.map(RangeSensor::on_thread).transpose()?;
+        Ok(self)
+    }
+
+    /// The same simulator with no range sensor: it casts nothing and delivers no scans (an
+    /// emulated AR.Drone, whose real counterpart has none).
+    pub fn without_sensor(mut self) -> Self {
+        self.sensor = None;
+        self
     }
 
     /// The same simulator with `on_collision` as its rule for collisions.
@@ -167,9 +186,9 @@ impl Simulator {
         self.contacts
     }
 
-    /// The sensor.
-    pub fn sensor(&self) -> &RangeSensor {
-        &self.sensor
+    /// The sensor, if the vehicle has one.
+    pub fn sensor(&self) -> Option<&RangeSensor> {
+        self.sensor.as_ref()
     }
 
     /// Advances `dt_s` (rounded to whole physics steps) under `command`.
@@ -189,12 +208,15 @@ impl Simulator {
 
     /// The newest scan delivered by now, if a new one arrived.
     pub fn take_scan(&mut self) -> Option<Scan> {
-        self.sensor.deliver(self.time_s)
+        let t_s = self.time_s;
+        self.sensor.as_mut().and_then(|s| s.deliver(t_s))
     }
 
     fn capture(&mut self) {
         let (t, p, q) = (self.time_s, self.quad.position_m, self.quad.attitude());
-        self.sensor.capture_if_due(&self.world, t, &p, &q);
+        if let Some(sensor) = &mut self.sensor {
+            sensor.capture_if_due(t, &p, &q);
+        }
     }
 
     /// Whether the vehicle rests on the ground.
