@@ -188,3 +188,27 @@ fn the_console_s_memory_stays_flat_after_its_warm_up() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(report["path_m"].as_f64().unwrap() > 20.0, "the tour flew: {report}");
 }
+
+#[test]
+fn a_still_picture_is_redrawn_a_few_times_a_second_not_as_fast_as_the_renderer_can() {
+    // Landed, nothing moving, a scan a second: the picture changes about once a second.
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let scene = dir.join("still.toml");
+    std::fs::write(
+        &scene,
+        "name = \"still\"\n[sensor]\nhorizontal_rays = 36\nvertical_rays = 9\nrate_hz = 1.0\n\n\
+         [[obstacle]]\nshape = \"box\"\ncenter = [3.0, 0.0, 1.0]\nsize = [0.2, 4.0, 2.0]\n",
+    )
+    .unwrap();
+    let out = console()
+        .args(["fly", "--sim", scene.to_str().unwrap(), "--exit-after", "8", "--no-record"])
+        .args(["--width", "320", "--height", "240"])
+        .output()
+        .expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    assert!(out.status.success(), "exit {:?}: {}", out.status, String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (frames, fps) = (report["frames"].as_u64().unwrap(), report["fps"].as_f64().unwrap());
+    // The idle rate (2 per second) plus one per scan, and a few while the window opens.
+    assert!(fps < 5.0, "{frames} frames, {fps:.1} per second");
+    assert!(frames >= 8, "still drawn while idle: {frames} frames");
+}

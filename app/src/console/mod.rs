@@ -14,6 +14,7 @@ pub mod control;
 mod fonts;
 pub mod input;
 pub mod protocol;
+pub mod redraw;
 pub mod replay;
 pub mod ui;
 pub mod usage;

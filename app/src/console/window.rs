@@ -9,7 +9,7 @@
 
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use link::scene::Scene;
@@ -59,6 +59,7 @@ pub struct ConsoleApp {
     epoch: Instant,
     started: Instant,
     last_frame: Instant,
+    redraw: super::redraw::Redraw,
     frames: u64,
     usage: Option<super::usage::UsageLog>,
     /// The first error, which ends the run.
@@ -96,11 +97,24 @@ impl ConsoleApp {
             epoch,
             started: Instant::now(),
             last_frame: Instant::now(),
+            redraw: super::redraw::Redraw::new(None),
             frames: 0,
             usage,
             error: None,
             report: None,
         })
+    }
+
+    /// Takes the telemetry that came and the newest map; notes whether the picture changed.
+    fn take_telemetry(&mut self) {
+        while let Ok(t) = self.telemetry.try_recv() {
+            if self.ui.absorb(t) {
+                self.redraw.changed();
+            }
+        }
+        if self.ui.map.poll() {
+            self.redraw.changed();
+        }
     }
 
     fn scene(&self) -> &Scene {
@@ -174,10 +188,7 @@ impl ConsoleApp {
             self.ui.assist_enabled = !self.ui.assist_enabled;
             self.tell(ToControl::AssistEnabled(self.ui.assist_enabled))?;
         }
-        while let Ok(t) = self.telemetry.try_recv() {
-            self.ui.absorb(t);
-        }
-        self.ui.map.poll();
+        self.take_telemetry();
         if let Some(t) = &self.ui.telemetry {
             self.pilot.pilot().gamepad.rumble(t.intervention as f32);
         }
@@ -205,6 +216,8 @@ impl ConsoleApp {
             tell(&self.to_control, m)?;
         }
         gpu.egui_state.handle_platform_output(&gpu.window, full.platform_output);
+        let egui_delay = full.viewport_output.get(&egui::ViewportId::ROOT).map_or(Duration::MAX, |v| v.repaint_delay);
+        self.redraw.drawn(Instant::now(), egui_delay);
         let ppp = full.pixels_per_point;
         let paint_jobs = self.egui_ctx.tessellate(full.shapes, ppp);
         for (id, deltas) in &full.textures_delta.set {
@@ -237,8 +250,6 @@ impl ConsoleApp {
         }
         if exiting {
             self.finish(event_loop);
-        } else {
-            gpu.window.request_redraw();
         }
         Ok(())
     }
@@ -399,6 +410,8 @@ impl ApplicationHandler for ConsoleApp {
         }
         match self.start_gpu(event_loop) {
             Ok(gpu) => {
+                let refresh_hz = gpu.window.current_monitor().and_then(|m| m.refresh_rate_millihertz());
+                self.redraw = super::redraw::Redraw::new(refresh_hz.map(|mhz| f64::from(mhz) / 1000.0));
                 gpu.window.request_redraw();
                 self.gpu = Some(gpu);
             }
@@ -414,6 +427,9 @@ impl ApplicationHandler for ConsoleApp {
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
         if let Some(gpu) = &mut self.gpu {
             let response = gpu.egui_state.on_window_event(&gpu.window, &event);
+            if response.repaint {
+                self.redraw.changed();
+            }
             if let WindowEvent::KeyboardInput { event: key, .. } = &event {
                 // Flying keys go to the pilot unless a text field has the keyboard.
                 if let PhysicalKey::Code(code) = key.physical_key {
@@ -427,6 +443,7 @@ impl ApplicationHandler for ConsoleApp {
             WindowEvent::CloseRequested => self.finish(event_loop),
             WindowEvent::Focused(f) => self.pilot.pilot().keyboard.focus(f),
             WindowEvent::Resized(size) => {
+                self.redraw.changed();
                 if let Some(gpu) = &mut self.gpu {
                     gpu.config.width = size.width.max(1);
                     gpu.config.height = size.height.max(1);
@@ -444,7 +461,19 @@ impl ApplicationHandler for ConsoleApp {
     }
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
-        event_loop.set_control_flow(ControlFlow::Poll);
+        use super::redraw::Redraw;
+        self.take_telemetry();
+        let now = Instant::now();
+        // `--exit-after` ends the run on time, whatever the frame schedule.
+        let exit_due = self.options.exit_after_s.is_some_and(|s| self.started.elapsed().as_secs_f64() >= s);
+        let due = self.redraw.due();
+        match &self.gpu {
+            Some(gpu) if now >= due || exit_due => {
+                gpu.window.request_redraw();
+                event_loop.set_control_flow(ControlFlow::Wait);
+            }
+            _ => event_loop.set_control_flow(ControlFlow::WaitUntil(due.min(now + Redraw::POLL))),
+        }
     }
 }
 

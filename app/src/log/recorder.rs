@@ -160,6 +160,7 @@ fn write_all(
 ) -> anyhow::Result<(PathBuf, u64)> {
     let mut map = MapWorker::start("recorder-map").context("starting the recorder's map thread")?;
     let mut map_every = super::Every::new(MAP_EVERY_S);
+    let mut said_full = false;
     for entry in rx {
         counters.backlog.fetch_sub(1, Ordering::Relaxed);
         match entry {
@@ -169,6 +170,13 @@ fn write_all(
                 if map_every.due(t) {
                     map.poll();
                     writer.map(t, &map.latest.cubes)?;
+                    if map.latest.full && !said_full {
+                        tracing::warn!(
+                            "the log's map is full ({} MB): /map/occupied keeps what it has and stops growing",
+                            map.latest.budget_bytes >> 20
+                        );
+                        said_full = true;
+                    }
                 }
             }
             Entry::Scan(r) => {

@@ -13,6 +13,9 @@ use crate::flight::held::WorldScan;
 pub const PLOT_WINDOW_S: f64 = 20.0;
 /// Path samples kept (at 10 Hz: about 30 minutes).
 const PATH_CAPACITY: usize = 18_000;
+/// The most points the decaying cloud holds (about 100 MB): past it the oldest scans go first,
+/// whatever the decay time says (the newest always stays).
+pub const MAX_CLOUD_POINTS: usize = 4_000_000;
 
 /// One plotted instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +41,7 @@ pub struct History {
     pub path: VecDeque<Point3<f64>>,
     /// Recent scans, newest last, with their time.
     pub scans: VecDeque<(f64, Arc<WorldScan>)>,
+    cloud_points: usize,
 }
 
 impl History {
@@ -63,16 +67,32 @@ impl History {
         }
     }
 
-    /// Adds a scan and forgets those older than `decay_s`.
+    /// Adds a scan and forgets those older than `decay_s`, and the oldest past
+    /// [`MAX_CLOUD_POINTS`].
     pub fn scan(&mut self, time_s: f64, scan: Arc<WorldScan>, decay_s: f64) {
+        self.cloud_points += scan.points.len();
         self.scans.push_back((time_s, scan));
         self.forget(time_s, decay_s);
+        while self.scans.len() > 1 && self.cloud_points > MAX_CLOUD_POINTS {
+            self.pop_scan();
+        }
+    }
+
+    /// Points in the remembered scans.
+    pub fn cloud_points(&self) -> usize {
+        self.cloud_points
+    }
+
+    fn pop_scan(&mut self) {
+        if let Some((_, s)) = self.scans.pop_front() {
+            self.cloud_points -= s.points.len();
+        }
     }
 
     /// Forgets scans older than `decay_s` (always keeping the newest).
     pub fn forget(&mut self, now_s: f64, decay_s: f64) {
         while self.scans.len() > 1 && self.scans.front().is_some_and(|(t, _)| *t < now_s - decay_s) {
-            self.scans.pop_front();
+            self.pop_scan();
         }
     }
 }
@@ -115,5 +135,20 @@ mod tests {
         assert_eq!(h.scans.len(), 3);
         h.forget(100.0, 0.25);
         assert_eq!(h.scans.len(), 1);
+    }
+
+    #[test]
+    fn the_cloud_holds_at_most_its_points_oldest_first() {
+        let mut h = History::default();
+        let big =
+            || Arc::new(WorldScan { origin_m: Point3::origin(), points: vec![Point3::origin(); MAX_CLOUD_POINTS / 3] });
+        for i in 0..10 {
+            h.scan(i as f64 * 0.01, big(), 100.0);
+        }
+        assert_eq!(h.scans.len(), 3, "the decay alone would keep all ten");
+        assert_eq!(h.cloud_points(), 3 * (MAX_CLOUD_POINTS / 3));
+        assert!((h.scans.front().unwrap().0 - 0.07).abs() < 1e-9, "the newest three stay");
+        h.forget(1000.0, 100.0);
+        assert_eq!(h.cloud_points(), MAX_CLOUD_POINTS / 3);
     }
 }

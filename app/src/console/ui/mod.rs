@@ -63,8 +63,9 @@ impl ConsoleUi {
         })
     }
 
-    /// Takes one telemetry message into the history.
-    pub fn absorb(&mut self, t: Telemetry) {
+    /// Takes one telemetry message into the history; whether it shows something new.
+    pub fn absorb(&mut self, t: Telemetry) -> bool {
+        let changed = super::redraw::visible_change(self.telemetry.as_ref(), &t);
         let s = &t.state;
         self.history.push(PlotSample {
             time_s: s.time_s,
@@ -81,6 +82,7 @@ impl ConsoleUi {
             self.history.forget(s.time_s, self.view.decay_s);
         }
         self.telemetry = Some(t);
+        changed
     }
 
     /// Forgets the map.
@@ -96,8 +98,9 @@ impl ConsoleUi {
             ui.label("waiting for the control loop...");
             return out;
         };
-        egui::Panel::top("status")
-            .show(ui, |ui| panels::status_bar(ui, &t, frame, pilot.scale(), self.fps, &self.renderer));
+        egui::Panel::top("status").show(ui, |ui| {
+            panels::status_bar(ui, &t, frame, pilot.scale(), self.fps, &self.renderer, &self.map.latest)
+        });
         egui::Panel::right("side").default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 if t.replay.is_some() {
@@ -122,13 +125,22 @@ impl ConsoleUi {
                     }
                     let m = &self.map.latest;
                     ui.label(format!(
-                        "map: {} voxel cubes at {} m from {} scans, {:.1} MB; {} scans dropped, {} points rejected",
+                        "map: {} voxel cubes at {} m from {} scans, {:.1} of {:.0} MB{}; {} scans dropped (busy), \
+                         {} points rejected",
                         m.cubes.len(),
                         self.map.resolution_m,
                         m.scans,
-                        m.memory_bytes as f64 / 1e6,
+                        m.memory_bytes as f64 / f64::from(1u32 << 20),
+                        m.budget_bytes as f64 / f64::from(1u32 << 20),
+                        if m.full { format!(", FULL: {} scans not mapped", m.refused_scans) } else { String::new() },
                         self.map.dropped,
                         m.rejected_points
+                    ));
+                    ui.label(format!(
+                        "cloud: {} points in {} scans (at most {} points)",
+                        self.history.cloud_points(),
+                        self.history.scans.len(),
+                        history::MAX_CLOUD_POINTS
                     ));
                 });
                 egui::CollapsingHeader::new("Input").show(ui, |ui| panels::input_panel(ui, pilot, frame));

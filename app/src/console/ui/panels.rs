@@ -11,11 +11,20 @@ use super::viewport::{ColorMode, ViewSettings};
 use crate::console::input::gate::GateState;
 use crate::console::input::PilotFrame;
 use crate::console::protocol::Telemetry;
+use crate::flight::map::MapSnapshot;
 use crate::flight::{CommandMode, CommandSource, Phase};
 use crate::view::CameraChoice;
 
 /// The status bar's line.
-pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fps: f64, renderer: &str) {
+pub fn status_bar(
+    ui: &mut Ui,
+    t: &Telemetry,
+    pilot: &PilotFrame,
+    scale: f64,
+    fps: f64,
+    renderer: &str,
+    map: &MapSnapshot,
+) {
     ui.horizontal_wrapped(|ui| {
         let (link_state, battery) = super::link_line(&t.link_status);
         let link = RichText::new(format!("link: {} ({link_state})", t.link)).strong();
@@ -53,6 +62,20 @@ pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, fp
         ui.label(assist);
         ui.separator();
         ui.label(format!("{fps:.0} fps ({renderer})"));
+        ui.separator();
+        let mb = |bytes: usize| bytes as f64 / f64::from(1u32 << 20);
+        if map.full {
+            ui.label(
+                RichText::new(format!(
+                    "map FULL at {:.0} MB: not mapping ({} scans); View > clear to restart",
+                    mb(map.budget_bytes),
+                    map.refused_scans
+                ))
+                .color(Color32::from_rgb(240, 170, 30)),
+            );
+        } else {
+            ui.label(format!("map {:.1} of {:.0} MB", mb(map.memory_bytes), mb(map.budget_bytes)));
+        }
         ui.separator();
         match &t.replay {
             Some(r) => ui.label(format!("replay {}x{}", r.speed, if r.playing { "" } else { ", paused" })),
