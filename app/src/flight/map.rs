@@ -19,7 +19,7 @@
 //! cleared. The pilot sees it in the view panel and the status bar; the log's map stops growing.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -181,14 +181,9 @@ impl MapWorker {
     /// Takes the newest snapshot, if one came, and asks for the next; whether one came.
     pub fn poll(&mut self) -> bool {
         let mut got = false;
-        loop {
-            match self.snapshots.try_recv() {
-                Ok(s) => {
-                    self.latest = s;
-                    got = true;
-                }
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
-            }
+        while let Ok(s) = self.snapshots.try_recv() {
+            self.latest = s;
+            got = true;
         }
         if got {
             self.wanted.store(true, Ordering::Release);
