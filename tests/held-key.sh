@@ -57,6 +57,8 @@ held = sum(1 for s in window if s == "held")
 p = report["period"]
 print(f"loop period p50 {p['p50_ms']:.2f} ms, p99 {p['p99_ms']:.2f} ms, max {p['max_ms']:.1f} ms, "
       f"overruns {p['overruns']} of {p['cycles']} cycles")
+w = report["cycle_work"]
+print(f"cycle work p50 {w['p50_ms']:.2f} ms, p99 {w['p99_ms']:.2f} ms, max {w['max_ms']:.1f} ms")
 a = report.get("stick_age")
 if a:
     print(f"stick age at command: p50 {a['p50_ms']:.2f} ms, p99 {a['p99_ms']:.2f} ms, max {a['max_ms']:.1f} ms")

@@ -50,6 +50,9 @@ pub struct Finished {
     pub period: PeriodSummary,
     /// The stick's age when flown: from the device's reading to the command.
     pub stick_age: PeriodSummary,
+    /// How long each cycle's own work took (its start to its telemetry sent): what is left of
+    /// the period is the scheduler's.
+    pub work: PeriodSummary,
     /// The simulator's truth at the end; `None` for a real vehicle.
     pub truth: Option<Truth>,
     /// The recording, closed (or why it failed).
@@ -101,6 +104,7 @@ impl ControlLoop {
         let start_m = self.link.state().position_m;
         let mut m = Memory::default();
         let mut stats = PeriodStats::default();
+        let mut work = PeriodStats::default();
         let period = Duration::from_secs_f64(CONTROL_PERIOD_S);
         let mut deadline = Instant::now();
         let mut last_start: Option<Instant> = None;
@@ -127,6 +131,7 @@ impl ControlLoop {
                 Ok(()) | Err(TrySendError::Full(_)) => {}
                 Err(TrySendError::Disconnected(_)) => break,
             }
+            work.record(started.elapsed().as_secs_f64());
             deadline += period;
             let now = Instant::now();
             if now > deadline + period {
@@ -142,6 +147,7 @@ impl ControlLoop {
             path_m,
             period: stats.summary(),
             stick_age: m.stick_age.summary(),
+            work: work.summary(),
             truth: self.link.truth(),
             recording,
         }

@@ -100,6 +100,8 @@ pub struct ExitReport {
     /// The stick's age when a cycle flew it, from the device's reading to the command
     /// (`cycles` counts the cycles that flew the stick; no overruns).
     pub stick_age: PeriodSummary,
+    /// Each control cycle's own work, its start to its telemetry sent (`overruns` unused).
+    pub cycle_work: PeriodSummary,
     /// The flight log written.
     pub log: Option<String>,
     /// Point clouds the recorder dropped.
@@ -188,6 +190,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     report.path_m = finished.path_m;
     report.period = finished.period;
     report.stick_age = finished.stick_age;
+    report.cycle_work = finished.work;
     if let Some(truth) = finished.truth {
         report.collided = Some(truth.first_collision_s.is_some());
         report.first_collision_s = truth.first_collision_s;

@@ -76,7 +76,14 @@ impl Recorder {
         let link = link.to_owned();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || write_all(writer, rx, &shared, &link))
+            .spawn(move || {
+                // Encoding clouds must never take the control loop's CPU: a recorder that
+                // falls behind drops clouds (counted), never cycles of the vehicle.
+                if let Err(e) = link::background::run_in_background() {
+                    tracing::warn!("the recorder runs at the control loop's priority: {e}");
+                }
+                write_all(writer, rx, &shared, &link)
+            })
             .context("starting the recorder thread")?;
         Ok(Self { tx: Some(tx), counters, blocking, thread: Some(thread) })
     }
