@@ -18,7 +18,8 @@
 //!    safety distance (`brake.rs`, velocity commands only).
 //!
 //! Mode `sepf` stops after step 4; mode `none` computes everything (for display) and returns
-//! the command unchanged.
+//! the command unchanged; mode `guard` (an ablation) computes the SEPFs for their shells, which
+//! find the forbidden points, but starts step 5 from `V_in`, so it is the two guards alone.
 
 use nalgebra::Vector3;
 
@@ -118,13 +119,16 @@ impl Assist {
         }
         out.static_avoidance = combiner.finish();
         self.moving.evaluate(&self.config, input.points, &velocity, units, &mut out, &mut self.forbidden);
-        let reference = command - out.static_avoidance - out.moving_avoidance();
+        let reference = match self.config.mode {
+            AssistMode::Guard => command,
+            _ => command - out.static_avoidance - out.moving_avoidance(),
+        };
         out.reference = reference;
         if self.config.mode == AssistMode::None {
             out.reference = command;
             return out;
         }
-        if self.config.mode != AssistMode::SepfGuard {
+        if !matches!(self.config.mode, AssistMode::SepfGuard | AssistMode::Guard) {
             return out;
         }
         out.reference = self.guard(reference);

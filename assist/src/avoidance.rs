@@ -32,7 +32,9 @@ impl Avoidance for Cbf {
 /// The method `config.mode` names, validated.
 pub fn build(config: AssistConfig) -> Result<Box<dyn Avoidance>, AssistError> {
     Ok(match config.mode {
-        AssistMode::None | AssistMode::Sepf | AssistMode::SepfGuard => Box::new(Assist::new(config)?),
+        AssistMode::None | AssistMode::Sepf | AssistMode::SepfGuard | AssistMode::Guard => {
+            Box::new(Assist::new(config)?)
+        }
         AssistMode::Px4Cp => Box::new(Px4Cp::new(&config)?),
         AssistMode::Cbf => Box::new(Cbf::new(&config)?),
     })

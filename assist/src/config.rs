@@ -39,6 +39,10 @@ pub enum AssistMode {
     #[default]
     #[serde(rename = "sepf+guard")]
     SepfGuard,
+    /// Ablation: our two guards alone, no SEPF (`V_ref = V_in` before them), to show what the
+    /// SEPF adds to them.
+    #[serde(rename = "guard")]
+    Guard,
     /// Baseline: PX4's Collision Prevention, re-implemented from its documentation and source
     /// (horizontal distance bins, the setpoint's speed limited from the nearest bins).
     #[serde(rename = "px4-cp")]
@@ -51,7 +55,7 @@ pub enum AssistMode {
 
 impl AssistMode {
     /// Every mode, ours first.
-    pub const ALL: [Self; 5] = [Self::SepfGuard, Self::Sepf, Self::None, Self::Px4Cp, Self::Cbf];
+    pub const ALL: [Self; 6] = [Self::SepfGuard, Self::Sepf, Self::Guard, Self::None, Self::Px4Cp, Self::Cbf];
 
     /// The name used in scenes and on the command line.
     pub fn name(&self) -> &'static str {
@@ -59,6 +63,7 @@ impl AssistMode {
             Self::None => "none",
             Self::Sepf => "sepf",
             Self::SepfGuard => "sepf+guard",
+            Self::Guard => "guard",
             Self::Px4Cp => "px4-cp",
             Self::Cbf => "cbf",
         }

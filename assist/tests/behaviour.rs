@@ -336,3 +336,33 @@ fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
     assert_eq!(passthrough.reference, command, "mode none passes the stick through");
     assert!(!passthrough.shells.is_empty(), "but still shows the shells");
 }
+
+#[test]
+fn mode_guard_is_the_guards_alone_from_the_stick() {
+    // Close to a wall ahead (inside the inner shell of the default shape), the stick into it
+    // and a little to the side, the vehicle creeping forward.
+    let (command, velocity) = (Vector3::new(1.5, 0.3, 0.0), Vector3::new(0.2, 0.0, 0.0));
+    let points = wall(0.7);
+    let run = |mode| {
+        let mut a = Assist::new(AssistConfig { mode, ..Default::default() }).unwrap();
+        step(&mut a, command, velocity, &points)
+    };
+    let (guard, both, sepf) = (run(AssistMode::Guard), run(AssistMode::SepfGuard), run(AssistMode::Sepf));
+    assert!(guard.inner_intrusion() && !guard.shells.is_empty(), "the shells still find the forbidden points");
+    // The guards start from the stick itself: all they removed is the stick minus the answer.
+    assert!((guard.guard_removed - (command - guard.reference)).norm() < 1e-12, "{}", guard.guard_removed);
+    assert!(guard.static_avoidance.norm() > 0.1, "V_Sca is computed (for display) but not applied");
+    let config = AssistConfig::default();
+    let limits = assist::brake::BrakeLimits {
+        stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
+        max_decel_mps2: config.max_decel_mps2,
+        delay_s: config.guard_delay_s,
+    };
+    for p in &points {
+        let d = p.offset_m.norm();
+        let bound = assist::brake::max_closing_speed_mps(d - limits.stop_distance_m, &limits);
+        assert!(guard.reference.dot(&(p.offset_m / d)) <= bound + 1e-9, "the braking bound holds");
+    }
+    assert!((guard.reference - both.reference).norm() > 1e-6, "the SEPF changes what the guards get");
+    assert!(sepf.brake_constraints == 0 && guard.brake_constraints > 0);
+}

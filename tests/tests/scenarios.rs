@@ -1,24 +1,36 @@
 //! The thesis's simulation scenarios (Figs. 4.2-4.10), flown end to end through the
-//! simulator and the assist, each asserting the behaviour the thesis reports. The ablations
-//! (Figs. 4.4a, 4.5a) assert what our simulator does; where that differs from the thesis the
-//! test says so.
+//! simulator and the assist, each asserting the behaviour the thesis reports, in mode `sepf`
+//! (the method as printed) wherever it holds in our simulator, and in `sepf+guard` (the
+//! default). Where the method as printed does not hold (the corner scenes) the test asserts
+//! what we observe. The ablations (Figs. 4.4a, 4.5a, mode `guard`, `V_Dca` forced to zero)
+//! assert what our simulator does; where that differs from the thesis the test says so.
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
 use app::Report;
 use app::{Run, RunOptions};
+use assist::AssistMode;
 use e2e::{fly, fly_with};
+
+/// The method as printed and ours: the thesis's behaviour must hold in both.
+const BOTH: [AssistMode; 2] = [AssistMode::Sepf, AssistMode::SepfGuard];
+
+fn fly_mode(name: &str, mode: AssistMode) -> Run {
+    let run = fly_with(name, RunOptions { mode: Some(mode), ..Default::default() });
+    assert_eq!(run.report.mode, mode.to_string());
+    run
+}
 
 const SAFETY_M: f64 = 0.3;
 const RADIUS_M: f64 = 0.35;
 
 fn no_collision(r: &Report) {
-    assert!(!r.collided, "{}: collided at {:?} ({})", r.scene, r.first_collision_s, r.closest);
-    assert!(r.min_clearance_m > 0.0, "{}: clearance {}", r.scene, r.min_clearance_m);
+    assert!(!r.collided, "{} ({}): collided at {:?} ({})", r.scene, r.mode, r.first_collision_s, r.closest);
+    assert!(r.min_clearance_m > 0.0, "{} ({}): clearance {}", r.scene, r.mode, r.min_clearance_m);
 }
 
 fn stopped(r: &Report) {
-    assert!(r.final_speed_mps < 0.05, "{}: still moving at {} m/s", r.scene, r.final_speed_mps);
+    assert!(r.final_speed_mps < 0.05, "{} ({}): still moving at {} m/s", r.scene, r.mode, r.final_speed_mps);
 }
 
 /// Clearance from the vehicle's sphere to a plane `x = face` ahead of it at the end.
@@ -32,11 +44,13 @@ fn near_safety_distance(clearance_m: f64, what: &str) {
 
 #[test]
 fn fig_4_2_stops_before_the_wall_at_the_safety_distance() {
-    let r = fly("wall-ahead").report;
-    no_collision(&r);
-    stopped(&r);
-    near_safety_distance(clearance_ahead(&r, 7.9), "wall-ahead");
-    assert!(r.final_position[1].abs() < 0.05, "the symmetric wall does not push sideways: {:?}", r.final_position);
+    for mode in BOTH {
+        let r = fly_mode("wall-ahead", mode).report;
+        no_collision(&r);
+        stopped(&r);
+        near_safety_distance(clearance_ahead(&r, 7.9), &format!("wall-ahead ({mode})"));
+        assert!(r.final_position[1].abs() < 0.05, "the symmetric wall does not push sideways: {:?}", r.final_position);
+    }
 }
 
 #[test]
@@ -47,11 +61,13 @@ fn fig_4_2_without_the_assist_the_same_stick_hits_the_wall() {
 
 #[test]
 fn fig_4_3_slides_along_the_slope_and_enters_the_passage() {
-    let r = fly("sloped-wall-passage").report;
-    no_collision(&r);
-    let [x, y, _] = r.final_position;
-    assert!(x > 12.0, "got through the passage entrance at x = 8.5: x = {x}");
-    assert!(y > 0.7 + RADIUS_M && y < 2.5 - RADIUS_M, "inside the passage (0.7 < y < 2.5): y = {y}");
+    for mode in BOTH {
+        let r = fly_mode("sloped-wall-passage", mode).report;
+        no_collision(&r);
+        let [x, y, _] = r.final_position;
+        assert!(x > 12.0, "{mode}: got through the passage entrance at x = 8.5: x = {x}");
+        assert!(y > 0.7 + RADIUS_M && y < 2.5 - RADIUS_M, "{mode}: inside the passage (0.7 < y < 2.5): y = {y}");
+    }
 }
 
 fn in_the_corner(r: &Report) {
@@ -75,18 +91,23 @@ fn fig_4_4a_motion_direction_only_collides_as_the_thesis_reports() {
 }
 
 #[test]
-fn fig_4_4b_the_method_as_printed_collides_in_our_corner() {
+fn fig_4_4b_and_4_8_the_method_as_printed_collides_in_our_corner() {
     // Without our guards the max+min rule lets the side wall's points behind the vehicle cancel
-    // the push of the wall ahead; the thesis reports a stop.
-    let r = fly_with("corner", RunOptions { mode: Some(assist::AssistMode::Sepf), ..Default::default() }).report;
-    assert!(r.collided, "observed: the literal method collides in the corner");
+    // the push of the wall ahead; the thesis reports a stop in both figures.
+    for name in ["corner", "moving-diagonal"] {
+        let r = fly_mode(name, AssistMode::Sepf).report;
+        assert!(r.collided, "observed: the literal method collides in the corner of {name}");
+        assert_eq!(r.closest, "obstacle[1]", "{name}: with the wall ahead");
+    }
 }
 
 #[test]
 fn fig_4_5b_passes_the_protrusion_without_touching_either_wall() {
-    let r = fly("protrusion").report;
-    no_collision(&r);
-    assert!(r.final_position[0] > 12.0, "passed the protrusion (tip at x = 5.8): {:?}", r.final_position);
+    for mode in BOTH {
+        let r = fly_mode("protrusion", mode).report;
+        no_collision(&r);
+        assert!(r.final_position[0] > 12.0, "{mode}: passed the protrusion (tip at x = 5.8): {:?}", r.final_position);
+    }
 }
 
 #[test]
@@ -100,25 +121,42 @@ fn fig_4_5a_command_direction_only_as_observed() {
 
 #[test]
 fn fig_4_6_slides_up_over_the_slope_then_stops_before_the_wall() {
-    let r = fly("slope-yz").report;
-    no_collision(&r);
-    stopped(&r);
-    assert!(r.final_position[2] > 2.5 + RADIUS_M, "climbed over the 2.5 m ramp: z = {}", r.final_position[2]);
-    near_safety_distance(clearance_ahead(&r, 12.0), "slope-yz");
+    for mode in BOTH {
+        let r = fly_mode("slope-yz", mode).report;
+        no_collision(&r);
+        stopped(&r);
+        assert!(
+            r.final_position[2] > 2.5 + RADIUS_M,
+            "{mode}: climbed over the 2.5 m ramp: z = {}",
+            r.final_position[2]
+        );
+        near_safety_distance(clearance_ahead(&r, 12.0), &format!("slope-yz ({mode})"));
+    }
 }
 
 #[test]
 fn fig_4_7_bypasses_the_crossing_obstacle() {
-    let run = fly("moving-crossing");
-    no_collision(&run.report);
-    assert!(run.report.final_position[0] > 12.0, "got past the pillar's line at x = 6.5");
-    assert_slowed_for_it(&run);
+    for mode in BOTH {
+        let run = fly_mode("moving-crossing", mode);
+        no_collision(&run.report);
+        assert!(run.report.final_position[0] > 12.0, "{mode}: got past the pillar's line at x = 6.5");
+        // The pillar crosses x = 6.5 with nothing else near: the assist must have acted there.
+        assert_turned_the_stick_before(&run, 8.0);
+    }
 }
 
-/// The vehicle really reacted: at some point it flew well below the commanded speed.
-fn assert_slowed_for_it(run: &Run) {
-    let slowest = run.trace.iter().skip(300).map(|s| s.velocity_mps.norm()).fold(f64::INFINITY, f64::min);
-    assert!(slowest < 1.0, "{}: never slowed below {slowest} m/s", run.report.scene);
+/// The vehicle really reacted to what it met before `x_m` (before any final wall): somewhere
+/// there the reference differed from the stick by more than 0.5 m/s. With the assist off it
+/// never does.
+fn assert_turned_the_stick_before(run: &Run, x_m: f64) {
+    let most = run
+        .trace
+        .iter()
+        .filter(|s| s.position_m.x < x_m)
+        .map(|s| (s.reference_mps - s.command_mps).norm())
+        .fold(0.0, f64::max);
+    let r = &run.report;
+    assert!(most > 0.5, "{} ({}): the reference never left the stick by more than {most:.3} m/s", r.scene, r.mode);
 }
 
 #[test]
@@ -129,18 +167,60 @@ fn fig_4_8_passes_the_diagonal_obstacle_then_stops_in_the_corner() {
 
 #[test]
 fn fig_4_9_avoids_two_moving_obstacles_then_stops_before_the_wall() {
-    let run = fly("moving-two");
-    no_collision(&run.report);
-    stopped(&run.report);
-    near_safety_distance(clearance_ahead(&run.report, 18.0), "moving-two");
-    assert_slowed_for_it(&run);
+    for mode in BOTH {
+        let run = fly_mode("moving-two", mode);
+        no_collision(&run.report);
+        stopped(&run.report);
+        near_safety_distance(clearance_ahead(&run.report, 18.0), &format!("moving-two ({mode})"));
+        // The pillars cross x = 4.5 and x = 10.5; the wall's braking starts past x = 14.
+        assert_turned_the_stick_before(&run, 13.0);
+    }
+}
+
+#[test]
+fn the_turn_check_fails_when_nothing_turns_the_stick() {
+    let run = fly_with("moving-two", RunOptions { assist: Some(false), ..Default::default() });
+    let caught = std::panic::catch_unwind(|| assert_turned_the_stick_before(&run, 13.0));
+    assert!(caught.is_err(), "with the assist off the reference is the stick");
 }
 
 #[test]
 fn fig_4_10_gets_past_the_bobbing_slope() {
-    let r = fly("moving-sloped").report;
-    no_collision(&r);
-    assert!(r.final_position[0] > 9.0, "beyond the slab at x = 7: {:?}", r.final_position);
+    for mode in BOTH {
+        let r = fly_mode("moving-sloped", mode).report;
+        no_collision(&r);
+        assert!(r.final_position[0] > 9.0, "{mode}: beyond the slab at x = 7: {:?}", r.final_position);
+    }
+}
+
+#[test]
+fn v_dca_alone_moves_a_hovering_vehicle_out_of_a_ball_s_way() {
+    // No stick, no motion: no static SEPF (3.3.3). Only V_Dca (3.2.16) can act.
+    let path = e2e::scene_path("moving-approach");
+    let scene = link::Scene::load(&path).unwrap();
+    let options = RunOptions { mode: Some(AssistMode::Sepf), ..Default::default() };
+    let with = app::run_scene(&scene, &path, &options).unwrap().report;
+    no_collision(&with);
+    assert!(with.min_clearance_m > SAFETY_M, "kept clear of the ball: {} m", with.min_clearance_m);
+    let mut without_v_dca = scene.clone();
+    without_v_dca.assist.0.insert("moving_mu".into(), 1e-9.into());
+    let without = app::run_scene(&without_v_dca, &path, &options).unwrap().report;
+    assert!(without.collided, "observed: with V_Dca forced to zero the ball hits the hovering vehicle");
+    let off = app::run_scene(&scene, &path, &RunOptions { assist: Some(false), ..Default::default() }).unwrap();
+    assert!(off.report.collided, "the scene is dangerous");
+}
+
+#[test]
+fn mode_guard_alone_is_safe_in_the_thesis_scenes_but_stops_inside_the_safety_distance() {
+    // The ablation: our guards without the SEPF. Observed: no collision in any thesis scene,
+    // but the stops end well inside d_s, where the SEPF (mode sepf+guard) holds it.
+    for name in ["wall-ahead", "corner", "slope-yz", "moving-two", "moving-approach"] {
+        let r = fly_mode(name, AssistMode::Guard).report;
+        no_collision(&r);
+        assert!(r.min_clearance_m < SAFETY_M - 0.05, "{name}: guard alone kept {:.3} m", r.min_clearance_m);
+        let ours = fly(name).report;
+        assert!(ours.min_clearance_m > r.min_clearance_m + 0.05, "{name}: the SEPF adds clearance");
+    }
 }
 
 #[test]

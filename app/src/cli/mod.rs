@@ -159,6 +159,8 @@ pub enum ModeArg {
     /// The SEPF and our guards (the default).
     #[value(name = "sepf+guard")]
     SepfGuard,
+    /// Ablation: our guards alone, no SEPF.
+    Guard,
     /// Baseline: PX4's Collision Prevention.
     #[value(name = "px4-cp")]
     Px4Cp,
@@ -172,6 +174,7 @@ impl From<ModeArg> for assist::AssistMode {
             ModeArg::None => Self::None,
             ModeArg::Sepf => Self::Sepf,
             ModeArg::SepfGuard => Self::SepfGuard,
+            ModeArg::Guard => Self::Guard,
             ModeArg::Px4Cp => Self::Px4Cp,
             ModeArg::Cbf => Self::Cbf,
         }
