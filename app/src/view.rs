@@ -82,7 +82,8 @@ pub fn camera(choice: CameraChoice, position: Point3<f64>, yaw_rad: f64) -> Came
         CameraChoice::Orbit => {
             CameraMode::Orbit { target: position, yaw_rad: yaw_rad + 2.5, pitch_rad: 0.55, distance_m: 11.0 }
         }
-        CameraChoice::Follow => CameraMode::Follow { behind_m: 5.0, above_m: 2.5 },
+        // High enough (about 35 degrees down) that arrows along the ground read at their length.
+        CameraChoice::Follow => CameraMode::Follow { behind_m: 5.0, above_m: 4.0 },
         CameraChoice::Top => CameraMode::Top { height_m: 22.0 },
         CameraChoice::FirstPerson => CameraMode::FirstPerson,
     };
@@ -132,16 +133,26 @@ pub fn solids(scene: &Scene, world: &World, t_s: f64) -> Vec<Solid> {
         .collect()
 }
 
-/// The three arrows at the vehicle: `V_in` red, `v_r` blue, `V_ref` green.
+/// How long an arrow is drawn per m/s, metres: long enough that 1 m/s reads at a glance at the
+/// cameras' distances, in the console, the pictures and the log's `/assist/arrows` alike.
+pub const ARROW_M_PER_MPS: f64 = 1.5;
+
+/// The arrows' legend, as the console shows it.
+pub const ARROW_LEGEND: [(&str, render::scene::Rgba); 3] =
+    [("V_in: stick", colors::COMMAND), ("v_r: velocity", colors::VELOCITY), ("V_ref: assist", colors::REFERENCE)];
+
+/// The three arrows at the vehicle: `V_in` red, `v_r` blue, `V_ref` green, each
+/// [`ARROW_M_PER_MPS`] metres per m/s.
 pub fn arrows(
     origin: Point3<f64>,
     command: Vector3<f64>,
     velocity: Vector3<f64>,
     reference: Vector3<f64>,
 ) -> Vec<Arrow> {
-    [(command, colors::COMMAND), (velocity, colors::VELOCITY), (reference, colors::REFERENCE)]
+    // v_r is wider than V_ref: tracking well, it lies along V_ref and frames it.
+    [(command, colors::COMMAND, 1.0), (velocity, colors::VELOCITY, 1.8), (reference, colors::REFERENCE, 1.0)]
         .into_iter()
-        .map(|(vector, color)| Arrow { origin, vector, color })
+        .map(|(vector, color, width)| Arrow { origin, vector: vector * ARROW_M_PER_MPS, color, width })
         .collect()
 }
 

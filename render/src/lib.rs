@@ -25,5 +25,8 @@ pub use camera::{Camera, CameraMode};
 pub use context::{RenderContext, DEPTH_FORMAT, OFFSCREEN_FORMAT};
 pub use error::RenderError;
 pub use offscreen::{read_texture, render_to_image};
-pub use renderer::{add_arrow, add_vehicle, Renderer, Target};
+pub use renderer::{
+    add_arrow, add_vehicle, pixel_size_m, Renderer, Target, ARROW_MIN_HEAD_PX, ARROW_MIN_SHAFT_PX,
+    VEHICLE_MIN_RADIUS_PX,
+};
 pub use scene::SceneFrame;

@@ -1,6 +1,8 @@
 //! Instanced unit meshes: the scene's obstacles (translucent), the vehicle model and the
 //! arrows (opaque). Each instance carries its model matrix, normal matrix and colour; each mesh
-//! kind is one draw call per blending mode.
+//! kind is one draw call per blending mode. Outlines are enlarged instances drawn with their
+//! front faces culled (an inverted hull): only the rim around the real mesh shows, a dark edge
+//! that keeps an arrow readable against anything behind it, a shell of its own colour included.
 
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Matrix4, Point3};
@@ -59,6 +61,7 @@ impl MeshInstance {
 #[derive(Debug, Default, Clone)]
 pub struct MeshBatch {
     opaque: [Vec<MeshInstance>; KINDS],
+    outlines: [Vec<MeshInstance>; KINDS],
     translucent: Vec<(MeshKind, MeshInstance)>,
 }
 
@@ -74,9 +77,17 @@ impl MeshBatch {
         }
     }
 
+    /// Adds an outline: `world_from_unit` should enlarge the outlined instance by the edge's
+    /// width; only its rim shows (see the module's doc).
+    pub fn push_outline(&mut self, kind: MeshKind, world_from_unit: &Matrix4<f64>, color: Rgba) {
+        if let Some(instance) = MeshInstance::new(world_from_unit, color) {
+            self.outlines[kind as usize].push(instance);
+        }
+    }
+
     /// Number of instances.
     pub fn len(&self) -> usize {
-        self.opaque.iter().map(Vec::len).sum::<usize>() + self.translucent.len()
+        self.opaque.iter().chain(&self.outlines).map(Vec::len).sum::<usize>() + self.translucent.len()
     }
 
     /// True when empty.
@@ -88,12 +99,14 @@ impl MeshBatch {
 /// Uploaded instances: opaque per kind, then translucent runs in back-to-front order.
 pub struct PreparedMeshes {
     opaque: Vec<(MeshKind, wgpu::Buffer, u32)>,
+    outlines: Vec<(MeshKind, wgpu::Buffer, u32)>,
     translucent: Vec<(MeshKind, wgpu::Buffer, u32)>,
 }
 
 /// The mesh pipelines and unit meshes.
 pub struct MeshRenderer {
     opaque: wgpu::RenderPipeline,
+    outline: wgpu::RenderPipeline,
     translucent: wgpu::RenderPipeline,
     meshes: Vec<(wgpu::Buffer, u32)>,
 }
@@ -141,6 +154,7 @@ impl MeshRenderer {
             .collect();
         Self {
             opaque: build("mesh opaque", Blending::Opaque, Some(wgpu::Face::Back)),
+            outline: build("mesh outline", Blending::Opaque, Some(wgpu::Face::Front)),
             translucent: build("mesh translucent", Blending::Translucent, None),
             meshes,
         }
@@ -153,6 +167,7 @@ impl MeshRenderer {
                 .map(|b| (b, instances.len() as u32))
         };
         let opaque = (0..KINDS).filter_map(|k| upload(&batch.opaque[k]).map(|(b, n)| (kind_of(k), b, n))).collect();
+        let outlines = (0..KINDS).filter_map(|k| upload(&batch.outlines[k]).map(|(b, n)| (kind_of(k), b, n))).collect();
         let mut sorted = batch.translucent.clone();
         sorted.sort_by(|a, b| (b.1.origin() - eye).norm().total_cmp(&(a.1.origin() - eye).norm()));
         // Consecutive instances of one kind share a draw call; order across kinds is kept.
@@ -167,12 +182,13 @@ impl MeshRenderer {
             }
             start = end;
         }
-        PreparedMeshes { opaque, translucent }
+        PreparedMeshes { opaque, outlines, translucent }
     }
 
-    /// Draws the opaque instances.
+    /// Draws the opaque instances and the outlines.
     pub fn draw_opaque(&self, pass: &mut wgpu::RenderPass<'_>, prepared: &PreparedMeshes) {
         self.draw(pass, &self.opaque, &prepared.opaque);
+        self.draw(pass, &self.outline, &prepared.outlines);
     }
 
     /// Draws the translucent instances.

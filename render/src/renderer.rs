@@ -10,7 +10,7 @@ use crate::frame::FrameUniforms;
 use crate::lines::{LineBatch, LineRenderer};
 use crate::mesh::{MeshBatch, MeshKind, MeshRenderer};
 use crate::points::PointRenderer;
-use crate::scene::{Arrow, SceneFrame, SolidShape, Vehicle};
+use crate::scene::{Arrow, Rgba, SceneFrame, SolidShape, Vehicle};
 use crate::shells::ShellRenderer;
 use crate::voxels::VoxelRenderer;
 use crate::RenderContext;
@@ -46,29 +46,60 @@ fn z_to(dir: &Vector3<f64>) -> UnitQuaternion<f64> {
         .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
 }
 
-/// Adds an arrow: a shaft and a cone head; length = |vector| metres. Zero-length or
-/// non-finite arrows draw nothing.
-pub fn add_arrow(batch: &mut MeshBatch, arrow: &Arrow) {
+/// The thinnest an arrow's shaft is drawn, in pixels of radius (so at least 4 pixels across).
+pub const ARROW_MIN_SHAFT_PX: f64 = 2.0;
+/// The smallest an arrow's head is drawn: radius and length in pixels.
+pub const ARROW_MIN_HEAD_PX: [f64; 2] = [5.0, 12.0];
+/// The smallest the vehicle is drawn, in pixels of radius.
+pub const VEHICLE_MIN_RADIUS_PX: f64 = 16.0;
+/// The dark edge around an arrow, in pixels.
+pub const ARROW_OUTLINE_PX: f64 = 1.5;
+/// The edge's colour.
+const OUTLINE: Rgba = [0.02, 0.02, 0.03, 1.0];
+
+/// The world size of one pixel at `point` for `camera` in a target `height_px` tall.
+pub fn pixel_size_m(camera: &Camera, height_px: f64, point: &Point3<f64>) -> f64 {
+    (point - camera.eye).norm() * 2.0 * (camera.fov_y_rad / 2.0).tan() / height_px.max(1.0)
+}
+
+/// Adds an arrow: a shaft and a cone head; length = |vector| metres. Its thickness and head
+/// have a floor in pixels (`pixel_m`: the world size of a pixel at its origin), so an arrow
+/// reads at any distance. Zero-length or non-finite arrows draw nothing.
+pub fn add_arrow(batch: &mut MeshBatch, arrow: &Arrow, pixel_m: f64) {
     let length = arrow.vector.norm();
     if !(length.is_finite() && length > 1e-4 && arrow.origin.iter().all(|v| v.is_finite())) {
         return;
     }
+    let pixel_m = if pixel_m.is_finite() { pixel_m.max(0.0) } else { 0.0 };
+    let width = if arrow.width.is_finite() && arrow.width > 0.0 { arrow.width } else { 1.0 };
     let dir = arrow.vector / length;
     let rotation = z_to(&dir).to_homogeneous();
-    let head = (0.3 * length).min(0.25);
+    // The head keeps its floor but never takes more than 60% of a short arrow.
+    let head = (0.3 * length).min(0.25).max(ARROW_MIN_HEAD_PX[1] * pixel_m).min(0.6 * length);
+    let head_radius = 0.07f64.max(ARROW_MIN_HEAD_PX[0] * pixel_m) * width;
+    let shaft_radius = 0.025f64.max(ARROW_MIN_SHAFT_PX * pixel_m) * width;
     let shaft = length - head;
     let at = |p: Point3<f64>| Translation3::from(p.coords).to_homogeneous();
-    batch.push(
-        MeshKind::Cylinder,
-        &(at(arrow.origin + dir * (shaft / 2.0)) * rotation * scale(0.025, 0.025, shaft / 2.0)),
-        arrow.color,
-    );
-    batch.push(MeshKind::Cone, &(at(arrow.origin + dir * shaft) * rotation * scale(0.07, 0.07, head)), arrow.color);
+    let edge = ARROW_OUTLINE_PX * pixel_m;
+    let shaft_at = at(arrow.origin + dir * (shaft / 2.0)) * rotation;
+    batch.push(MeshKind::Cylinder, &(shaft_at * scale(shaft_radius, shaft_radius, shaft / 2.0)), arrow.color);
+    let head_at = at(arrow.origin + dir * shaft) * rotation;
+    batch.push(MeshKind::Cone, &(head_at * scale(head_radius, head_radius, head)), arrow.color);
+    if edge > 0.0 {
+        let (r, e) = (shaft_radius + edge, shaft / 2.0 + edge);
+        batch.push_outline(MeshKind::Cylinder, &(shaft_at * scale(r, r, e)), OUTLINE);
+        // The head's hull starts a little behind its base and ends a little past its tip.
+        let back = at(arrow.origin + dir * (shaft - edge)) * rotation;
+        let (r, l) = (head_radius + 2.0 * edge, head + 3.0 * edge);
+        batch.push_outline(MeshKind::Cone, &(back * scale(r, r, l)), OUTLINE);
+    }
 }
 
-/// Adds the vehicle model: body, four rotor discs and a heading mark, sized by its radius.
-pub fn add_vehicle(batch: &mut MeshBatch, v: &Vehicle) {
-    let r = v.radius_m;
+/// Adds the vehicle model: body, four rotor discs and a heading mark, sized by its radius, and
+/// at least [`VEHICLE_MIN_RADIUS_PX`] on screen (`pixel_m`: the world size of a pixel there).
+pub fn add_vehicle(batch: &mut MeshBatch, v: &Vehicle, pixel_m: f64) {
+    let floor = if pixel_m.is_finite() { VEHICLE_MIN_RADIUS_PX * pixel_m.max(0.0) } else { 0.0 };
+    let r = v.radius_m.max(floor);
     let world_from_body = (Translation3::from(v.position.coords) * v.attitude).to_homogeneous();
     batch.push(MeshKind::Sphere, &(world_from_body * scale(0.32 * r, 0.32 * r, 0.14 * r)), [0.78, 0.8, 0.84, 1.0]);
     for (x, y) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
@@ -133,16 +164,21 @@ impl Renderer {
             let (kind, local) = solid_transform(&solid.shape);
             meshes.push(kind, &(solid.pose.to_homogeneous() * local), solid.color);
         }
+        // The vehicle and the arrows go over the translucent obstacles and shells (drawn after
+        // them, depth-tested against the opaque world only), so the shells never tint or hide
+        // what the pilot most needs to see.
+        let mut overlay = MeshBatch::default();
         if let Some(vehicle) = &scene.vehicle {
-            add_vehicle(&mut meshes, vehicle);
+            add_vehicle(&mut overlay, vehicle, pixel_size_m(camera, h, &vehicle.position));
         }
         for arrow in &scene.arrows {
-            add_arrow(&mut meshes, arrow);
+            add_arrow(&mut overlay, arrow, pixel_size_m(camera, h, &arrow.origin));
         }
         let lines = self.lines.prepare(ctx, &lines);
         let points = self.points.prepare(ctx, &scene.points, scene.point_coloring, scene.point_size, scene.background);
         let voxels = self.voxels.prepare(ctx, &scene.voxels, scene.voxel_z_range_m);
         let meshes = self.meshes.prepare(ctx, &meshes, &camera.eye);
+        let overlay = self.meshes.prepare(ctx, &overlay, &camera.eye);
 
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         {
@@ -182,6 +218,8 @@ impl Renderer {
             if let Some(s) = &shells {
                 self.shells.draw(&mut pass, s);
             }
+            self.meshes.draw_opaque(&mut pass, &overlay);
+            self.meshes.draw_translucent(&mut pass, &overlay);
         }
         ctx.queue.submit([encoder.finish()]);
     }

@@ -112,6 +112,10 @@ pub struct Arrow {
     pub vector: Vector3<f64>,
     /// Colour.
     pub color: Rgba,
+    /// Thickness relative to the usual (1): an arrow that often lies along another (the
+    /// vehicle's velocity along the reference it tracks) is drawn wider, so the thinner one
+    /// shows inside it and both read.
+    pub width: f64,
 }
 
 /// Thesis colours: command red, velocity blue; reference green.

@@ -47,6 +47,7 @@ fn frame(k: usize) -> SceneFrame {
             origin: Point3::new(0.0, 0.0, 1.5),
             vector: Vector3::new(1.0, 0.0, 0.0),
             color: [1.0, 0.0, 0.0, 1.0],
+            width: 1.0,
         }],
         solids: vec![Solid {
             shape: SolidShape::Box { half_extents_m: Vector3::new(0.5, 1.0, 1.0) },

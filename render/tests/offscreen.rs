@@ -73,6 +73,7 @@ fn busy_scene() -> SceneFrame {
             origin: Point3::new(0.0, 0.0, 1.5),
             vector: Vector3::new(2.0, 0.0, 0.0),
             color: [1.0, 0.0, 0.0, 1.0],
+            width: 1.0,
         }],
         path: vec![Point3::new(-2.0, 0.0, 1.5), Point3::new(0.0, 0.0, 1.5)],
         solids: vec![Solid {
@@ -120,8 +121,8 @@ fn bad_input_renders_without_panics_or_validation_errors() {
         voxels: vec![Voxel { center: [f32::NAN, 0.0, 0.0], size_m: 0.2 }],
         shells: vec![degenerate, broken_frame],
         arrows: vec![
-            Arrow { origin: Point3::origin(), vector: Vector3::zeros(), color: [1.0; 4] },
-            Arrow { origin: Point3::new(nan, 0.0, 0.0), vector: Vector3::x(), color: [1.0; 4] },
+            Arrow { origin: Point3::origin(), vector: Vector3::zeros(), color: [1.0; 4], width: 1.0 },
+            Arrow { origin: Point3::new(nan, 0.0, 0.0), vector: Vector3::x(), color: [1.0; 4], width: 1.0 },
         ],
         path: vec![Point3::new(nan, 0.0, 0.0), Point3::origin()],
         vehicle: Some(Vehicle {
@@ -161,4 +162,75 @@ fn points_fade_with_age_and_size_follows_the_unit() {
     assert_eq!(old, 0, "points older than the decay time are gone");
     let big = lit(&scene(10.0, PointSize::Metres(1.0)));
     assert!(big > 2 * fresh, "1 m points at 9 m (about 6 px here) are wider than 3 px ones: {big} vs {fresh}");
+}
+
+/// Pixels whose `channel` (0 red, 1 green, 2 blue) leads both others by more than 60.
+fn dominated_by(img: &image::RgbaImage, channel: usize) -> usize {
+    img.pixels()
+        .filter(|p| {
+            let c = p.0.map(i32::from);
+            (0..3).filter(|k| *k != channel).all(|k| c[channel] > c[k] + 60)
+        })
+        .count()
+}
+
+#[test]
+fn arrows_read_at_a_glance_over_the_shells_from_far_away() {
+    use render::scene::colors;
+    let (ctx, renderer) = setup();
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let arrows = vec![
+        Arrow { origin, vector: Vector3::new(0.1, 1.0, 0.3), color: colors::COMMAND, width: 1.0 },
+        Arrow { origin, vector: Vector3::new(0.9, -0.6, 0.0), color: colors::VELOCITY, width: 1.0 },
+        Arrow { origin, vector: Vector3::new(1.0, 0.0, 0.4), color: colors::REFERENCE, width: 1.0 },
+    ];
+    let vehicle = Vehicle { position: origin, attitude: UnitQuaternion::identity(), radius_m: 0.35 };
+    // The console's and pictures' orbit distance, 11 m, at 960 x 540: a 2.5 cm shaft would be
+    // one pixel wide, 1 m/s is 42 pixels long.
+    let far = Camera::place(
+        CameraMode::Orbit { target: origin, yaw_rad: -2.0, pitch_rad: 0.5, distance_m: 11.0 },
+        origin,
+        0.0,
+    );
+    let with =
+        SceneFrame { shells: vec![shell()], arrows: arrows.clone(), vehicle: Some(vehicle), ..Default::default() };
+    let without = SceneFrame { arrows: Vec::new(), ..with.clone() };
+    let a = render_to_image(&ctx, &renderer, &with, &far, 960, 540).unwrap();
+    let b = render_to_image(&ctx, &renderer, &without, &far, 960, 540).unwrap();
+    if let Some(dir) = std::env::var_os("SAVE_PICTURES") {
+        a.save(std::path::Path::new(&dir).join("arrows.png")).unwrap();
+        let crop = image::imageops::crop_imm(&a, 400, 190, 200, 150).to_image();
+        let big = image::imageops::resize(&crop, 800, 600, image::imageops::FilterType::Nearest);
+        big.save(std::path::Path::new(&dir).join("arrows-crop.png")).unwrap();
+    }
+    // Each arrow on its own: the pixels it changes, over the shells and around the vehicle.
+    for (arrow, name) in arrows.iter().zip(["V_in", "v_r", "V_ref"]) {
+        let one = SceneFrame { arrows: vec![*arrow], ..with.clone() };
+        let img = render_to_image(&ctx, &renderer, &one, &far, 960, 540).unwrap();
+        let changed =
+            img.pixels().zip(b.pixels()).filter(|(p, q)| (0..3).any(|k| p.0[k].abs_diff(q.0[k]) > 30)).count();
+        assert!(changed > 150, "{name}: the arrow changes {changed} pixels");
+    }
+    for (channel, name) in [(1, "V_ref green"), (2, "v_r blue")] {
+        let (n_with, n_without) = (dominated_by(&a, channel), dominated_by(&b, channel));
+        assert!(n_with > n_without + 80, "{name}: {n_with} pixels with the arrows, {n_without} without");
+    }
+    // Drawn over the translucent shells, untinted: the green arrow's brightest pixel is the
+    // pure lit colour, not a mix with the red shell.
+    let greenest =
+        a.pixels().map(|p| p.0.map(i32::from)).filter(|c| c[1] > c[0] + 60 && c[1] > c[2] + 60).map(|c| c[0]).min();
+    assert!(greenest.is_some_and(|r| r < 90), "green untinted by the red shell: red channel {greenest:?}");
+    // The vehicle keeps its size on screen far away: at 25 m it would cover a fifth of its
+    // pixels at 11 m; with the floor it covers about as many.
+    let vehicle_px = |distance_m: f64| {
+        let camera =
+            Camera::place(CameraMode::Orbit { target: origin, yaw_rad: -2.0, pitch_rad: 0.5, distance_m }, origin, 0.0);
+        let bare = SceneFrame { shells: Vec::new(), arrows: Vec::new(), ..with.clone() };
+        let empty = SceneFrame { vehicle: None, ..bare.clone() };
+        let v = render_to_image(&ctx, &renderer, &bare, &camera, 960, 540).unwrap();
+        let e = render_to_image(&ctx, &renderer, &empty, &camera, 960, 540).unwrap();
+        v.pixels().zip(e.pixels()).filter(|(p, q)| p != q).count()
+    };
+    let (near, far_px) = (vehicle_px(11.0), vehicle_px(25.0));
+    assert!(far_px * 10 > near * 7, "the vehicle covers {near} pixels at 11 m, {far_px} at 25 m");
 }

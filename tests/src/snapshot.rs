@@ -11,10 +11,22 @@ use std::path::PathBuf;
 
 use image::{Rgba, RgbaImage};
 
-/// Largest per-channel difference a pixel may have and still match.
-pub const CHANNEL_TOLERANCE: u8 = 40;
-/// Largest fraction of failing pixels a matching picture may have.
-pub const FAILING_PIXELS_FRACTION: f64 = 0.01;
+/// Largest per-channel difference a pixel may have and still match: CI renders with the same
+/// Mesa as the goldens, so this covers rounding, not a change of colour.
+pub const CHANNEL_TOLERANCE: u8 = 16;
+/// Largest fraction of failing pixels a matching picture may have: 0.05 %, 28 pixels of a
+/// 320 x 180 picture, about half of what the thinnest element (the path, a line) covers
+/// (`tests/tests/snapshots.rs` shows each element's removal failing).
+pub const FAILING_PIXELS_FRACTION: f64 = 0.0005;
+
+/// Whether `image` matches `golden` within the tolerances.
+pub fn matches(image: &RgbaImage, golden: &RgbaImage) -> bool {
+    failing_pixels(image, golden).is_some_and(|f| f.len() <= allowed_failing(image))
+}
+
+fn allowed_failing(image: &RgbaImage) -> usize {
+    (FAILING_PIXELS_FRACTION * f64::from(image.width() * image.height())) as usize
+}
 
 /// Where goldens live.
 pub fn snapshot_dir() -> PathBuf {
@@ -80,7 +92,7 @@ pub fn assert_snapshot(name: &str, image: &RgbaImage) {
             new_path.display()
         );
     };
-    let allowed = (FAILING_PIXELS_FRACTION * f64::from(image.width() * image.height())) as usize;
+    let allowed = allowed_failing(image);
     if failing.len() > allowed {
         image.save(&new_path).expect("new picture written");
         diff_image(&golden, &failing).save(&diff_path).expect("diff written");
@@ -111,7 +123,7 @@ mod tests {
     fn tolerance_accepts_small_changes_and_rejects_a_moved_object() {
         let base = RgbaImage::from_pixel(100, 100, Rgba([10, 10, 10, 255]));
         let mut noisy = base.clone();
-        noisy.put_pixel(5, 5, Rgba([40, 40, 40, 255]));
+        noisy.put_pixel(5, 5, Rgba([20, 20, 20, 255]));
         assert_eq!(failing_pixels(&base, &noisy).unwrap().len(), 0);
         let mut moved = base.clone();
         for x in 0..20 {
@@ -121,6 +133,7 @@ mod tests {
         }
         let failing = failing_pixels(&base, &moved).unwrap().len();
         assert!(failing as f64 > FAILING_PIXELS_FRACTION * 10_000.0);
+        assert!(matches(&noisy, &base) && !matches(&moved, &base));
         assert!(failing_pixels(&base, &RgbaImage::new(10, 10)).is_none());
     }
 }

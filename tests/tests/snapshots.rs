@@ -61,3 +61,38 @@ fn close_up_of_the_shells() {
     assert!(frame.shells.len() >= 2, "command and motion shells are in use");
     assert_snapshot("wall-ahead-3s-shells-closeup", &image);
 }
+
+#[test]
+fn a_picture_missing_any_one_element_fails_its_golden() {
+    // corner-12s-top: mid-slide into the corner, seen from above, every element on screen.
+    let path = e2e::scene_path("corner");
+    let scene = Scene::load(&path).unwrap();
+    let flight = fly(&scene, &path, &RunOptions::default(), 12.0).unwrap();
+    let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
+    let renderer = Renderer::new(&ctx);
+    let state = flight.sim.state();
+    let camera = app::view::camera(CameraChoice::Top, state.position_m, state.yaw_rad());
+    let full = app::scene_frame(&flight.picture(&scene));
+    let golden = image::open(e2e::snapshot::snapshot_dir().join("corner-12s-top.png")).unwrap().to_rgba8();
+    let render =
+        |frame: &render::SceneFrame| render::render_to_image(&ctx, &renderer, frame, &camera, WIDTH, HEIGHT).unwrap();
+    assert!(e2e::snapshot::matches(&render(&full), &golden), "the whole picture is the golden");
+    let without = |name: &str, f: &dyn Fn(&mut render::SceneFrame)| {
+        let mut frame = full.clone();
+        f(&mut frame);
+        assert_ne!(frame, full, "{name}: the picture has it to lose");
+        let image = render(&frame);
+        let failing = e2e::snapshot::failing_pixels(&image, &golden).unwrap().len();
+        eprintln!("without the {name}: {failing} pixels differ");
+        assert!(
+            !e2e::snapshot::matches(&image, &golden),
+            "without the {name} it still matches the golden ({failing} pixels differ)"
+        );
+    };
+    without("arrows", &|f| f.arrows.clear());
+    without("vehicle", &|f| f.vehicle = None);
+    without("path", &|f| f.path.clear());
+    without("shells", &|f| f.shells.clear());
+    without("obstacles", &|f| f.solids.clear());
+    without("points", &|f| f.points.clear());
+}

@@ -210,6 +210,15 @@ impl ConsoleApp {
                     let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
                     ui.painter().image(id, rect, uv, egui::Color32::WHITE);
                 }
+                if self.ui.view.show_arrows {
+                    let what_if = self
+                        .ui
+                        .telemetry
+                        .as_ref()
+                        .and_then(|t| t.replay.as_ref())
+                        .is_some_and(|r| r.what_if_mps.is_some());
+                    super::ui::viewport::legend(ui.painter(), rect, what_if);
+                }
             });
         });
         for m in messages {

@@ -158,39 +158,32 @@ fn update(time_s: f64, id: &str, entity: SceneEntity) -> SceneUpdate {
     }
 }
 
-fn color(r: f64, g: f64, b: f64) -> Option<Color> {
-    Some(Color { r, g, b, a: 1.0 })
-}
-
-/// An arrow from `from` along `v` (nothing for a zero vector).
-fn arrow(from: &Point3<f64>, v: &Vector3<f64>, c: Option<Color>) -> Option<ArrowPrimitive> {
-    let length = v.norm();
+/// One of the view's arrows as Foxglove's: the same length and colour, thick enough to read in
+/// its 3-D panel at the usual distances (it has no on-screen floor like ours).
+fn arrow(a: &render::scene::Arrow) -> Option<ArrowPrimitive> {
+    let length = a.vector.norm();
     if length < 1e-6 {
         return None;
     }
-    let turn = UnitQuaternion::rotation_between(&Vector3::x(), v)
+    let turn = UnitQuaternion::rotation_between(&Vector3::x(), &a.vector)
         .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI));
+    let [r, g, b, alpha] = a.color.map(f64::from);
+    let head = (0.3 * length).min(0.3);
     Some(ArrowPrimitive {
-        pose: Some(pose(from, &turn)),
-        shaft_length: length * 0.8,
-        shaft_diameter: 0.03,
-        head_length: length * 0.2,
-        head_diameter: 0.08,
-        color: c,
+        pose: Some(pose(&a.origin, &turn)),
+        shaft_length: length - head,
+        shaft_diameter: 0.06,
+        head_length: head,
+        head_diameter: 0.16,
+        color: Some(Color { r, g, b, a: alpha }),
     })
 }
 
-/// `/assist/arrows`: `V_in` red, `v_r` blue, `V_ref` green, from the vehicle.
+/// `/assist/arrows`: the view's arrows ([`crate::view::arrows`]: `V_in` red, `v_r` blue,
+/// `V_ref` green, from the vehicle, at the view's scale).
 pub fn arrows(state: &VehicleState, v_in: &Vector3<f64>, v_ref: &Vector3<f64>) -> SceneUpdate {
-    let p = &state.position_m;
-    let arrows = [
-        arrow(p, v_in, color(0.9, 0.2, 0.2)),
-        arrow(p, &state.velocity_mps, color(0.2, 0.4, 0.95)),
-        arrow(p, v_ref, color(0.2, 0.85, 0.3)),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
+    let view = crate::view::arrows(state.position_m, *v_in, state.velocity_mps, *v_ref);
+    let arrows = view.iter().filter_map(arrow).collect();
     update(state.time_s, "arrows", SceneEntity { arrows, ..Default::default() })
 }
 
