@@ -296,7 +296,9 @@ mod tests {
         assert_eq!(a.len(), 2, "a zero v_r draws nothing");
         let (_, turn) = from_pose(a[0].pose.as_ref());
         assert!((turn * Vector3::x() - Vector3::y()).norm() < 1e-9);
-        assert!((a[0].shaft_length + a[0].head_length - 2.0).abs() < 1e-12);
+        let drawn = 2.0 * crate::view::ARROW_M_PER_MPS;
+        assert!((a[0].shaft_length + a[0].head_length - drawn).abs() < 1e-12, "the view's length per m/s");
+        assert_eq!(a[0].color.as_ref().map(|c| c.g), Some(f64::from(render::scene::colors::COMMAND[1])));
         let (_, back) = from_pose(a[1].pose.as_ref());
         assert!((back * Vector3::x() + Vector3::x()).norm() < 1e-9, "straight back");
     }
