@@ -92,7 +92,11 @@ impl Console {
 
     fn finish(self) -> Vec<(f64, Telemetry)> {
         self.to.send(ToControl::Quit).unwrap();
-        self.thread.join().unwrap();
+        let finished = self.thread.join().unwrap();
+        // The path counts what the pose did between cycles (navdata), so it is at least the
+        // straight line flown; it once counted only motion inside a cycle and read near zero.
+        let moved = (finished.state.position_m - finished.start_m).norm();
+        assert!(finished.path_m >= moved - 1e-9, "path {} m, moved {moved} m", finished.path_m);
         self.log
     }
 }

@@ -109,6 +109,9 @@ impl ControlLoop {
         let mut deadline = Instant::now();
         let mut last_start: Option<Instant> = None;
         let mut path_m = 0.0;
+        // From the last cycle's position, not from this cycle's start: a real vehicle's pose
+        // moves between cycles (navdata arrives on its own thread), the simulator's inside one.
+        let mut last_m = start_m;
         'run: loop {
             let started = Instant::now();
             if let Some(last) = last_start {
@@ -122,9 +125,10 @@ impl ControlLoop {
                     Err(TryRecvError::Empty) => break,
                 }
             }
-            let before = self.link.state().position_m;
             let mut telemetry = self.step(&mut m);
-            path_m += (self.link.state().position_m - before).norm();
+            let now_m = self.link.state().position_m;
+            path_m += (now_m - last_m).norm();
+            last_m = now_m;
             telemetry.period = stats.summary();
             telemetry.stick_age = m.stick_age.summary();
             match outbox.try_send(telemetry) {
