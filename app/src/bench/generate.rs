@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 pub const FLIGHT_S: f64 = 8.0;
 
 /// The kinds of geometry.
-const KINDS: [&str; 9] =
+pub const KINDS: [&str; 9] =
     ["corridor", "closed-corner", "open-corner", "boxes", "poles", "sloped-wall", "ceiling", "gap", "moving-spheres"];
 
 fn wall(center: [f64; 3], size: [f64; 3], yaw_deg: f64) -> Obstacle {

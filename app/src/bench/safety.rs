@@ -160,7 +160,7 @@ pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow:
     Ok(written)
 }
 
-/// The summaries as a markdown table.
+/// The summaries as markdown: the main table, then each mode's collisions by geometry kind.
 pub fn markdown(summaries: &[ModeSummary]) -> String {
     let mut out = String::from(
         "| mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
@@ -186,6 +186,17 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
             s.assist_mean_us
         ));
     }
+    let kinds = crate::bench::generate::KINDS;
+    out.push_str(&format!(
+        "\nCollisions by geometry kind:\n\n| mode | {} |\n|{}\n",
+        kinds.join(" | "),
+        " --- |".repeat(kinds.len() + 1)
+    ));
+    for s in summaries {
+        let cells: Vec<String> =
+            kinds.iter().map(|k| s.collisions_by_kind.get(*k).copied().unwrap_or(0).to_string()).collect();
+        out.push_str(&format!("| {} | {} |\n", s.mode, cells.join(" | ")));
+    }
     out
 }
 
@@ -205,6 +216,12 @@ mod tests {
         }
         assert!(a[0].collisions > a[1].collisions, "the stick alone crashes more than the guarded assist");
         assert_eq!(a[0].free_reference_changed, 0, "mode none passes the stick through");
-        assert!(markdown(&a).lines().count() == 4);
+        let table = markdown(&a);
+        assert_eq!(table.lines().count(), 4 + 5 + a.len(), "{table}");
+        // The per-kind rows add up to each mode's collisions.
+        for (s, line) in a.iter().zip(table.lines().skip(9)) {
+            let sum: usize = line.split('|').skip(2).filter_map(|c| c.trim().parse::<usize>().ok()).sum();
+            assert_eq!(sum, s.collisions, "{line}");
+        }
     }
 }
