@@ -13,10 +13,16 @@ use render::{CameraMode, RenderContext, Renderer};
 const WIDTH: u32 = 320;
 const HEIGHT: u32 = 180;
 
-fn shot(name: &str, scene_name: &str, at_s: f64, camera: CameraChoice, options: RunOptions) {
+/// A shipped scene flown headless to `at_s`.
+fn flown(scene_name: &str, at_s: f64, options: &RunOptions) -> (Scene, app::Flight) {
     let path = e2e::scene_path(scene_name);
     let scene = Scene::load(&path).unwrap();
-    let flight = fly(&scene, &path, &options, at_s).unwrap();
+    let flight = fly(&scene, &path, options, at_s).unwrap();
+    (scene, flight)
+}
+
+fn shot(name: &str, scene_name: &str, at_s: f64, camera: CameraChoice, options: RunOptions) {
+    let (scene, flight) = flown(scene_name, at_s, &options);
     let image = picture(&scene, &flight, camera, WIDTH, HEIGHT).unwrap_or_else(|e| panic!("{e:#}"));
     assert_snapshot(name, &image);
 }
@@ -44,9 +50,7 @@ fn map_of_the_passage() {
 
 #[test]
 fn close_up_of_the_shells() {
-    let path = e2e::scene_path("wall-ahead");
-    let scene = Scene::load(&path).unwrap();
-    let flight = fly(&scene, &path, &RunOptions::default(), 3.0).unwrap();
+    let (scene, flight) = flown("wall-ahead", 3.0, &RunOptions::default());
     let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
     let renderer = Renderer::new(&ctx);
     let state = flight.sim.state();
@@ -65,9 +69,7 @@ fn close_up_of_the_shells() {
 #[test]
 fn a_picture_missing_any_one_element_fails_its_golden() {
     // corner-12s-top: mid-slide into the corner, seen from above, every element on screen.
-    let path = e2e::scene_path("corner");
-    let scene = Scene::load(&path).unwrap();
-    let flight = fly(&scene, &path, &RunOptions::default(), 12.0).unwrap();
+    let (scene, flight) = flown("corner", 12.0, &RunOptions::default());
     let ctx = RenderContext::headless().unwrap_or_else(|e| panic!("{e}"));
     let renderer = Renderer::new(&ctx);
     let state = flight.sim.state();

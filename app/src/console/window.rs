@@ -117,6 +117,11 @@ impl ConsoleApp {
         }
     }
 
+    /// Whether `--exit-after` has passed.
+    fn exit_due(&self) -> bool {
+        self.options.exit_after_s.is_some_and(|s| self.started.elapsed().as_secs_f64() >= s)
+    }
+
     fn scene(&self) -> &Scene {
         &self.options.scene
     }
@@ -192,7 +197,7 @@ impl ConsoleApp {
         if let Some(t) = &self.ui.telemetry {
             self.pilot.pilot().gamepad.rumble(t.intervention as f32);
         }
-        let exiting = self.options.exit_after_s.is_some_and(|s| self.started.elapsed().as_secs_f64() >= s);
+        let exiting = self.exit_due();
 
         let Some(gpu) = self.gpu.as_mut() else { return Ok(()) };
         let raw_input = gpu.egui_state.take_egui_input(&gpu.window);
@@ -474,7 +479,7 @@ impl ApplicationHandler for ConsoleApp {
         self.take_telemetry();
         let now = Instant::now();
         // `--exit-after` ends the run on time, whatever the frame schedule.
-        let exit_due = self.options.exit_after_s.is_some_and(|s| self.started.elapsed().as_secs_f64() >= s);
+        let exit_due = self.exit_due();
         let due = self.redraw.due();
         match &self.gpu {
             Some(gpu) if now >= due || exit_due => {
@@ -490,9 +495,7 @@ impl ApplicationHandler for ConsoleApp {
 /// renderer's threads it starts: a software renderer's workers) runs in the background
 /// ([`link::background`]): the control loop and the pilot's reader, started before, win the CPU.
 pub fn run(app: &mut ConsoleApp) -> anyhow::Result<()> {
-    if let Err(e) = link::background::run_in_background() {
-        tracing::warn!("the window draws at the control loop's priority: {e}");
-    }
+    crate::flight::run_in_background("the window");
     let event_loop = EventLoop::new().context("starting the window system (is there a display? try xvfb-run)")?;
     event_loop.run_app(app).context("running the window")?;
     Ok(())

@@ -194,9 +194,7 @@ impl MapWorker {
 
 fn map_thread(inbox: &Receiver<Job>, outbox: &SyncSender<MapSnapshot>, wanted: &AtomicBool, budget_bytes: usize) {
     // A busy map skips scans; it must never take the control loop's CPU.
-    if let Err(e) = link::background::run_in_background() {
-        tracing::warn!("the map thread runs at the control loop's priority: {e}");
-    }
+    super::run_in_background("the map thread");
     let mut map = OccupancyOctree::new(OccupancyParams::new(RESOLUTION_M));
     let (mut scans, mut rejected, mut refused) = (0u64, 0u64, 0u64);
     let mut changed = true;

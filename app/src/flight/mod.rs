@@ -25,3 +25,12 @@ pub use record::{CommandMode, CommandSource, CycleRecord, CycleSink, ScanRecord}
 
 /// The control period of every driver that flies: 100 Hz.
 pub const CONTROL_PERIOD_S: f64 = 0.01;
+
+/// Makes the calling thread a background thread ([`link::background`]) so the control loop wins
+/// the CPU; `what` names the thread in the warning when the system refuses (it then runs at the
+/// loop's priority, which is no reason to stop).
+pub fn run_in_background(what: &str) {
+    if let Err(e) = link::background::run_in_background() {
+        tracing::warn!("{what} runs at the control loop's priority: {e}");
+    }
+}

@@ -79,9 +79,7 @@ impl Recorder {
             .spawn(move || {
                 // Encoding clouds must never take the control loop's CPU: a recorder that
                 // falls behind drops clouds (counted), never cycles of the vehicle.
-                if let Err(e) = link::background::run_in_background() {
-                    tracing::warn!("the recorder runs at the control loop's priority: {e}");
-                }
+                crate::flight::run_in_background("the recorder");
                 write_all(writer, rx, &shared, &link)
             })
             .context("starting the recorder thread")?;

@@ -204,7 +204,7 @@ impl RangeSensor {
         match &mut self.casting {
             Casting::Inline(caster) => {
                 let scan = caster.cast(&capture);
-                self.hold(scan);
+                Self::hold_in(&mut self.pending, self.max_pending, scan);
             }
             Casting::Thread(thread) => match thread.captures.try_send(capture) {
                 Ok(()) => thread.in_flight += 1,
@@ -227,12 +227,7 @@ impl RangeSensor {
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (fraction - 0.5) * spacing)
     }
 
-    /// Holds a captured scan until its latency passes.
-    fn hold(&mut self, scan: Scan) {
-        Self::hold_in(&mut self.pending, self.max_pending, scan);
-    }
-
-    /// Nobody may be taking the scans (a simulator whose driver ignores them): past the most
+    /// Holds a captured scan until its latency passes. Nobody may be taking the scans (a simulator whose driver ignores them): past the most
     /// that can be waiting out the latency, the oldest goes, as [`RangeSensor::deliver`] would
     /// have dropped it anyway.
     fn hold_in(pending: &mut VecDeque<Scan>, max_pending: usize, scan: Scan) {
