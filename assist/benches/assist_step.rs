@@ -43,7 +43,7 @@ fn velocity() -> Vector3<f64> {
 
 fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
     let out =
-        assist.step(&AssistInput { command: Command::Velocity(command()), vehicle_velocity_mps: velocity(), points });
+        assist.step(&AssistInput { command: Command::Velocity(command()), vehicle_velocity_mps: velocity(), points, scan: Default::default() });
     debug_assert_eq!(out.shells.len(), 2);
     out.reference
 }
@@ -110,6 +110,7 @@ fn summary() {
                     command: Command::Velocity(command()),
                     vehicle_velocity_mps: velocity(),
                     points: &points,
+                    scan: Default::default(),
                 });
                 let naive_ref = naive(&config, &positions);
                 assert!(

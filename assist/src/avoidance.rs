@@ -1,6 +1,7 @@
 //! Every assist mode behind one trait, so a control loop flies any of them: the SEPF
-//! ([`crate::Assist`]: `none`, `sepf`, `sepf+guard`) and the baselines `px4-cp` and `cbf`.
+//! ([`crate::Assist`]: `none`, `sepf`, `sepf+guard`) and the baselines `px4-cp`, `cbf` and `hocbf`.
 
+use crate::brake::SpeedBound;
 use crate::cbf::Cbf;
 use crate::px4cp::Px4Cp;
 use crate::{Assist, AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput};
@@ -23,7 +24,7 @@ impl Avoidance for Px4Cp {
     }
 }
 
-impl Avoidance for Cbf {
+impl<B: SpeedBound + Send> Avoidance for Cbf<B> {
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
         Cbf::step(self, input)
     }
@@ -37,5 +38,6 @@ pub fn build(config: AssistConfig) -> Result<Box<dyn Avoidance>, AssistError> {
         }
         AssistMode::Px4Cp => Box::new(Px4Cp::new(&config)?),
         AssistMode::Cbf => Box::new(Cbf::new(&config)?),
+        AssistMode::Hocbf => Box::new(Cbf::braking(&config)?),
     })
 }

@@ -37,16 +37,21 @@ pub struct BrakeLimits {
     pub delay_s: f64,
 }
 
-/// A cap on the closing speed toward a point as a function of the gap beyond the stop distance;
-/// the guard keeps every point under its cap. Implemented by [`BrakeLimits`] (braking distance)
-/// and by the control-barrier-function filter (`cbf.rs`).
+/// A cap on the closing speed toward a point as a function of the gap beyond the stop distance
+/// (and, for a bound with [`SpeedBound::USES_CLOSING`], of the speed at which the vehicle is
+/// closing on the point now); the guard keeps every point under its cap. Implemented by
+/// [`BrakeLimits`] (braking distance) and by the control-barrier-function filters (`cbf.rs`).
 pub trait SpeedBound {
+    /// Whether the cap reads the vehicle's present closing speed; when false the guard passes
+    /// zero and skips computing it.
+    const USES_CLOSING: bool = false;
     /// Centre distance at which the gap is zero (`R_U + d_s`).
     fn stop_distance_m(&self) -> f64;
-    /// The cap for a gap (which may be negative: already too close).
-    fn bound_mps(&self, gap_m: f64) -> f64;
+    /// The cap for a gap (which may be negative: already too close), the vehicle closing on the
+    /// point at `closing_mps` now.
+    fn bound_mps(&self, gap_m: f64, closing_mps: f64) -> f64;
     /// The same cap four lanes at a time, in single precision.
-    fn bound_lanes(&self, gap_m: f32x4) -> f32x4;
+    fn bound_lanes(&self, gap_m: f32x4, closing_mps: f32x4) -> f32x4;
     /// Radius of the path tube outside which points are left out; `None` keeps every point.
     fn tube_radius_m(&self) -> Option<f64> {
         None
@@ -61,7 +66,7 @@ impl SpeedBound for BrakeLimits {
         self.stop_distance_m
     }
 
-    fn bound_mps(&self, gap_m: f64) -> f64 {
+    fn bound_mps(&self, gap_m: f64, _closing_mps: f64) -> f64 {
         max_closing_speed_mps(gap_m, self)
     }
 
@@ -69,7 +74,7 @@ impl SpeedBound for BrakeLimits {
         Some(self.stop_distance_m + TUBE_MARGIN_M)
     }
 
-    fn bound_lanes(&self, gap_m: f32x4) -> f32x4 {
+    fn bound_lanes(&self, gap_m: f32x4, _closing_mps: f32x4) -> f32x4 {
         let a = f32x4::splat(self.max_decel_mps2 as f32);
         let t = f32x4::splat(self.delay_s as f32);
         let two_over_a = f32x4::splat((2.0 / self.max_decel_mps2) as f32);
@@ -99,15 +104,16 @@ pub struct BrakeOutcome {
 }
 
 /// The half-space of one point: unit direction and bound, or `None` for points that cannot
-/// constrain (non-finite, or on the centre).
-fn constraint(p: &ObstaclePoint, limits: &impl SpeedBound) -> Option<(Vector3<f64>, f64)> {
+/// constrain (non-finite, or on the centre). `vehicle_mps` gives the present closing speed.
+fn constraint<L: SpeedBound>(p: &ObstaclePoint, vehicle_mps: &Vector3<f64>, limits: &L) -> Option<(Vector3<f64>, f64)> {
     let distance = p.offset_m.norm();
     if !(distance.is_finite() && distance > 1e-9) {
         return None;
     }
     let n = p.offset_m / distance;
     let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
-    Some((n, limits.bound_mps(distance - limits.stop_distance_m()) + own))
+    let closing = if L::USES_CLOSING { vehicle_mps.dot(&n) - own } else { 0.0 };
+    Some((n, limits.bound_mps(distance - limits.stop_distance_m(), closing) + own))
 }
 
 /// Whether a point moves (its constraint depends on more than its position).
@@ -153,15 +159,17 @@ impl Paths {
 /// the points in the way (see [`Paths`]). Static points are tested four at a time in single
 /// precision (`n . v > c_max - slack`); moving points are always included, since their bounds
 /// move with them.
-fn near_binding(
+fn near_binding<L: SpeedBound>(
     v: &Vector3<f64>,
+    vehicle_mps: &Vector3<f64>,
     paths: Option<&Paths>,
     points: &[ObstaclePoint],
-    limits: &impl SpeedBound,
+    limits: &L,
     slack_mps: f32,
     out: &mut Vec<usize>,
 ) {
     let (vx, vy, vz) = (f32x4::splat(v.x as f32), f32x4::splat(v.y as f32), f32x4::splat(v.z as f32));
+    let vehicle = [vehicle_mps.x, vehicle_mps.y, vehicle_mps.z].map(|c| f32x4::splat(c as f32));
     let stop = f32x4::splat(limits.stop_distance_m() as f32);
     let slack = f32x4::splat(slack_mps);
     for (c, chunk) in points.chunks(4).enumerate() {
@@ -171,7 +179,12 @@ fn near_binding(
         let (x, y, z) = (lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
         let distance_squared = x * x + y * y + z * z;
         let distance = distance_squared.sqrt();
-        let c_max = limits.bound_lanes(distance - stop);
+        let closing = if L::USES_CLOSING {
+            (vehicle[0] * x + vehicle[1] * y + vehicle[2] * z) / distance.max(f32x4::splat(1e-6))
+        } else {
+            f32x4::ZERO
+        };
+        let c_max = limits.bound_lanes(distance - stop, closing);
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
         let mut mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
         if let Some(paths) = paths {
@@ -204,12 +217,12 @@ pub fn guard(
 ) -> BrakeOutcome {
     let mut chosen: Vec<usize> = Vec::new();
     let paths = Paths::new(reference, vehicle_mps, limits);
-    near_binding(reference, paths.as_ref(), points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
+    near_binding(reference, vehicle_mps, paths.as_ref(), points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
     let add = |indices: &[usize], normals: &mut Vec<Vector3<f64>>, bounds: &mut Vec<f64>| {
         for &i in indices {
-            if let Some((n, b)) = constraint(&points[i], limits) {
+            if let Some((n, b)) = constraint(&points[i], vehicle_mps, limits) {
                 normals.push(n);
                 bounds.push(b);
             }
@@ -220,12 +233,12 @@ pub fn guard(
     for _ in 0..MAX_ROUNDS {
         let mut flagged = Vec::new();
         let paths = Paths::new(&answer.v, vehicle_mps, limits);
-        near_binding(&answer.v, paths.as_ref(), points, limits, CHECK_SLACK_MPS, &mut flagged);
+        near_binding(&answer.v, vehicle_mps, paths.as_ref(), points, limits, CHECK_SLACK_MPS, &mut flagged);
         chosen.sort_unstable();
         let missing: Vec<usize> = flagged
             .into_iter()
             .filter(|i| chosen.binary_search(i).is_err())
-            .filter(|&i| constraint(&points[i], limits).is_some_and(|(n, b)| answer.v.dot(&n) > b + 1e-9))
+            .filter(|&i| constraint(&points[i], vehicle_mps, limits).is_some_and(|(n, b)| answer.v.dot(&n) > b + 1e-9))
             .collect();
         if missing.is_empty() {
             break;

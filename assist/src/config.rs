@@ -51,11 +51,17 @@ pub enum AssistMode {
     /// velocity to the stick with `dh/dt >= -gamma h` for every point.
     #[serde(rename = "cbf")]
     Cbf,
+    /// Baseline: a braking-aware barrier (`h = gap - c^2 / (2 a_max)`, a higher-order CBF
+    /// through the velocity loop's lag), the closest velocity to the stick that keeps every point
+    /// brakeable.
+    #[serde(rename = "hocbf")]
+    Hocbf,
 }
 
 impl AssistMode {
     /// Every mode, ours first.
-    pub const ALL: [Self; 6] = [Self::SepfGuard, Self::Sepf, Self::Guard, Self::None, Self::Px4Cp, Self::Cbf];
+    pub const ALL: [Self; 7] =
+        [Self::SepfGuard, Self::Sepf, Self::Guard, Self::None, Self::Px4Cp, Self::Cbf, Self::Hocbf];
 
     /// The name used in scenes and on the command line.
     pub fn name(&self) -> &'static str {
@@ -66,6 +72,7 @@ impl AssistMode {
             Self::Guard => "guard",
             Self::Px4Cp => "px4-cp",
             Self::Cbf => "cbf",
+            Self::Hocbf => "hocbf",
         }
     }
 }
@@ -143,6 +150,10 @@ pub struct AssistConfig {
     pub max_decel_mps2: f64,
     /// `R_s`: sensor range, the outer front length while the operator commands. Default 5 m.
     pub sensor_range_m: f64,
+    /// The sensor's horizontal field of view, centred on the heading, degrees (the scene's
+    /// `sensor.horizontal_fov_deg`). Baselines that track which directions were seen read it
+    /// (`px4-cp`'s unseen bins). Default 360.
+    pub sensor_fov_deg: f64,
     /// `b_fo = b_bo = a_bo`: outer semi-width, and the outer length with no command. Default 1.5 m.
     pub outer_width_m: f64,
     /// `c_fo = c_bo`: outer semi-height. Default 1.0 m.
@@ -179,8 +190,19 @@ pub struct AssistConfig {
     pub guard_delay_s: f64,
     /// `cbf`: the barrier's rate `gamma`, 1/s. Default 1.
     pub cbf_gamma_per_s: f64,
+    /// `hocbf`: the braking-aware barrier's rate `gamma`, 1/s. Default 1.
+    pub hocbf_gamma_per_s: f64,
+    /// `hocbf`: time constant of the vehicle's velocity loop the barrier acts through. Default
+    /// 0.4 s, the simulator's (velocity gain 2.5/s).
+    pub cbf_lag_s: f64,
     /// `px4-cp`: `CP_DELAY`, the delay PX4 adds to the stopping distance. Default 0.4 s.
     pub px4_delay_s: f64,
+    /// `px4-cp`: `CP_GUIDE_ANG`, how far PX4 may turn the setpoint toward freer bins with data.
+    /// Default 30° (PX4's); 0 turns guidance off.
+    pub px4_guide_deg: f64,
+    /// `px4-cp`: `CP_GO_NO_DATA`, whether the setpoint may point into a bin the sensor has not
+    /// seen. Default false (PX4's): a setpoint into an unseen bin stops.
+    pub px4_go_no_data: bool,
     /// `px4-cp`: `MPC_JERK_MAX`. Default 8 m/s³.
     pub px4_jerk_mps3: f64,
     /// `px4-cp`: `MPC_XY_P`, the position controller's gain. Default 0.95 1/s.
@@ -203,6 +225,7 @@ impl Default for AssistConfig {
             safety_distance_m: 0.3,
             max_decel_mps2: 1.0,
             sensor_range_m: 5.0,
+            sensor_fov_deg: 360.0,
             outer_width_m: 1.5,
             outer_height_m: 1.0,
             inner_width_m: None,
@@ -219,7 +242,11 @@ impl Default for AssistConfig {
             mode: AssistMode::SepfGuard,
             guard_delay_s: 0.4,
             cbf_gamma_per_s: 1.0,
+            hocbf_gamma_per_s: 1.0,
+            cbf_lag_s: 0.4,
             px4_delay_s: 0.4,
+            px4_guide_deg: 30.0,
+            px4_go_no_data: false,
             px4_jerk_mps3: 8.0,
             px4_xy_gain_per_s: 0.95,
             px4_bin_deg: 5.0,
@@ -278,6 +305,14 @@ impl AssistConfig {
         positive("angle_per_mps", self.angle_per_mps)?;
         non_negative("guard_delay_s", self.guard_delay_s)?;
         positive("cbf_gamma_per_s", self.cbf_gamma_per_s)?;
+        positive("hocbf_gamma_per_s", self.hocbf_gamma_per_s)?;
+        positive("cbf_lag_s", self.cbf_lag_s)?;
+        if !(self.sensor_fov_deg.is_finite() && self.sensor_fov_deg > 0.0 && self.sensor_fov_deg <= 360.0) {
+            return Err(invalid("sensor_fov_deg", format!("must lie in (0, 360], got {}", self.sensor_fov_deg)));
+        }
+        if !(self.px4_guide_deg.is_finite() && (0.0..=180.0).contains(&self.px4_guide_deg)) {
+            return Err(invalid("px4_guide_deg", format!("must lie in [0, 180], got {}", self.px4_guide_deg)));
+        }
         non_negative("px4_delay_s", self.px4_delay_s)?;
         positive("px4_jerk_mps3", self.px4_jerk_mps3)?;
         positive("px4_xy_gain_per_s", self.px4_xy_gain_per_s)?;

@@ -49,6 +49,17 @@ impl Command {
     }
 }
 
+/// Where the latest scan looked and how old it is: what a baseline that tracks its sensor's
+/// field of view and data age reads (`px4-cp`). The SEPF does not read it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ScanView {
+    /// The vehicle's heading when the scan was captured, radians about world z (the field of
+    /// view is centred on it).
+    pub heading_rad: f64,
+    /// Time from the scan's capture to this cycle, seconds.
+    pub age_s: f64,
+}
+
 /// Everything one [`crate::Assist::step`] reads.
 #[derive(Debug, Clone, Copy)]
 pub struct AssistInput<'a> {
@@ -58,4 +69,6 @@ pub struct AssistInput<'a> {
     pub vehicle_velocity_mps: Vector3<f64>,
     /// The latest sensor points.
     pub points: &'a [ObstaclePoint],
+    /// Where the latest scan looked and how old it is.
+    pub scan: ScanView,
 }

@@ -46,7 +46,7 @@ pub use crate::combine::Combiner;
 pub use crate::config::{AssistConfig, AssistMode, Combine, Directions};
 pub use crate::error::AssistError;
 pub use crate::frame::SepfFrame;
-pub use crate::input::{AssistInput, Command, ObstaclePoint};
+pub use crate::input::{AssistInput, Command, ObstaclePoint, ScanView};
 pub use crate::output::{AssistOutput, MovingAvoidance, ObjectKey, Shell, ShellRole};
 pub use crate::shape::{inner_front_length_m, stopping_distance_m, SepfShape};
 pub use crate::superellipsoid::{Prepared, SuperEllipsoid};

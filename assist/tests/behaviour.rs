@@ -16,7 +16,7 @@ fn step(
     velocity: Vector3<f64>,
     points: &[ObstaclePoint],
 ) -> assist::AssistOutput {
-    assist.step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points })
+    assist.step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points, scan: Default::default() })
 }
 
 fn fixed(points: &[Vector3<f64>]) -> Vec<ObstaclePoint> {
@@ -208,6 +208,7 @@ fn angle_mode_uses_the_command_magnitude() {
         command: Command::Angle(Vector3::new(0.4, 0.0, 0.0)),
         vehicle_velocity_mps: Vector3::zeros(),
         points: &points,
+        scan: Default::default(),
     });
     // A point inside the inner shell cancels the tilt toward it exactly: A_ref = A_in - A_Sca.
     assert!((out.static_avoidance.x - 0.4).abs() < 1e-12);
@@ -218,6 +219,7 @@ fn angle_mode_uses_the_command_magnitude() {
         command: Command::Angle(Vector3::new(0.1, 0.0, 0.0)),
         vehicle_velocity_mps: Vector3::new(1.0, 0.0, 0.0),
         points: &points,
+        scan: Default::default(),
     });
     assert!((out.static_avoidance.x - config.angle_per_mps).abs() < 1e-12);
 }
@@ -232,6 +234,7 @@ fn angle_mode_under_the_guard_hands_braking_to_the_velocity_loop() {
             command: Command::Angle(Vector3::new(tilt, 0.0, 0.0)),
             vehicle_velocity_mps: Vector3::new(speed, 0.0, 0.0),
             points,
+            scan: Default::default(),
         })
     };
     // Open space, or a wall far ahead at a walking pace: the tilt flies as asked.
@@ -288,13 +291,14 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
     let points = corner(0.6, 0.9);
     let literal = Assist::new(AssistConfig { mode: AssistMode::Sepf, ..Default::default() })
         .unwrap()
-        .step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points: &points });
+        .step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points: &points, scan: Default::default() });
     assert!(literal.inner_intrusion());
     assert!(literal.reference.x > 0.05, "as printed, the side wall cancels the push: {}", literal.reference);
     let guarded = assist().step(&AssistInput {
         command: Command::Velocity(command),
         vehicle_velocity_mps: velocity,
         points: &points,
+        scan: Default::default(),
     });
     assert!(guarded.reference.x <= 1e-9, "no motion toward the wall ahead: {}", guarded.reference);
     assert!(guarded.reference.z.abs() < 1e-9, "and no spurious climb: {}", guarded.reference);

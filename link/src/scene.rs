@@ -221,10 +221,11 @@ pub struct Obstacle {
 pub const MAX_RAYS_PER_SCAN: u64 = 4_000_000;
 
 /// Keys of [`AssistConfig`] that the scene sets from elsewhere.
-const DERIVED_ASSIST_KEYS: [(&str, &str); 3] = [
+const DERIVED_ASSIST_KEYS: [(&str, &str); 4] = [
     ("vehicle_radius_m", "vehicle.radius_m"),
     ("max_decel_mps2", "vehicle.max_decel_mps2"),
     ("sensor_range_m", "sensor.range_m"),
+    ("sensor_fov_deg", "sensor.horizontal_fov_deg"),
 ];
 
 impl Scene {
@@ -287,6 +288,7 @@ impl Scene {
         config.vehicle_radius_m = self.vehicle.radius_m;
         config.max_decel_mps2 = self.vehicle.max_decel_mps2;
         config.sensor_range_m = self.sensor.range_m;
+        config.sensor_fov_deg = self.sensor.horizontal_fov_deg;
         config.validate().map_err(|e| match e {
             assist::AssistError::InvalidConfig { key, reason } => invalid(file, format!("assist.{key}"), reason),
             other => invalid(file, "assist".into(), other.to_string()),

@@ -1,6 +1,6 @@
 //! What one benchmark flight did, measured from its trace against the world's exact geometry.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::headless::Flight;
 
@@ -16,7 +16,7 @@ const STICK_STEP_MPS: f64 = 0.05;
 const STEP_RESPONSE_S: f64 = 1.0;
 
 /// One flight's numbers.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FlightMetrics {
     /// The sphere overlapped a surface.
     pub collided: bool,
@@ -28,8 +28,8 @@ pub struct FlightMetrics {
     pub deepest_inside_safety_m: f64,
     /// Distance flown along the stick over the distance the stick asked for.
     pub progress: f64,
-    /// Mean |v - V_in| over cycles more than 2 m from any surface (NaN when there were none).
-    pub free_tracking_error_mps: f64,
+    /// Mean |v - V_in| over cycles more than 2 m from any surface (none when there were none).
+    pub free_tracking_error_mps: Option<f64>,
     /// Time with the stick pushed and the vehicle standing.
     pub stuck_s: f64,
     /// Largest jerk outside the second after each stick step, m/s³.
@@ -83,7 +83,7 @@ pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> F
         cycles_inside_safety: cycles_inside,
         deepest_inside_safety_m: (safety_m - min_clearance).max(0.0),
         progress: if asked > 0.0 { along / asked } else { 1.0 },
-        free_tracking_error_mps: if free_cycles > 0 { free_error / free_cycles as f64 } else { f64::NAN },
+        free_tracking_error_mps: (free_cycles > 0).then(|| free_error / free_cycles as f64),
         stuck_s: stuck as f64 * dt,
         peak_jerk_mps3: peak_jerk_mps3(trace, dt),
         free_reference_changed: free_changed,

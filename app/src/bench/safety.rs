@@ -1,26 +1,134 @@
-//! The safety benchmark: `flights` generated flights (`generate.rs`) under every requested mode,
-//! in parallel over `jobs` threads, summarised per mode. Deterministic per seed: the flights
-//! and the simulator are seeded; only the timing figures vary between runs.
+//! The safety benchmark: `flights` generated flights (`generate.rs`) under every requested
+//! setting (a mode and any parameter overrides), in parallel over `jobs` threads, summarised per
+//! setting. Deterministic per seed: the flights and the simulator are seeded; only the timing
+//! figures vary between runs.
+//!
+//! A run may be split into shards (`Shard`: flight `i` belongs to shard `i mod N + 1`), each
+//! flown anywhere and written as a [`Part`] with every flight's numbers; [`merge`] joins the
+//! parts of one run and [`summarise`] gives exactly the summary one unsharded run gives (the
+//! timing column aside), because every figure is computed from the per-flight numbers in flight
+//! order.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::Context;
+use anyhow::{bail, Context};
 
 use assist::AssistMode;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::bench::generate::{flight, FLIGHT_S};
 use crate::bench::metrics::{measure, FlightMetrics};
 use crate::flight::stats::percentile;
 use crate::headless::{fly, RunOptions};
 
+/// A mode and the assist parameters it flies with beyond the scene's (`[assist]` keys).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Setting {
+    /// The mode.
+    pub mode: AssistMode,
+    /// `[assist]` keys and values set on every flight.
+    #[serde(default)]
+    pub overrides: BTreeMap<String, f64>,
+}
+
+impl Setting {
+    /// A mode with the defaults.
+    pub fn of(mode: AssistMode) -> Self {
+        Self { mode, overrides: BTreeMap::new() }
+    }
+
+    /// `mode` or `mode key=value ...`, as tables show it.
+    pub fn label(&self) -> String {
+        let mut label = self.mode.name().to_owned();
+        for (key, value) in &self.overrides {
+            label.push_str(&format!(" {key}={value}"));
+        }
+        label
+    }
+}
+
+/// The `index`-th of `count` disjoint slices of a run's flights (1-based, `K/N` on the command
+/// line).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Which slice, 1 to `count`.
+    pub index: u64,
+    /// Slices in all.
+    pub count: u64,
+}
+
+impl Shard {
+    /// The whole run.
+    pub const ALL: Self = Self { index: 1, count: 1 };
+
+    /// Whether flight `i` belongs to this slice.
+    pub fn contains(&self, i: u64) -> bool {
+        i % self.count == self.index - 1
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let (k, n) = text.split_once('/').ok_or_else(|| format!("`{text}` is not K/N (for example 2/8)"))?;
+        let index: u64 = k.trim().parse().map_err(|_| format!("`{k}` in `{text}` is not a whole number"))?;
+        let count: u64 = n.trim().parse().map_err(|_| format!("`{n}` in `{text}` is not a whole number"))?;
+        if count == 0 || index == 0 || index > count {
+            return Err(format!("`{text}`: K must lie in 1..=N and N must be at least 1"));
+        }
+        Ok(Self { index, count })
+    }
+}
+
+/// One flight's numbers, with its index in the run and its scene's name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightResult {
+    /// Index in the run (regenerates the flight with the seed).
+    pub index: u64,
+    /// `bench-SEED-INDEX-KIND-PILOT`.
+    pub name: String,
+    /// What it did.
+    pub metrics: FlightMetrics,
+}
+
+/// One setting's flights in a part, in flight order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettingFlights {
+    /// The setting.
+    pub setting: Setting,
+    /// Its flights.
+    pub flights: Vec<FlightResult>,
+}
+
+/// What one shard flew: the run it belongs to and every flight's numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    /// Generator seed.
+    pub seed: u64,
+    /// Flights per setting in the whole run.
+    pub flights: u64,
+    /// Which slice this is.
+    pub shard: Shard,
+    /// Per setting.
+    pub settings: Vec<SettingFlights>,
+}
+
 /// One mode's summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModeSummary {
-    /// The mode.
-    pub mode: String,
+    /// The mode and its parameters beyond the defaults.
+    #[serde(flatten)]
+    pub setting: Setting,
     /// Flights flown.
     pub flights: usize,
     /// Flights with a collision.
@@ -39,9 +147,9 @@ pub struct ModeSummary {
     pub progress_mean: f64,
     /// The same over the flights without a collision (a vehicle that goes through a wall makes
     /// progress too).
-    pub progress_safe_mean: f64,
+    pub progress_safe_mean: Option<f64>,
     /// Mean free-space tracking error over flights that had free space.
-    pub free_tracking_error_mps: f64,
+    pub free_tracking_error_mps: Option<f64>,
     /// Mean time stuck per flight.
     pub stuck_mean_s: f64,
     /// Cycles, all flights, with nothing but the ground within the sensor range in which `V_ref`
@@ -59,26 +167,27 @@ pub struct ModeSummary {
     pub collisions_by_kind: std::collections::BTreeMap<String, usize>,
 }
 
-fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSummary {
+fn summarise_setting(setting: &Setting, results: &[FlightResult]) -> ModeSummary {
+    let flights: Vec<(&str, &FlightMetrics)> = results.iter().map(|r| (r.name.as_str(), &r.metrics)).collect();
     let n = flights.len().max(1) as f64;
     let mut clearances: Vec<f64> = flights.iter().map(|(_, m)| m.min_clearance_m).collect();
     clearances.sort_by(f64::total_cmp);
     let mut jerks: Vec<f64> = flights.iter().map(|(_, m)| m.peak_jerk_mps3).collect();
     jerks.sort_by(f64::total_cmp);
-    let free: Vec<f64> = flights.iter().map(|(_, m)| m.free_tracking_error_mps).filter(|e| e.is_finite()).collect();
+    let free: Vec<f64> = flights.iter().filter_map(|(_, m)| m.free_tracking_error_mps).collect();
     let collisions = flights.iter().filter(|(_, m)| m.collided).count();
-    let mut worst: Vec<(String, f64)> = flights.iter().map(|(name, m)| (name.clone(), m.min_clearance_m)).collect();
+    let mut worst: Vec<(String, f64)> = flights.iter().map(|(name, m)| ((*name).to_owned(), m.min_clearance_m)).collect();
     worst.sort_by(|a, b| a.1.total_cmp(&b.1));
     worst.truncate(5);
     let mut collisions_by_kind = std::collections::BTreeMap::new();
     for (name, m) in flights.iter().filter(|(_, m)| m.collided) {
         // Names are `bench-SEED-INDEX-KIND-PILOT`; the kind is the part after the index.
-        let kind = name.splitn(4, '-').nth(3).map_or(name.as_str(), |rest| rest);
+        let kind = name.splitn(4, '-').nth(3).unwrap_or(name);
         let kind = crate::bench::generate::kind_of(kind);
         *collisions_by_kind.entry(kind.to_owned()).or_insert(0) += usize::from(m.collided);
     }
     ModeSummary {
-        mode: mode.name().into(),
+        setting: setting.clone(),
         flights: flights.len(),
         collisions,
         collision_percent: 100.0 * collisions as f64 / n,
@@ -89,13 +198,9 @@ fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSumma
         progress_mean: flights.iter().map(|(_, m)| m.progress).sum::<f64>() / n,
         progress_safe_mean: {
             let safe: Vec<f64> = flights.iter().filter(|(_, m)| !m.collided).map(|(_, m)| m.progress).collect();
-            if safe.is_empty() {
-                f64::NAN
-            } else {
-                safe.iter().sum::<f64>() / safe.len() as f64
-            }
+            (!safe.is_empty()).then(|| safe.iter().sum::<f64>() / safe.len() as f64)
         },
-        free_tracking_error_mps: if free.is_empty() { f64::NAN } else { free.iter().sum::<f64>() / free.len() as f64 },
+        free_tracking_error_mps: (!free.is_empty()).then(|| free.iter().sum::<f64>() / free.len() as f64),
         stuck_mean_s: flights.iter().map(|(_, m)| m.stuck_s).sum::<f64>() / n,
         free_reference_changed: flights.iter().map(|(_, m)| m.free_reference_changed).sum(),
         free_cycles: flights.iter().map(|(_, m)| m.free_cycles).sum(),
@@ -106,35 +211,98 @@ fn summarise(mode: AssistMode, flights: &[(String, FlightMetrics)]) -> ModeSumma
     }
 }
 
-/// Flies `flights` generated flights under each of `modes` and summarises each mode.
-pub fn run(flights: u64, seed: u64, modes: &[AssistMode], jobs: usize) -> anyhow::Result<Vec<ModeSummary>> {
+/// Each setting's summary of a whole run (one part of shard 1/1, or [`merge`]d parts).
+pub fn summarise(part: &Part) -> anyhow::Result<Vec<ModeSummary>> {
+    if part.shard != Shard::ALL {
+        bail!("shard {} of seed {} is a slice of a run: merge all {} parts first", part.shard, part.seed, part.shard.count);
+    }
+    Ok(part.settings.iter().map(|s| summarise_setting(&s.setting, &s.flights)).collect())
+}
+
+/// Flies this shard's flights of a run of `flights` per setting.
+pub fn fly_part(flights: u64, seed: u64, settings: &[Setting], jobs: usize, shard: Shard) -> anyhow::Result<Part> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build()?;
-    let progress = ProgressBar::new(flights * modes.len() as u64);
+    let indices: Vec<u64> = (0..flights).filter(|&i| shard.contains(i)).collect();
+    let progress = ProgressBar::new(indices.len() as u64 * settings.len() as u64);
     progress.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} flights {elapsed} (eta {eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let mut summaries = Vec::new();
-    for &mode in modes {
-        let results: anyhow::Result<Vec<(String, FlightMetrics)>> = pool.install(|| {
-            (0..flights)
-                .into_par_iter()
-                .map(|i| {
-                    let (scene, _label) = flight(seed, i);
+    let mut out = Vec::new();
+    for setting in settings {
+        let results: anyhow::Result<Vec<FlightResult>> = pool.install(|| {
+            indices
+                .par_iter()
+                .map(|&index| {
+                    let (mut scene, _label) = flight(seed, index);
+                    for (key, value) in &setting.overrides {
+                        scene.assist.0.insert(key.clone(), toml::Value::Float(*value));
+                    }
                     let path = Path::new(&scene.name);
-                    let options = RunOptions { mode: Some(mode), ..Default::default() };
-                    let flown = fly(&scene, path, &options, FLIGHT_S)?;
+                    let options = RunOptions { mode: Some(setting.mode), ..Default::default() };
+                    let flown = fly(&scene, path, &options, FLIGHT_S)
+                        .with_context(|| format!("flight {index} in {}", setting.label()))?;
                     progress.inc(1);
                     let safety_m = scene.assist_config(path)?.safety_distance_m;
-                    let m = measure(&flown, scene.vehicle.radius_m, safety_m, scene.sensor.range_m);
-                    Ok((scene.name.clone(), m))
+                    let metrics = measure(&flown, scene.vehicle.radius_m, safety_m, scene.sensor.range_m);
+                    Ok(FlightResult { index, name: scene.name.clone(), metrics })
                 })
                 .collect()
         });
-        summaries.push(summarise(mode, &results?));
+        out.push(SettingFlights { setting: setting.clone(), flights: results? });
     }
     progress.finish_and_clear();
-    Ok(summaries)
+    Ok(Part { seed, flights, shard, settings: out })
+}
+
+/// Flies `flights` generated flights under each setting and summarises each.
+pub fn run(flights: u64, seed: u64, settings: &[Setting], jobs: usize) -> anyhow::Result<Vec<ModeSummary>> {
+    summarise(&fly_part(flights, seed, settings, jobs, Shard::ALL)?)
+}
+
+/// Joins the parts of one run into the whole (shard 1/1): the same seed, flight count and
+/// settings in each, every shard of the split exactly once. `names` label the parts in errors.
+pub fn merge(parts: &[(String, Part)]) -> anyhow::Result<Part> {
+    let Some((first_name, first)) = parts.first() else { bail!("no parts to merge") };
+    let count = first.shard.count;
+    let mut seen = vec![None::<&str>; count as usize];
+    for (name, part) in parts {
+        if (part.seed, part.flights) != (first.seed, first.flights) {
+            bail!(
+                "{name}: seed {} with {} flights, but {first_name} is seed {} with {}",
+                part.seed,
+                part.flights,
+                first.seed,
+                first.flights
+            );
+        }
+        let settings: Vec<&Setting> = part.settings.iter().map(|s| &s.setting).collect();
+        let expected: Vec<&Setting> = first.settings.iter().map(|s| &s.setting).collect();
+        if settings != expected {
+            bail!("{name}: its settings differ from {first_name}'s");
+        }
+        if part.shard.count != count {
+            bail!("{name}: shard {}, but {first_name} splits the run in {count}", part.shard);
+        }
+        let slot = &mut seen[(part.shard.index - 1) as usize];
+        if let Some(other) = slot {
+            bail!("{name}: shard {} is also in {other}", part.shard);
+        }
+        *slot = Some(name);
+    }
+    if let Some(missing) = seen.iter().position(Option::is_none) {
+        bail!("shard {}/{count} is missing", missing + 1);
+    }
+    let mut settings = Vec::new();
+    for (k, s) in first.settings.iter().enumerate() {
+        let mut flights: Vec<FlightResult> = parts.iter().flat_map(|(_, p)| p.settings[k].flights.clone()).collect();
+        flights.sort_by_key(|f| f.index);
+        if flights.len() as u64 != first.flights || flights.iter().enumerate().any(|(i, f)| f.index != i as u64) {
+            bail!("{}: the parts do not hold flights 0..{} once each", s.setting.label(), first.flights);
+        }
+        settings.push(SettingFlights { setting: s.setting.clone(), flights });
+    }
+    Ok(Part { seed: first.seed, flights: first.flights, shard: Shard::ALL, settings })
 }
 
 /// Writes each mode's worst flights as scene files `DIR/NAME.toml`, to replay with
@@ -167,8 +335,8 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
     );
     for s in summaries {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {:.2} | {:.3} m/s | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
-            s.mode,
+            "| {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
+            s.setting.label(),
             s.flights,
             s.collisions,
             s.collision_percent,
@@ -177,8 +345,8 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
             s.cycles_inside_safety,
             s.flights_deeper_than_5cm,
             s.progress_mean,
-            s.progress_safe_mean,
-            s.free_tracking_error_mps,
+            s.progress_safe_mean.map_or("-".to_owned(), |p| format!("{p:.2}")),
+            s.free_tracking_error_mps.map_or("-".to_owned(), |e| format!("{e:.3} m/s")),
             s.free_reference_changed,
             s.free_cycles,
             s.stuck_mean_s,
@@ -195,7 +363,7 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
     for s in summaries {
         let cells: Vec<String> =
             kinds.iter().map(|k| s.collisions_by_kind.get(*k).copied().unwrap_or(0).to_string()).collect();
-        out.push_str(&format!("| {} | {} |\n", s.mode, cells.join(" | ")));
+        out.push_str(&format!("| {} | {} |\n", s.setting.label(), cells.join(" | ")));
     }
     out
 }
@@ -206,7 +374,7 @@ mod tests {
 
     #[test]
     fn a_small_benchmark_is_deterministic_and_separates_the_modes() {
-        let modes = [AssistMode::None, AssistMode::SepfGuard];
+        let modes = [Setting::of(AssistMode::None), Setting::of(AssistMode::SepfGuard)];
         let a = run(12, 3, &modes, 2).unwrap();
         let b = run(12, 3, &modes, 1).unwrap();
         for (x, y) in a.iter().zip(&b) {
@@ -222,6 +390,60 @@ mod tests {
         for (s, line) in a.iter().zip(table.lines().skip(9)) {
             let sum: usize = line.split('|').skip(2).filter_map(|c| c.trim().parse::<usize>().ok()).sum();
             assert_eq!(sum, s.collisions, "{line}");
+        }
+    }
+
+    /// The summary with its timing figure, the one thing that differs between runs, cleared.
+    fn untimed(mut s: ModeSummary) -> ModeSummary {
+        s.assist_mean_us = 0.0;
+        s
+    }
+
+    #[test]
+    fn merged_shards_give_the_summary_of_one_run() {
+        let settings = [
+            Setting::of(AssistMode::SepfGuard),
+            Setting { mode: AssistMode::Cbf, overrides: BTreeMap::from([("cbf_gamma_per_s".to_owned(), 2.0)]) },
+        ];
+        let whole: Vec<ModeSummary> = run(9, 5, &settings, 2).unwrap().into_iter().map(untimed).collect();
+        // Three shards, written as JSON and read back as `bench merge` does, in any order.
+        let parts: Vec<(String, Part)> = [3, 1, 2]
+            .into_iter()
+            .map(|k| {
+                let part = fly_part(9, 5, &settings, 1, Shard { index: k, count: 3 }).unwrap();
+                assert_eq!(part.settings[0].flights.len(), 3);
+                let text = serde_json::to_string(&part).unwrap();
+                (format!("part{k}.json"), serde_json::from_str(&text).unwrap())
+            })
+            .collect();
+        assert!(summarise(&parts[0].1).is_err(), "a slice is not a run");
+        let merged: Vec<ModeSummary> =
+            summarise(&merge(&parts).unwrap()).unwrap().into_iter().map(untimed).collect();
+        assert_eq!(merged, whole);
+        assert_eq!(whole[1].setting.label(), "cbf cbf_gamma_per_s=2");
+        // A missing or doubled shard, or another run's part, is refused with the file named.
+        let missing = merge(&parts[..2]).unwrap_err().to_string();
+        assert!(missing.contains("shard 2/3 is missing"), "{missing}");
+        let doubled = vec![parts[0].clone(), parts[1].clone(), parts[0].clone()];
+        let message = merge(&doubled).unwrap_err().to_string();
+        assert!(message.contains("also in part3.json"), "{message}");
+        let mut other = parts.clone();
+        other[2].1.seed = 6;
+        let message = merge(&other).unwrap_err().to_string();
+        assert!(message.contains("part2.json: seed 6"), "{message}");
+    }
+
+    #[test]
+    fn shards_parse_and_cover_every_flight_once() {
+        let shard: Shard = "2/3".parse().unwrap();
+        assert_eq!(shard, Shard { index: 2, count: 3 });
+        assert_eq!(shard.to_string(), "2/3");
+        for bad in ["0/3", "4/3", "1/0", "3", "a/b"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+        for i in 0..30 {
+            let owners = (1..=3).filter(|&k| Shard { index: k, count: 3 }.contains(i)).count();
+            assert_eq!(owners, 1, "flight {i}");
         }
     }
 }

@@ -14,6 +14,38 @@ use crate::bench::safety;
 pub enum BenchCommand {
     /// Random scenes and adversarial pilots under every assist mode: collisions and more.
     Safety(SafetyArgs),
+    /// Joins the parts of a sharded `bench safety` run into its summary.
+    Merge(MergeArgs),
+    /// Chooses each mode's free parameters on a tuning seed by one rule for all.
+    Tune(TuneArgs),
+}
+
+/// `groundstation bench merge`.
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// The parts, written by `bench safety --shard K/N --out PART.json`.
+    #[arg(required = true, value_name = "PART.json")]
+    pub parts: Vec<PathBuf>,
+    /// Also write the summaries as JSON (as an unsharded `bench safety --out` does).
+    #[arg(long, value_name = "FILE.json")]
+    pub out: Option<PathBuf>,
+}
+
+/// `groundstation bench tune`.
+#[derive(Debug, clap::Args)]
+pub struct TuneArgs {
+    /// Flights per setting.
+    #[arg(long, default_value_t = 500, value_parser = parse::count)]
+    pub flights: u64,
+    /// The tuning seed (report the benchmark on another).
+    #[arg(long, default_value_t = 2)]
+    pub seed: u64,
+    /// Worker threads; the machine's cores by default.
+    #[arg(long, value_parser = parse::threads)]
+    pub jobs: Option<usize>,
+    /// Also write every setting's summary and the choices as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub out: Option<PathBuf>,
 }
 
 /// `groundstation bench safety`.
@@ -31,12 +63,19 @@ pub struct SafetyArgs {
     /// Worker threads; the machine's cores by default.
     #[arg(long, value_parser = parse::threads)]
     pub jobs: Option<usize>,
-    /// Also write the summaries as JSON.
+    /// Also write the summaries as JSON; with `--shard`, the part to merge (every flight's
+    /// numbers).
     #[arg(long, value_name = "FILE.json")]
     pub out: Option<PathBuf>,
     /// Also write each mode's worst flights as scene files into this folder.
     #[arg(long, value_name = "DIR")]
     pub export: Option<PathBuf>,
+    /// Fly only the K-th of N disjoint slices of the flights, for `bench merge` (needs `--out`).
+    #[arg(long, value_name = "K/N", value_parser = parse::shard, requires = "out")]
+    pub shard: Option<safety::Shard>,
+    /// Set an `[assist]` number on every flight of every mode (repeatable), as `KEY=VALUE`.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse::assist_number)]
+    pub overrides: Vec<(String, f64)>,
 }
 
 impl BenchCommand {
@@ -44,6 +83,8 @@ impl BenchCommand {
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
         match self {
             Self::Safety(args) => args.run(out),
+            Self::Merge(args) => args.run(out),
+            Self::Tune(args) => args.run(out),
         }
     }
 }
@@ -52,16 +93,44 @@ impl SafetyArgs {
     /// Flies the benchmark and prints its table.
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
         let modes: Vec<assist::AssistMode> = if self.modes.is_empty() {
-            [ModeArg::None, ModeArg::Sepf, ModeArg::SepfGuard, ModeArg::Px4Cp, ModeArg::Cbf].map(Into::into).to_vec()
+            [
+                ModeArg::None,
+                ModeArg::Sepf,
+                ModeArg::Guard,
+                ModeArg::SepfGuard,
+                ModeArg::Px4Cp,
+                ModeArg::Cbf,
+                ModeArg::Hocbf,
+            ]
+            .map(Into::into)
+            .to_vec()
         } else {
             self.modes.iter().copied().map(Into::into).collect()
         };
-        let jobs = self.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+        let settings: Vec<safety::Setting> = modes
+            .into_iter()
+            .map(|mode| safety::Setting { mode, overrides: self.overrides.iter().cloned().collect() })
+            .collect();
+        let jobs = jobs(self.jobs);
         let started = std::time::Instant::now();
-        let summaries = safety::run(self.flights, self.seed, &modes, jobs)?;
+        if let Some(shard) = self.shard {
+            let part = safety::fly_part(self.flights, self.seed, &settings, jobs, shard)?;
+            let path = self.out.as_ref().context("--shard needs --out PART.json")?;
+            write_json(path, &part)?;
+            writeln!(
+                out,
+                "shard {shard} of {} flights per mode, seed {}: {} flights per mode in {}, {:.1} s",
+                self.flights,
+                self.seed,
+                part.settings.first().map_or(0, |s| s.flights.len()),
+                path.display(),
+                started.elapsed().as_secs_f64()
+            )?;
+            return Ok(());
+        }
+        let summaries = safety::run(self.flights, self.seed, &settings, jobs)?;
         if let Some(path) = &self.out {
-            std::fs::write(path, serde_json::to_string_pretty(&summaries)?)
-                .with_context(|| format!("{}: writing the summaries", path.display()))?;
+            write_json(path, &summaries)?;
         }
         if let Some(dir) = &self.export {
             for path in safety::export_worst(&summaries, self.seed, dir)? {
@@ -75,6 +144,60 @@ impl SafetyArgs {
             self.flights,
             self.seed,
             jobs,
+            started.elapsed().as_secs_f64()
+        )?;
+        Ok(())
+    }
+}
+
+fn jobs(requested: Option<usize>) -> usize {
+    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+}
+
+fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    std::fs::write(path, serde_json::to_string_pretty(value)?).with_context(|| format!("{}: writing", path.display()))
+}
+
+impl MergeArgs {
+    /// Reads the parts, merges them and prints the table.
+    pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+        let mut parts = Vec::new();
+        for path in &self.parts {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: reading", path.display()))?;
+            let part: safety::Part = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a part written by `bench safety --shard`", path.display()))?;
+            parts.push((path.display().to_string(), part));
+        }
+        let whole = safety::merge(&parts)?;
+        let summaries = safety::summarise(&whole)?;
+        if let Some(path) = &self.out {
+            write_json(path, &summaries)?;
+        }
+        write!(out, "{}", safety::markdown(&summaries))?;
+        writeln!(out, "\n{} flights per mode, seed {}, merged from {} parts", whole.flights, whole.seed, parts.len())?;
+        Ok(())
+    }
+}
+
+impl TuneArgs {
+    /// Flies the grids and prints every setting and the choices.
+    pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+        let started = std::time::Instant::now();
+        let tuning = crate::bench::tune::tune(self.flights, self.seed, jobs(self.jobs))?;
+        if let Some(path) = &self.out {
+            write_json(path, &tuning)?;
+        }
+        write!(out, "{}", safety::markdown(&tuning.summaries))?;
+        writeln!(out, "\nChosen (fewest collisions, then fewest flights > 5 cm inside d_s, then most progress):\n")?;
+        for (mode, overrides) in &tuning.chosen {
+            let values: Vec<String> = overrides.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            writeln!(out, "- {mode}: {}", values.join(", "))?;
+        }
+        writeln!(
+            out,
+            "\n{} flights per setting, seed {}, {:.1} s",
+            self.flights,
+            self.seed,
             started.elapsed().as_secs_f64()
         )?;
         Ok(())

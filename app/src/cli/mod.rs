@@ -166,6 +166,8 @@ pub enum ModeArg {
     Px4Cp,
     /// Baseline: a control-barrier-function filter.
     Cbf,
+    /// Baseline: a braking-aware (higher-order) barrier filter.
+    Hocbf,
 }
 
 impl From<ModeArg> for assist::AssistMode {
@@ -177,6 +179,7 @@ impl From<ModeArg> for assist::AssistMode {
             ModeArg::Guard => Self::Guard,
             ModeArg::Px4Cp => Self::Px4Cp,
             ModeArg::Cbf => Self::Cbf,
+            ModeArg::Hocbf => Self::Hocbf,
         }
     }
 }

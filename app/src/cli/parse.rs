@@ -119,9 +119,34 @@ pub fn key_value(text: &str) -> Result<(String, String), String> {
     Ok((key.to_owned(), value.trim().to_owned()))
 }
 
+/// `KEY=NUMBER` for an `[assist]` key that takes a number.
+pub fn assist_number(text: &str) -> Result<(String, f64), String> {
+    let (key, value) = key_value(text)?;
+    let value = finite(&value).map_err(|e| format!("{text}: {e}"))?;
+    let mut table = toml::Table::new();
+    table.insert(key.clone(), toml::Value::Float(value));
+    toml::Value::Table(table)
+        .try_into::<assist::AssistConfig>()
+        .map_err(|e| format!("{text}: not a numeric [assist] key ({})", e.message().trim()))?;
+    Ok((key, value))
+}
+
+/// `K/N`: the K-th of N shards.
+pub fn shard(text: &str) -> Result<crate::bench::safety::Shard, String> {
+    text.parse()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn assist_numbers_name_a_numeric_key() {
+        assert_eq!(assist_number("cbf_gamma_per_s=2"), Ok(("cbf_gamma_per_s".to_owned(), 2.0)));
+        assert!(assist_number("cbf_gama=2").unwrap_err().contains("not a numeric [assist] key"));
+        assert!(assist_number("use_map=1").is_err(), "a switch is not a number");
+        assert!(assist_number("cbf_gamma_per_s=fast").unwrap_err().contains("not a number"));
+    }
 
     #[test]
     fn ranges_hold_and_say_why() {

@@ -249,7 +249,12 @@ impl FlightCycle {
             Some(a) => Command::Angle(a.angle_in(&command_mps)),
             None => Command::Velocity(command_mps),
         };
-        let input = AssistInput { command: assist_in, vehicle_velocity_mps: state.velocity_mps, points: &self.points };
+        let input = AssistInput {
+            command: assist_in,
+            vehicle_velocity_mps: state.velocity_mps,
+            points: &self.points,
+            scan: self.held.view(state),
+        };
         let t0 = Instant::now();
         let output = self.assist.step(&input);
         let step_us = t0.elapsed().as_secs_f64() * 1e6;

@@ -3,7 +3,7 @@
 //! with the pose it was captured at, then is carried forward by its known velocity for the
 //! scan's age (static points stay put).
 
-use assist::ObstaclePoint;
+use assist::{ObstaclePoint, ScanView};
 use link::{Scan, VehicleState};
 use std::sync::Arc;
 
@@ -42,6 +42,7 @@ pub struct HeldScan {
     world: Arc<WorldScan>,
     motion: Vec<Motion>,
     capture_time_s: f64,
+    heading_rad: f64,
 }
 
 impl Default for HeldScan {
@@ -50,6 +51,7 @@ impl Default for HeldScan {
             world: Arc::new(WorldScan { origin_m: Point3::origin(), points: Vec::new() }),
             motion: Vec::new(),
             capture_time_s: 0.0,
+            heading_rad: 0.0,
         }
     }
 }
@@ -63,6 +65,12 @@ impl HeldScan {
         self.motion
             .extend(scan.points.iter().map(|p| Motion { velocity_mps: p.velocity_world_mps, object_id: p.object_id }));
         self.capture_time_s = scan.capture_time_s;
+        self.heading_rad = scan.world_from_body_rotation.euler_angles().2;
+    }
+
+    /// Where the held scan looked and its age for the vehicle in `state`.
+    pub fn view(&self, state: &VehicleState) -> ScanView {
+        ScanView { heading_rad: self.heading_rad, age_s: (state.time_s - self.capture_time_s).max(0.0) }
     }
 
     /// The held points as they were captured, in the world, seen from the sensor.
