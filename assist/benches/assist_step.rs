@@ -1,13 +1,17 @@
-//! `assist_step` at 1k-300k points with both static SEPFs active, next to the literal
-//! transcription of the thesis's formulas (`assist::naive`: spherical angles by `atan2`/`acos`,
-//! radii by `powf`) on the same points in the same run.
+//! `assist_step` at 1k-300k points with both static SEPFs active, next to two baselines on the
+//! same points in the same run: `assist::scalar`, the plain scalar implementation (shape and
+//! frame once per step, unit vectors, `n = 4` by multiplication; the main baseline), and
+//! `assist::naive`, the literal transcription (spherical angles by `atan2`/`acos`, radii by
+//! `powf`, the shape rebuilt per point).
 //!
 //! Two clouds, both seeded: `ball`, points uniform in the sensor's 5 m ball (most of a real
 //! scan lies outside the narrow shells), and `near`, every point within 1.5 m (inside the outer
-//! shells: the fast path's worst case). After criterion's own report the bench prints a table of
-//! ns/point and the speed-up over the baseline, timed again on the same data, for the SEPF alone
-//! (mode `sepf`, what the baseline computes) and with our guards (mode `sepf+guard`, the
-//! default).
+//! shells: the fast path's worst case). Every point carries a velocity, as the simulator's scans
+//! do: zero for the static world, and one point in 16 belongs to an object closing at 1 m/s, so
+//! the moving-obstacle pass (3.2) runs too (in all three, by the same per-object code). After
+//! criterion's own report the bench prints a table of ns/point and both speed-ups, timed again
+//! on the same data, for the SEPF alone (mode `sepf`, what the baselines compute) and with our
+//! guards (mode `sepf+guard`, the default).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -41,6 +45,21 @@ fn velocity() -> Vector3<f64> {
     Vector3::new(1.2, 0.6, 0.1)
 }
 
+/// The cloud as a scan gives it: every point with a velocity, one in 16 moving.
+fn scan(positions: &[Vector3<f64>]) -> Vec<ObstaclePoint> {
+    positions
+        .iter()
+        .enumerate()
+        .map(|(i, &offset_m)| {
+            if i % 16 == 0 {
+                ObstaclePoint { offset_m, velocity_mps: Some(Vector3::new(-1.0, 0.0, 0.0)), object_id: Some(1) }
+            } else {
+                ObstaclePoint { offset_m, velocity_mps: Some(Vector3::zeros()), object_id: Some(0) }
+            }
+        })
+        .collect()
+}
+
 fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
     let out =
         assist.step(&AssistInput { command: Command::Velocity(command()), vehicle_velocity_mps: velocity(), points, scan: Default::default() });
@@ -48,8 +67,12 @@ fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
     out.reference
 }
 
-fn naive(config: &AssistConfig, points: &[Vector3<f64>]) -> Vector3<f64> {
-    command() - assist::naive::static_avoidance(config, &command(), &velocity(), points).0
+fn scalar(config: &AssistConfig, points: &[ObstaclePoint]) -> Vector3<f64> {
+    assist::scalar::reference(config, &command(), &velocity(), points).0
+}
+
+fn naive(config: &AssistConfig, points: &[ObstaclePoint]) -> Vector3<f64> {
+    assist::naive::reference(config, &command(), &velocity(), points)
 }
 
 struct Case {
@@ -65,14 +88,16 @@ fn bench(c: &mut Criterion) {
         let mut group = c.benchmark_group(format!("assist_step/{}", case.name));
         group.sample_size(10);
         for &n in &SIZES {
-            let positions = cloud(n, case.radius_m, n as u64);
-            let points: Vec<ObstaclePoint> = positions.iter().copied().map(ObstaclePoint::fixed).collect();
+            let points = scan(&cloud(n, case.radius_m, n as u64));
             let mut assist = Assist::new(config.clone()).expect("default config is valid");
             group.throughput(Throughput::Elements(n as u64));
             group.bench_with_input(BenchmarkId::new("fast", n), &points, |b, p| {
                 b.iter(|| fast(&mut assist, black_box(p)))
             });
-            group.bench_with_input(BenchmarkId::new("naive", n), &positions, |b, p| {
+            group.bench_with_input(BenchmarkId::new("scalar", n), &points, |b, p| {
+                b.iter(|| scalar(&config, black_box(p)))
+            });
+            group.bench_with_input(BenchmarkId::new("naive", n), &points, |b, p| {
                 b.iter(|| naive(&config, black_box(p)))
             });
         }
@@ -94,17 +119,16 @@ fn median_s(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn summary() {
-    println!("\nassist_step summary (median of repeated runs, one core, both SEPFs)");
+    println!("\nassist_step summary (median of repeated runs, one core, both SEPFs, 1 point in 16 moving)");
     println!(
-        "{:>11} {:>6} {:>8} {:>10} {:>11} {:>12} {:>9} {:>8}",
-        "mode", "cloud", "points", "fast ms", "fast ns/pt", "naive ns/pt", "speed-up", "active"
+        "{:>11} {:>6} {:>8} {:>9} {:>11} {:>13} {:>12} {:>10} {:>10} {:>7}",
+        "mode", "cloud", "points", "fast ms", "fast ns/pt", "scalar ns/pt", "naive ns/pt", "vs scalar", "vs naive", "active"
     );
     for mode in [AssistMode::Sepf, AssistMode::SepfGuard] {
         let config = AssistConfig { mode, ..Default::default() };
         for case in &CASES {
             for &n in &SIZES {
-                let positions = cloud(n, case.radius_m, n as u64);
-                let points: Vec<ObstaclePoint> = positions.iter().copied().map(ObstaclePoint::fixed).collect();
+                let points = scan(&cloud(n, case.radius_m, n as u64));
                 let mut assist = Assist::new(config.clone()).expect("a valid config");
                 let out = assist.step(&AssistInput {
                     command: Command::Velocity(command()),
@@ -112,26 +136,33 @@ fn summary() {
                     points: &points,
                     scan: Default::default(),
                 });
-                let naive_ref = naive(&config, &positions);
-                assert!(
-                    (out.reference - naive_ref).norm() < 1e-6 || out.guard_removed.norm() > 0.0,
-                    "fast and naive disagree"
-                );
+                for baseline in [scalar(&config, &points), naive(&config, &points)] {
+                    assert!(
+                        (out.reference - baseline).norm() < 1e-6 || out.guard_removed.norm() > 0.0,
+                        "fast and a baseline disagree: {} vs {baseline}",
+                        out.reference
+                    );
+                }
                 let runs = if n >= 100_000 { 15 } else { 101 };
                 let fast_s = median_s(runs, || {
                     black_box(fast(&mut assist, black_box(&points)));
                 });
+                let scalar_s = median_s(runs, || {
+                    black_box(scalar(&config, black_box(&points)));
+                });
                 let naive_s = median_s(runs.min(15), || {
-                    black_box(naive(&config, black_box(&positions)));
+                    black_box(naive(&config, black_box(&points)));
                 });
                 println!(
-                    "{:>11} {:>6} {:>8} {:>10.3} {:>11.2} {:>12.2} {:>8.1}x {:>8}",
+                    "{:>11} {:>6} {:>8} {:>9.3} {:>11.2} {:>13.2} {:>12.2} {:>9.1}x {:>9.1}x {:>7}",
                     mode.name(),
                     case.name,
                     n,
                     fast_s * 1e3,
                     fast_s * 1e9 / n as f64,
+                    scalar_s * 1e9 / n as f64,
                     naive_s * 1e9 / n as f64,
+                    scalar_s / fast_s,
                     naive_s / fast_s,
                     out.active_points
                 );

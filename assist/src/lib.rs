@@ -14,7 +14,8 @@
 //! - `moving`: per-object SEPFs for approaching moving obstacles (3.2).
 //! - `guard`: our forbidden-region guard on the reference.
 //! - `prefilter`, `exact`: the four-wide evaluation of the static SEPFs.
-//! - [`naive`]: the formulas transcribed literally, the benchmark's baseline.
+//! - [`scalar`]: a plain scalar implementation, the benchmark's main baseline; [`naive`]: the
+//!   formulas transcribed literally, its second.
 //! - [`octree`]: the occupancy map, OctoMap's model and keys.
 
 mod assist;
@@ -36,6 +37,7 @@ mod prefilter;
 pub mod px4cp;
 pub mod qp;
 pub mod repulsion;
+pub mod scalar;
 pub mod sepf;
 mod shape;
 mod superellipsoid;

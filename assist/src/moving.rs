@@ -50,6 +50,22 @@ fn object_key(point: &ObstaclePoint, velocity: &Vector3<f64>) -> ObjectKey {
     }
 }
 
+/// `sum V_Dca` over `points` for a vehicle at `vehicle_velocity` (velocity mode), computed by
+/// the same per-object pass [`crate::Assist`] runs, for the benchmark's baselines.
+pub(crate) fn avoidance(config: &AssistConfig, points: &[ObstaclePoint], vehicle_velocity: &Vector3<f64>) -> (Vector3<f64>, usize) {
+    let mut moving = MovingObstacles::default();
+    let threshold2 = config.moving_threshold_mps * config.moving_threshold_mps;
+    for (index, point) in points.iter().enumerate() {
+        let moves = point.velocity_mps.is_some_and(|v| v.norm_squared() > threshold2);
+        if moves && point.offset_m.norm() > 1e-9 {
+            moving.set_aside(index, point, vehicle_velocity, false, false);
+        }
+    }
+    let mut out = AssistOutput::default();
+    moving.evaluate(config, points, vehicle_velocity, 1.0, &mut out, &mut Vec::new());
+    (out.moving_avoidance(), out.active_points)
+}
+
 impl MovingObstacles {
     /// Forgets the last cycle.
     pub fn clear(&mut self) {

@@ -9,7 +9,7 @@
 use nalgebra::Vector3;
 
 use crate::combine::Combiner;
-use crate::{AssistConfig, Directions, SepfFrame, SepfShape, SuperEllipsoid};
+use crate::{AssistConfig, Directions, ObstaclePoint, SepfFrame, SepfShape, SuperEllipsoid};
 
 /// (3.1.6) corrected, from the spherical angles: `theta` from local x in the x-y plane, `phi`
 /// from local z.
@@ -82,4 +82,18 @@ pub fn static_avoidance(
         active += usize::from(hit);
     }
     (combiner.finish(), active)
+}
+
+/// `V_ref` for a velocity command in mode `sepf`: the slow static pass above, and moving points
+/// (3.2) through the same per-object pass as [`crate::Assist`], so it computes what the
+/// assist does.
+pub fn reference(
+    config: &AssistConfig,
+    command: &Vector3<f64>,
+    velocity: &Vector3<f64>,
+    points: &[ObstaclePoint],
+) -> Vector3<f64> {
+    let positions: Vec<Vector3<f64>> = points.iter().map(|p| p.offset_m).collect();
+    let (static_vector, _) = static_avoidance(config, command, velocity, &positions);
+    command - static_vector - crate::moving::avoidance(config, points, velocity).0
 }
