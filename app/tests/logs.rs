@@ -158,28 +158,11 @@ fn a_log_cut_short_replays_what_is_whole_and_says_what_was_lost() {
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not an MCAP file"));
 }
 
-/// The Python with the readers: `GROUNDSTATION_PYTHON`, else the virtualenv `.ci/test` makes
-/// in the target folder; neither is a failure that says how to get one, never a skip.
-fn python_with_readers() -> std::path::PathBuf {
-    if let Some(python) = std::env::var_os("GROUNDSTATION_PYTHON") {
-        return python.into();
-    }
-    let venv = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("../mcap-venv/bin/python");
-    assert!(
-        venv.exists(),
-        "no Python with the MCAP readers: run `bash .ci/test` (it makes {}), or make one: \
-         python3 -m venv V && V/bin/pip install mcap==1.6.0 mcap-protobuf-support==0.6.0 \
-         foxglove-schemas-protobuf==0.4.0 jsonschema==4.23.0, then set GROUNDSTATION_PYTHON=V/bin/python",
-        venv.display()
-    );
-    venv
-}
-
 /// A reader no one here wrote: the Python `mcap`, `mcap-protobuf-support` and
-/// `foxglove-schemas-protobuf` packages ([`python_with_readers`]).
+/// `foxglove-schemas-protobuf` packages ([`python::python_with_tools`]).
 #[test]
 fn the_python_mcap_readers_decode_every_message() {
-    let python = python_with_readers();
+    let python = python::python_with_tools();
     let path = record("moving-crossing", "python.mcap");
     let script = format!("{}/../tests/python/read_log.py", env!("CARGO_MANIFEST_DIR"));
     let out = Command::new(python).args([&script, path.to_str().unwrap()]).output().unwrap();

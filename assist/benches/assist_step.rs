@@ -61,8 +61,12 @@ fn scan(positions: &[Vector3<f64>]) -> Vec<ObstaclePoint> {
 }
 
 fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
-    let out =
-        assist.step(&AssistInput { command: Command::Velocity(command()), vehicle_velocity_mps: velocity(), points, scan: Default::default() });
+    let out = assist.step(&AssistInput {
+        command: Command::Velocity(command()),
+        vehicle_velocity_mps: velocity(),
+        points,
+        scan: Default::default(),
+    });
     debug_assert_eq!(out.shells.len(), 2);
     out.reference
 }
@@ -122,7 +126,16 @@ fn summary() {
     println!("\nassist_step summary (median of repeated runs, one core, both SEPFs, 1 point in 16 moving)");
     println!(
         "{:>11} {:>6} {:>8} {:>9} {:>11} {:>13} {:>12} {:>10} {:>10} {:>7}",
-        "mode", "cloud", "points", "fast ms", "fast ns/pt", "scalar ns/pt", "naive ns/pt", "vs scalar", "vs naive", "active"
+        "mode",
+        "cloud",
+        "points",
+        "fast ms",
+        "fast ns/pt",
+        "scalar ns/pt",
+        "naive ns/pt",
+        "vs scalar",
+        "vs naive",
+        "active"
     );
     for mode in [AssistMode::Sepf, AssistMode::SepfGuard] {
         let config = AssistConfig { mode, ..Default::default() };

@@ -124,7 +124,6 @@ impl Cbf<BrakingBarrier> {
 }
 
 impl<B: SpeedBound> Cbf<B> {
-
     /// One control cycle: the closest safe velocity to the command (velocity commands; an
     /// angle command passes through, the barrier being on velocity).
     pub fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
@@ -151,8 +150,12 @@ mod tests {
     fn free_space_passes_and_the_barrier_slows_the_approach() {
         let mut cbf = Cbf::new(&AssistConfig::default()).unwrap();
         let command = Vector3::new(2.0, 0.0, 0.0);
-        let free =
-            cbf.step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: command, points: &[], scan: Default::default() });
+        let free = cbf.step(&AssistInput {
+            command: Command::Velocity(command),
+            vehicle_velocity_mps: command,
+            points: &[],
+            scan: Default::default(),
+        });
         assert_eq!(free.reference, command);
         let wall = [ObstaclePoint::fixed(Vector3::new(1.65, 0.0, 0.0))];
         let near = cbf.step(&AssistInput {

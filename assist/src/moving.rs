@@ -52,7 +52,11 @@ fn object_key(point: &ObstaclePoint, velocity: &Vector3<f64>) -> ObjectKey {
 
 /// `sum V_Dca` over `points` for a vehicle at `vehicle_velocity` (velocity mode), computed by
 /// the same per-object pass [`crate::Assist`] runs, for the benchmark's baselines.
-pub(crate) fn avoidance(config: &AssistConfig, points: &[ObstaclePoint], vehicle_velocity: &Vector3<f64>) -> (Vector3<f64>, usize) {
+pub(crate) fn avoidance(
+    config: &AssistConfig,
+    points: &[ObstaclePoint],
+    vehicle_velocity: &Vector3<f64>,
+) -> (Vector3<f64>, usize) {
     let mut moving = MovingObstacles::default();
     let threshold2 = config.moving_threshold_mps * config.moving_threshold_mps;
     for (index, point) in points.iter().enumerate() {

@@ -72,8 +72,8 @@ impl Px4Cp {
         let heading = input.scan.heading_rad;
         for (i, bin) in self.bins.iter_mut().enumerate() {
             let centre = (i as f64 + 0.5) * width;
-            let off_heading = (centre - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
+            let off_heading =
+                (centre - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
             let seen = half_fov >= std::f64::consts::PI || off_heading.abs() <= half_fov + width / 2.0;
             *bin = if seen { range } else { f64::INFINITY };
         }
@@ -219,7 +219,12 @@ mod tests {
         assert_eq!(away.reference, command, "obstacles behind the setpoint do not limit it");
     }
 
-    fn input<'a>(command: Vector3<f64>, velocity: Vector3<f64>, points: &'a [ObstaclePoint], scan: ScanView) -> AssistInput<'a> {
+    fn input<'a>(
+        command: Vector3<f64>,
+        velocity: Vector3<f64>,
+        points: &'a [ObstaclePoint],
+        scan: ScanView,
+    ) -> AssistInput<'a> {
         AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points, scan }
     }
 

@@ -63,11 +63,7 @@ pub fn reference(
             }
             let r_i = inner.radius(&local);
             hit = true;
-            let v = if norm <= r_i {
-                u * sepf.mu_bar
-            } else {
-                -u * (sepf.mu_bar * ((norm - r_i) / (r_o - r_i) - 1.0))
-            };
+            let v = if norm <= r_i { u * sepf.mu_bar } else { -u * (sepf.mu_bar * ((norm - r_i) / (r_o - r_i) - 1.0)) };
             combiner.add(&v);
         }
         active += usize::from(hit);

@@ -16,7 +16,12 @@ fn step(
     velocity: Vector3<f64>,
     points: &[ObstaclePoint],
 ) -> assist::AssistOutput {
-    assist.step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points, scan: Default::default() })
+    assist.step(&AssistInput {
+        command: Command::Velocity(command),
+        vehicle_velocity_mps: velocity,
+        points,
+        scan: Default::default(),
+    })
 }
 
 fn fixed(points: &[Vector3<f64>]) -> Vec<ObstaclePoint> {
@@ -289,9 +294,13 @@ fn corner(ahead_m: f64, right_m: f64) -> Vec<ObstaclePoint> {
 fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
     let (command, velocity) = (Vector3::new(1.88, -0.68, 0.0), Vector3::new(0.3, -0.2, 0.0));
     let points = corner(0.6, 0.9);
-    let literal = Assist::new(AssistConfig { mode: AssistMode::Sepf, ..Default::default() })
-        .unwrap()
-        .step(&AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points: &points, scan: Default::default() });
+    let literal =
+        Assist::new(AssistConfig { mode: AssistMode::Sepf, ..Default::default() }).unwrap().step(&AssistInput {
+            command: Command::Velocity(command),
+            vehicle_velocity_mps: velocity,
+            points: &points,
+            scan: Default::default(),
+        });
     assert!(literal.inner_intrusion());
     assert!(literal.reference.x > 0.05, "as printed, the side wall cancels the push: {}", literal.reference);
     let guarded = assist().step(&AssistInput {

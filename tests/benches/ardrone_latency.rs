@@ -120,8 +120,12 @@ fn main() {
         let forward = k % 2 == 0;
         let stick = Vector3::new(if forward { 0.8 } else { -0.8 }, 0.0, 0.0);
         let t0 = Instant::now();
-        let input =
-            AssistInput { command: Command::Velocity(stick), vehicle_velocity_mps: Vector3::zeros(), points: &points, scan: Default::default() };
+        let input = AssistInput {
+            command: Command::Velocity(stick),
+            vehicle_velocity_mps: Vector3::zeros(),
+            points: &points,
+            scan: Default::default(),
+        };
         let out = assist.step(&input);
         link.command(&VehicleCommand::Velocity { velocity_mps: out.reference, yaw_rate_rps: 0.0 }, 0.01)
             .expect("the link");

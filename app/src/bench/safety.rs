@@ -176,7 +176,8 @@ fn summarise_setting(setting: &Setting, results: &[FlightResult]) -> ModeSummary
     jerks.sort_by(f64::total_cmp);
     let free: Vec<f64> = flights.iter().filter_map(|(_, m)| m.free_tracking_error_mps).collect();
     let collisions = flights.iter().filter(|(_, m)| m.collided).count();
-    let mut worst: Vec<(String, f64)> = flights.iter().map(|(name, m)| ((*name).to_owned(), m.min_clearance_m)).collect();
+    let mut worst: Vec<(String, f64)> =
+        flights.iter().map(|(name, m)| ((*name).to_owned(), m.min_clearance_m)).collect();
     worst.sort_by(|a, b| a.1.total_cmp(&b.1));
     worst.truncate(5);
     let mut collisions_by_kind = std::collections::BTreeMap::new();
@@ -214,7 +215,12 @@ fn summarise_setting(setting: &Setting, results: &[FlightResult]) -> ModeSummary
 /// Each setting's summary of a whole run (one part of shard 1/1, or [`merge`]d parts).
 pub fn summarise(part: &Part) -> anyhow::Result<Vec<ModeSummary>> {
     if part.shard != Shard::ALL {
-        bail!("shard {} of seed {} is a slice of a run: merge all {} parts first", part.shard, part.seed, part.shard.count);
+        bail!(
+            "shard {} of seed {} is a slice of a run: merge all {} parts first",
+            part.shard,
+            part.seed,
+            part.shard.count
+        );
     }
     Ok(part.settings.iter().map(|s| summarise_setting(&s.setting, &s.flights)).collect())
 }
@@ -417,8 +423,7 @@ mod tests {
             })
             .collect();
         assert!(summarise(&parts[0].1).is_err(), "a slice is not a run");
-        let merged: Vec<ModeSummary> =
-            summarise(&merge(&parts).unwrap()).unwrap().into_iter().map(untimed).collect();
+        let merged: Vec<ModeSummary> = summarise(&merge(&parts).unwrap()).unwrap().into_iter().map(untimed).collect();
         assert_eq!(merged, whole);
         assert_eq!(whole[1].setting.label(), "cbf cbf_gamma_per_s=2");
         // A missing or doubled shard, or another run's part, is refused with the file named.
