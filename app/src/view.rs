@@ -137,9 +137,36 @@ pub fn solids(scene: &Scene, world: &World, t_s: f64) -> Vec<Solid> {
 /// cameras' distances, in the console, the pictures and the log's `/assist/arrows` alike.
 pub const ARROW_M_PER_MPS: f64 = 1.5;
 
-/// The arrows' legend, as the console shows it.
+/// The arrows' names and colours, as the legend shows them.
 pub const ARROW_LEGEND: [(&str, render::scene::Rgba); 3] =
     [("V_in: stick", colors::COMMAND), ("v_r: velocity", colors::VELOCITY), ("V_ref: assist", colors::REFERENCE)];
+
+/// The arrows' legend over a picture's top-left corner, in the console and the pictures alike:
+/// each arrow's name in its colour, then `extra` rows (the console's what-if arrow), then the
+/// length scale, on a dark panel; `scale` multiplies every size (the screen's pixels per point).
+pub fn legend(extra: &[(&str, render::scene::Rgba)], scale: f32) -> Vec<render::scene::Overlay> {
+    use render::scene::Overlay;
+    let scale_row = format!("arrows: {} m per m/s", ARROW_M_PER_MPS);
+    let rows: Vec<(&str, render::scene::Rgba)> =
+        ARROW_LEGEND.iter().chain(extra).copied().chain([(scale_row.as_str(), [0.6, 0.6, 0.6, 1.0])]).collect();
+    let (text_px, row_px, margin) = (13.0 * scale, 17.0 * scale, 6.0 * scale);
+    let (x, y) = (10.0 * scale, 8.0 * scale);
+    let width = rows.iter().map(|(t, _)| render::text::text_width_px(t, text_px)).fold(0.0, f32::max);
+    let mut items = vec![Overlay::Panel {
+        min_px: [x - margin, y - margin],
+        size_px: [width + 2.0 * margin, row_px * rows.len() as f32 + margin],
+        color: [0.0, 0.0, 0.0, 0.6],
+    }];
+    for (i, (text, color)) in rows.iter().enumerate() {
+        items.push(Overlay::Text {
+            at_px: [x, y + row_px * i as f32],
+            text: (*text).to_owned(),
+            height_px: text_px,
+            color: *color,
+        });
+    }
+    items
+}
 
 /// The three arrows at the vehicle: `V_in` red, `v_r` blue, `V_ref` green, each
 /// [`ARROW_M_PER_MPS`] metres per m/s.
@@ -189,6 +216,7 @@ pub fn scene_frame(p: &FlightPicture<'_>) -> SceneFrame {
         frame.points = points(offsets.iter().map(|o| origin + o.offset_m), t as f32).collect();
         frame.shells = outcome.output.shells.iter().map(|s| shell_geometry(s, state.position_m)).collect();
         frame.arrows = arrows(state.position_m, outcome.command_mps, state.velocity_mps, outcome.reference_mps);
+        frame.overlay = legend(&[], 1.0);
     }
     if let Some(cubes) = &p.map {
         frame.voxels = map_voxels(cubes);

@@ -2,6 +2,8 @@
 //! as tasks of a local cluster with two workers (Ray from PyPI, `tests/python/requirements.txt`),
 //! and the merged summary equals one unsharded run's.
 
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
 #[path = "support/python.rs"]
 mod python;
 

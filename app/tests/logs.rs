@@ -5,6 +5,9 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
+#[path = "support/python.rs"]
+mod python;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -1,5 +1,6 @@
 //! The 3-D view, in wgpu. [`Renderer::draw`] records a frame of a [`SceneFrame`] (plain data:
-//! points, voxels, SEPF shells, arrows, path, obstacles, grid and vehicle) seen by a [`Camera`]
+//! points, voxels, SEPF shells, arrows, path, obstacles, grid and vehicle, and a flat overlay
+//! of text and panels) seen by a [`Camera`]
 //! into any colour view, so one code path serves the window, an egui paint callback and
 //! [`render_to_image`] for off-screen pictures.
 //!
@@ -19,6 +20,7 @@ pub mod points;
 mod renderer;
 pub mod scene;
 pub mod shells;
+pub mod text;
 pub mod voxels;
 
 pub use camera::{Camera, CameraMode};

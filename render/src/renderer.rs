@@ -1,7 +1,8 @@
 //! [`Renderer`]: every primitive, and the order a frame is drawn in. The caller fills a
 //! [`SceneFrame`] and a [`Camera`]; [`Renderer::draw`] uploads what the frame needs and records
 //! one render pass into any colour view with a matching depth view: opaque lines, points,
-//! voxels and meshes first, then translucent obstacles (back to front) and the SEPF shells.
+//! voxels and meshes first, then translucent obstacles (back to front) and the SEPF shells,
+//! then the vehicle and arrows over them, and last the flat overlay (text, panels).
 
 use nalgebra::{Matrix4, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -12,6 +13,7 @@ use crate::mesh::{MeshBatch, MeshKind, MeshRenderer};
 use crate::points::PointRenderer;
 use crate::scene::{Arrow, Rgba, SceneFrame, SolidShape, Vehicle};
 use crate::shells::ShellRenderer;
+use crate::text::{TextBatch, TextRenderer};
 use crate::voxels::VoxelRenderer;
 use crate::RenderContext;
 
@@ -22,6 +24,7 @@ pub struct Renderer {
     voxels: VoxelRenderer,
     meshes: MeshRenderer,
     shells: ShellRenderer,
+    text: TextRenderer,
 }
 
 /// The targets of one draw.
@@ -133,6 +136,7 @@ impl Renderer {
             voxels: VoxelRenderer::new(ctx),
             meshes: MeshRenderer::new(ctx),
             shells: ShellRenderer::new(ctx),
+            text: TextRenderer::new(ctx),
         }
     }
 
@@ -179,6 +183,7 @@ impl Renderer {
         let voxels = self.voxels.prepare(ctx, &scene.voxels, scene.voxel_z_range_m);
         let meshes = self.meshes.prepare(ctx, &meshes, &camera.eye);
         let overlay = self.meshes.prepare(ctx, &overlay, &camera.eye);
+        let text = self.text.prepare(ctx, &TextBatch::of(&scene.overlay));
 
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         {
@@ -220,6 +225,9 @@ impl Renderer {
             }
             self.meshes.draw_opaque(&mut pass, &overlay);
             self.meshes.draw_translucent(&mut pass, &overlay);
+            if let Some(t) = &text {
+                self.text.draw(&mut pass, t);
+            }
         }
         ctx.queue.submit([encoder.finish()]);
     }

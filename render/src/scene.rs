@@ -213,6 +213,33 @@ pub struct SceneFrame {
     pub grid: Option<Grid>,
     /// Background colour.
     pub background: Rgba,
+    /// Flat items over the picture (a legend), drawn last, in order.
+    pub overlay: Vec<Overlay>,
+}
+
+/// A flat item drawn over the picture, in pixels from the target's top-left corner.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Overlay {
+    /// A solid rectangle (alpha blends it).
+    Panel {
+        /// Top-left corner.
+        min_px: [f32; 2],
+        /// Width and height.
+        size_px: [f32; 2],
+        /// Colour.
+        color: Rgba,
+    },
+    /// One line of text.
+    Text {
+        /// Top-left corner of the line.
+        at_px: [f32; 2],
+        /// The text.
+        text: String,
+        /// Line height.
+        height_px: f32,
+        /// Colour.
+        color: Rgba,
+    },
 }
 
 impl Default for SceneFrame {
@@ -232,6 +259,7 @@ impl Default for SceneFrame {
             vehicle: None,
             grid: Some(Grid { half_extent_m: 20.0, spacing_m: 1.0 }),
             background: [0.012, 0.014, 0.02, 1.0],
+            overlay: Vec::new(),
         }
     }
 }

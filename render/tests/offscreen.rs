@@ -234,3 +234,40 @@ fn arrows_read_at_a_glance_over_the_shells_from_far_away() {
     let (near, far_px) = (vehicle_px(11.0), vehicle_px(25.0));
     assert!(far_px * 10 > near * 7, "the vehicle covers {near} pixels at 11 m, {far_px} at 25 m");
 }
+
+#[test]
+fn overlay_text_and_panels_land_where_they_are_placed_over_everything() {
+    use render::scene::Overlay;
+    let (ctx, renderer) = setup();
+    let red = [1.0, 0.1, 0.1, 1.0];
+    let width = render::text::text_width_px("V_in", 20.0);
+    // Over a busy 3-D scene: the overlay is drawn last, not depth-tested against it.
+    let mut scene = busy_scene();
+    scene.overlay = vec![
+        Overlay::Panel { min_px: [4.0, 4.0], size_px: [width + 12.0, 28.0], color: [0.0, 0.0, 0.0, 1.0] },
+        Overlay::Text { at_px: [10.0, 8.0], text: "V_in".into(), height_px: 20.0, color: red },
+    ];
+    let img = render_to_image(&ctx, &renderer, &scene, &camera(), 160, 120).unwrap();
+    // Pixel centres inside the panel.
+    let inside = |x: u32, y: u32| x >= 4 && (x as f32 + 0.5) < 16.0 + width && (4..32).contains(&y);
+    let mut text = 0;
+    for (x, y, p) in img.enumerate_pixels() {
+        let reddish = p.0[0] > 150 && p.0[1] < 90 && p.0[2] < 90;
+        if inside(x, y) {
+            // The panel is opaque black; only the glyphs (and their antialiased edges) are red on
+            // it: red over black keeps green and blue equal and below red.
+            assert!(p.0[1].abs_diff(p.0[2]) <= 2 && p.0[0] >= p.0[1], "({x}, {y}): {:?}", p.0);
+            text += usize::from(reddish);
+        }
+    }
+    assert!(text > 40, "the text's pixels: {text}");
+    // The same scene without the overlay differs only inside the panel.
+    scene.overlay.clear();
+    let plain = render_to_image(&ctx, &renderer, &scene, &camera(), 160, 120).unwrap();
+    let outside_changed =
+        img.enumerate_pixels().filter(|(x, y, p)| !inside(*x, *y) && plain.get_pixel(*x, *y) != *p).count();
+    assert_eq!(outside_changed, 0);
+    let inside_changed =
+        img.enumerate_pixels().filter(|(x, y, p)| inside(*x, *y) && plain.get_pixel(*x, *y) != *p).count();
+    assert!(inside_changed > 500, "{inside_changed}");
+}

@@ -20,5 +20,5 @@ fn every_shader_validates() {
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&source)));
         count += 1;
     }
-    assert!(count >= 5, "lines, points, mesh, shells, voxels: found {count}");
+    assert!(count >= 6, "lines, points, mesh, shells, voxels, text: found {count}");
 }

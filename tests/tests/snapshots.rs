@@ -97,4 +97,5 @@ fn a_picture_missing_any_one_element_fails_its_golden() {
     without("shells", &|f| f.shells.clear());
     without("obstacles", &|f| f.solids.clear());
     without("points", &|f| f.points.clear());
+    without("legend", &|f| f.overlay.clear());
 }

@@ -2,8 +2,8 @@
 //! binary: egui's own default fonts are not published for egui 0.38 on the registry we build
 //! from, and a console must not depend on what fonts a machine happens to have.
 
-/// The font file.
-const DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+/// The font file, the one the renderer's pictures use.
+const DEJAVU_SANS: &[u8] = render::text::DEJAVU_SANS;
 
 /// Makes DejaVu Sans egui's proportional and monospace font.
 pub fn install(ctx: &egui::Context) {

@@ -215,15 +215,6 @@ impl ConsoleApp {
                     let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
                     ui.painter().image(id, rect, uv, egui::Color32::WHITE);
                 }
-                if self.ui.view.show_arrows {
-                    let what_if = self
-                        .ui
-                        .telemetry
-                        .as_ref()
-                        .and_then(|t| t.replay.as_ref())
-                        .is_some_and(|r| r.what_if_mps.is_some());
-                    super::ui::viewport::legend(ui.painter(), rect, what_if);
-                }
             });
         });
         for m in messages {
@@ -243,7 +234,7 @@ impl ConsoleApp {
         let freed = std::mem::take(&mut full.textures_delta.free);
         full.textures_delta.clear();
         let view_px = [(view_rect.width() * ppp).round() as u32, (view_rect.height() * ppp).round() as u32];
-        draw_view(gpu, &self.options.scene, &self.world, &self.ui, view_px);
+        draw_view(gpu, &self.options.scene, &self.world, &self.ui, view_px, ppp);
         let screen = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [gpu.config.width, gpu.config.height],
             pixels_per_point: ppp,
@@ -319,8 +310,8 @@ fn orbit_input(ui: &egui::Ui, response: &egui::Response, orbit: &mut viewport::O
     }
 }
 
-/// Draws the 3-D view into its texture, (re)creating it at `size` pixels.
-fn draw_view(gpu: &mut Gpu, scene: &Scene, world: &World, ui: &ConsoleUi, size: [u32; 2]) {
+/// Draws the 3-D view into its texture, (re)creating it at `size` pixels (`ppp` per point).
+fn draw_view(gpu: &mut Gpu, scene: &Scene, world: &World, ui: &ConsoleUi, size: [u32; 2], ppp: f32) {
     let Some(t) = &ui.telemetry else { return };
     let [w, h] = size.map(|s| s.max(1));
     let stale = gpu.view.as_ref().is_none_or(|v| v.color.width() != w || v.color.height() != h);
@@ -345,7 +336,7 @@ fn draw_view(gpu: &mut Gpu, scene: &Scene, world: &World, ui: &ConsoleUi, size: 
         gpu.view = Some(ViewTarget { color, depth, id });
     }
     let Some(target) = &gpu.view else { return };
-    let frame = viewport::scene_frame(scene, world, t, &ui.history, &ui.map.latest.cubes, &ui.view);
+    let frame = viewport::scene_frame(scene, world, t, &ui.history, &ui.map.latest.cubes, &ui.view, ppp);
     let camera = viewport::camera(ui.view.camera, &ui.orbit, t.state.position_m, t.state.yaw_rad());
     let color = target.color.create_view(&Default::default());
     let depth = target.depth.create_view(&Default::default());

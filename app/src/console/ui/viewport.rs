@@ -134,7 +134,7 @@ pub fn camera(choice: CameraChoice, orbit: &Orbit, vehicle: Point3<f64>, yaw_rad
     }
 }
 
-/// The picture of the latest telemetry.
+/// The picture of the latest telemetry; `pixels_per_point` sizes the legend.
 pub fn scene_frame(
     scene: &Scene,
     world: &World,
@@ -142,6 +142,7 @@ pub fn scene_frame(
     history: &History,
     map: &[Cube],
     view: &ViewSettings,
+    pixels_per_point: f32,
 ) -> SceneFrame {
     let s = &t.state;
     let mut frame = view::frame(s, scene.vehicle.radius_m);
@@ -165,10 +166,13 @@ pub fn scene_frame(
     }
     if view.show_arrows {
         frame.arrows = arrows(s.position_m, t.command_mps, s.velocity_mps, t.reference_mps);
-        if let Some(v) = t.replay.as_ref().and_then(|r| r.what_if_mps) {
+        let what_if = t.replay.as_ref().and_then(|r| r.what_if_mps);
+        if let Some(v) = what_if {
             let vector = v * view::ARROW_M_PER_MPS;
             frame.arrows.push(render::scene::Arrow { origin: s.position_m, vector, color: WHAT_IF, width: 1.0 });
         }
+        let extra: &[(&str, render::scene::Rgba)] = if what_if.is_some() { &[("V_ref what-if", WHAT_IF)] } else { &[] };
+        frame.overlay = view::legend(extra, pixels_per_point);
     }
     if view.show_path {
         frame.path = history.path.iter().copied().chain([s.position_m]).collect();
@@ -177,28 +181,6 @@ pub fn scene_frame(
         frame.voxels = view::map_voxels(map);
     }
     frame
-}
-
-/// The arrows' legend over the 3-D view's top-left corner, with the length scale (and the
-/// what-if arrow when replaying with changed settings).
-pub fn legend(painter: &egui::Painter, rect: egui::Rect, what_if: bool) {
-    // The renderer's colours are linear; egui's `Rgba` is too, and converts to the screen's sRGB.
-    let to_color = |c: render::scene::Rgba| egui::Color32::from(egui::Rgba::from_rgb(c[0], c[1], c[2]));
-    let mut rows: Vec<(String, egui::Color32)> =
-        view::ARROW_LEGEND.iter().map(|(name, c)| ((*name).to_owned(), to_color(*c))).collect();
-    if what_if {
-        rows.push(("V_ref what-if".to_owned(), to_color(WHAT_IF)));
-    }
-    rows.push((format!("arrows: {} m per m/s", view::ARROW_M_PER_MPS), egui::Color32::from_gray(200)));
-    let font = egui::FontId::proportional(13.0);
-    let (x, mut y) = (rect.left() + 10.0, rect.top() + 8.0);
-    let backdrop =
-        egui::Rect::from_min_size(egui::pos2(x - 6.0, y - 4.0), egui::vec2(170.0, 17.0 * rows.len() as f32 + 6.0));
-    painter.rect_filled(backdrop, 4.0, egui::Color32::from_black_alpha(150));
-    for (text, color) in rows {
-        painter.text(egui::pos2(x, y), egui::Align2::LEFT_TOP, text, font.clone(), color);
-        y += 17.0;
-    }
 }
 
 #[cfg(test)]
