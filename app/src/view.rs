@@ -168,6 +168,9 @@ pub fn legend(extra: &[(&str, render::scene::Rgba)], scale: f32) -> Vec<render::
     items
 }
 
+/// How opaque the `v_r` arrow's sleeve is.
+pub const VELOCITY_SLEEVE_ALPHA: f32 = 0.45;
+
 /// The three arrows at the vehicle: `V_in` red, `v_r` blue, `V_ref` green, each
 /// [`ARROW_M_PER_MPS`] metres per m/s.
 pub fn arrows(
@@ -176,8 +179,11 @@ pub fn arrows(
     velocity: Vector3<f64>,
     reference: Vector3<f64>,
 ) -> Vec<Arrow> {
-    // v_r is wider than V_ref: tracking well, it lies along V_ref and frames it.
-    [(command, colors::COMMAND, 1.0), (velocity, colors::VELOCITY, 1.8), (reference, colors::REFERENCE, 1.0)]
+    // v_r is a wider, see-through sleeve: tracking well, it lies along V_ref, and the green
+    // core still shows through it (an opaque sleeve would hide V_ref exactly when all is well).
+    let [r, g, b, _] = colors::VELOCITY;
+    let sleeve = [r, g, b, VELOCITY_SLEEVE_ALPHA];
+    [(command, colors::COMMAND, 1.0), (velocity, sleeve, 1.8), (reference, colors::REFERENCE, 1.0)]
         .into_iter()
         .map(|(vector, color, width)| Arrow { origin, vector: vector * ARROW_M_PER_MPS, color, width })
         .collect()

@@ -164,7 +164,8 @@ mod tests {
             points: &wall,
             scan: Default::default(),
         });
-        assert!((near.reference.x - 1.0).abs() < 1e-9, "gamma h = 1 x 1.0 m: {}", near.reference);
+        let gamma = AssistConfig::default().cbf_gamma_per_s;
+        assert!((near.reference.x - gamma).abs() < 1e-9, "gamma h = gamma x 1.0 m: {}", near.reference);
         let inside = [ObstaclePoint::fixed(Vector3::new(0.5, 0.0, 0.0))];
         let back = cbf.step(&AssistInput {
             command: Command::Velocity(command),

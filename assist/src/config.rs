@@ -185,20 +185,23 @@ pub struct AssistConfig {
     /// as printed, `none` passes the command through).
     pub mode: AssistMode,
     /// Reaction time the braking guard allows for: sensor latency, control period and the
-    /// vehicle's response. Default 0.4 s: 10 ms control period plus about two attitude time
-    /// constants for the velocity loop to turn the thrust around, measured on the simulator.
+    /// vehicle's response. Default 0.2 s, chosen by `bench tune` (seed 2, 500 flights per value,
+    /// from 0.2 to 0.6 s; 0.2 and 0.3 s tied at no collision and none 5 cm inside `d_s`, 0.2 s
+    /// made the most progress).
     pub guard_delay_s: f64,
-    /// `cbf`: the barrier's rate `gamma`, 1/s. Default 1.
+    /// `cbf`: the barrier's rate `gamma`, 1/s. Default 0.5, chosen by `bench tune` (0.25 to 4).
     pub cbf_gamma_per_s: f64,
-    /// `hocbf`: the braking-aware barrier's rate `gamma`, 1/s. Default 1.
+    /// `hocbf`: the braking-aware barrier's rate `gamma`, 1/s. Default 0.5, chosen by
+    /// `bench tune` (0.25 to 4).
     pub hocbf_gamma_per_s: f64,
     /// `hocbf`: time constant of the vehicle's velocity loop the barrier acts through. Default
     /// 0.4 s, the simulator's (velocity gain 2.5/s).
     pub cbf_lag_s: f64,
-    /// `px4-cp`: `CP_DELAY`, the delay PX4 adds to the stopping distance. Default 0.4 s.
+    /// `px4-cp`: `CP_DELAY`, the delay PX4 adds to the stopping distance. Default 0.3 s, chosen
+    /// by `bench tune` (0.2 to 0.6 s, with `CP_GUIDE_ANG` 0 and 30°; PX4's default is 0.4 s).
     pub px4_delay_s: f64,
     /// `px4-cp`: `CP_GUIDE_ANG`, how far PX4 may turn the setpoint toward freer bins with data.
-    /// Default 30° (PX4's); 0 turns guidance off.
+    /// Default 30° (PX4's, and `bench tune`'s choice over 0); 0 turns guidance off.
     pub px4_guide_deg: f64,
     /// `px4-cp`: `CP_GO_NO_DATA`, whether the setpoint may point into a bin the sensor has not
     /// seen. Default false (PX4's): a setpoint into an unseen bin stops.
@@ -240,11 +243,11 @@ impl Default for AssistConfig {
             motion_threshold_mps: 0.05,
             moving_threshold_mps: 0.05,
             mode: AssistMode::SepfGuard,
-            guard_delay_s: 0.4,
-            cbf_gamma_per_s: 1.0,
-            hocbf_gamma_per_s: 1.0,
+            guard_delay_s: 0.2,
+            cbf_gamma_per_s: 0.5,
+            hocbf_gamma_per_s: 0.5,
             cbf_lag_s: 0.4,
-            px4_delay_s: 0.4,
+            px4_delay_s: 0.3,
             px4_guide_deg: 30.0,
             px4_go_no_data: false,
             px4_jerk_mps3: 8.0,

@@ -279,11 +279,14 @@ mod tests {
         let mut cp = Px4Cp::new(&config).unwrap();
         let fresh = cp.step(&input(command, command, &wall, ScanView { heading_rad: 0.0, age_s: 0.0 }));
         let old = cp.step(&input(command, command, &wall, ScanView { heading_rad: 0.0, age_s: 0.3 }));
+        assert!(fresh.reference.x > 0.1, "{}", fresh.reference);
         // The nearest bin's centre is 2.5 degrees off the setpoint: stop distance
-        // 2 - 0.65 - 2 cos(2.5°) x 0.4 fresh, less 2 cos(2.5°) x 0.3 more when old (below 0).
+        // 2 - 0.65 - 2 cos(2.5°) x CP_DELAY fresh, less 2 cos(2.5°) x 0.3 more when old.
         let projection = 2.5f64.to_radians().cos();
-        let expected = 0.95 * (2.0 - 0.65 - 2.0 * projection * 0.4) / projection;
+        let expected = 0.95 * (2.0 - 0.65 - 2.0 * projection * config.px4_delay_s) / projection;
         assert!((fresh.reference.x - expected).abs() < 1e-9, "{} vs {expected}", fresh.reference);
-        assert_eq!(old.reference.x, 0.0);
+        let old_expected = 0.95 * (2.0 - 0.65 - 2.0 * projection * (config.px4_delay_s + 0.3)) / projection;
+        assert!((old.reference.x - old_expected.max(0.0)).abs() < 1e-9, "{} vs {old_expected}", old.reference);
+        assert!(old.reference.x < fresh.reference.x);
     }
 }
