@@ -3,13 +3,15 @@
 //! with attitude and thrust dynamics, its on-board velocity and attitude controllers, a 3-D
 //! range sensor and moving obstacles, all built from a scene file, [`scene`], `spec/scenes.md`)
 //! and the Parrot AR.Drone 2.0 ([`ardrone`]: the client over UDP with virtual obstacles from a
-//! scene, and the emulator its tests fly against) and log replay ([`replay`]).
+//! scene, and the emulator its tests fly against) and log replay ([`replay`]). [`mavlink`] holds
+//! the pure pieces of the coming PX4/ArduPilot link.
 
 pub mod ardrone;
 pub mod background;
 pub mod error;
 pub mod frame;
 mod link;
+pub mod mavlink;
 pub mod replay;
 pub mod scene;
 pub mod sim;

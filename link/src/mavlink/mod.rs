@@ -1,0 +1,19 @@
+//! MAVLink vehicles (PX4, ArduPilot): the pure protocol pieces the link is built from, each
+//! tested on its own, with no socket in sight.
+//!
+//! - [`frame`]: the one place MAVLink's frames (local NED, body FRD) meet ours (world x north,
+//!   y west, z up; body x forward, y left, z up), both ways.
+//! - [`address`]: connection strings as QGroundControl and MAVSDK users write them
+//!   (`udpin:0.0.0.0:14550`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`, `serial:DEVICE:BAUD`).
+//! - [`obstacle`]: `OBSTACLE_DISTANCE` (72 bins in cm, body- or north-aligned, `increment_f`,
+//!   `angle_offset`; `max + 1` free, `UINT16_MAX` unknown) as sensor points and sectors.
+//! - [`sequence`]: packet loss from each sender's sequence numbers, and which sender the link
+//!   believes (its own vehicle only).
+//!
+//! The link on the `mavlink` crate's connection, the emulator and the console wiring are the
+//! next steps of issue 15; these pieces are what they share.
+
+pub mod address;
+pub mod frame;
+pub mod obstacle;
+pub mod sequence;
