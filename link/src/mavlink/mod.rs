@@ -7,13 +7,20 @@
 //!   (`udpin:0.0.0.0:14550`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`, `serial:DEVICE:BAUD`).
 //! - [`obstacle`]: `OBSTACLE_DISTANCE` (72 bins in cm, body- or north-aligned, `increment_f`,
 //!   `angle_offset`; `max + 1` free, `UINT16_MAX` unknown) as sensor points and sectors.
+//! - [`mode`]: armed state and flight modes from a HEARTBEAT, PX4's and ArduCopter's.
+//! - [`command`]: `COMMAND_LONG` and its `COMMAND_ACK`: resends, timeouts, refusals.
 //! - [`sequence`]: packet loss from each sender's sequence numbers, and which sender the link
 //!   believes (its own vehicle only).
+//! - [`setpoint`]: the setpoint stream PX4 (OFFBOARD) and ArduPilot (GUIDED) need, and when
+//!   each vehicle gives up on its own.
 //!
 //! The link on the `mavlink` crate's connection, the emulator and the console wiring are the
 //! next steps of issue 15; these pieces are what they share.
 
 pub mod address;
+pub mod command;
 pub mod frame;
+pub mod mode;
 pub mod obstacle;
 pub mod sequence;
+pub mod setpoint;
