@@ -33,7 +33,7 @@ fn frame(k: usize) -> SceneFrame {
         time_s: k as f32 * 0.01,
         points,
         point_coloring: coloring,
-        point_size: if k % 2 == 0 { PointSize::Pixels(3.0) } else { PointSize::Metres(0.05) },
+        point_size: if k.is_multiple_of(2) { PointSize::Pixels(3.0) } else { PointSize::Metres(0.05) },
         voxels: (0..5000)
             .map(|i| Voxel { center: [(i % 50) as f32 * 0.1, (i / 50) as f32 * 0.1, 0.05], size_m: 0.1 })
             .collect(),

@@ -97,7 +97,7 @@ fn main() -> anyhow::Result<()> {
         }
         recorder.scan(ScanRecord { received_s: k as f64 * 0.1, scan: cloud(&base, k, &mut rng).into() });
         k += 1;
-        if k % 20 == 0 && std::fs::metadata(&path)?.len() >= target_mb * 1_000_000 {
+        if k.is_multiple_of(20) && std::fs::metadata(&path)?.len() >= target_mb * 1_000_000 {
             break;
         }
     }

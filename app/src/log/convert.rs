@@ -124,7 +124,7 @@ pub fn point_cloud(scan: &Scan) -> PointCloud {
 
 /// A logged point cloud back as a scan; `None` if its layout is not ours.
 pub fn scan(cloud: &PointCloud) -> Option<Scan> {
-    if cloud.point_stride != POINT_STRIDE || cloud.data.len() % POINT_STRIDE as usize != 0 {
+    if cloud.point_stride != POINT_STRIDE || !cloud.data.len().is_multiple_of(POINT_STRIDE as usize) {
         return None;
     }
     let (position, attitude) = from_pose(cloud.pose.as_ref());

@@ -195,7 +195,7 @@ impl Emulator {
                     let now_s = started.elapsed().as_secs_f64();
                     self.drone.step(now_s, STEP.as_secs_f64());
                     steps += 1;
-                    if steps % NAVDATA_EVERY_STEPS == 0 {
+                    if steps.is_multiple_of(NAVDATA_EVERY_STEPS) {
                         if let Some(to) = client {
                             let packet = self.drone.navdata(now_s);
                             self.emit_navdata(packet, to, &mut queues, &mut stats).await;

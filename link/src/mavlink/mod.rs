@@ -13,6 +13,7 @@
 //!   believes (its own vehicle only).
 //! - [`setpoint`]: the setpoint stream PX4 (OFFBOARD) and ArduPilot (GUIDED) need, and when
 //!   each vehicle gives up on its own.
+//! - [`wire`]: messages built and read through the `mavlink` crate.
 //!
 //! The link on the `mavlink` crate's connection, the emulator and the console wiring are the
 //! next steps of issue 15; these pieces are what they share.
@@ -24,3 +25,4 @@ pub mod mode;
 pub mod obstacle;
 pub mod sequence;
 pub mod setpoint;
+pub mod wire;
