@@ -5,7 +5,7 @@ use bytemuck::{Pod, Zeroable};
 use nalgebra::Point3;
 
 use crate::pipeline::{self, Blending, PipelineSpec};
-use crate::scene::{Grid, Rgba};
+use crate::scene::{rgba8, Grid, Rgba};
 use crate::RenderContext;
 
 /// One line vertex.
@@ -20,10 +20,6 @@ pub struct LineVertex {
 
 const _: () = assert!(std::mem::size_of::<LineVertex>() == 16);
 
-fn pack(c: Rgba) -> [u8; 4] {
-    c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-}
-
 /// Segments collected for one frame.
 #[derive(Debug, Default, Clone)]
 pub struct LineBatch {
@@ -36,7 +32,7 @@ impl LineBatch {
         if !(a.iter().chain(b.iter()).all(|v| v.is_finite())) {
             return;
         }
-        let c = pack(color);
+        let c = rgba8(color);
         for p in [a, b] {
             self.vertices.push(LineVertex { position: [p.x as f32, p.y as f32, p.z as f32], color: c });
         }

@@ -6,6 +6,11 @@ use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 /// An RGBA colour, linear components in [0, 1] (the targets are sRGB, so blending is linear).
 pub type Rgba = [f32; 4];
 
+/// A colour as the vertex buffers carry it: RGBA8, unorm, clamped.
+pub(crate) fn rgba8(c: Rgba) -> [u8; 4] {
+    c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+}
+
 /// How points are coloured.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PointColoring {

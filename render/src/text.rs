@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 use bytemuck::{Pod, Zeroable};
 
 use crate::pipeline::{self, Blending, PipelineSpec};
-use crate::scene::{Overlay, Rgba};
+use crate::scene::{rgba8, Overlay, Rgba};
 use crate::RenderContext;
 
 /// The font, DejaVu Sans (Bitstream Vera licence, `assets/fonts/DejaVuSans-LICENSE.txt`): the
@@ -50,10 +50,8 @@ pub struct Atlas {
     height: usize,
     pixels: Vec<u8>,
     glyphs: HashMap<char, Glyph>,
-    /// Baseline below the line's top at [`ATLAS_PX`].
+    /// Baseline below the line's top, for a line [`ATLAS_PX`] tall.
     ascent: f32,
-    /// Line height at [`ATLAS_PX`] (ascent plus descent).
-    line: f32,
 }
 
 /// The white block's top-left corner and size: solid panels sample its middle.
@@ -107,7 +105,7 @@ impl Atlas {
                 pixels[start..start + g.size[0]].copy_from_slice(src);
             }
         }
-        Self { width: ATLAS_WIDTH, height, pixels, glyphs, ascent: ascent * ATLAS_PX / line, line: ATLAS_PX }
+        Self { width: ATLAS_WIDTH, height, pixels, glyphs, ascent: ascent * ATLAS_PX / line }
     }
 
     /// The glyph drawn for `c`.
@@ -135,7 +133,7 @@ pub fn atlas() -> &'static Atlas {
 /// The width of `text` drawn `height_px` tall, pixels: for laying out panels around it.
 pub fn text_width_px(text: &str, height_px: f32) -> f32 {
     let atlas = atlas();
-    let scale = height_px / atlas.line;
+    let scale = height_px / ATLAS_PX;
     text.chars().filter_map(|c| atlas.glyph(c)).map(|g| g.advance * scale).sum()
 }
 
@@ -152,10 +150,6 @@ pub struct TextVertex {
 }
 
 const _: () = assert!(std::mem::size_of::<TextVertex>() == 20);
-
-fn pack(c: Rgba) -> [u8; 4] {
-    c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-}
 
 /// Overlay quads collected for one frame, two triangles each.
 #[derive(Debug, Default, Clone)]
@@ -180,7 +174,7 @@ impl TextBatch {
         if !(min.iter().chain(&max).all(|v| v.is_finite()) && max[0] > min[0] && max[1] > min[1]) {
             return;
         }
-        let c = pack(color);
+        let c = rgba8(color);
         let v = |x: usize, y: usize| TextVertex {
             position_px: [[min[0], max[0]][x], [min[1], max[1]][y]],
             uv: [[uv_min[0], uv_max[0]][x], [uv_min[1], uv_max[1]][y]],
@@ -206,7 +200,7 @@ impl TextBatch {
         if !(height_px.is_finite() && height_px > 0.0) {
             return;
         }
-        let scale = height_px / atlas.line;
+        let scale = height_px / ATLAS_PX;
         let baseline = at_px[1] + atlas.ascent * scale;
         let mut pen = at_px[0];
         let (w, h) = (atlas.width as f32, atlas.height as f32);

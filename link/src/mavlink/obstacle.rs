@@ -11,6 +11,8 @@
 
 use nalgebra::Vector3;
 
+use crate::sim::quadrotor::wrap_angle;
+
 /// The bins' reference direction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BinFrame {
@@ -121,23 +123,12 @@ impl ObstacleDistance {
             .map(|(i, &cm)| {
                 let clockwise = f64::from(self.angle_offset_deg) + inc * i as f64;
                 Sector {
-                    bearing_rad: wrap(reference - clockwise.to_radians()),
+                    bearing_rad: wrap_angle(reference - clockwise.to_radians()),
                     width_rad: inc.abs().to_radians(),
                     reading: self.reading(cm),
                 }
             })
             .collect())
-    }
-}
-
-/// An angle in (-pi, pi].
-fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let w = a.rem_euclid(t);
-    if w > std::f64::consts::PI {
-        w - t
-    } else {
-        w
     }
 }
 
