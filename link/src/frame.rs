@@ -81,3 +81,12 @@ pub enum VehicleCommand {
         climb_rate_mps: f64,
     },
 }
+
+/// Where a real vehicle stands when its link starts, in the world frame (a scene's start).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Origin {
+    /// Start position; `z` is the height of the vehicle's centre resting on the ground.
+    pub position_m: Point3<f64>,
+    /// Start heading, counter-clockwise.
+    pub yaw_rad: f64,
+}

@@ -9,6 +9,7 @@
 pub mod ardrone;
 pub mod background;
 pub mod error;
+pub mod faults;
 pub mod frame;
 mod link;
 pub mod mavlink;

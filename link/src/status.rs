@@ -69,6 +69,35 @@ impl Failsafe {
     }
 }
 
+/// Deadlines of a link's failsafes: for the vehicle's data (navdata, MAVLink telemetry) and for
+/// the pilot's commands alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Deadlines {
+    /// Hover when the data is older than this (spec: 300 ms).
+    pub hover_after_s: f64,
+    /// Land when older than this (spec: 2 s; configurable).
+    pub land_after_s: f64,
+}
+
+impl Deadlines {
+    /// The failsafe for data (navdata, or the pilot's commands) `age_s` old.
+    pub fn failsafe(&self, age_s: f64) -> Failsafe {
+        if age_s > self.land_after_s {
+            Failsafe::Land
+        } else if age_s > self.hover_after_s {
+            Failsafe::Hover
+        } else {
+            Failsafe::None
+        }
+    }
+}
+
+impl Default for Deadlines {
+    fn default() -> Self {
+        Self { hover_after_s: 0.3, land_after_s: 2.0 }
+    }
+}
+
 /// Where the pose comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
@@ -80,11 +109,13 @@ pub enum PoseSource {
     DeadReckoning,
     /// An external pose stream (motion capture).
     External,
+    /// The autopilot's own estimator (a MAVLink vehicle's `LOCAL_POSITION_NED` and `ATTITUDE`).
+    Autopilot,
 }
 
 impl PoseSource {
     /// Every source.
-    pub const ALL: [Self; 3] = [Self::Simulated, Self::DeadReckoning, Self::External];
+    pub const ALL: [Self; 4] = [Self::Simulated, Self::DeadReckoning, Self::External, Self::Autopilot];
 
     /// Its name: what logs keep and the status bar shows.
     pub fn name(self) -> &'static str {
@@ -92,6 +123,7 @@ impl PoseSource {
             Self::Simulated => "simulated",
             Self::DeadReckoning => "dead-reckoning",
             Self::External => "external",
+            Self::Autopilot => "autopilot",
         }
     }
 }
@@ -124,6 +156,9 @@ pub enum NotReady {
     NotTrimmed,
     /// The simulated vehicle crashed: reset it first.
     Crashed,
+    /// The vehicle reports no local position estimate yet (a MAVLink vehicle's
+    /// `LOCAL_POSITION_NED`): without one the assist cannot place anything.
+    NoPosition,
 }
 
 impl NotReady {
@@ -136,6 +171,7 @@ impl NotReady {
             Self::VehicleEmergency => "vehicle-emergency",
             Self::NotTrimmed => "not-trimmed",
             Self::Crashed => "crashed",
+            Self::NoPosition => "no-position",
         }
     }
 
@@ -148,6 +184,7 @@ impl NotReady {
             Self::VehicleEmergency => "the vehicle reports an emergency state",
             Self::NotTrimmed => "the flat trim has not been sent yet",
             Self::Crashed => "the vehicle crashed: reset it first",
+            Self::NoPosition => "the vehicle reports no local position estimate yet",
         }
     }
 }

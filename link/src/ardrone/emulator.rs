@@ -15,9 +15,9 @@ use tokio::net::UdpSocket;
 use tokio::sync::watch;
 
 use super::drone::EmulatedDrone;
-use super::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use super::parse::parse_datagram;
 use crate::error::network;
+use crate::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use crate::scene::Scene;
 use crate::LinkError;
 

@@ -14,7 +14,7 @@ pub mod commander;
 pub mod drone;
 mod drone_link;
 pub mod emulator;
-pub mod faults;
+pub use crate::faults;
 pub mod frame;
 pub mod navdata;
 pub mod parse;

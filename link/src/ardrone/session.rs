@@ -14,49 +14,13 @@ use nalgebra::{Point3, Vector3};
 use super::at::AtCommand;
 use super::frame::{attitude_from_drone, velocity_from_drone};
 use super::navdata::{state, Navdata};
-pub use crate::status::{Failsafe, LinkState as LinkPhase};
+pub use crate::frame::Origin;
+pub use crate::status::{Deadlines, Failsafe, LinkState as LinkPhase};
 
 /// The longest gap between packets that dead reckoning integrates.
 const MAX_RECKONING_GAP_S: f64 = 1.0;
 /// How long a configuration key waits for its ACK before it is sent again.
 const CONFIG_RESEND_S: f64 = 0.5;
-
-/// Deadlines of the navdata failsafes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Deadlines {
-    /// Hover when navdata is older than this (spec: 300 ms).
-    pub hover_after_s: f64,
-    /// Land when older than this (spec: 2 s; configurable).
-    pub land_after_s: f64,
-}
-
-impl Deadlines {
-    /// The failsafe for data (navdata, or the pilot's commands) `age_s` old.
-    pub fn failsafe(&self, age_s: f64) -> Failsafe {
-        if age_s > self.land_after_s {
-            Failsafe::Land
-        } else if age_s > self.hover_after_s {
-            Failsafe::Hover
-        } else {
-            Failsafe::None
-        }
-    }
-}
-
-impl Default for Deadlines {
-    fn default() -> Self {
-        Self { hover_after_s: 0.3, land_after_s: 2.0 }
-    }
-}
-
-/// Where the drone stands when the session starts, in the world frame (a scene's start).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Origin {
-    /// Start position; `z` is the height of the vehicle's centre resting on the ground.
-    pub position_m: Point3<f64>,
-    /// Start heading, counter-clockwise.
-    pub yaw_rad: f64,
-}
 
 /// The pose reckoned from navdata.
 #[derive(Debug, Clone, Copy, PartialEq)]

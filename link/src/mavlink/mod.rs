@@ -19,10 +19,13 @@
 //! next steps of issue 15; these pieces are what they share.
 
 pub mod address;
+pub mod autopilot;
 pub mod command;
 pub mod frame;
 pub mod mode;
 pub mod obstacle;
+pub mod report;
 pub mod sequence;
+pub mod session;
 pub mod setpoint;
 pub mod wire;

@@ -42,7 +42,8 @@ pub struct ObstacleDistance {
 }
 
 /// What one element says.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Reading {
     /// Something at this range, metres.
     Obstacle(f64),
@@ -55,7 +56,7 @@ pub enum Reading {
 }
 
 /// One element as a sector of the horizontal plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sector {
     /// Centre bearing in the vehicle's body frame, counter-clockwise from the nose, radians.
     pub bearing_rad: f64,

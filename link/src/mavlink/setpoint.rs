@@ -17,11 +17,13 @@ pub const PX4_OFFBOARD_LOSS_S: f64 = 1.0;
 pub const ARDUPILOT_VELOCITY_TIMEOUT_S: f64 = 3.0;
 
 /// Which autopilot, from its HEARTBEAT.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Autopilot {
     /// `MAV_AUTOPILOT_PX4`.
     Px4,
     /// `MAV_AUTOPILOT_ARDUPILOTMEGA`.
+    #[serde(rename = "ardupilot")]
     ArduPilot,
 }
 

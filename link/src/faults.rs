@@ -1,9 +1,9 @@
-//! The faults the emulator can inject, for testing the client against a bad Wi-Fi link: each
-//! datagram, either way, may be lost, delayed by a uniform jitter (which also reorders them)
-//! or duplicated; navdata may black out for a while; garbage datagrams may be slipped into the
-//! navdata stream. Decisions come from a seeded generator, so a seed replays the same faults.
-//! The settings live behind a [`FaultHandle`] so a test can change them, or start a blackout,
-//! while the emulator runs.
+//! The faults our emulators (AR.Drone, MAVLink) can inject, for testing a client against a bad
+//! radio link: each datagram, either way, may be lost, delayed by a uniform jitter (which also
+//! reorders them) or duplicated; the vehicle's telemetry may black out for a while; garbage
+//! datagrams may be slipped into its stream. Decisions come from a seeded generator, so a seed
+//! replays the same faults. The settings live behind a [`FaultHandle`] so a test can change
+//! them, or start a blackout, while the emulator runs.
 
 use std::collections::BinaryHeap;
 use std::sync::{Arc, Mutex};
