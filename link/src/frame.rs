@@ -31,6 +31,20 @@ impl Scan {
     pub fn world_point(&self, point: &ScanPoint) -> Point3<f64> {
         self.world_from_body_position_m + self.world_from_body_rotation * point.position_body_m
     }
+
+    /// This scan with `other`'s returns added, moved into this scan's body frame through the
+    /// world (two sensors of one vehicle, delivered apart, as one held scan).
+    pub fn with_points_of(mut self, other: &Scan) -> Scan {
+        let body_from_world = self.world_from_body_rotation.inverse();
+        let origin = self.world_from_body_position_m;
+        self.points.extend(
+            other
+                .points
+                .iter()
+                .map(|p| ScanPoint { position_body_m: body_from_world * (other.world_point(p) - origin), ..*p }),
+        );
+        self
+    }
 }
 
 /// The vehicle's state at one instant.

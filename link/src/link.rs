@@ -29,6 +29,12 @@ pub trait Link {
         None
     }
 
+    /// What a flight controller reports beyond [`LinkStatus`] (mode, armed, GPS, its messages,
+    /// obstacle sectors); `None` for links without one (the simulator, the AR.Drone).
+    fn vehicle_report(&self) -> Option<crate::mavlink::report::VehicleReport> {
+        None
+    }
+
     /// Puts a crashed simulated vehicle back at its start; whether the link could.
     fn reset(&mut self) -> bool {
         false

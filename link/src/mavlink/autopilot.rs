@@ -582,7 +582,7 @@ mod tests {
                 }
             }
             let c = command(t, &session);
-            for m in session.tick(t, &c, 0.0) {
+            for m in session.tick(t, &c, 0.0, false) {
                 vehicle.receive(t, &m);
             }
             t += dt;

@@ -20,7 +20,9 @@
 
 pub mod address;
 pub mod autopilot;
+pub mod client;
 pub mod command;
+pub mod emulator;
 pub mod frame;
 pub mod mode;
 pub mod obstacle;
@@ -28,4 +30,8 @@ pub mod report;
 pub mod sequence;
 pub mod session;
 pub mod setpoint;
+mod vehicle_link;
 pub mod wire;
+
+pub use client::MavlinkConfig;
+pub use vehicle_link::MavlinkLink;

@@ -51,6 +51,9 @@ pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
 pub const ACTION_SETTLE_S: f64 = 1.5;
 /// How long a refused action waits before it is asked again.
 pub const REFUSED_RETRY_S: f64 = 2.0;
+/// A changed setpoint goes out ahead of the stream's rate when it moved by more than this
+/// (m/s, or rad/s of yaw rate).
+pub const SEND_NOW_MPS: f64 = 0.02;
 /// Notices kept for the console.
 const NOTICES_KEPT: usize = 8;
 /// Poses kept by boot time, seconds.
@@ -207,6 +210,7 @@ pub struct Session {
     scan_due: bool,
     failsafe: Failsafe,
     failsafe_age_s: Option<f64>,
+    last_setpoint: Option<(Vector3<f64>, f64)>,
 }
 
 /// A decoded packet as the session takes it.
@@ -255,6 +259,7 @@ impl Session {
             scan_due: false,
             failsafe: Failsafe::Land,
             failsafe_age_s: None,
+            last_setpoint: None,
         }
     }
 
@@ -369,8 +374,10 @@ impl Session {
     }
 
     /// The clock moved on, and the control loop wants `command`, handed over `command_age_s`
-    /// ago: what to send now.
-    pub fn tick(&mut self, now_s: f64, command: &VehicleCommand, command_age_s: f64) -> Vec<Message> {
+    /// ago (`changed`: just now, different from the last): what to send now. A changed
+    /// velocity goes out at once, ahead of the stream's rate, if it moved by more than
+    /// [`SEND_NOW_MPS`].
+    pub fn tick(&mut self, now_s: f64, command: &VehicleCommand, command_age_s: f64, changed: bool) -> Vec<Message> {
         let mut out = Vec::new();
         if self.heartbeat_s.is_none_or(|t| now_s - t >= HEARTBEAT_PERIOD_S - 1e-9) {
             self.heartbeat_s = Some(now_s);
@@ -406,8 +413,12 @@ impl Session {
                     Autopilot::ArduPilot => self.takeoff_done() && self.mode() == Some(FlightMode::External),
                 };
             let fly = self.takeoff_done() && self.mode() == Some(FlightMode::External);
-            if streaming && self.stream.is_some_and(|s| s.due(now_s)) {
-                let (v, yaw_rate) = if fly { (v, yaw_rate) } else { (Vector3::zeros(), 0.0) };
+            let (v, yaw_rate) = if fly { (v, yaw_rate) } else { (Vector3::zeros(), 0.0) };
+            let moved = self.last_setpoint.is_none_or(|(last_v, last_yaw)| {
+                (last_v - v).norm() > SEND_NOW_MPS || (last_yaw - yaw_rate).abs() > SEND_NOW_MPS
+            });
+            if streaming && (self.stream.is_some_and(|s| s.due(now_s)) || (changed && moved)) {
+                self.last_setpoint = Some((v, yaw_rate));
                 out.push(wire::velocity_setpoint(vehicle, (now_s * 1000.0) as u32, &v, yaw_rate));
                 if let Some(s) = &mut self.stream {
                     s.sent(now_s);

@@ -117,7 +117,12 @@ pub fn obstacle_distance(m: &OBSTACLE_DISTANCE_DATA) -> ObstacleDistance {
 
 /// One message as a MAVLink 2 packet from the ground station.
 pub fn encode(sequence: u8, message: &Message) -> Vec<u8> {
-    let header = MavHeader { system_id: u32::from(GCS_SYSTEM_ID), component_id: GCS_COMPONENT_ID, sequence };
+    encode_from(Sender { system: GCS_SYSTEM_ID, component: GCS_COMPONENT_ID }, sequence, message)
+}
+
+/// One message as a MAVLink 2 packet from `sender`.
+pub fn encode_from(sender: Sender, sequence: u8, message: &Message) -> Vec<u8> {
+    let header = MavHeader { system_id: u32::from(sender.system), component_id: sender.component, sequence };
     let mut out = Vec::with_capacity(64);
     // Writing into a Vec cannot fail.
     mavlink::write_versioned_msg(&mut out, MavlinkVersion::V2, header, message)
