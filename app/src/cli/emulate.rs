@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use link::ardrone::emulator::{Emulator, EmulatorConfig};
-use link::ardrone::faults::Faults;
+use link::faults::{FaultHandle, Faults};
 use link::Scene;
 
 use super::parse;
@@ -28,22 +28,9 @@ pub struct EmulateArgs {
     /// Stop after this many seconds and print what was received.
     #[arg(long, value_name = "SECONDS", value_parser = parse::positive_seconds)]
     pub exit_after: Option<f64>,
-    /// Fault injection: probability that a datagram (either way) is lost.
-    #[arg(long, default_value_t = 0.0, value_name = "P", value_parser = parse::probability)]
-    pub loss: f64,
-    /// Fault injection: each datagram is delayed by up to this many milliseconds (reordering
-    /// them).
-    #[arg(long, default_value_t = 0.0, value_name = "MS", value_parser = parse::milliseconds)]
-    pub jitter_ms: f64,
-    /// Fault injection: probability that a datagram arrives twice.
-    #[arg(long, default_value_t = 0.0, value_name = "P", value_parser = parse::probability)]
-    pub duplicate: f64,
-    /// Fault injection: probability that a garbage datagram follows each navdata packet.
-    #[arg(long, default_value_t = 0.0, value_name = "P", value_parser = parse::probability)]
-    pub garbage: f64,
-    /// Seed of the fault injection.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Fault injection.
+    #[command(flatten)]
+    pub faults: FaultArgs,
 }
 
 impl EmulateArgs {
@@ -53,19 +40,13 @@ impl EmulateArgs {
             Some(path) => Scene::load(path)?,
             None => Scene::parse("name = \"emulated AR.Drone\"\n", Path::new("(built in)"))?,
         };
-        let faults = Faults {
-            loss: self.loss,
-            jitter_s: self.jitter_ms / 1000.0,
-            duplicate: self.duplicate,
-            garbage: self.garbage,
-            blackout_until: None,
-        };
+        let faults = self.faults.faults();
         let config = EmulatorConfig {
             bind: self.bind,
             at_port: self.at_port,
             navdata_port: self.navdata_port,
             faults,
-            seed: self.seed,
+            seed: self.faults.seed,
         };
         let running = Emulator::spawn(&scene, config)?;
         writeln!(
@@ -74,12 +55,7 @@ impl EmulateArgs {
             running.at, running.navdata
         )?;
         out.flush()?;
-        match self.exit_after {
-            Some(s) => std::thread::sleep(std::time::Duration::from_secs_f64(s)),
-            None => loop {
-                std::thread::park();
-            },
-        }
+        self.faults.serve(&running.faults, self.exit_after);
         let (stats, drone) = running.stop()?;
         if drone.min_obstacle_clearance_m().is_finite() {
             writeln!(out, "closest approach to an obstacle: {:.3} m", drone.min_obstacle_clearance_m())?;
@@ -90,5 +66,64 @@ impl EmulateArgs {
             stats.commands, stats.rejected, stats.navdata_sent, stats.dropped, stats.duplicated, stats.garbage_sent
         )?;
         Ok(())
+    }
+}
+
+/// The fault-injection flags both emulators take.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FaultArgs {
+    /// Fault injection: probability that a datagram (either way) is lost.
+    #[arg(long, default_value_t = 0.0, value_name = "P", value_parser = parse::probability)]
+    pub loss: f64,
+    /// Fault injection: each datagram is delayed by up to this many milliseconds (reordering
+    /// them).
+    #[arg(long, default_value_t = 0.0, value_name = "MS", value_parser = parse::milliseconds)]
+    pub jitter_ms: f64,
+    /// Fault injection: probability that a datagram arrives twice.
+    #[arg(long, default_value_t = 0.0, value_name = "P", value_parser = parse::probability)]
+    pub duplicate: f64,
+    /// Fault injection: probability that a garbage datagram follows each telemetry packet.
+    #[arg(long, default_value_t = 0.0, value_name = "P", value_parser = parse::probability)]
+    pub garbage: f64,
+    /// Fault injection: the vehicle's telemetry goes silent this many seconds after the start
+    /// (for `--blackout-for`).
+    #[arg(long, value_name = "SECONDS", value_parser = parse::time_s, requires = "blackout_for")]
+    pub blackout_at: Option<f64>,
+    /// Fault injection: how long the blackout lasts.
+    #[arg(long, value_name = "SECONDS", value_parser = parse::positive_seconds, requires = "blackout_at")]
+    pub blackout_for: Option<f64>,
+    /// Seed of the fault injection.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl FaultArgs {
+    /// The faults from the start.
+    pub fn faults(&self) -> Faults {
+        Faults {
+            loss: self.loss,
+            jitter_s: self.jitter_ms / 1000.0,
+            duplicate: self.duplicate,
+            garbage: self.garbage,
+            blackout_until: None,
+        }
+    }
+
+    /// Waits out the emulator's run (`exit_after_s`, or for ever), starting the blackout when
+    /// it is due.
+    pub fn serve(&self, faults: &FaultHandle, exit_after_s: Option<f64>) {
+        let started = std::time::Instant::now();
+        if let (Some(at), Some(duration)) = (self.blackout_at, self.blackout_for) {
+            if exit_after_s.is_none_or(|end| at < end) {
+                std::thread::sleep(std::time::Duration::from_secs_f64(at));
+                faults.blackout(std::time::Duration::from_secs_f64(duration));
+            }
+        }
+        match exit_after_s {
+            Some(s) => std::thread::sleep(std::time::Duration::from_secs_f64(s).saturating_sub(started.elapsed())),
+            None => loop {
+                std::thread::park();
+            },
+        }
     }
 }

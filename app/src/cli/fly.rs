@@ -11,18 +11,43 @@ use super::{parse, scene_or_playground, usage, ModeArg, WindowArgs};
 use crate::console::{ConsoleOptions, Vehicle};
 use crate::flight::CommandMode;
 
+/// The scene of a MAVLink flight without `--scene`: open ground, no virtual obstacles.
+const OPEN_GROUND: &str = "(built in) open ground";
+
 /// `groundstation fly`.
 #[derive(Debug, clap::Args)]
 pub struct FlyArgs {
     /// Fly the internal simulator, in SCENE (default: the built-in playground scene).
-    #[arg(long, value_name = "SCENE", num_args = 0..=1, conflicts_with = "ardrone")]
+    #[arg(long, value_name = "SCENE", num_args = 0..=1, conflicts_with_all = ["ardrone", "mavlink"])]
     pub sim: Option<Option<PathBuf>>,
     /// Fly an AR.Drone 2.0 at ADDR (default 192.168.1.1, the drone's own Wi-Fi), with the
     /// obstacles of `--scene` as virtual ones.
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "192.168.1.1")]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "192.168.1.1", conflicts_with = "mavlink")]
     pub ardrone: Option<std::net::IpAddr>,
-    /// With `--ardrone`: the scene whose obstacles the virtual range sensor sees and whose start
-    /// is where the drone stands (default: the built-in playground scene).
+    /// Fly a PX4 or ArduPilot vehicle over MAVLink: `udpin:0.0.0.0:14550` (the default: where PX4
+    /// SITL and most telemetry radios' bridges send), `udpout:HOST:PORT`, `tcpout:HOST:PORT`
+    /// (ArduPilot SITL's 5760), `serial:/dev/ttyUSB0:57600`. The vehicle's OBSTACLE_DISTANCE and
+    /// DISTANCE_SENSOR feed the assist.
+    #[arg(long, value_name = "CONNECTION", num_args = 0..=1, default_missing_value = "udpin:0.0.0.0:14550", value_parser = parse::mavlink_address)]
+    pub mavlink: Option<link::mavlink::address::Address>,
+    /// With `--mavlink`: fly only this system (and component), not the first autopilot heard.
+    #[arg(long, value_name = "SYS[:COMP]", value_parser = parse::target)]
+    pub target: Option<(u8, Option<u8>)>,
+    /// With `--mavlink`: our system id as a ground station.
+    #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u8).range(1..=255))]
+    pub sysid: u8,
+    /// With `--mavlink`: how obstacle bins the vehicle reports as unknown count: `free` (PX4's
+    /// CP_GO_NO_DATA = 1) or `blocked` (CP_GO_NO_DATA = 0: the assist sees an obstacle there).
+    #[arg(long, value_enum, default_value = "free")]
+    pub unknown_sectors: UnknownSectorsArg,
+    /// With `--mavlink`: also write the MAVLink stream, both ways, as a `.tlog` (QGroundControl's
+    /// telemetry log, which pymavlink reads) here.
+    #[arg(long, value_name = "FILE.tlog")]
+    pub tlog: Option<PathBuf>,
+    /// With `--ardrone` or `--mavlink`: the scene whose obstacles a virtual range sensor sees and
+    /// whose start is where the vehicle stands (default: the built-in playground scene for the
+    /// AR.Drone; open ground for MAVLink, whose vehicle has its own obstacle data). Its x axis
+    /// is north for a MAVLink vehicle.
     #[arg(long, value_name = "SCENE")]
     pub scene: Option<PathBuf>,
     /// With `--ardrone`: the drone's AT command port.
@@ -35,8 +60,8 @@ pub struct FlyArgs {
     /// see the README for the datagram format. Fresh poses replace dead reckoning.
     #[arg(long, value_name = "PORT")]
     pub pose_port: Option<u16>,
-    /// With `--ardrone`: land when navdata has been silent this long, seconds (it hovers after
-    /// 0.3 s).
+    /// With `--ardrone` or `--mavlink`: land when the vehicle has been silent this long, seconds
+    /// (it hovers after 0.3 s).
     #[arg(long, default_value_t = 2.0, value_name = "SECONDS", value_parser = parse::land_after_s)]
     pub land_after: f64,
     /// What the stick commands: a velocity (tracked by a velocity loop), or, as in the thesis's
@@ -85,6 +110,24 @@ impl From<CommandArg> for CommandMode {
     }
 }
 
+/// How unknown obstacle bins count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UnknownSectorsArg {
+    /// Fly into them.
+    Free,
+    /// Treat them as blocked.
+    Blocked,
+}
+
+impl From<UnknownSectorsArg> for link::mavlink::report::UnknownSectors {
+    fn from(u: UnknownSectorsArg) -> Self {
+        match u {
+            UnknownSectorsArg::Free => Self::Free,
+            UnknownSectorsArg::Blocked => Self::Blocked,
+        }
+    }
+}
+
 /// What a collision does in the simulator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OnCollisionArg {
@@ -106,14 +149,21 @@ impl From<OnCollisionArg> for OnCollision {
 impl FlyArgs {
     /// Opens the console and prints its report when it closes.
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
-        let (scene_path, vehicle) = match (&self.sim, self.ardrone) {
-            (Some(_), _) if self.scene.is_some() || self.pose_port.is_some() => {
-                return Err(usage(
-                    "--scene and --pose-port go with --ardrone; the simulator takes its scene as --sim SCENE",
-                ))
-            }
-            (Some(path), _) => (path.as_deref(), Vehicle::Simulator),
-            (None, Some(host)) => {
+        if self.mavlink.is_none() && (self.target.is_some() || self.tlog.is_some()) {
+            return Err(usage("--target and --tlog go with --mavlink"));
+        }
+        if self.mavlink.is_some() && self.command == CommandArg::Angle {
+            return Err(usage(
+                "--command angle is for the AR.Drone: a MAVLink vehicle flies velocity setpoints (an attitude \
+                 setpoint needs a thrust the console cannot know for PX4)",
+            ));
+        }
+        let (scene_path, vehicle) = match (&self.sim, self.ardrone, &self.mavlink) {
+            (Some(_), _, _) if self.scene.is_some() || self.pose_port.is_some() => return Err(usage(
+                "--scene and --pose-port go with --ardrone or --mavlink; the simulator takes its scene as --sim SCENE",
+            )),
+            (Some(path), _, _) => (path.as_deref(), Vehicle::Simulator),
+            (None, Some(host), _) => {
                 let mut config = link::ardrone::ClientConfig::for_drone(host);
                 config.at_addr.set_port(self.at_port);
                 config.navdata_addr.set_port(self.navdata_port);
@@ -121,9 +171,30 @@ impl FlyArgs {
                 config.pose_bind = self.pose_port.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
                 (self.scene.as_deref(), Vehicle::ArDrone(Box::new(config)))
             }
-            (None, None) => return Err(usage("say which vehicle: --sim [SCENE] or --ardrone [ADDR]")),
+            (None, None, Some(address)) => {
+                if self.pose_port.is_some() {
+                    return Err(usage("--pose-port goes with --ardrone: a MAVLink vehicle has its own estimator"));
+                }
+                let mut config = link::mavlink::MavlinkConfig::at(address.clone());
+                config.gcs.system = self.sysid;
+                config.session.target = self.target;
+                config.session.deadlines.land_after_s = self.land_after;
+                config.session.unknown_sectors = self.unknown_sectors.into();
+                config.tlog = self.tlog.clone();
+                // Open ground unless a scene is named: the vehicle brings its own obstacle data.
+                let scene_path = self.scene.as_deref().or(Some(std::path::Path::new(OPEN_GROUND)));
+                (scene_path, Vehicle::Mavlink(Box::new(config)))
+            }
+            (None, None, None) => {
+                return Err(usage("say which vehicle: --sim [SCENE], --ardrone [ADDR] or --mavlink [CONNECTION]"))
+            }
         };
-        let (scene, path) = scene_or_playground(scene_path)?;
+        let (scene, path) = match scene_path {
+            Some(p) if p == std::path::Path::new(OPEN_GROUND) => {
+                (Scene::parse("name = \"open ground\"\n", p)?, p.to_owned())
+            }
+            other => scene_or_playground(other)?,
+        };
         let mut assist = scene.assist_config(&path)?;
         if let Some(m) = self.mode {
             assist.mode = m.into();

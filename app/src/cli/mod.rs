@@ -7,6 +7,7 @@
 
 mod bench;
 mod emulate;
+mod emulate_mavlink;
 mod fly;
 mod log;
 mod map;
@@ -56,6 +57,9 @@ pub enum Commands {
     Map(map::MapArgs),
     /// Pretend to be an AR.Drone 2.0 on UDP (the simulator's dynamics driven by PCMD).
     EmulateArdrone(emulate::EmulateArgs),
+    /// Pretend to be a PX4 or ArduPilot vehicle on MAVLink over UDP (the simulator flown by the
+    /// autopilot's rules): a stand-in for tests and demos, not SITL.
+    EmulateMavlink(emulate_mavlink::EmulateMavlinkArgs),
     /// Fly a scene headless to a time (or read a log to it) and write the 3-D view then as a PNG.
     Render(render::RenderArgs),
     /// Flight logs.
@@ -76,6 +80,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>, out: &mut dyn Write) -> any
         Commands::Sim(args) => args.run(out),
         Commands::Map(args) => args.run(out),
         Commands::EmulateArdrone(args) => args.run(out),
+        Commands::EmulateMavlink(args) => args.run(out),
         Commands::Render(args) => args.run(out),
         Commands::Log(command) => command.run(out),
         Commands::Replay(args) => args.run(out),

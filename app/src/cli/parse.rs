@@ -47,6 +47,24 @@ pub fn land_after_s(text: &str) -> Result<f64, String> {
     }
 }
 
+/// A MAVLink connection string (`udpin:0.0.0.0:14550`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`,
+/// `serial:DEVICE:BAUD`).
+pub fn mavlink_address(text: &str) -> Result<link::mavlink::address::Address, String> {
+    text.parse()
+}
+
+/// A MAVLink target: `SYS` or `SYS:COMP`, each 1 to 255.
+pub fn target(text: &str) -> Result<(u8, Option<u8>), String> {
+    let id = |t: &str, what: &str| match t.trim().parse::<u8>() {
+        Ok(0) | Err(_) => Err(format!("`{t}` is not a {what} id (1 to 255)")),
+        Ok(v) => Ok(v),
+    };
+    match text.split_once(':') {
+        Some((system, component)) => Ok((id(system, "system")?, Some(id(component, "component")?))),
+        None => Ok((id(text, "system")?, None)),
+    }
+}
+
 /// A voxel edge: 1 mm to 10 m.
 pub fn voxel_m(text: &str) -> Result<f64, String> {
     let v = finite(text)?;

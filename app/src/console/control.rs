@@ -71,7 +71,13 @@ struct Memory {
     script_took_off: bool,
     refusing: bool,
     stick_age: PeriodStats,
+    /// The link's vehicle report, refreshed every [`REPORT_EVERY_CYCLES`].
+    vehicle: Option<std::sync::Arc<link::mavlink::report::VehicleReport>>,
+    cycles: u64,
 }
+
+/// How often the vehicle report is copied out of the link (it carries bins and notices).
+const REPORT_EVERY_CYCLES: u64 = 10;
 
 fn body_to_world(v: &Vector3<f64>, yaw_rad: f64) -> Vector3<f64> {
     let (s, c) = yaw_rad.sin_cos();
@@ -265,6 +271,16 @@ impl ControlLoop {
             _ => {}
         }
         let out = flown.outcome;
+        if m.cycles.is_multiple_of(REPORT_EVERY_CYCLES) {
+            let report = self.link.vehicle_report();
+            if let (Some(r), Some(recorder)) = (&report, &self.recorder) {
+                if m.vehicle.as_deref() != Some(r) {
+                    recorder.vehicle(flown.state.time_s, r);
+                }
+            }
+            m.vehicle = report.map(std::sync::Arc::new);
+        }
+        m.cycles += 1;
         Telemetry {
             state: flown.state,
             phase: flown.pilot.phase,
@@ -284,6 +300,7 @@ impl ControlLoop {
             notice: m.notice.clone(),
             link: self.link.name().to_owned(),
             link_status: flown.link,
+            vehicle: m.vehicle.clone(),
             truth: flown.truth,
             mode: out.mode,
             replay: None,

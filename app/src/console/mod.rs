@@ -26,6 +26,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use assist::AssistConfig;
 use link::ardrone::{ArDroneLink, ClientConfig};
+use link::mavlink::{MavlinkConfig, MavlinkLink};
 use link::scene::{OperatorEntry, Scene};
 use link::sim::operator::ScriptedOperator;
 use link::sim::OnCollision;
@@ -47,6 +48,8 @@ pub enum Vehicle {
     Simulator,
     /// An AR.Drone 2.0 (or its emulator), with the scene's obstacles as virtual ones.
     ArDrone(Box<ClientConfig>),
+    /// A PX4 or ArduPilot vehicle over MAVLink (or our emulator of one).
+    Mavlink(Box<MavlinkConfig>),
 }
 
 /// What `fly` was asked to do.
@@ -139,6 +142,15 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
                 .context("starting the simulated sensor's thread")?,
         ),
         Vehicle::ArDrone(config) => Box::new(ArDroneLink::connect((**config).clone(), scene)?),
+        Vehicle::Mavlink(config) => {
+            let mut config = (**config).clone();
+            config.session.origin = link::frame::Origin {
+                position_m: Point3::new(scene.vehicle.start[0], scene.vehicle.start[1], scene.vehicle.radius_m),
+                yaw_rad: scene.vehicle.yaw_deg.to_radians(),
+            };
+            config.session.takeoff_height_m = takeoff_z - scene.vehicle.radius_m;
+            Box::new(MavlinkLink::connect(config, scene)?)
+        }
     };
     let limits = PilotLimits {
         max_speed_mps: scene.vehicle.max_speed_mps,
@@ -148,6 +160,8 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     let max_tilt_rad = match &options.vehicle {
         Vehicle::Simulator => scene.vehicle.max_tilt_deg.to_radians(),
         Vehicle::ArDrone(config) => config.commander.limits.euler_max_rad,
+        // Angle mode is refused for MAVLink at the command line; this only bounds the display.
+        Vehicle::Mavlink(_) => scene.vehicle.max_tilt_deg.to_radians(),
     };
     let angle = (options.mode == CommandMode::Angle).then_some(AngleMode {
         per_mps: options.assist.angle_per_mps,

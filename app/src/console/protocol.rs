@@ -6,6 +6,7 @@
 use std::sync::Arc;
 
 use assist::{AssistConfig, AssistOutput};
+use link::mavlink::report::VehicleReport;
 use link::{LinkStatus, Truth, VehicleState};
 use nalgebra::Vector3;
 
@@ -119,6 +120,8 @@ pub struct Telemetry {
     pub link: String,
     /// How the link stands.
     pub link_status: LinkStatus,
+    /// A flight controller's report (MAVLink vehicles), refreshed every few cycles.
+    pub vehicle: Option<Arc<VehicleReport>>,
     /// The simulator's truth (clearance, collisions, a crash); `None` for a real vehicle.
     pub truth: Option<Truth>,
     /// The command mode flown.
@@ -155,6 +158,7 @@ impl Telemetry {
             notice: None,
             link: "simulator".into(),
             link_status: LinkStatus::simulated(),
+            vehicle: None,
             truth: None,
             mode: CommandMode::Velocity,
             replay: None,

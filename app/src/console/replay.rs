@@ -170,6 +170,7 @@ impl Player {
             notice,
             link: self.link.name().to_owned(),
             link_status: flown.link,
+            vehicle: None,
             truth: c.reference.truth,
             mode: c.input.mode,
             output: flown.outcome.output,

@@ -163,6 +163,14 @@ pub struct StatusJson {
     pub status: LinkStatus,
 }
 
+/// `/link/vehicle`: a flight controller's report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct VehicleJson {
+    /// The report.
+    #[serde(flatten)]
+    pub report: link::mavlink::report::VehicleReport,
+}
+
 /// `/assist/config`: the settings the cycle flies with, at the start and at each change.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]

@@ -129,6 +129,11 @@ pub mod topics {
     pub const STATUS: &str = "/link/status";
     /// The assist's settings (not in the spec's table: what-if starts from them).
     pub const CONFIG: &str = "/assist/config";
-    /// Every topic, in the order above.
+    /// Every topic every log has, in the order above.
     pub const ALL: [&str; 10] = [TF, POSE, POINTS, MAP, SHELLS, ARROWS, INPUT, REFERENCE, STATUS, CONFIG];
+    /// A flight controller's report (MAVLink vehicles: mode, armed, GPS, its messages, the
+    /// obstacle bins), whenever it changes, at most 10 Hz; no messages for other links.
+    pub const VEHICLE: &str = "/link/vehicle";
+    /// Every topic of ours.
+    pub const OURS: [&str; 11] = [TF, POSE, POINTS, MAP, SHELLS, ARROWS, INPUT, REFERENCE, STATUS, CONFIG, VEHICLE];
 }

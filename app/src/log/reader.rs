@@ -28,7 +28,7 @@ use super::convert::{self, seconds};
 use super::topics;
 use super::writer::FORMAT_KEY;
 use crate::flight::map::Cube;
-use crate::flight::record::{vector, ConfigJson, InputJson, ReferenceJson, StatusJson, FORMAT_VERSION};
+use crate::flight::record::{vector, ConfigJson, InputJson, ReferenceJson, StatusJson, VehicleJson, FORMAT_VERSION};
 
 /// One logged control cycle.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +49,8 @@ pub struct Log {
     pub cycles: Vec<LoggedCycle>,
     /// `/link/status`, in time order.
     pub statuses: Vec<(f64, StatusJson)>,
+    /// `/link/vehicle`, by time (MAVLink vehicles only).
+    pub vehicle: Vec<(f64, VehicleJson)>,
     /// `/assist/config`, in time order.
     pub configs: Vec<(f64, ConfigJson)>,
     /// Log time of every point cloud, in time order.
@@ -154,7 +156,7 @@ fn stream_records(
 
 /// Refuses a channel of ours whose payloads are of another format version.
 fn check_format(topic: &str, metadata: &BTreeMap<String, String>) -> anyhow::Result<()> {
-    if !topics::ALL.contains(&topic) {
+    if !topics::OURS.contains(&topic) {
         return Ok(());
     }
     let version = metadata.get(FORMAT_KEY).map_or("1", String::as_str);
@@ -199,6 +201,7 @@ impl Log {
             path: path.to_owned(),
             cycles: Vec::new(),
             statuses: Vec::new(),
+            vehicle: Vec::new(),
             configs: Vec::new(),
             scan_times: Vec::new(),
             maps: Vec::new(),
@@ -240,6 +243,7 @@ impl Log {
                     Some(serde_json::from_slice(m.data).map_err(|e| what(&e))?)
             }
             topics::STATUS => self.statuses.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?)),
+            topics::VEHICLE => self.vehicle.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?)),
             topics::CONFIG => {
                 self.configs.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?));
             }
@@ -277,6 +281,7 @@ impl Log {
         }
         let by_time = |a: &f64, b: &f64| a.total_cmp(b);
         self.statuses.sort_by(|a, b| by_time(&a.0, &b.0));
+        self.vehicle.sort_by(|a, b| by_time(&a.0, &b.0));
         self.configs.sort_by(|a, b| by_time(&a.0, &b.0));
         self.scan_times.sort_by(by_time);
         self.maps.sort_by(|a, b| by_time(&a.0, &b.0));

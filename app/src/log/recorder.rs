@@ -22,7 +22,7 @@ use anyhow::Context as _;
 use super::writer::LogWriter;
 use crate::flight::held::WorldScan;
 use crate::flight::map::MapWorker;
-use crate::flight::record::{ConfigJson, CycleRecord, CycleSink, ScanRecord};
+use crate::flight::record::{ConfigJson, CycleRecord, CycleSink, ScanRecord, VehicleJson};
 
 /// Queue length.
 const QUEUE: usize = 1024;
@@ -35,6 +35,7 @@ enum Entry {
     Cycle(Box<CycleRecord>),
     Scan(Box<ScanRecord>),
     Settings(f64, Box<ConfigJson>),
+    Vehicle(f64, Box<VehicleJson>),
 }
 
 /// What the recorder did.
@@ -115,6 +116,11 @@ impl Recorder {
         self.send(Entry::Settings(time_s, Box::new(settings.clone())), false);
     }
 
+    /// Records a flight controller's report at `time_s`.
+    pub fn vehicle(&self, time_s: f64, report: &link::mavlink::report::VehicleReport) {
+        self.send(Entry::Vehicle(time_s, Box::new(VehicleJson { report: report.clone() })), false);
+    }
+
     /// Closes the queue, lets the writer finish and returns what it did.
     pub fn finish(mut self) -> anyhow::Result<RecorderSummary> {
         self.tx = None;
@@ -190,6 +196,7 @@ fn write_all(
                 map.scan(Arc::new(WorldScan::of(&r.scan)));
             }
             Entry::Settings(t, settings) => writer.settings(t, &settings)?,
+            Entry::Vehicle(t, report) => writer.vehicle(t, &report)?,
         }
     }
     let messages = writer.messages;

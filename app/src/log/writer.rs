@@ -5,7 +5,7 @@
 //! Per control cycle: `/tf`, `/vehicle/pose`, `/cmd/input`, `/cmd/reference`, `/assist/arrows`;
 //! `/assist/shells` at 5 Hz; `/link/status` at 10 Hz and whenever the link's state or failsafe changes; `/sensor/points`
 //! per scan, in the cycle that received it; `/map/occupied` once a second; `/assist/config` at the
-//! start and on each change. At the end, the recorder's counts go in as MCAP metadata.
+//! start and on each change; `/link/vehicle` when a flight controller's report changes. At the end, the recorder's counts go in as MCAP metadata.
 //!
 //! The JSON topics carry the JSON schemas their payload types derive, so Foxglove shows typed
 //! fields, and every channel carries the payloads' format version (`groundstation.format`), which
@@ -22,7 +22,7 @@ use foxglove::Encode;
 use super::convert;
 use super::{topics, Every};
 use crate::flight::record::{
-    vector, ConfigJson, CycleRecord, InputJson, ReferenceJson, ScanRecord, StatusJson, FORMAT_VERSION,
+    vector, ConfigJson, CycleRecord, InputJson, ReferenceJson, ScanRecord, StatusJson, VehicleJson, FORMAT_VERSION,
 };
 
 /// The channel metadata key that holds the payloads' format version.
@@ -81,7 +81,7 @@ impl LogWriter {
 
     fn channels(&mut self) -> anyhow::Result<()> {
         use foxglove::messages::{FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
-        let schemas: [(&'static str, Option<foxglove::Schema>, String); 10] = [
+        let schemas: [(&'static str, Option<foxglove::Schema>, String); 11] = [
             (topics::TF, FrameTransforms::get_schema(), FrameTransforms::get_message_encoding()),
             (topics::POSE, PoseInFrame::get_schema(), PoseInFrame::get_message_encoding()),
             (topics::POINTS, PointCloud::get_schema(), PointCloud::get_message_encoding()),
@@ -92,6 +92,7 @@ impl LogWriter {
             (topics::REFERENCE, ReferenceJson::get_schema(), ReferenceJson::get_message_encoding()),
             (topics::STATUS, StatusJson::get_schema(), StatusJson::get_message_encoding()),
             (topics::CONFIG, ConfigJson::get_schema(), ConfigJson::get_message_encoding()),
+            (topics::VEHICLE, VehicleJson::get_schema(), VehicleJson::get_message_encoding()),
         ];
         let metadata = BTreeMap::from([(FORMAT_KEY.to_owned(), FORMAT_VERSION.to_string())]);
         for (topic, schema, encoding) in schemas {
@@ -151,6 +152,11 @@ impl LogWriter {
             self.encoded(topics::STATUS, t, &StatusJson { link: link_name.to_owned(), status: r.link })?;
         }
         Ok(())
+    }
+
+    /// A flight controller's report.
+    pub fn vehicle(&mut self, time_s: f64, report: &VehicleJson) -> anyhow::Result<()> {
+        self.encoded(topics::VEHICLE, time_s, report)
     }
 
     /// One scan.

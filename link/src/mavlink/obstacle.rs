@@ -43,6 +43,7 @@ pub struct ObstacleDistance {
 
 /// What one element says.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum Reading {
     /// Something at this range, metres.
@@ -57,6 +58,7 @@ pub enum Reading {
 
 /// One element as a sector of the horizontal plane.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct Sector {
     /// Centre bearing in the vehicle's body frame, counter-clockwise from the nose, radians.
     pub bearing_rad: f64,

@@ -11,6 +11,7 @@ use super::setpoint::Autopilot;
 
 /// `MAV_LANDED_STATE`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum LandedState {
     /// Not reported (no `EXTENDED_SYS_STATE`).
@@ -58,6 +59,7 @@ impl std::fmt::Display for LandedState {
 
 /// How bad a notice is: `MAV_SEVERITY`'s levels, folded to the three a pilot tells apart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum Severity {
     /// Emergency, alert, critical, error.
@@ -91,6 +93,7 @@ impl std::fmt::Display for Severity {
 
 /// Where a notice came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum NoticeSource {
     /// The vehicle's own `STATUSTEXT`.
@@ -101,6 +104,7 @@ pub enum NoticeSource {
 
 /// One line for the pilot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct Notice {
     /// When, link clock.
     pub time_s: f64,
@@ -114,6 +118,7 @@ pub struct Notice {
 
 /// The GPS fix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct Gps {
     /// `GPS_FIX_TYPE`: 0 no GPS, 1 no fix, 2 2-D, 3 3-D, 4 DGPS, 5 RTK float, 6 RTK fixed.
     pub fix_type: u8,
@@ -141,6 +146,7 @@ impl Gps {
 
 /// How the link treats obstacle sectors the vehicle reports as unknown (`UINT16_MAX`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum UnknownSectors {
     /// Fly into them (PX4's `CP_GO_NO_DATA = 1`).
@@ -168,6 +174,7 @@ impl std::fmt::Display for UnknownSectors {
 
 /// Counts the link keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct Counts {
     /// Packets taken from the vehicle.
     pub received: u64,
@@ -187,6 +194,7 @@ pub struct Counts {
 
 /// A MAVLink vehicle's report.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct VehicleReport {
     /// The autopilot, once a heartbeat said.
     pub autopilot: Option<Autopilot>,

@@ -18,6 +18,7 @@ pub const ARDUPILOT_VELOCITY_TIMEOUT_S: f64 = 3.0;
 
 /// Which autopilot, from its HEARTBEAT.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "kebab-case")]
 pub enum Autopilot {
     /// `MAV_AUTOPILOT_PX4`.

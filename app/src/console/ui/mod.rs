@@ -8,6 +8,7 @@ pub mod instruments;
 pub mod panels;
 pub mod plot;
 pub mod timeline;
+pub mod vehicle;
 pub mod viewport;
 
 use assist::AssistConfig;
@@ -110,6 +111,11 @@ impl ConsoleUi {
                 }
                 ui.separator();
                 instruments::show(ui, &t.state);
+                if let Some(report) = &t.vehicle {
+                    egui::CollapsingHeader::new("Vehicle").default_open(true).show(ui, |ui| {
+                        vehicle::panel(ui, &t, report);
+                    });
+                }
                 egui::CollapsingHeader::new("Assist").default_open(true).show(ui, |ui| {
                     let was = self.assist_enabled;
                     if let Some(config) = panels::assist_panel(ui, &t, &mut self.config, &mut self.assist_enabled) {
@@ -207,9 +213,11 @@ fn warning(t: &Telemetry) -> Option<String> {
     let link = &t.link_status;
     let age = link.data_age_s.unwrap_or(0.0);
     let airborne = !matches!(t.phase, Phase::Landed);
+    let data = if t.vehicle.is_some() { "telemetry" } else { "navdata" };
+    let own = t.vehicle.as_ref().and_then(|r| r.if_setpoints_stop.as_ref()).map_or(String::new(), |s| format!("; {s}"));
     match link.failsafe {
-        Failsafe::Hover if airborne => return Some(format!("LINK LOST: no navdata for {age:.1} s, hovering")),
-        Failsafe::Land if airborne => return Some(format!("LINK LOST: no navdata for {age:.1} s, landing")),
+        Failsafe::Hover if airborne => return Some(format!("LINK LOST: no {data} for {age:.1} s, hovering{own}")),
+        Failsafe::Land if airborne => return Some(format!("LINK LOST: no {data} for {age:.1} s, landing{own}")),
         _ => {}
     }
     if link.vehicle_emergency {
@@ -229,8 +237,9 @@ fn warning(t: &Telemetry) -> Option<String> {
 /// The status bar's link part: the state, data age, pose source and battery.
 pub fn link_line(link: &LinkStatus) -> (String, String) {
     let mut state = link.state.to_string();
+    let data = if link.pose == PoseSource::Autopilot { "telemetry" } else { "navdata" };
     if let Some(age) = link.data_age_s {
-        state += &if age.is_finite() { format!(", navdata {:.0} ms", age * 1000.0) } else { ", no navdata".into() };
+        state += &if age.is_finite() { format!(", {data} {:.0} ms", age * 1000.0) } else { format!(", no {data}") };
     }
     if link.pose != PoseSource::Simulated {
         state += &format!(", pose: {}", link.pose);

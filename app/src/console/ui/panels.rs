@@ -31,6 +31,10 @@ pub fn status_bar(
         let trouble = t.link_status.failsafe != link::Failsafe::None && t.phase != Phase::Landed;
         ui.label(if trouble { link.color(Color32::RED) } else { link });
         ui.separator();
+        if let Some(report) = &t.vehicle {
+            ui.label(super::vehicle::vehicle_line(report));
+            ui.separator();
+        }
         let phase = RichText::new(t.phase.to_string()).strong();
         ui.label(if t.phase == Phase::Emergency { phase.color(Color32::RED) } else { phase });
         ui.separator();
