@@ -6,6 +6,9 @@
 
 use std::process::Command;
 
+#[path = "support/python.rs"]
+mod python;
+
 fn asset(path: &str) -> String {
     format!("{}/../assets/{path}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -211,4 +214,65 @@ fn a_still_picture_is_redrawn_a_few_times_a_second_not_as_fast_as_the_renderer_c
     // The idle rate (2 per second) plus one per scan, and a few while the window opens.
     assert!(fps < 5.0, "{frames} frames, {fps:.1} per second");
     assert!(frames >= 8, "still drawn while idle: {frames} frames");
+}
+
+/// The console flies our PX4 emulator over loopback with no scene of its own: the wall 4 m
+/// ahead reaches the assist only as the vehicle's OBSTACLE_DISTANCE, and full stick forward stops
+/// short of it. The flight's log keeps the vehicle's reports, and the `.tlog` beside it opens
+/// in pymavlink.
+#[test]
+fn the_console_flies_a_mavlink_vehicle_to_a_wall_it_sees_only_through_obstacle_distance() {
+    use std::io::{BufRead, BufReader};
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let (log, tlog) = (dir.join("console-mavlink-wall.mcap"), dir.join("console-mavlink-wall.tlog"));
+    let listen = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = listen.local_addr().unwrap().port();
+    drop(listen);
+    let mut emulator = Command::new(env!("CARGO_BIN_EXE_groundstation"))
+        .args(["emulate-mavlink", "--autopilot", "px4", "--bind", "127.0.0.1:0"])
+        .args(["--gcs", &format!("127.0.0.1:{port}"), "--scene", &asset("scenes/mavlink-wall.toml")])
+        .args(["--exit-after", "32"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let emulator_out = emulator.stdout.take().unwrap();
+    let out = console()
+        .args(["fly", "--mavlink", &format!("udpin:127.0.0.1:{port}"), "--script", &asset("scripts/forward.toml")])
+        .args(["--exit-after", "26", "--width", "800", "--height", "600", "--record", log.to_str().unwrap()])
+        .args(["--tlog", tlog.to_str().unwrap()])
+        .output()
+        .expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
+    let lines: Vec<String> = BufReader::new(emulator_out).lines().map_while(Result::ok).collect();
+    emulator.wait().unwrap();
+    let text = lines.join("\n");
+    assert!(!text.contains("collided"), "{text}");
+    let closest: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("closest approach to an obstacle: "))
+        .and_then(|l| l.trim_end_matches(" m").parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(closest > 0.05, "stopped short of the wall: {closest} m");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {stderr}"));
+    let x = report["final_m"][0].as_f64().unwrap();
+    assert!(x > 2.5, "it flew towards the wall: {report}");
+
+    let flight = app::Log::open(&log).unwrap();
+    let modes: Vec<&str> = flight.vehicle.iter().map(|(_, v)| v.report.mode.as_str()).collect();
+    assert!(modes.contains(&"OFFBOARD"), "{modes:?}");
+    let bins = flight.vehicle.last().map_or(0, |(_, v)| v.report.sectors.len());
+    assert_eq!(bins, 72, "the obstacle bins are in the log");
+
+    let python = python::python_with_tools();
+    let read = "import sys; from pymavlink import mavutil\n\
+                m = mavutil.mavlink_connection(sys.argv[1])\n\
+                n = {}\n\
+                while True:\n    msg = m.recv_match()\n    if msg is None: break\n    n[msg.get_type()] = n.get(msg.get_type(), 0) + 1\n\
+                print(n.get('HEARTBEAT', 0), n.get('SET_POSITION_TARGET_LOCAL_NED', 0), n.get('OBSTACLE_DISTANCE', 0))";
+    let counted = Command::new(&python).args(["-c", read]).arg(&tlog).output().unwrap();
+    assert!(counted.status.success(), "{}", String::from_utf8_lossy(&counted.stderr));
+    let counts: Vec<u64> =
+        String::from_utf8_lossy(&counted.stdout).split_whitespace().filter_map(|n| n.parse().ok()).collect();
+    assert!(counts.len() == 3 && counts.iter().all(|&n| n > 20), "pymavlink read the .tlog: {counts:?}");
 }

@@ -3,8 +3,8 @@
 //! with attitude and thrust dynamics, its on-board velocity and attitude controllers, a 3-D
 //! range sensor and moving obstacles, all built from a scene file, [`scene`], `spec/scenes.md`)
 //! and the Parrot AR.Drone 2.0 ([`ardrone`]: the client over UDP with virtual obstacles from a
-//! scene, and the emulator its tests fly against) and log replay ([`replay`]). [`mavlink`] holds
-//! the pure pieces of the coming PX4/ArduPilot link.
+//! scene, and the emulator its tests fly against) and log replay ([`replay`]), and PX4/ArduPilot vehicles over MAVLink
+//! ([`mavlink`]: the link and our emulator).
 
 pub mod ardrone;
 pub mod background;

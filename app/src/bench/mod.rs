@@ -2,6 +2,7 @@
 //! same adversarial pilots, and what happened to each, as numbers.
 
 pub mod generate;
+pub mod latency;
 pub mod metrics;
 pub mod safety;
 pub mod tune;

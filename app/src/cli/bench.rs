@@ -18,6 +18,17 @@ pub enum BenchCommand {
     Merge(MergeArgs),
     /// Chooses each mode's free parameters on a tuning seed by one rule for all.
     Tune(TuneArgs),
+    /// The MAVLink link's latency on loopback: a changed command to its setpoint's arrival,
+    /// against a bare datagram in the same run.
+    LinkLatency(LinkLatencyArgs),
+}
+
+/// `groundstation bench link-latency`.
+#[derive(Debug, clap::Args)]
+pub struct LinkLatencyArgs {
+    /// Samples of each.
+    #[arg(long, default_value_t = 1000, value_parser = parse::count)]
+    pub samples: u64,
 }
 
 /// `groundstation bench merge`.
@@ -85,6 +96,17 @@ impl BenchCommand {
             Self::Safety(args) => args.run(out),
             Self::Merge(args) => args.run(out),
             Self::Tune(args) => args.run(out),
+            Self::LinkLatency(args) => {
+                let report = crate::bench::latency::run(args.samples as usize)?;
+                let row = |name: &str, l: &crate::bench::latency::Latency| {
+                    format!("{name:<28} {:>7} {:>9.3} {:>9.3} {:>9.3}", l.samples, l.p50_ms, l.p99_ms, l.max_ms)
+                };
+                writeln!(out, "{:<28} {:>7} {:>9} {:>9} {:>9}", "loopback", "samples", "p50 ms", "p99 ms", "max ms")?;
+                writeln!(out, "{}", row("command -> SET_POSITION_TARGET", &report.setpoint))?;
+                writeln!(out, "{}", row("bare datagram", &report.bare_datagram))?;
+                writeln!(out, "p99 ratio (setpoint / bare): {:.2}", report.p99_ratio)?;
+                Ok(())
+            }
         }
     }
 }

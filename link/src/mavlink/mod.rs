@@ -1,5 +1,5 @@
 //! MAVLink vehicles (PX4, ArduPilot): the pure protocol pieces the link is built from, each
-//! tested on its own, with no socket in sight.
+//! tested on its own, the link itself and our emulator.
 //!
 //! - [`frame`]: the one place MAVLink's frames (local NED, body FRD) meet ours (world x north,
 //!   y west, z up; body x forward, y left, z up), both ways.
@@ -15,8 +15,10 @@
 //!   each vehicle gives up on its own.
 //! - [`wire`]: messages built and read through the `mavlink` crate.
 //!
-//! The link on the `mavlink` crate's connection, the emulator and the console wiring are the
-//! next steps of issue 15; these pieces are what they share.
+//! - [`session`]: the ground station's state for one vehicle (pure); [`client`]: the tokio task
+//!   that drives it on a connection; [`MavlinkLink`]: both behind [`crate::Link`];
+//!   [`report`]: what the vehicle reports beyond the link's status.
+//! - [`autopilot`] and [`emulator`]: our stand-in for a PX4 or ArduPilot vehicle (not SITL).
 
 pub mod address;
 pub mod autopilot;

@@ -14,6 +14,9 @@ use crate::mavlink::obstacle::{BinFrame, ObstacleDistance};
 use crate::mavlink::sequence::Sender;
 use crate::mavlink::setpoint::Autopilot;
 
+/// The dialect's generated types, for the link's users (benchmarks, tests) that build packets.
+pub use mavlink::dialects::ardupilotmega as dialect;
+
 /// A message of the dialect.
 pub type Message = MavMessage;
 
