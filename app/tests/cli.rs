@@ -182,7 +182,14 @@ fn the_emulator_binds_loopback_answers_a_handshake_and_stops() {
 #[test]
 fn vehicle_and_fault_arguments_are_checked_before_anything_starts() {
     for (args, why) in [
-        (&["fly"][..], "say which vehicle: --sim [SCENE] or --ardrone [ADDR]"),
+        (&["fly"][..], "say which vehicle: --sim [SCENE], --ardrone [ADDR] or --mavlink [CONNECTION]"),
+        (&["fly", "--mavlink", "--command", "angle"], "--command angle is for the AR.Drone"),
+        (&["fly", "--mavlink", "udp:127.0.0.1"], "--mavlink"),
+        (&["fly", "--mavlink", "--signing-key", "abc"], "a signing key is 64 hex digits"),
+        (&["fly", "--sim", "--target", "1"], "--target, --tlog, --generic-as and --signing-key go with --mavlink"),
+        (&["fly", "--mavlink", "--target", "0"], "is not a system id"),
+        (&["fly", "--sim", "--mavlink"], "cannot be used with"),
+        (&["emulate-mavlink", "--blackout-at", "3", "--exit-after", "0.1"], "--blackout-for"),
         (&["fly", "--ardrone", "127.0.0.1", "--land-after", "0.1"], "must be more than the 0.3 s hover deadline"),
         (&["fly", "--sim", "--ardrone"], "cannot be used with"),
         (&["fly", "--sim", "--pose-port", "9000"], "--scene and --pose-port go with --ardrone"),

@@ -2,18 +2,26 @@
 arm, take off, the autopilot's external-control mode with velocity setpoints, OBSTACLE_DISTANCE,
 land. Prints one JSON object of what it saw; exits non-zero naming the first step that failed.
 
-usage: mavlink_gcs.py HOST:PORT px4|ardupilot
+usage: mavlink_gcs.py HOST:PORT px4|ardupilot [SIGNING_KEY_HEX]
+
+With a signing key, pymavlink signs what it sends (MAVLink 2 signing) and refuses unsigned
+packets.
 """
 
 import json
+import os
 import sys
 import time
 
-from pymavlink import mavutil
+# MAVLink 2 throughout (pymavlink's MAVLink 1 module reads MAVLink 2 frames but cannot sign).
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
 
 address, autopilot = sys.argv[1], sys.argv[2]
 m = mavutil.mavlink_connection(f"udpout:{address}", source_system=250, source_component=190, dialect="ardupilotmega")
 mav = mavutil.mavlink
+if len(sys.argv) > 3:
+    m.setup_signing(bytes.fromhex(sys.argv[3]), sign_outgoing=True, allow_unsigned_callback=None)
 seen = {"statustext": [], "acks": {}}
 
 
@@ -65,6 +73,7 @@ hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
 if hb is None:
     fail("no HEARTBEAT")
 seen["autopilot"] = hb.autopilot
+seen["signed"] = hb.get_signed()
 seen["type"] = hb.type
 seen["system"] = m.target_system
 for msg_id, us in [(32, 20000), (330, 50000), (245, 200000)]:

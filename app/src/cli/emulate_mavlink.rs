@@ -39,6 +39,10 @@ pub struct EmulateMavlinkArgs {
     /// Report the obstacle bins behind the vehicle as unknown, as a forward-looking sensor would.
     #[arg(long)]
     pub rear_unknown: bool,
+    /// MAVLink 2 signing with this secret key (64 hex digits): the vehicle signs what it sends
+    /// and takes only validly signed packets.
+    #[arg(long, value_name = "HEX", value_parser = parse::signing_key)]
+    pub signing_key: Option<[u8; 32]>,
     /// Stop after this many seconds and print what happened.
     #[arg(long, value_name = "SECONDS", value_parser = parse::positive_seconds)]
     pub exit_after: Option<f64>,
@@ -79,6 +83,7 @@ impl EmulateMavlinkArgs {
             autopilot: AutopilotConfig { autopilot, system_id: self.sysid, rear_unknown: self.rear_unknown },
             faults: self.faults.faults(),
             seed: self.faults.seed,
+            signing_key: self.signing_key,
         };
         let running = Emulator::spawn(&scene, config)?;
         writeln!(

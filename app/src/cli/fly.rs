@@ -33,6 +33,16 @@ pub struct FlyArgs {
     /// With `--mavlink`: fly only this system (and component), not the first autopilot heard.
     #[arg(long, value_name = "SYS[:COMP]", value_parser = parse::target)]
     pub target: Option<(u8, Option<u8>)>,
+    /// With `--mavlink`: fly a vehicle whose heartbeat names no autopilot (MAV_AUTOPILOT_GENERIC,
+    /// as MAVSDK's server components send) by this autopilot's rules; without it such a vehicle
+    /// is not flown.
+    #[arg(long, value_enum, value_name = "AUTOPILOT")]
+    pub generic_as: Option<super::emulate_mavlink::AutopilotArg>,
+    /// With `--mavlink`: MAVLink 2 signing with this secret key (64 hex digits): everything sent
+    /// is signed, and only packets whose signature verifies are believed. The vehicle must have
+    /// the same key (PX4: `MAV_SIGN_CFG`; ArduPilot: set up from the ground station).
+    #[arg(long, value_name = "HEX", value_parser = parse::signing_key)]
+    pub signing_key: Option<[u8; 32]>,
     /// With `--mavlink`: our system id as a ground station.
     #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u8).range(1..=255))]
     pub sysid: u8,
@@ -149,8 +159,10 @@ impl From<OnCollisionArg> for OnCollision {
 impl FlyArgs {
     /// Opens the console and prints its report when it closes.
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
-        if self.mavlink.is_none() && (self.target.is_some() || self.tlog.is_some()) {
-            return Err(usage("--target and --tlog go with --mavlink"));
+        if self.mavlink.is_none()
+            && (self.target.is_some() || self.tlog.is_some() || self.generic_as.is_some() || self.signing_key.is_some())
+        {
+            return Err(usage("--target, --tlog, --generic-as and --signing-key go with --mavlink"));
         }
         if self.mavlink.is_some() && self.command == CommandArg::Angle {
             return Err(usage(
@@ -178,9 +190,11 @@ impl FlyArgs {
                 let mut config = link::mavlink::MavlinkConfig::at(address.clone());
                 config.gcs.system = self.sysid;
                 config.session.target = self.target;
+                config.session.generic_as = self.generic_as.map(Into::into);
                 config.session.deadlines.land_after_s = self.land_after;
                 config.session.unknown_sectors = self.unknown_sectors.into();
                 config.tlog = self.tlog.clone();
+                config.signing_key = self.signing_key;
                 // Open ground unless a scene is named: the vehicle brings its own obstacle data.
                 let scene_path = self.scene.as_deref().or(Some(std::path::Path::new(OPEN_GROUND)));
                 (scene_path, Vehicle::Mavlink(Box::new(config)))

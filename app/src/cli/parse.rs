@@ -65,6 +65,19 @@ pub fn target(text: &str) -> Result<(u8, Option<u8>), String> {
     }
 }
 
+/// A MAVLink 2 signing key: 64 hex digits (32 bytes), as `mavproxy`'s `signing key` shows it.
+pub fn signing_key(text: &str) -> Result<[u8; 32], String> {
+    let t = text.trim();
+    if t.len() != 64 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(format!("a signing key is 64 hex digits (32 bytes), got {} characters", t.len()));
+    }
+    let mut key = [0u8; 32];
+    for (i, byte) in key.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&t[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+    }
+    Ok(key)
+}
+
 /// A voxel edge: 1 mm to 10 m.
 pub fn voxel_m(text: &str) -> Result<f64, String> {
     let v = finite(text)?;

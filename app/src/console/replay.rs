@@ -1,7 +1,8 @@
 //! `groundstation replay LOG.mcap`: the console on a flight log. A player thread takes the
 //! control loop's place: it drives a [`ReplayLink`] over the log (the log behind the `Link`
 //! abstraction) at the chosen speed (0.25x to 8x), seeks where the timeline is clicked, and sends the window the same [`Telemetry`] a live flight does, so
-//! the 3-D view, panels and plots are the live ones. Clouds are fetched through the MCAP index as
+//! the 3-D view, panels and plots are the live ones (a MAVLink flight's vehicle panel and radar
+//! too, from `/link/vehicle`). Clouds are fetched through the MCAP index as
 //! the newest one changes.
 //!
 //! What-if: every frame the player flies one [`FlightCycle::fly`] on the replay link with the
@@ -99,6 +100,8 @@ struct Player {
     logged: ConfigJson,
     cycle: FlightCycle,
     config_error: Option<String>,
+    /// The log's flight-controller reports, by time.
+    vehicle: Vec<(f64, Arc<link::mavlink::report::VehicleReport>)>,
 }
 
 impl Player {
@@ -110,7 +113,9 @@ impl Player {
             .unwrap_or(ConfigJson { config: assist::AssistConfig::default(), angle: None });
         let cycle = whatif::cycle_for(&logged, overrides)?;
         let name = format!("log {}", log.path.display());
+        let vehicle = log.vehicle.iter().map(|(t, v)| (*t, Arc::new(v.report.clone()))).collect();
         Ok(Self {
+            vehicle,
             markers: Arc::new(markers(&log)),
             link: ReplayLink::new(LogFlight::new(log), &name)?,
             logged,
@@ -137,6 +142,12 @@ impl Player {
             | ToControl::AssistEnabled(_)
             | ToControl::Quit => {}
         }
+    }
+
+    /// The newest flight-controller report at or before `time_s`.
+    fn vehicle_at(&self, time_s: f64) -> Option<Arc<link::mavlink::report::VehicleReport>> {
+        let after = self.vehicle.partition_point(|(t, _)| *t <= time_s);
+        after.checked_sub(1).map(|i| Arc::clone(&self.vehicle[i].1))
     }
 
     /// Shows the cycle at the playback time, then advances by `dt_s` of wall time.
@@ -170,7 +181,7 @@ impl Player {
             notice,
             link: self.link.name().to_owned(),
             link_status: flown.link,
-            vehicle: None,
+            vehicle: self.vehicle_at(c.state.time_s),
             truth: c.reference.truth,
             mode: c.input.mode,
             output: flown.outcome.output,

@@ -10,6 +10,10 @@
 //! and serial use the crate's async connection, where the peer is fixed by the transport; a task
 //! of its own reads it, so a half-read frame is never dropped by a `select!`.
 //!
+//! With a signing key, every packet out is signed (MAVLink 2 signing, link id 0) and a packet in
+//! is believed only when its signature verifies with a newer timestamp than the last from its
+//! stream; the others are refused and counted.
+//!
 //! With a `.tlog` path, every packet in and out is written as QGroundControl writes its
 //! telemetry logs: a big-endian `u64` of microseconds since the Unix epoch, then the packet
 //! (re-encoded from its decoded form: a signature is not kept).
@@ -51,6 +55,9 @@ pub struct MavlinkConfig {
     pub session: SessionConfig,
     /// Write a `.tlog` of every packet here.
     pub tlog: Option<PathBuf>,
+    /// MAVLink 2 signing's secret key: every packet out is signed, and packets in are believed
+    /// only when their signature verifies.
+    pub signing_key: Option<[u8; 32]>,
 }
 
 impl MavlinkConfig {
@@ -61,6 +68,7 @@ impl MavlinkConfig {
             gcs: Sender { system: GCS_SYSTEM_ID, component: GCS_COMPONENT_ID },
             session: SessionConfig::default(),
             tlog: None,
+            signing_key: None,
         }
     }
 }
@@ -96,8 +104,9 @@ pub(crate) enum Transport {
 }
 
 impl Transport {
-    /// Opens `address` (binding or connecting); the error names it.
-    pub(crate) async fn open(address: &Address) -> std::io::Result<Self> {
+    /// Opens `address` (binding or connecting); the error names it. A stream connection signs
+    /// with `signing_key` itself.
+    pub(crate) async fn open(address: &Address, signing_key: Option<[u8; 32]>) -> std::io::Result<Self> {
         match address {
             Address::UdpIn(bind) => Ok(Self::Udp { socket: UdpSocket::bind(bind).await?, peer: None }),
             Address::UdpOut(to) => {
@@ -105,16 +114,17 @@ impl Transport {
                     if to.is_ipv4() { ([0, 0, 0, 0], 0).into() } else { (std::net::Ipv6Addr::UNSPECIFIED, 0).into() };
                 Ok(Self::Udp { socket: UdpSocket::bind(any).await?, peer: Some(*to) })
             }
-            Address::TcpOut(to) => Self::stream(&address.to_string(), *to).await,
+            Address::TcpOut(to) => Self::stream(&address.to_string(), *to, signing_key).await,
             // A serial line has one peer; it stands in the session as the unspecified address.
-            Address::Serial { .. } => Self::stream(&address.to_string(), ([0, 0, 0, 0], 0).into()).await,
+            Address::Serial { .. } => Self::stream(&address.to_string(), ([0, 0, 0, 0], 0).into(), signing_key).await,
         }
     }
 
-    async fn stream(address: &str, peer: SocketAddr) -> std::io::Result<Self> {
+    async fn stream(address: &str, peer: SocketAddr, signing_key: Option<[u8; 32]>) -> std::io::Result<Self> {
         let mut connection = mavlink::connect_async::<Message>(address).await?;
         connection.set_protocol_version(MavlinkVersion::V2);
-        connection.set_allow_recv_any_version(true);
+        connection.set_allow_recv_any_version(signing_key.is_none());
+        connection.setup_signing(signing_key.map(|key| mavlink::SigningConfig::new(key, 0, true, false)));
         let connection = Arc::new(connection);
         let (tx, incoming) = mpsc::channel(256);
         let reader = Arc::clone(&connection);
@@ -141,6 +151,8 @@ impl Transport {
 enum Received {
     Packets(SocketAddr, Vec<(MavHeader, Message)>),
     Garbage,
+    /// MAVLink packets without a valid signature, while signing is on.
+    Unsigned(u64),
     Closed,
 }
 
@@ -155,6 +167,7 @@ pub(crate) struct Client {
     tlog: Option<std::io::BufWriter<std::fs::File>>,
     report_s: f64,
     stray: u64,
+    signing: Option<mavlink::SigningData>,
 }
 
 impl Client {
@@ -167,6 +180,7 @@ impl Client {
     ) -> Self {
         Self {
             session: Session::new(config.session),
+            signing: config.signing_key.map(|key| wire::signing(key, 0)),
             config,
             transport,
             shared,
@@ -195,13 +209,14 @@ impl Client {
                         break;
                     }
                 }
-                received = receive(&mut self.transport, &mut buf) => {
+                received = receive(&mut self.transport, &mut buf, self.signing.as_ref()) => {
                     match received {
                         Received::Packets(from, packets) => {
                             let out = *commands.borrow();
                             self.receive(from, packets, &out).await;
                         }
                         Received::Garbage => self.session.garbage(),
+                        Received::Unsigned(n) => self.stray += n,
                         Received::Closed => {
                             self.fail("the connection closed".to_owned());
                             break;
@@ -244,7 +259,7 @@ impl Client {
             }
             let wait = tokio::time::sleep(Duration::from_secs_f64(TICK_S));
             tokio::select! {
-                received = receive(&mut self.transport, buf) => {
+                received = receive(&mut self.transport, buf, self.signing.as_ref()) => {
                     if let Received::Packets(from, packets) = received {
                         self.receive(from, packets, &land).await;
                     }
@@ -356,12 +371,19 @@ impl Client {
     }
 }
 
-async fn receive(transport: &mut Transport, buf: &mut [u8]) -> Received {
+async fn receive(transport: &mut Transport, buf: &mut [u8], signing: Option<&mavlink::SigningData>) -> Received {
     match transport {
         Transport::Udp { socket, .. } => match socket.recv_from(buf).await {
-            Ok((n, from)) => match wire::decode_all(&buf[..n]) {
+            Ok((n, from)) => match wire::decode_all_signed(&buf[..n], signing) {
                 Ok(packets) if !packets.is_empty() => Received::Packets(from, packets),
-                _ => Received::Garbage,
+                // Signing on and nothing verified: MAVLink without a valid signature is refused,
+                // anything else is garbage.
+                _ => match wire::decode_all(&buf[..n]) {
+                    Ok(unsigned) if signing.is_some() && !unsigned.is_empty() => {
+                        Received::Unsigned(unsigned.len() as u64)
+                    }
+                    _ => Received::Garbage,
+                },
             },
             // An ICMP port-unreachable from a udpout peer that is not up yet: keep listening.
             Err(_) => Received::Garbage,
@@ -370,5 +392,85 @@ async fn receive(transport: &mut Transport, buf: &mut [u8]) -> Received {
             Some(packet) => Received::Packets(*peer, vec![packet]),
             None => Received::Closed,
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::Link;
+    use crate::mavlink::wire::dialect::{
+        MavAutopilot, MavModeFlag, MavResult, MavState, MavType, COMMAND_ACK_DATA, HEARTBEAT_DATA,
+        LOCAL_POSITION_NED_DATA,
+    };
+    use crate::mavlink::MavlinkLink;
+    use std::io::Read as _;
+
+    /// `tcpout` goes through the `mavlink` crate's async connection: against a TCP "vehicle"
+    /// (as ArduPilot SITL serves on 5760), the link adopts it, asks for its streams and takes
+    /// its answers.
+    #[test]
+    fn a_tcpout_link_finds_the_vehicle_and_asks_for_its_streams() {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let vehicle = std::thread::spawn(move || {
+            let (mut stream, _) = listener.accept().unwrap();
+            stream.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
+            let me = Sender { system: 1, component: 1 };
+            let (mut seq, mut got, mut buf) = (0u8, Vec::new(), [0u8; 4096]);
+            let mut received = Vec::new();
+            let start = std::time::Instant::now();
+            while start.elapsed() < Duration::from_secs(3) {
+                let hb = Message::HEARTBEAT(HEARTBEAT_DATA {
+                    custom_mode: 0,
+                    mavtype: MavType::MAV_TYPE_QUADROTOR,
+                    autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    base_mode: MavModeFlag::empty(),
+                    system_status: MavState::MAV_STATE_STANDBY,
+                    mavlink_version: 3,
+                });
+                let pos = Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA::default());
+                for m in [hb, pos] {
+                    std::io::Write::write_all(&mut stream, &wire::encode_from(me, seq, &m)).unwrap();
+                    seq = seq.wrapping_add(1);
+                }
+                if let Ok(n) = stream.read(&mut buf) {
+                    got.extend_from_slice(&buf[..n]);
+                    // Everything so far, parsed again; a partial packet at the end waits.
+                    let mut reader = mavlink::MavlinkReader::new(&got[..]);
+                    let mut all = Vec::new();
+                    while let Ok((_, m)) = reader.read_message::<Message>(MavlinkVersion::V2) {
+                        all.push(m);
+                    }
+                    for m in all.into_iter().skip(received.len()) {
+                        if let Message::COMMAND_LONG(c) = &m {
+                            let ack = Message::COMMAND_ACK(COMMAND_ACK_DATA {
+                                command: c.command,
+                                result: MavResult::MAV_RESULT_ACCEPTED,
+                                ..Default::default()
+                            });
+                            std::io::Write::write_all(&mut stream, &wire::encode_from(me, seq, &ack)).unwrap();
+                            seq = seq.wrapping_add(1);
+                        }
+                        received.push(m);
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            received
+        });
+        let scene = crate::Scene::parse("name = \"t\"\n", std::path::Path::new("t.toml")).unwrap();
+        let link = MavlinkLink::connect(MavlinkConfig::at(Address::TcpOut(addr)), &scene).unwrap();
+        let received = vehicle.join().unwrap();
+        let report = link.vehicle_report().unwrap();
+        assert_eq!(report.autopilot, Some(crate::mavlink::setpoint::Autopilot::ArduPilot), "{:?}", report.notices);
+        let heartbeats = received.iter().filter(|m| matches!(m, Message::HEARTBEAT(_))).count();
+        let intervals = received
+            .iter()
+            .filter(|m| matches!(m, Message::COMMAND_LONG(c) if c.command == wire::dialect::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
+            .count();
+        assert!(heartbeats >= 2, "our heartbeats over TCP: {heartbeats}");
+        assert_eq!(intervals, super::super::session::STREAMS.len(), "one interval each, all answered");
+        assert_ne!(link.status().not_ready, Some(crate::NotReady::Configuring));
     }
 }

@@ -5,6 +5,8 @@
 //! second ground station), up to [`MAX_PEERS`]. The physics advance every 10 ms. A stand-in for
 //! tests and demos, not SITL: no autopilot code runs here.
 //!
+//! With a signing key the vehicle signs every packet and takes only validly signed ones.
+//!
 //! With [`Faults`] on, every datagram in and out goes through the dice (loss, jitter,
 //! duplication) and a [`DelayQueue`]; telemetry blacks out on request and garbage datagrams are
 //! slipped into its stream.
@@ -41,6 +43,9 @@ pub struct EmulatorConfig {
     pub faults: Faults,
     /// Seed of the fault dice.
     pub seed: u64,
+    /// MAVLink 2 signing's secret key: the vehicle signs what it sends and takes only packets
+    /// whose signature verifies.
+    pub signing_key: Option<[u8; 32]>,
 }
 
 impl Default for EmulatorConfig {
@@ -51,6 +56,7 @@ impl Default for EmulatorConfig {
             autopilot: AutopilotConfig::default(),
             faults: Faults::default(),
             seed: 1,
+            signing_key: None,
         }
     }
 }
@@ -60,7 +66,7 @@ impl Default for EmulatorConfig {
 pub struct EmulatorStats {
     /// Packets taken.
     pub received: u64,
-    /// Datagrams that held no valid packet.
+    /// Datagrams that held no valid packet (or, with signing, none validly signed).
     pub rejected: u64,
     /// Packets sent (to each peer).
     pub sent: u64,
@@ -99,6 +105,7 @@ pub struct Emulator {
     dice: FaultDice,
     peers: Vec<SocketAddr>,
     sequence: u8,
+    signing: Option<mavlink::SigningData>,
 }
 
 impl Emulator {
@@ -115,6 +122,7 @@ impl Emulator {
             faults: FaultHandle::new(config.faults),
             dice: FaultDice::new(config.seed),
             sequence: 0,
+            signing: config.signing_key.map(|key| wire::signing(key, 1)),
         })
     }
 
@@ -171,10 +179,11 @@ impl Emulator {
                     let now_s = started.elapsed().as_secs_f64();
                     self.vehicle.step(now_s, STEP.as_secs_f64());
                     for message in self.vehicle.outgoing(now_s) {
-                        let packet = wire::encode_from(
+                        let packet = wire::encode_signed(
                             Sender { system: self.config.autopilot.system_id, component: 1 },
                             self.sequence,
                             &message,
+                            self.signing.as_ref(),
                         );
                         self.sequence = self.sequence.wrapping_add(1);
                         self.emit(packet, &mut outbound, &mut stats).await;
@@ -203,7 +212,7 @@ impl Emulator {
 
     fn take(&mut self, started: Instant, bytes: &[u8], stats: &mut EmulatorStats) {
         let now_s = started.elapsed().as_secs_f64();
-        match wire::decode_all(bytes) {
+        match wire::decode_all_signed(bytes, self.signing.as_ref()) {
             Ok(packets) if !packets.is_empty() => {
                 for (_, message) in packets {
                     stats.received += 1;
@@ -337,5 +346,40 @@ mod tests {
             assert!(counts.setpoints > 200 && stats.received > 200, "{autopilot}: {counts:?} {stats:?}");
             assert_eq!(report.autopilot, Some(autopilot));
         }
+    }
+
+    /// With signing, the link believes the vehicle that shares its key and refuses, counting
+    /// them, the packets of one that signs with another.
+    #[test]
+    fn a_signed_link_believes_only_packets_signed_with_its_key() {
+        let scene = Scene::parse("name = \"e\"\n", Path::new("e.toml")).unwrap();
+        let mut outcomes = Vec::new();
+        for (vehicle_key, link_key) in [([3u8; 32], [3u8; 32]), ([3u8; 32], [4u8; 32])] {
+            let listen = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            let port = listen.local_addr().unwrap();
+            drop(listen);
+            let mut config = MavlinkConfig::at(Address::UdpIn(port));
+            config.signing_key = Some(link_key);
+            let link = MavlinkLink::connect(config, &scene).unwrap();
+            let emulator = Emulator::spawn(
+                &scene,
+                EmulatorConfig {
+                    bind: "127.0.0.1:0".parse().unwrap(),
+                    gcs: Some(port),
+                    signing_key: Some(vehicle_key),
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            std::thread::sleep(Duration::from_secs(2));
+            outcomes.push((link.status().state, link.counts(), link.vehicle_report().unwrap().autopilot));
+            drop(link);
+            emulator.stop().unwrap();
+        }
+        let (same, other) = (outcomes[0], outcomes[1]);
+        assert_eq!(same.2, Some(Autopilot::Px4), "same key: found, {:?}", same.1);
+        assert!(same.1.received >= 20 && same.1.refused == 0, "{:?}", same.1);
+        assert_eq!(other.0, crate::LinkState::Connecting, "another key: never found");
+        assert!(other.1.refused >= 20 && other.1.received == 0, "{:?}", other.1);
     }
 }

@@ -96,6 +96,9 @@ pub struct SessionConfig {
     pub unknown_sectors: UnknownSectors,
     /// Where a blocked unknown sector's points go, metres from the vehicle.
     pub blocked_range_m: f64,
+    /// How to fly a vehicle whose heartbeat names no autopilot (`MAV_AUTOPILOT_GENERIC`);
+    /// `None`: such a vehicle is not flown.
+    pub generic_as: Option<Autopilot>,
 }
 
 impl Default for SessionConfig {
@@ -107,6 +110,7 @@ impl Default for SessionConfig {
             takeoff_height_m: 1.0,
             unknown_sectors: UnknownSectors::Free,
             blocked_range_m: 1.0,
+            generic_as: None,
         }
     }
 }
@@ -287,7 +291,7 @@ impl Session {
     pub fn receive(&mut self, now_s: f64, packet: &Incoming) -> Vec<Message> {
         let sender = Sender { system: packet.header.system_id as u8, component: packet.header.component_id };
         let autopilot_heartbeat = match &packet.message {
-            MavMessage::HEARTBEAT(hb) => wire::autopilot(hb).is_some(),
+            MavMessage::HEARTBEAT(hb) => wire::autopilot_or(hb, self.config.generic_as).is_some(),
             _ => false,
         };
         match self.believe.judge(packet.from, sender, packet.header.sequence, autopilot_heartbeat) {
@@ -299,7 +303,7 @@ impl Session {
             Verdict::Adopted => {
                 self.vehicle = Some(sender);
                 if let MavMessage::HEARTBEAT(hb) = &packet.message {
-                    self.autopilot = wire::autopilot(hb);
+                    self.autopilot = wire::autopilot_or(hb, self.config.generic_as);
                     self.stream = self.autopilot.map(Stream::new);
                 }
                 let who = self.autopilot.map_or("an autopilot".to_owned(), |a| a.to_string());

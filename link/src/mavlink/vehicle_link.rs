@@ -50,7 +50,7 @@ impl MavlinkLink {
             .map_err(network("starting the MAVLink link's runtime"))?;
         let address = config.address.clone();
         let transport = runtime
-            .block_on(Transport::open(&address))
+            .block_on(Transport::open(&address, config.signing_key))
             .map_err(network(&format!("opening the MAVLink connection {address}")))?;
         let local_addr = transport.local_addr();
         let tlog = match &config.tlog {

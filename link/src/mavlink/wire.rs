@@ -93,16 +93,24 @@ pub fn message_interval(target: Sender, id: u32, interval_s: f64, confirmation: 
 }
 
 /// The autopilot a HEARTBEAT comes from, or `None` for ground stations, companions and other
-/// components that are not a flight controller.
-pub fn autopilot(heartbeat: &HEARTBEAT_DATA) -> Option<Autopilot> {
+/// components that are not a flight controller. A heartbeat that names no autopilot
+/// (`MAV_AUTOPILOT_GENERIC`, as MAVSDK's server components send) is flown as `generic_as`,
+/// when the pilot said how.
+pub fn autopilot_or(heartbeat: &HEARTBEAT_DATA, generic_as: Option<Autopilot>) -> Option<Autopilot> {
     if matches!(heartbeat.mavtype, MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER) {
         return None;
     }
     match heartbeat.autopilot {
         MavAutopilot::MAV_AUTOPILOT_PX4 => Some(Autopilot::Px4),
         MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Some(Autopilot::ArduPilot),
+        MavAutopilot::MAV_AUTOPILOT_GENERIC => generic_as,
         _ => None,
     }
+}
+
+/// [`autopilot_or`] with no rule for generic autopilots.
+pub fn autopilot(heartbeat: &HEARTBEAT_DATA) -> Option<Autopilot> {
+    autopilot_or(heartbeat, None)
 }
 
 /// `OBSTACLE_DISTANCE` as [`ObstacleDistance`].
@@ -125,10 +133,27 @@ pub fn encode(sequence: u8, message: &Message) -> Vec<u8> {
 
 /// One message as a MAVLink 2 packet from `sender`.
 pub fn encode_from(sender: Sender, sequence: u8, message: &Message) -> Vec<u8> {
+    encode_signed(sender, sequence, message, None)
+}
+
+/// MAVLink 2 signing with a 32-byte secret key, as QGroundControl, MAVProxy and pymavlink set it
+/// up: every packet out signed on `link_id`, and packets in believed only with a valid signature
+/// and a newer timestamp than the last from their stream.
+pub fn signing(secret_key: [u8; 32], link_id: u8) -> mavlink::SigningData {
+    mavlink::SigningData::from_config(mavlink::SigningConfig::new(secret_key, link_id, true, false))
+}
+
+/// One message as a MAVLink 2 packet from `sender`, signed when `signing` is given.
+pub fn encode_signed(
+    sender: Sender,
+    sequence: u8,
+    message: &Message,
+    signing: Option<&mavlink::SigningData>,
+) -> Vec<u8> {
     let header = MavHeader { system_id: u32::from(sender.system), component_id: sender.component, sequence };
-    let mut out = Vec::with_capacity(64);
+    let mut out = Vec::with_capacity(80);
     // Writing into a Vec cannot fail.
-    mavlink::write_versioned_msg(&mut out, MavlinkVersion::V2, header, message)
+    mavlink::write_v2_msg_signed(&mut out, header, message, signing)
         .unwrap_or_else(|e| unreachable!("a Vec takes any packet: {e}"));
     out
 }
@@ -141,10 +166,19 @@ pub fn decode(bytes: &[u8]) -> Result<(MavHeader, Message), String> {
 
 /// Every packet in `bytes` (a capture, a `.tlog` body without timestamps), in order.
 pub fn decode_all(bytes: &[u8]) -> Result<Vec<(MavHeader, Message)>, String> {
+    decode_all_signed(bytes, None)
+}
+
+/// Every packet in `bytes` that `signing` verifies (all, without signing), in order; a packet
+/// unsigned or badly signed is skipped.
+pub fn decode_all_signed(
+    bytes: &[u8],
+    signing: Option<&mavlink::SigningData>,
+) -> Result<Vec<(MavHeader, Message)>, String> {
     let mut reader = mavlink::MavlinkReader::new(bytes);
     let mut out = Vec::new();
     loop {
-        match reader.read_message::<Message>(MavlinkVersion::V2) {
+        match reader.read_message_signed::<Message>(MavlinkVersion::V2, signing) {
             Ok(packet) => out.push(packet),
             Err(mavlink::error::MessageReadError::Io(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
                 return Ok(out)
@@ -159,6 +193,20 @@ mod tests {
     use super::*;
 
     const PX4: Sender = Sender { system: 1, component: 1 };
+
+    #[test]
+    fn signed_packets_verify_and_unsigned_or_forged_ones_do_not() {
+        let key = [7u8; 32];
+        let (ours, theirs) = (signing(key, 1), signing(key, 2));
+        let hb = gcs_heartbeat();
+        let signed = encode_signed(PX4, 1, &hb, Some(&ours));
+        assert_eq!(signed.len(), encode_from(PX4, 1, &hb).len() + 13, "a 13-byte signature");
+        assert_eq!(decode_all_signed(&signed, Some(&theirs)).unwrap().len(), 1);
+        assert!(decode_all_signed(&encode_from(PX4, 2, &hb), Some(&theirs)).unwrap().is_empty(), "unsigned");
+        let forged = encode_signed(PX4, 3, &hb, Some(&signing([8u8; 32], 1)));
+        assert!(decode_all_signed(&forged, Some(&theirs)).unwrap().is_empty(), "another key");
+        assert!(decode_all_signed(&signed, Some(&theirs)).unwrap().is_empty(), "a replay: its timestamp is old");
+    }
 
     #[test]
     fn a_velocity_setpoint_is_local_ned_with_only_velocity_and_yaw_rate() {
