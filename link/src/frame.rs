@@ -104,3 +104,37 @@ pub struct Origin {
     /// Start heading, counter-clockwise.
     pub yaw_rad: f64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn another_scans_points_keep_their_world_place_in_this_scans_frame() {
+        let point = |x: f64, y: f64| ScanPoint {
+            position_body_m: Vector3::new(x, y, 0.0),
+            velocity_world_mps: Vector3::zeros(),
+            object_id: None,
+        };
+        let turned = Scan {
+            capture_time_s: 1.0,
+            world_from_body_position_m: Point3::new(1.0, 2.0, 1.0),
+            world_from_body_rotation: UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            points: vec![point(1.0, 0.0)],
+        };
+        let level = Scan {
+            capture_time_s: 0.9,
+            world_from_body_position_m: Point3::new(0.0, 0.0, 1.0),
+            world_from_body_rotation: UnitQuaternion::identity(),
+            points: vec![point(3.0, 0.5), point(0.0, -1.0)],
+        };
+        let before: Vec<Point3<f64>> =
+            turned.points.iter().map(|p| turned.world_point(p)).chain(level.points.iter().map(|p| level.world_point(p))).collect();
+        let merged = turned.clone().with_points_of(&level);
+        assert_eq!(merged.points.len(), 3);
+        assert_eq!((merged.capture_time_s, merged.world_from_body_position_m), (1.0, turned.world_from_body_position_m));
+        for (p, want) in merged.points.iter().zip(&before) {
+            assert!((merged.world_point(p) - want).norm() < 1e-12, "{} vs {want}", merged.world_point(p));
+        }
+    }
+}
