@@ -566,6 +566,16 @@ mod tests {
         seconds: f64,
         command: impl Fn(f64, &Session) -> VehicleCommand,
     ) -> (Session, EmulatedAutopilot) {
+        fly_with_silence(autopilot, seconds, command, (f64::INFINITY, f64::INFINITY))
+    }
+
+    /// As [`fly`], the vehicle's packets lost between `silence.0` and `silence.1`.
+    fn fly_with_silence(
+        autopilot: Autopilot,
+        seconds: f64,
+        command: impl Fn(f64, &Session) -> VehicleCommand,
+        silence: (f64, f64),
+    ) -> (Session, EmulatedAutopilot) {
         let scene = scene("");
         let mut vehicle = EmulatedAutopilot::new(&scene, AutopilotConfig { autopilot, ..Default::default() });
         let mut session = Session::new(SessionConfig { takeoff_height_m: 1.2, ..Default::default() });
@@ -575,6 +585,9 @@ mod tests {
         while t < seconds {
             vehicle.step(t, dt);
             for message in vehicle.outgoing(t) {
+                if t >= silence.0 && t < silence.1 {
+                    continue;
+                }
                 let header = MavHeader { system_id: 1, component_id: 1, sequence: seq_v };
                 seq_v = seq_v.wrapping_add(1);
                 for reply in session.receive(t, &Incoming { from, header, message }) {
@@ -627,6 +640,17 @@ mod tests {
             assert!(!vehicle.armed(), "{autopilot}: disarmed after landing; {:?}", session.report(16.0).notices);
             assert!(vehicle.on_ground(), "{autopilot}");
             assert!(vehicle.sim().contacts().first_collision_s.is_none(), "{autopilot}: a soft touchdown");
+        }
+    }
+
+    #[test]
+    fn after_a_land_failsafe_the_vehicle_stays_down_though_the_stick_still_says_forward() {
+        for autopilot in [Autopilot::Px4, Autopilot::ArduPilot] {
+            let (session, vehicle) = fly_with_silence(autopilot, 20.0, forward, (7.0, 9.5));
+            let notices: Vec<String> = session.report(20.0).notices.iter().map(|n| n.text.clone()).collect();
+            assert!(!vehicle.armed(), "{autopilot}: landed and disarmed: {notices:?}");
+            assert!(vehicle.on_ground(), "{autopilot}: still down after the silence ended; {notices:?}");
+            assert!(notices.iter().any(|n| n.starts_with("land failsafe")), "{notices:?}");
         }
     }
 

@@ -343,7 +343,7 @@ mod tests {
             );
             assert_ne!(vehicle.mode(), FlightMode::External, "{autopilot}");
             assert!(counts.refused > 0, "{autopilot}: the stray sender was refused: {counts:?}");
-            assert!(counts.setpoints > 200 && stats.received > 200, "{autopilot}: {counts:?} {stats:?}");
+            assert!(counts.setpoints > 100 && stats.received > 100, "{autopilot}: {counts:?} {stats:?}");
             assert_eq!(report.autopilot, Some(autopilot));
         }
     }

@@ -24,7 +24,9 @@
 //! - **Failsafes**: the vehicle silent (no packet) or the pilot's commands stale past
 //!   [`Deadlines::hover_after_s`]: zero-velocity setpoints; past `land_after_s`: land. Setpoints
 //!   keep streaming through both, so the vehicle's own loss failsafe (offboard loss, the guided
-//!   timeout) only acts when nothing of ours reaches it; the report says what it would do.
+//!   timeout) only acts when nothing of ours reaches it; the report says what it would do. A
+//!   land failsafe that fired with the vehicle up holds when the vehicle is heard again: it
+//!   lands and stays down until the console commands motors off (its own landing).
 
 use std::collections::VecDeque;
 use std::net::SocketAddr;
@@ -215,6 +217,8 @@ pub struct Session {
     failsafe: Failsafe,
     failsafe_age_s: Option<f64>,
     last_setpoint: Option<(Vector3<f64>, f64)>,
+    /// The land failsafe fired with the vehicle up: it stays landing until motors-off.
+    failsafe_landed: bool,
 }
 
 /// A decoded packet as the session takes it.
@@ -264,6 +268,7 @@ impl Session {
             failsafe: Failsafe::Land,
             failsafe_age_s: None,
             last_setpoint: None,
+            failsafe_landed: false,
         }
     }
 
@@ -388,6 +393,15 @@ impl Session {
             out.push(wire::gcs_heartbeat());
         }
         self.update_failsafe(now_s, command_age_s);
+        match command {
+            VehicleCommand::MotorsOff | VehicleCommand::Emergency => self.failsafe_landed = false,
+            _ if self.failsafe == Failsafe::Land && !self.failsafe_landed && (self.in_air() || self.armed()) => {
+                self.failsafe_landed = true;
+                let text = "land failsafe: the vehicle lands and stays down; land (hold L) to fly again".to_owned();
+                self.notice(now_s, Severity::Warning, NoticeSource::Link, text);
+            }
+            _ => {}
+        }
         let (Some(vehicle), Some(autopilot)) = (self.vehicle, self.autopilot) else { return out };
         if !self.streams_asked {
             self.streams_asked = true;
@@ -441,6 +455,9 @@ impl Session {
             (VehicleCommand::MotorsOff, _) | (_, Failsafe::Land) => {
                 (if in_air { Wish::Land } else { Wish::Down }, None)
             }
+            // A landing failsafe holds once the vehicle is heard again: it does not take off
+            // or fly on by itself, until the console lands (motors off) and takes off anew.
+            _ if self.failsafe_landed => (if in_air { Wish::Land } else { Wish::Down }, None),
             (VehicleCommand::Velocity { velocity_mps, yaw_rate_rps }, Failsafe::None) => {
                 (Wish::Fly, Some((*velocity_mps, *yaw_rate_rps)))
             }
