@@ -37,6 +37,8 @@ struct Console {
     thread: std::thread::JoinHandle<app::Finished>,
     log: Vec<(f64, Telemetry)>,
     epoch: Instant,
+    /// The client's navdata socket, where an intruder aims.
+    navdata_local: std::net::SocketAddr,
 }
 
 impl Console {
@@ -49,6 +51,7 @@ impl Console {
         config.at_addr = emulated.at;
         config.navdata_addr = emulated.navdata;
         let link = ArDroneLink::connect(config, scene).unwrap();
+        let navdata_local = link.local_addrs().0.unwrap();
         let epoch = Instant::now();
         let config = scene.assist_config(Path::new("ardrone-wall")).unwrap();
         let control = ControlLoop::new(
@@ -61,7 +64,7 @@ impl Console {
         let (to, inbox) = sync_channel(64);
         let (outbox, from) = sync_channel(256);
         let thread = std::thread::spawn(move || control.run(inbox, outbox));
-        Self { to, from, thread, log: Vec::new(), epoch }
+        Self { to, from, thread, log: Vec::new(), epoch, navdata_local }
     }
 
     /// Keeps every telemetry message for `wait`.
@@ -91,13 +94,17 @@ impl Console {
     }
 
     fn finish(self) -> Vec<(f64, Telemetry)> {
+        self.finish_with().0
+    }
+
+    fn finish_with(self) -> (Vec<(f64, Telemetry)>, app::Finished) {
         self.to.send(ToControl::Quit).unwrap();
         let finished = self.thread.join().unwrap();
         // The path counts what the pose did between cycles (navdata), so it is at least the
         // straight line flown; it once counted only motion inside a cycle and read near zero.
         let moved = (finished.state.position_m - finished.start_m).norm();
         assert!(finished.path_m >= moved - 1e-9, "path {} m, moved {moved} m", finished.path_m);
-        self.log
+        (self.log, finished)
     }
 }
 
@@ -333,4 +340,139 @@ fn take_off_waits_for_the_handshake_the_demo_ack_and_the_flat_trim() {
     let times: Vec<f64> = order.iter().map(|t| t.unwrap_or_else(|| panic!("a step is missing: {m:?}"))).collect();
     assert!(times.windows(2).all(|w| w[0] < w[1]), "handshake, demo, ACK, FTRIM, take-off in order: {m:?}");
     eprintln!("start-up: {m:?}");
+}
+
+/// Issue 19's attack, mid-flight: one valid navdata packet with sequence 0xFFFFFF00 from another
+/// host (127.0.0.2) at the client's navdata port, then a burst of them. The client takes only
+/// the drone's address and port: no failsafe fires, the flight goes on, the packets are counted.
+#[test]
+fn forged_navdata_from_another_host_is_refused_and_the_flight_goes_on() {
+    use link::ardrone::navdata::{encode, state, Demo};
+    let scene = scene();
+    let emulated = emulate(&scene, Faults::default(), 1);
+    let mut console = Console::start(&scene, &emulated);
+    assert!(console.until(Duration::from_secs(6), |t| t.link_status.state == LinkState::Ready), "the handshake");
+    console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
+    assert!(console.until(Duration::from_secs(12), |t| t.phase == Phase::Flying), "airborne");
+    console.record(Duration::from_secs(2));
+    let intruder = std::net::UdpSocket::bind("127.0.0.2:0").expect("127.0.0.2 is loopback on Linux");
+    let demo = Demo { ctrl_state: 2, battery_percent: 5, ..Default::default() };
+    let forged = encode(state::NAVDATA_DEMO, 0xFFFF_FF00, Some(&demo));
+    intruder.send_to(&forged, console.navdata_local).unwrap();
+    console.record(Duration::from_secs(2));
+    for k in 0..200u32 {
+        intruder.send_to(&encode(state::NAVDATA_DEMO, 0xFFFF_FF01 + k, Some(&demo)), console.navdata_local).unwrap();
+    }
+    console.record(Duration::from_secs(3));
+    let log = console.finish();
+    stop(emulated);
+    let after: Vec<&Telemetry> = log.iter().filter(|(t, _)| *t > 0.0).map(|(_, t)| t).collect();
+    let last = after.last().unwrap();
+    assert_eq!(failsafe_onsets(&log), vec![], "no failsafe fired");
+    assert_eq!(last.phase, Phase::Flying, "still flying: {:?}", last.link_status);
+    assert_eq!(last.link_status.state, LinkState::Flying);
+    assert!(last.link_status.data_age_s.unwrap() < 0.3, "genuine navdata still taken: {:?}", last.link_status);
+    assert_eq!(last.link_status.refused_packets, 201, "every forged packet counted: {:?}", last.link_status);
+    assert!(last.link_status.battery_percent.unwrap() > 50.0, "the forged 5 % battery was not believed");
+}
+
+/// External poses are taken only from the sender `--pose-from` names (here the host 127.0.0.1;
+/// the default is any loopback address): a pose from 127.0.0.2 is counted and ignored, the same
+/// pose from 127.0.0.1 replaces dead reckoning.
+#[test]
+fn external_poses_come_only_from_the_admitted_sender() {
+    let scene = scene();
+    let emulated = emulate(&scene, Faults::default(), 1);
+    for (from, taken) in [("127.0.0.2:0", false), ("127.0.0.1:0", true)] {
+        let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
+        config.at_addr = emulated.at;
+        config.navdata_addr = emulated.navdata;
+        config.pose_bind = Some("127.0.0.1:0".parse().unwrap());
+        config.pose_from = link::ardrone::client::PoseFrom::Host(IpAddr::V4(Ipv4Addr::LOCALHOST));
+        let link = ArDroneLink::connect(config, &scene).unwrap();
+        let pose_port = link.local_addrs().1.unwrap();
+        let sender = std::net::UdpSocket::bind(from).unwrap();
+        let start = Instant::now();
+        let mut source = link::PoseSource::DeadReckoning;
+        while start.elapsed() < Duration::from_millis(600) {
+            sender.send_to(b"pose 2.0 1.0 1.5 0.3", pose_port).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+            source = link::Link::status(&link).pose;
+        }
+        let counters = link.counters();
+        let at = link::Link::state(&link).position_m;
+        drop(link);
+        if taken {
+            assert_eq!(source, link::PoseSource::External, "{counters:?}");
+            assert!((at.x - 2.0).abs() < 1e-9 && (at.y - 1.0).abs() < 1e-9, "{at}");
+            assert_eq!(counters.foreign_poses, 0);
+        } else {
+            assert_eq!(source, link::PoseSource::DeadReckoning, "{counters:?}");
+            assert!(counters.foreign_poses >= 20 && counters.external_poses == 0, "{counters:?}");
+        }
+    }
+    stop(emulated);
+}
+
+/// A flood at the client's navdata port from another host: 20,000 datagrams a second for 2 s,
+/// garbage and forged navdata mixed, in mid-flight. The genuine stream stays accepted and no
+/// failsafe fires; the loop's period and the command cadence are printed beside a flight without
+/// the flood (figures for the closing note, not a timing assertion).
+#[test]
+fn a_flood_at_the_navdata_port_leaves_the_genuine_stream_accepted() {
+    use link::ardrone::navdata::{encode, state, Demo};
+    let scene = scene();
+    let mut rows = Vec::new();
+    for flood in [false, true] {
+        let emulated = emulate(&scene, Faults::default(), 1);
+        let mut console = Console::start(&scene, &emulated);
+        assert!(console.until(Duration::from_secs(6), |t| t.link_status.state == LinkState::Ready), "the handshake");
+        console.to.send(ToControl::Request(Request::Takeoff)).unwrap();
+        assert!(console.until(Duration::from_secs(12), |t| t.phase == Phase::Flying), "airborne");
+        console.record(Duration::from_secs(1));
+        let target = console.navdata_local;
+        let flooder = flood.then(|| {
+            std::thread::spawn(move || {
+                let intruder = std::net::UdpSocket::bind("127.0.0.2:0").unwrap();
+                let demo = Demo { ctrl_state: 2, ..Default::default() };
+                let (start, mut sent) = (Instant::now(), 0u64);
+                while start.elapsed() < Duration::from_secs(2) {
+                    for k in 0..100u32 {
+                        let packet = if k % 2 == 0 {
+                            encode(state::NAVDATA_DEMO, 0xF000_0000 + sent as u32, Some(&demo))
+                        } else {
+                            vec![0x55; 64]
+                        };
+                        if intruder.send_to(&packet, target).is_ok() {
+                            sent += 1;
+                        }
+                    }
+                    // 100 datagrams per 5 ms: 20,000 a second.
+                    let due = Duration::from_micros(5_000 * (sent / 100));
+                    std::thread::sleep(due.saturating_sub(start.elapsed()));
+                }
+                sent
+            })
+        });
+        console.record(Duration::from_secs(3));
+        let sent = flooder.map(|f| f.join().unwrap());
+        let (log, finished) = console.finish_with();
+        let (stats, _) = stop(emulated);
+        let last = &log.last().unwrap().1;
+        assert_eq!(failsafe_onsets(&log), vec![], "flood {flood}: no failsafe");
+        assert_eq!(last.phase, Phase::Flying);
+        assert!(last.link_status.data_age_s.unwrap() < 0.3, "{:?}", last.link_status);
+        if let Some(sent) = sent {
+            assert!(sent > 30_000, "the flood went out: {sent}");
+            // The kernel drops what the socket's buffer cannot hold; what it delivered was refused.
+            assert!(last.link_status.refused_packets > 1_000, "{:?}", last.link_status);
+        }
+        rows.push((flood, sent, finished.period, stats.commands, last.link_status.refused_packets));
+    }
+    for (flood, sent, period, commands, refused) in rows {
+        println!(
+            "flood {flood} ({sent:?} sent, {refused} refused): loop p50 {:.2} ms p99 {:.2} ms max {:.2} ms, {} overruns in {} cycles; {commands} AT commands taken",
+            period.p50_ms, period.p99_ms, period.max_ms, period.overruns, period.cycles
+        );
+    }
 }

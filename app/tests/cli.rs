@@ -185,7 +185,7 @@ fn vehicle_and_fault_arguments_are_checked_before_anything_starts() {
         (&["fly"][..], "say which vehicle: --sim [SCENE], --ardrone [ADDR] or --mavlink [CONNECTION]"),
         (&["fly", "--mavlink", "--command", "angle"], "--command angle is for the AR.Drone"),
         (&["fly", "--mavlink", "udp:127.0.0.1"], "--mavlink"),
-        (&["fly", "--mavlink", "--signing-key", "abc"], "a signing key is 64 hex digits"),
+        (&["fly", "--mavlink", "--signing-key", "/nonexistent/key"], "cannot read the key file"),
         (&["fly", "--sim", "--target", "1"], "--target, --tlog, --generic-as and --signing-key go with --mavlink"),
         (&["fly", "--mavlink", "--target", "0"], "is not a system id"),
         (&["fly", "--sim", "--mavlink"], "cannot be used with"),

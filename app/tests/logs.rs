@@ -161,6 +161,39 @@ fn a_log_cut_short_replays_what_is_whole_and_says_what_was_lost() {
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not an MCAP file"));
 }
 
+/// A log with bytes corrupted at random places (in chunks, records, JSON payloads), and MCAP's
+/// magic followed by random bytes: the reader returns a log or an error that names the file,
+/// and never panics.
+#[test]
+fn a_corrupted_log_is_read_or_refused_never_a_panic() {
+    let path = record("wall-ahead", "corrupt-source.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+    for k in 0..40 {
+        let mut bad = if k % 4 == 3 {
+            let mut b = b"\x89MCAP0\r\n".to_vec();
+            b.extend((0..rng.random_range(0..4000)).map(|_| rng.random::<u8>()));
+            b
+        } else {
+            bytes.clone()
+        };
+        if k % 4 != 3 {
+            for _ in 0..rng.random_range(1..16) {
+                let at = rng.random_range(8..bad.len());
+                bad[at] ^= rng.random::<u8>() | 1;
+            }
+        }
+        let file = tmp(&format!("corrupt-{k}.mcap"));
+        std::fs::write(&file, &bad).unwrap();
+        let read = std::panic::catch_unwind(|| Log::open(&file).map(|log| log.cycles.len()));
+        match read {
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => assert!(format!("{e:#}").contains("corrupt-"), "the error names the file: {e:#}"),
+            Err(_) => panic!("case {k}: the reader panicked on {}", file.display()),
+        }
+    }
+}
+
 /// A reader no one here wrote: the Python `mcap`, `mcap-protobuf-support` and
 /// `foxglove-schemas-protobuf` packages ([`python::python_with_tools`]).
 #[test]

@@ -70,10 +70,15 @@ fn pymavlink_flies_our_emulator_as_px4_and_as_ardupilot() {
 fn signed_links_take_only_signed_packets_checked_by_pymavlink() {
     let python = python::python_with_tools();
     let script = format!("{}/../tests/python/mavlink_gcs.py", env!("CARGO_MANIFEST_DIR"));
-    let key = "5a".repeat(32);
-    let (mut emu, addr) = emulator("px4", &["--signing-key", &key]);
-    let signed = Command::new(&python).arg(&script).arg(&addr).arg("px4").arg(&key).output().unwrap();
-    let (mut emu2, addr2) = emulator("px4", &["--signing-key", &key]);
+    // A passphrase in the key file, hashed as MAVProxy's `signing setup` does.
+    let key_file = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("signing.key");
+    std::fs::write(&key_file, "correct horse battery staple\n").unwrap();
+    let key_path = key_file.to_str().unwrap();
+    // pymavlink gets the passphrase and hashes it itself (hashlib), as MAVProxy does.
+    let key = "correct horse battery staple";
+    let (mut emu, addr) = emulator("px4", &["--signing-key", key_path]);
+    let signed = Command::new(&python).arg(&script).arg(&addr).arg("px4").arg(key).output().unwrap();
+    let (mut emu2, addr2) = emulator("px4", &["--signing-key", key_path]);
     let unsigned = Command::new(&python).arg(&script).arg(&addr2).arg("px4").output().unwrap();
     for e in [&mut emu, &mut emu2] {
         e.kill().ok();

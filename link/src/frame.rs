@@ -128,11 +128,18 @@ mod tests {
             world_from_body_rotation: UnitQuaternion::identity(),
             points: vec![point(3.0, 0.5), point(0.0, -1.0)],
         };
-        let before: Vec<Point3<f64>> =
-            turned.points.iter().map(|p| turned.world_point(p)).chain(level.points.iter().map(|p| level.world_point(p))).collect();
+        let before: Vec<Point3<f64>> = turned
+            .points
+            .iter()
+            .map(|p| turned.world_point(p))
+            .chain(level.points.iter().map(|p| level.world_point(p)))
+            .collect();
         let merged = turned.clone().with_points_of(&level);
         assert_eq!(merged.points.len(), 3);
-        assert_eq!((merged.capture_time_s, merged.world_from_body_position_m), (1.0, turned.world_from_body_position_m));
+        assert_eq!(
+            (merged.capture_time_s, merged.world_from_body_position_m),
+            (1.0, turned.world_from_body_position_m)
+        );
         for (p, want) in merged.points.iter().zip(&before) {
             assert!((merged.world_point(p) - want).norm() < 1e-12, "{} vs {want}", merged.world_point(p));
         }

@@ -468,6 +468,29 @@ impl Checker<'_> {
 mod tests {
     use super::*;
 
+    proptest::proptest! {
+        /// Any text as a scene: a scene or an error naming the file, never a panic.
+        #[test]
+        fn any_text_is_a_scene_or_an_error_naming_the_file(text in "\\PC{0,300}") {
+            if let Err(e) = Scene::parse(&text, Path::new("fuzz.toml")) {
+                proptest::prop_assert!(e.to_string().contains("fuzz.toml"), "{e}");
+            }
+        }
+
+        /// TOML-shaped keys and values in the scene's tables: the same.
+        #[test]
+        fn scene_shaped_text_is_a_scene_or_an_error_naming_the_file(
+            table in proptest::sample::select(vec!["", "[vehicle]", "[sensor]", "[assist]", "[[obstacle]]", "[[operator]]", "[world]"]),
+            key in "[a-z_]{1,12}",
+            value in proptest::sample::select(vec!["1", "-1e308", "nan", "inf", "\"box\"", "[1.0, 2.0]", "[]", "true", "{}"]),
+        ) {
+            let text = format!("name = \"f\"\n{table}\n{key} = {value}\n");
+            if let Err(e) = Scene::parse(&text, Path::new("fuzz.toml")) {
+                proptest::prop_assert!(e.to_string().contains("fuzz.toml"), "{e}");
+            }
+        }
+    }
+
     #[test]
     fn a_scene_survives_toml_and_back() {
         let text = r#"

@@ -236,6 +236,14 @@ pub struct LinkStatus {
     /// Why a take-off would be refused now; `None` when the link is ready for one.
     #[serde(default)]
     pub not_ready: Option<NotReady>,
+    /// Datagrams refused because they did not come from the vehicle (another address, another
+    /// system, no valid signature), so far.
+    #[serde(default)]
+    pub refused_packets: u64,
+    /// Whether the link authenticates its vehicle's packets (MAVLink 2 signing); `None` where
+    /// the protocol has no such thing.
+    #[serde(default)]
+    pub signed: Option<bool>,
 }
 
 impl LinkStatus {
@@ -251,6 +259,8 @@ impl LinkStatus {
             pose: PoseSource::Simulated,
             vehicle_emergency: false,
             not_ready: None,
+            refused_packets: 0,
+            signed: None,
         }
     }
 }

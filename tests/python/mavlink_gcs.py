@@ -2,12 +2,13 @@
 arm, take off, the autopilot's external-control mode with velocity setpoints, OBSTACLE_DISTANCE,
 land. Prints one JSON object of what it saw; exits non-zero naming the first step that failed.
 
-usage: mavlink_gcs.py HOST:PORT px4|ardupilot [SIGNING_KEY_HEX]
+usage: mavlink_gcs.py HOST:PORT px4|ardupilot [SIGNING_PASSPHRASE]
 
-With a signing key, pymavlink signs what it sends (MAVLink 2 signing) and refuses unsigned
-packets.
+With a passphrase, pymavlink signs what it sends (MAVLink 2 signing) with its SHA-256 as the
+key, as MAVProxy's `signing setup` derives it, and refuses unsigned packets.
 """
 
+import hashlib
 import json
 import os
 import sys
@@ -21,7 +22,8 @@ address, autopilot = sys.argv[1], sys.argv[2]
 m = mavutil.mavlink_connection(f"udpout:{address}", source_system=250, source_component=190, dialect="ardupilotmega")
 mav = mavutil.mavlink
 if len(sys.argv) > 3:
-    m.setup_signing(bytes.fromhex(sys.argv[3]), sign_outgoing=True, allow_unsigned_callback=None)
+    key = hashlib.sha256(sys.argv[3].encode("utf-8")).digest()
+    m.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=None)
 seen = {"statustext": [], "acks": {}}
 
 

@@ -39,9 +39,10 @@ pub struct EmulateMavlinkArgs {
     /// Report the obstacle bins behind the vehicle as unknown, as a forward-looking sensor would.
     #[arg(long)]
     pub rear_unknown: bool,
-    /// MAVLink 2 signing with this secret key (64 hex digits): the vehicle signs what it sends
+    /// MAVLink 2 signing with the secret key in FILE (64 hex digits, or a passphrase hashed
+    /// with SHA-256 as MAVProxy and QGroundControl do): the vehicle signs what it sends
     /// and takes only validly signed packets.
-    #[arg(long, value_name = "HEX", value_parser = parse::signing_key)]
+    #[arg(long, value_name = "FILE", value_parser = parse::signing_key_file)]
     pub signing_key: Option<[u8; 32]>,
     /// Stop after this many seconds and print what happened.
     #[arg(long, value_name = "SECONDS", value_parser = parse::positive_seconds)]

@@ -38,10 +38,11 @@ pub struct FlyArgs {
     /// is not flown.
     #[arg(long, value_enum, value_name = "AUTOPILOT")]
     pub generic_as: Option<super::emulate_mavlink::AutopilotArg>,
-    /// With `--mavlink`: MAVLink 2 signing with this secret key (64 hex digits): everything sent
+    /// With `--mavlink`: MAVLink 2 signing with the secret key in FILE (64 hex digits, or a
+    /// passphrase hashed with SHA-256 as MAVProxy and QGroundControl do): everything sent
     /// is signed, and only packets whose signature verifies are believed. The vehicle must have
     /// the same key (PX4: `MAV_SIGN_CFG`; ArduPilot: set up from the ground station).
-    #[arg(long, value_name = "HEX", value_parser = parse::signing_key)]
+    #[arg(long, value_name = "FILE", value_parser = parse::signing_key_file)]
     pub signing_key: Option<[u8; 32]>,
     /// With `--mavlink`: our system id as a ground station.
     #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u8).range(1..=255))]
@@ -70,6 +71,10 @@ pub struct FlyArgs {
     /// see the README for the datagram format. Fresh poses replace dead reckoning.
     #[arg(long, value_name = "PORT")]
     pub pose_port: Option<u16>,
+    /// With `--pose-port`: take poses only from this sender, `HOST` or `HOST:PORT` (default:
+    /// this machine only, 127.0.0.0/8 and ::1); poses from anyone else are counted and ignored.
+    #[arg(long, value_name = "ADDR[:PORT]", value_parser = parse::pose_from, requires = "pose_port")]
+    pub pose_from: Option<link::ardrone::client::PoseFrom>,
     /// With `--ardrone` or `--mavlink`: land when the vehicle has been silent this long, seconds
     /// (it hovers after 0.3 s).
     #[arg(long, default_value_t = 2.0, value_name = "SECONDS", value_parser = parse::land_after_s)]
@@ -181,6 +186,7 @@ impl FlyArgs {
                 config.navdata_addr.set_port(self.navdata_port);
                 config.deadlines.land_after_s = self.land_after;
                 config.pose_bind = self.pose_port.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
+                config.pose_from = self.pose_from.unwrap_or(link::ardrone::client::PoseFrom::Loopback);
                 (self.scene.as_deref(), Vehicle::ArDrone(Box::new(config)))
             }
             (None, None, Some(address)) => {

@@ -47,6 +47,18 @@ pub fn land_after_s(text: &str) -> Result<f64, String> {
     }
 }
 
+/// Whose external poses to take: `HOST` (any port) or `HOST:PORT`.
+pub fn pose_from(text: &str) -> Result<link::ardrone::client::PoseFrom, String> {
+    use link::ardrone::client::PoseFrom;
+    let t = text.trim();
+    if let Ok(addr) = t.parse::<std::net::SocketAddr>() {
+        return Ok(PoseFrom::Exactly(addr));
+    }
+    t.parse::<std::net::IpAddr>()
+        .map(PoseFrom::Host)
+        .map_err(|_| format!("`{text}` is not an address (HOST or HOST:PORT, numeric: 192.168.1.20:9000)"))
+}
+
 /// A MAVLink connection string (`udpin:0.0.0.0:14550`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`,
 /// `serial:DEVICE:BAUD`).
 pub fn mavlink_address(text: &str) -> Result<link::mavlink::address::Address, String> {
@@ -65,17 +77,29 @@ pub fn target(text: &str) -> Result<(u8, Option<u8>), String> {
     }
 }
 
-/// A MAVLink 2 signing key: 64 hex digits (32 bytes), as `mavproxy`'s `signing key` shows it.
+/// A MAVLink 2 signing key from FILE, as QGroundControl and MAVProxy users keep one: the file
+/// holds either the 32-byte key as 64 hex digits, or a passphrase (any other text, surrounding
+/// white space trimmed), whose SHA-256 is the key, as MAVProxy's `signing setup PASSPHRASE` and
+/// QGroundControl derive it.
+pub fn signing_key_file(text: &str) -> Result<[u8; 32], String> {
+    let contents = std::fs::read_to_string(text).map_err(|e| format!("cannot read the key file `{text}`: {e}"))?;
+    signing_key(contents.trim()).map_err(|e| format!("`{text}`: {e}"))
+}
+
+/// A signing key from a key file's text: 64 hex digits, or a passphrase hashed with SHA-256.
 pub fn signing_key(text: &str) -> Result<[u8; 32], String> {
-    let t = text.trim();
-    if t.len() != 64 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
-        return Err(format!("a signing key is 64 hex digits (32 bytes), got {} characters", t.len()));
+    if text.is_empty() {
+        return Err("the key file is empty (write 64 hex digits or a passphrase in it)".into());
     }
-    let mut key = [0u8; 32];
-    for (i, byte) in key.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&t[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+    if text.len() == 64 && text.bytes().all(|b| b.is_ascii_hexdigit()) {
+        let mut key = [0u8; 32];
+        for (i, byte) in key.iter_mut().enumerate() {
+            *byte = u8::from_str_radix(&text[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+        }
+        return Ok(key);
     }
-    Ok(key)
+    use sha2::Digest as _;
+    Ok(sha2::Sha256::digest(text.as_bytes()).into())
 }
 
 /// A voxel edge: 1 mm to 10 m.
@@ -177,6 +201,17 @@ mod tests {
         assert!(assist_number("cbf_gama=2").unwrap_err().contains("not a numeric [assist] key"));
         assert!(assist_number("use_map=1").is_err(), "a switch is not a number");
         assert!(assist_number("cbf_gamma_per_s=fast").unwrap_err().contains("not a number"));
+    }
+
+    #[test]
+    fn signing_keys_are_hex_or_a_passphrase_hashed_as_mavproxy_does() {
+        let hex = "00".repeat(31) + "ff";
+        assert_eq!(signing_key(&hex).unwrap()[31], 0xff);
+        // sha256("secret"), as `hashlib.sha256(b"secret").digest()` gives it.
+        let key = signing_key("secret").unwrap();
+        assert_eq!(key[..4], [0x2b, 0xb8, 0x0d, 0x53]);
+        assert!(signing_key("").is_err());
+        assert!(signing_key_file("/nonexistent/key").unwrap_err().contains("cannot read the key file"));
     }
 
     #[test]

@@ -21,8 +21,8 @@ use foxglove::messages::{FrameTransforms, PointCloud, SceneUpdate};
 use foxglove::Decode;
 use link::{Scan, VehicleState};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder};
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
-use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
 use super::convert::{self, seconds};
 use super::topics;
@@ -107,13 +107,19 @@ fn stream(
     result
 }
 
+/// The longest record (or chunk) the reader takes: far above anything the recorder writes (a
+/// 4 MiB chunk, a dense cloud of a few MB, the map's cubes), so a corrupted length field is an
+/// error naming the byte, never an allocation of whatever the field says.
+const MAX_RECORD_BYTES: usize = 512 << 20;
+
 fn stream_records(
     file: &mut File,
     visit: &mut impl FnMut(Message<'_>) -> anyhow::Result<()>,
     progress: Option<&indicatif::ProgressBar>,
 ) -> anyhow::Result<(BTreeMap<String, String>, Option<String>)> {
     file.seek(SeekFrom::Start(0))?;
-    let mut reader = LinearReader::new();
+    let mut reader =
+        LinearReader::new_with_options(LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES));
     let mut channels: BTreeMap<u16, String> = BTreeMap::new();
     let mut metadata = BTreeMap::new();
     let mut consumed: u64 = 0;
@@ -170,7 +176,8 @@ fn check_format(topic: &str, metadata: &BTreeMap<String, String>) -> anyhow::Res
 }
 
 fn read_summary(file: &mut File) -> anyhow::Result<Option<mcap::Summary>> {
-    let mut reader = SummaryReader::new();
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES));
     while let Some(event) = reader.next_event() {
         match event? {
             SummaryReadEvent::ReadRequest(need) => {
@@ -315,7 +322,8 @@ impl Log {
         let options = IndexedReaderOptions::new()
             .include_topics([topics::POINTS])
             .ending_at(convert::nanos(t_s) + 1)
-            .with_order(ReadOrder::ReverseLogTime);
+            .with_order(ReadOrder::ReverseLogTime)
+            .with_record_length_limit(MAX_RECORD_BYTES);
         let mut reader = IndexedReader::new_with_options(summary, options)?;
         let mut file =
             File::open(&self.path).with_context(|| format!("{}: cannot open the log", self.path.display()))?;

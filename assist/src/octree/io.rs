@@ -238,6 +238,31 @@ impl OccupancyOctree {
 mod tests {
     use super::*;
 
+    proptest::proptest! {
+        /// Any bytes, or a valid header followed by any bytes (and a node count that may lie):
+        /// an error or a map, never a panic; what is built is bounded by the bytes read.
+        #[test]
+        fn any_bytes_read_as_an_error_or_a_map(
+            body in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..400),
+            nodes in 0usize..1_000_000,
+        ) {
+            for read in [OccupancyOctree::from_bt(&body), OccupancyOctree::from_ot(&body)] {
+                if let Err(e) = read {
+                    proptest::prop_assert!(!e.to_string().is_empty());
+                }
+            }
+            for h in [BT_HEADER, OT_HEADER] {
+                let mut bytes = header(h, nodes, 0.1);
+                bytes.extend_from_slice(&body);
+                let read = if h == BT_HEADER { OccupancyOctree::from_bt(&bytes) } else { OccupancyOctree::from_ot(&bytes) };
+                match read {
+                    Ok(tree) => proptest::prop_assert!(tree.node_count() <= 1 + 8 * body.len()),
+                    Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
+                }
+            }
+        }
+    }
+
     fn sample() -> OccupancyOctree {
         let mut t = OccupancyOctree::new(OccupancyParams::new(0.1));
         let wall: Vec<[f32; 3]> =

@@ -41,6 +41,8 @@ pub struct ClientConfig {
     pub navdata_addr: SocketAddr,
     /// Where to listen for an external pose stream, if one is used.
     pub pose_bind: Option<SocketAddr>,
+    /// Whose poses are taken.
+    pub pose_from: PoseFrom,
     /// Failsafe deadlines, for navdata and for the pilot's commands alike.
     pub deadlines: Deadlines,
     /// The command translation.
@@ -62,12 +64,35 @@ impl ClientConfig {
             at_addr: SocketAddr::new(host, 5556),
             navdata_addr: SocketAddr::new(host, 5554),
             pose_bind: None,
+            pose_from: PoseFrom::Loopback,
             deadlines: Deadlines::default(),
             commander: CommanderConfig::default(),
             altitude_max_m: 3.0,
             altitude_scale_m: 0.001,
             send_period_s: 0.03,
             flat_trim: true,
+        }
+    }
+}
+
+/// Whose external poses the client takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseFrom {
+    /// Senders on this machine only (127.0.0.0/8, ::1): the default.
+    Loopback,
+    /// This host, from any port.
+    Host(std::net::IpAddr),
+    /// This host and port.
+    Exactly(SocketAddr),
+}
+
+impl PoseFrom {
+    /// Whether a datagram from `from` is taken.
+    pub fn admits(&self, from: SocketAddr) -> bool {
+        match self {
+            Self::Loopback => from.ip().is_loopback(),
+            Self::Host(ip) => from.ip() == *ip,
+            Self::Exactly(addr) => from == *addr,
         }
     }
 }
@@ -115,6 +140,10 @@ pub struct Counters {
     pub external_poses: u64,
     /// External pose datagrams rejected.
     pub external_rejected: u64,
+    /// Navdata datagrams from another address than the drone's navdata port, ignored.
+    pub foreign: u64,
+    /// Pose datagrams from a sender not admitted by `--pose-from`, ignored.
+    pub foreign_poses: u64,
 }
 
 impl Shared {
@@ -236,7 +265,14 @@ impl Client {
                     }
                 }
                 received = self.sockets.navdata.recv_from(&mut nav_buf) => {
-                    if let Ok((n, _)) = received {
+                    if let Ok((n, from)) = received {
+                        // Navdata only from the drone's own address and port: anyone else on
+                        // its Wi-Fi is counted and ignored.
+                        if from != self.config.navdata_addr {
+                            self.counters.foreign += 1;
+                            self.publish();
+                            continue;
+                        }
                         let answers = self.navdata(&nav_buf[..n]);
                         if !answers.is_empty() {
                             let out = *commands.borrow();
@@ -245,8 +281,13 @@ impl Client {
                     }
                 }
                 received = recv_optional(self.sockets.pose.as_ref(), &mut pose_buf) => {
-                    if let Some(n) = received {
-                        self.external_pose(&pose_buf[..n]);
+                    if let Some((n, from)) = received {
+                        if self.config.pose_from.admits(from) {
+                            self.external_pose(&pose_buf[..n]);
+                        } else {
+                            self.counters.foreign_poses += 1;
+                            self.publish();
+                        }
                     }
                 }
                 changed = commands.changed() => {
@@ -446,9 +487,9 @@ impl Client {
 }
 
 /// Receives on `socket` if there is one; never completes otherwise.
-async fn recv_optional(socket: Option<&UdpSocket>, buf: &mut [u8]) -> Option<usize> {
+async fn recv_optional(socket: Option<&UdpSocket>, buf: &mut [u8]) -> Option<(usize, SocketAddr)> {
     match socket {
-        Some(s) => s.recv_from(buf).await.ok().map(|(n, _)| n),
+        Some(s) => s.recv_from(buf).await.ok(),
         None => std::future::pending().await,
     }
 }

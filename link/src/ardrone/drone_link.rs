@@ -36,6 +36,8 @@ pub struct ArDroneLink {
     shared: Arc<Mutex<Shared>>,
     thread: Option<JoinHandle<()>>,
     epoch: Instant,
+    navdata_local: Option<SocketAddr>,
+    pose_local: Option<SocketAddr>,
     /// The virtual sensor over the scene's obstacles, casting on its own thread.
     virtual_sensor: RangeSensor,
 }
@@ -60,6 +62,8 @@ impl ArDroneLink {
             };
             Ok::<_, LinkError>(Sockets { at, navdata, pose })
         })?;
+        let navdata_local = sockets.navdata.local_addr().ok();
+        let pose_local = sockets.pose.as_ref().and_then(|p| p.local_addr().ok());
         let v = &scene.vehicle;
         let origin =
             Origin { position_m: Point3::new(v.start[0], v.start[1], v.radius_m), yaw_rad: v.yaw_deg.to_radians() };
@@ -77,7 +81,17 @@ impl ArDroneLink {
             .name("ardrone-client".into())
             .spawn(move || runtime.block_on(client.run(commands_rx, stop_rx)))
             .map_err(network("starting the AR.Drone client's thread"))?;
-        Ok(Self { name, commands, stop, shared, thread: Some(thread), epoch: Instant::now(), virtual_sensor })
+        Ok(Self {
+            name,
+            commands,
+            stop,
+            shared,
+            thread: Some(thread),
+            epoch: Instant::now(),
+            navdata_local,
+            pose_local,
+            virtual_sensor,
+        })
     }
 
     fn shared(&self) -> Shared {
@@ -85,6 +99,12 @@ impl ArDroneLink {
             Ok(s) => *s,
             Err(poisoned) => *poisoned.into_inner(),
         }
+    }
+
+    /// The client's own navdata socket and external pose socket (for tests that play an
+    /// intruder on loopback).
+    pub fn local_addrs(&self) -> (Option<SocketAddr>, Option<SocketAddr>) {
+        (self.navdata_local, self.pose_local)
     }
 
     /// What the client counted so far.
@@ -138,6 +158,8 @@ impl Link for ArDroneLink {
             pose: s.pose_source,
             vehicle_emergency: s.drone_emergency,
             not_ready: s.not_ready,
+            refused_packets: s.counters.foreign + s.counters.foreign_poses,
+            signed: None,
         }
     }
 }

@@ -80,6 +80,27 @@ mod tests {
     use super::*;
     use nalgebra::Vector3;
 
+    proptest::proptest! {
+        /// Any datagram: a pose or an error that says what was wrong, never a panic, never a
+        /// non-finite pose.
+        #[test]
+        fn any_datagram_parses_or_says_why(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..200)) {
+            match parse(&bytes) {
+                Ok(p) => proptest::prop_assert!(p.position_m.coords.iter().all(|v| v.is_finite())),
+                Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
+            }
+        }
+
+        /// Numbers that look like a pose, some not finite: never a panic.
+        #[test]
+        fn number_lists_never_panic(numbers in proptest::collection::vec(proptest::prelude::any::<f64>(), 0..9)) {
+            let text: Vec<String> = numbers.iter().map(|n| n.to_string()).collect();
+            if let Ok(p) = parse(text.join(" ").as_bytes()) {
+                proptest::prop_assert!(p.position_m.coords.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+
     #[test]
     fn both_forms_parse() {
         let p = parse(b"1.5 -2 0.8 1 0 0 0").unwrap();

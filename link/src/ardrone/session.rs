@@ -22,6 +22,58 @@ const MAX_RECKONING_GAP_S: f64 = 1.0;
 /// How long a configuration key waits for its ACK before it is sent again.
 const CONFIG_RESEND_S: f64 = 0.5;
 
+/// A jump ahead wider than this many sequence numbers (5 s of navdata at the drone's full
+/// 200 Hz) is not taken on one packet's word.
+pub const MAX_SEQUENCE_JUMP: u32 = 1000;
+/// Packets in order, after a jump or a step back, that make the new sequence the stream's.
+pub const SEQUENCE_CONFIRM: u8 = 3;
+
+/// Which navdata sequence numbers are new, so that no single datagram can make the genuine ones
+/// after it look old: a packet a little ahead of the last is new; one far ahead
+/// ([`MAX_SEQUENCE_JUMP`]) or behind (a drone that rebooted, a replay, a forgery) starts a
+/// candidate stream, which becomes the stream only when [`SEQUENCE_CONFIRM`] packets in order
+/// follow it with no genuine packet between. A genuine packet drops the candidate.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SequenceGuard {
+    last: Option<u32>,
+    candidate: Option<(u32, u8)>,
+    /// Packets refused as old, repeated or unconfirmed.
+    pub refused: u64,
+}
+
+impl SequenceGuard {
+    /// Whether `seq` is new; takes it if so.
+    pub fn accept(&mut self, seq: u32) -> bool {
+        let ahead = |from: u32| seq > from && seq - from <= MAX_SEQUENCE_JUMP;
+        match self.last {
+            None => {
+                self.last = Some(seq);
+                true
+            }
+            Some(last) if ahead(last) => {
+                self.last = Some(seq);
+                self.candidate = None;
+                true
+            }
+            Some(_) => {
+                let confirmed = match self.candidate {
+                    Some((c, n)) if ahead(c) => n + 1,
+                    _ => 1,
+                };
+                if confirmed >= SEQUENCE_CONFIRM {
+                    self.last = Some(seq);
+                    self.candidate = None;
+                    true
+                } else {
+                    self.candidate = Some((seq, confirmed));
+                    self.refused += 1;
+                    false
+                }
+            }
+        }
+    }
+}
+
 /// The pose reckoned from navdata.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reckoned {
@@ -49,7 +101,7 @@ pub struct Session {
     pub altitude_scale_m: f64,
     phase: LinkPhase,
     last_navdata_s: Option<f64>,
-    last_seq: u32,
+    sequence: SequenceGuard,
     configs: VecDeque<(String, String)>,
     config_sent_s: Option<f64>,
     origin: Origin,
@@ -72,7 +124,7 @@ impl Session {
             altitude_scale_m: 0.001,
             phase: LinkPhase::Connecting,
             last_navdata_s: None,
-            last_seq: 0,
+            sequence: SequenceGuard::default(),
             configs: VecDeque::from([("general:navdata_demo".to_owned(), "TRUE".to_owned())]),
             config_sent_s: None,
             origin,
@@ -99,6 +151,11 @@ impl Session {
     /// Configuration keys not yet acknowledged.
     pub fn configs_pending(&self) -> usize {
         self.configs.len()
+    }
+
+    /// Navdata packets refused by sequence so far.
+    pub fn sequence_refused(&self) -> u64 {
+        self.sequence.refused
     }
 
     /// The deadlines in force.
@@ -131,16 +188,16 @@ impl Session {
         self.last_navdata_s.map_or(f64::INFINITY, |t| now_s - t)
     }
 
-    /// Takes one decoded packet; returns the commands to send in answer. A packet whose
-    /// sequence is not above the last one is dropped (empty answer), as is a reordered one.
+    /// Takes one decoded packet; returns the commands to send in answer. A packet the
+    /// [`SequenceGuard`] does not take as new is dropped (empty answer): old, reordered,
+    /// repeated, or a jump not yet confirmed.
     pub fn on_navdata(&mut self, now_s: f64, n: &Navdata) -> Vec<AtCommand> {
-        if n.sequence <= self.last_seq && n.sequence != 1 {
+        if !self.sequence.accept(n.sequence) {
             return Vec::new();
         }
         // Gaps from lost packets are integrated in full (up to a second: beyond that the drone
         // has been hovering on the failsafe and the velocities say little).
         let dt = self.last_navdata_s.map_or(0.0, |t| (now_s - t).clamp(0.0, MAX_RECKONING_GAP_S));
-        self.last_seq = n.sequence;
         self.last_navdata_s = Some(now_s);
         self.flags = n.state;
         let mut answer = Vec::new();
@@ -228,6 +285,32 @@ impl Session {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_forged_sequence_far_ahead_does_not_make_the_genuine_ones_old() {
+        let mut g = SequenceGuard::default();
+        assert!(g.accept(100) && g.accept(101));
+        assert!(!g.accept(0xFFFF_FF00), "a jump far ahead is held, not taken");
+        for seq in 102..200 {
+            assert!(g.accept(seq), "genuine {seq} after the forgery");
+        }
+        // Even a forged packet of sequence 1 (what a reboot starts with) is only a candidate.
+        assert!(!g.accept(1));
+        assert!(g.accept(200));
+        assert_eq!(g.refused, 2);
+    }
+
+    #[test]
+    fn a_rebooted_drone_is_adopted_on_its_own_packets_in_order() {
+        let mut g = SequenceGuard::default();
+        for seq in 5000..5010 {
+            assert!(g.accept(seq));
+        }
+        assert!(!g.accept(1) && !g.accept(2), "not on one or two packets");
+        assert!(g.accept(3), "the third in order adopts the new stream");
+        assert!(g.accept(4) && !g.accept(5009), "and the old numbers are old now");
+        assert!(!g.accept(4), "a repeat is not new");
+    }
     use crate::ardrone::navdata::{decode, encode, Demo};
 
     fn packet(state: u32, seq: u32, demo: Option<Demo>) -> Navdata {

@@ -353,9 +353,11 @@ impl Client {
             self.report_s = now_s;
             self.session.report(now_s)
         });
-        let (state, status) = (self.session.state(now_s), self.session.status(now_s));
+        let (state, mut status) = (self.session.state(now_s), self.session.status(now_s));
         let mut counts = self.session.counts();
         counts.refused += self.stray;
+        status.refused_packets = counts.refused;
+        status.signed = Some(self.signing.is_some() || self.config.signing_key.is_some());
         if let Ok(mut s) = self.shared.lock() {
             s.state = state;
             s.status = status;

@@ -382,4 +382,46 @@ mod tests {
         assert_eq!(other.0, crate::LinkState::Connecting, "another key: never found");
         assert!(other.1.refused >= 20 && other.1.received == 0, "{:?}", other.1);
     }
+
+    /// A flood at the link's port from another host, 20,000 datagrams a second for 2 s (forged
+    /// heartbeats claiming the vehicle's system id, and garbage): every one refused or dropped,
+    /// the vehicle still believed and fresh.
+    #[test]
+    fn a_flood_from_another_host_leaves_the_vehicle_believed() {
+        let scene = Scene::parse("name = \"e\"\n", Path::new("e.toml")).unwrap();
+        let listen = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let port = listen.local_addr().unwrap();
+        drop(listen);
+        let link = MavlinkLink::connect(MavlinkConfig::at(Address::UdpIn(port)), &scene).unwrap();
+        let emulator = Emulator::spawn(
+            &scene,
+            EmulatorConfig { bind: "127.0.0.1:0".parse().unwrap(), gcs: Some(port), ..Default::default() },
+        )
+        .unwrap();
+        std::thread::sleep(Duration::from_secs(1));
+        let intruder = std::net::UdpSocket::bind("127.0.0.2:0").expect("127.0.0.2 is loopback on Linux");
+        let forged = wire::encode_from(Sender { system: 1, component: 1 }, 0, &wire::gcs_heartbeat());
+        let (start, mut sent) = (std::time::Instant::now(), 0u64);
+        let mut worst_age = 0.0f64;
+        while start.elapsed() < Duration::from_secs(2) {
+            for k in 0..100 {
+                let packet: &[u8] = if k % 2 == 0 { &forged } else { &[0x55; 40] };
+                if intruder.send_to(packet, port).is_ok() {
+                    sent += 1;
+                }
+            }
+            worst_age = worst_age.max(link.status().data_age_s.unwrap_or(f64::INFINITY));
+            let due = Duration::from_micros(5_000 * (sent / 100));
+            std::thread::sleep(due.saturating_sub(start.elapsed()));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let (status, counts) = (link.status(), link.counts());
+        drop(link);
+        emulator.stop().unwrap();
+        assert!(sent > 30_000, "{sent}");
+        assert!(counts.refused + counts.garbage > 1_000, "{counts:?}");
+        assert!(worst_age < 0.3, "the vehicle's telemetry stayed fresh through the flood: {worst_age} s");
+        assert_eq!(status.state, crate::LinkState::Ready, "{status:?}");
+        assert_eq!(status.refused_packets, counts.refused);
+    }
 }

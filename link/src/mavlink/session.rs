@@ -796,6 +796,8 @@ impl Session {
             pose: PoseSource::Autopilot,
             vehicle_emergency: self.heard.emergency,
             not_ready,
+            refused_packets: self.believe.refused,
+            signed: Some(false),
         }
     }
 
@@ -901,6 +903,114 @@ pub fn sensor_direction_frd(orientation: MavSensorOrientation, quaternion: [f32;
             } else {
                 UnitQuaternion::from_quaternion(q) * Vector3::x()
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mavlink::wire::dialect::{
+        MavAutopilot, MavFrame, MavModeFlag, MavType, DISTANCE_SENSOR_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
+        OBSTACLE_DISTANCE_DATA,
+    };
+    use proptest::prelude::*;
+
+    fn adopted() -> (Session, SocketAddr) {
+        let mut s = Session::new(SessionConfig { unknown_sectors: UnknownSectors::Blocked, ..Default::default() });
+        let from: SocketAddr = "127.0.0.1:14580".parse().unwrap();
+        let hb = Message::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_STANDBY,
+            mavlink_version: 3,
+        });
+        let header = |sequence| MavHeader { system_id: 1, component_id: 1, sequence };
+        s.receive(0.0, &Incoming { from, header: header(0), message: hb });
+        let pos = Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { z: -1.0, ..Default::default() });
+        s.receive(0.0, &Incoming { from, header: header(1), message: pos });
+        (s, from)
+    }
+
+    proptest! {
+        /// Any datagram from the vehicle's address: the wire decoder and the session take it or
+        /// refuse it, never panic, and what reaches the assist is finite.
+        #[test]
+        fn any_bytes_from_the_vehicle_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300), magic in any::<bool>()) {
+            let (mut s, from) = adopted();
+            let mut data = bytes.clone();
+            if magic {
+                data.insert(0, 0xFD);
+            }
+            if let Ok(packets) = wire::decode_all(&data) {
+                for (header, message) in packets {
+                    s.receive(0.1, &Incoming { from, header, message });
+                }
+            }
+            s.tick(0.2, &VehicleCommand::MotorsOff, 0.0, false);
+            if let Some(scan) = s.take_scan(0.2) {
+                prop_assert!(scan.points.iter().all(|p| p.position_body_m.iter().all(|v| v.is_finite())));
+            }
+        }
+
+        /// Obstacle messages with any fields (increments of zero, NaN offsets, any frame, any
+        /// ranges): points that are finite, or a notice that names the field.
+        #[test]
+        fn any_obstacle_fields_give_finite_points_or_a_notice(
+            distances in proptest::collection::vec(any::<u16>(), 72),
+            increment in any::<u8>(),
+            increment_f in any::<f32>(),
+            angle_offset in any::<f32>(),
+            min_cm in any::<u16>(),
+            max_cm in any::<u16>(),
+            body in any::<bool>(),
+            range in (any::<u16>(), any::<u16>(), any::<u16>(), 0u32..101, any::<[f32; 4]>()),
+        ) {
+            let (mut s, from) = adopted();
+            let mut d = [0u16; 72];
+            d.copy_from_slice(&distances);
+            let od = Message::OBSTACLE_DISTANCE(OBSTACLE_DISTANCE_DATA {
+                time_usec: 0,
+                distances: d,
+                increment,
+                min_distance: min_cm,
+                max_distance: max_cm,
+                increment_f,
+                angle_offset,
+                frame: if body { MavFrame::MAV_FRAME_BODY_FRD } else { MavFrame::MAV_FRAME_LOCAL_NED },
+                ..Default::default()
+            });
+            let (cur, lo, hi, orientation, quaternion) = range;
+            let orientation = num_orientation(orientation);
+            let ds = Message::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+                current_distance: cur,
+                min_distance: lo,
+                max_distance: hi,
+                orientation,
+                quaternion,
+                ..Default::default()
+            });
+            let header = |sequence| MavHeader { system_id: 1, component_id: 1, sequence };
+            s.receive(0.1, &Incoming { from, header: header(2), message: od });
+            s.receive(0.1, &Incoming { from, header: header(3), message: ds });
+            if let Some(scan) = s.take_scan(0.1) {
+                for p in &scan.points {
+                    prop_assert!(p.position_body_m.iter().all(|v| v.is_finite()), "{:?}", p.position_body_m);
+                }
+            }
+        }
+    }
+
+    /// Orientations by their wire value (0..=100), the unknown ones as the custom rotation.
+    fn num_orientation(v: u32) -> MavSensorOrientation {
+        match v {
+            0 => MavSensorOrientation::MAV_SENSOR_ROTATION_NONE,
+            1..=7 => MavSensorOrientation::MAV_SENSOR_ROTATION_YAW_90,
+            24 => MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_90,
+            25 => MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+            _ => MavSensorOrientation::MAV_SENSOR_ROTATION_CUSTOM,
         }
     }
 }

@@ -244,6 +244,14 @@ pub fn link_line(link: &LinkStatus) -> (String, String) {
     if link.pose != PoseSource::Simulated {
         state += &format!(", pose: {}", link.pose);
     }
+    match link.signed {
+        Some(true) => state += ", signed",
+        Some(false) => state += ", UNSIGNED",
+        None => {}
+    }
+    if link.refused_packets > 0 {
+        state += &format!(", {} foreign packets refused", link.refused_packets);
+    }
     let battery = match (link.state, link.battery_percent) {
         (LinkState::Simulated, _) => "battery: simulated, full".to_owned(),
         (_, Some(p)) => format!("battery: {p:.0}%{}", if link.battery_low { " LOW" } else { "" }),
@@ -267,6 +275,8 @@ mod tests {
             pose: PoseSource::DeadReckoning,
             vehicle_emergency: false,
             not_ready: None,
+            refused_packets: 0,
+            signed: None,
         }
     }
 
@@ -277,6 +287,16 @@ mod tests {
         assert_eq!(battery, "battery: 41%");
         let (state, _) = link_line(&drone(LinkState::Connecting, Failsafe::Land, f64::INFINITY));
         assert_eq!(state, "connecting, no navdata, pose: dead-reckoning");
+        let mavlink = LinkStatus {
+            pose: PoseSource::Autopilot,
+            signed: Some(false),
+            refused_packets: 3,
+            ..drone(LinkState::Flying, Failsafe::None, 0.02)
+        };
+        assert_eq!(
+            link_line(&mavlink).0,
+            "flying, telemetry 20 ms, pose: autopilot, UNSIGNED, 3 foreign packets refused"
+        );
         let (state, battery) = link_line(&LinkStatus::simulated());
         assert_eq!((state.as_str(), battery.as_str()), ("simulated", "battery: simulated, full"));
     }
