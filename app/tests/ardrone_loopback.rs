@@ -193,7 +193,7 @@ fn takes_off_flies_at_the_wall_stops_short_and_lands() {
 
 #[test]
 fn under_faults_the_failsafes_fire_on_time_and_the_wall_holds() {
-    let faults = Faults { loss: 0.3, jitter_s: 0.1, duplicate: 0.1, garbage: 0.2, blackout_until: None };
+    let faults = Faults { loss: 0.3, jitter_s: 0.1, duplicate: 0.1, garbage: 0.2, ..Default::default() };
     let (log, stats, drone) = wall_flight(faults, 7, Some(Duration::from_secs(1)));
     assert_stopped_short(&log, &drone, scene().vehicle.radius_m);
     assert_eq!(drone.phase(), DronePhase::Landed, "landed");
@@ -475,4 +475,42 @@ fn a_flood_at_the_navdata_port_leaves_the_genuine_stream_accepted() {
             period.p50_ms, period.p99_ms, period.max_ms, period.overruns, period.cycles
         );
     }
+}
+
+/// A drone that reboots on the ground (its navdata sequence back to 1, bootstrap again) is
+/// re-adopted on its own packets: the client hands it the handshake again after a second of
+/// silence, takes its new stream on the third packet in order, and is ready to fly again.
+#[test]
+fn a_rebooted_drone_is_re_adopted_on_its_own_packets() {
+    let scene = scene();
+    let emulated = emulate(&scene, Faults::default(), 1);
+    let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
+    config.at_addr = emulated.at;
+    config.navdata_addr = emulated.navdata;
+    let link = ArDroneLink::connect(config, &scene).unwrap();
+    let ready = |link: &ArDroneLink, limit: Duration| {
+        let start = Instant::now();
+        while start.elapsed() < limit {
+            let s = link::Link::status(link);
+            if s.state == LinkState::Ready && s.not_ready.is_none() {
+                return Some(start.elapsed());
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        None
+    };
+    assert!(ready(&link, Duration::from_secs(6)).is_some(), "ready before the reboot");
+    let before = link.counters();
+    emulated.faults.reboot();
+    std::thread::sleep(Duration::from_millis(300));
+    let again = ready(&link, Duration::from_secs(6));
+    let after = link.counters();
+    drop(link);
+    stop(emulated);
+    let again = again.unwrap_or_else(|| panic!("ready again after the reboot: {after:?}"));
+    // The handshake comes after 1 s of silence; the new stream's first two packets wait.
+    println!("ready again {again:?} after the reboot (+0.3 s), {} packets held", after.stale - before.stale);
+    assert!(again < Duration::from_secs(3), "{again:?}");
+    assert!(after.stale - before.stale <= 2, "the new stream taken on its third packet: {before:?} -> {after:?}");
+    assert_eq!(after.foreign, 0);
 }

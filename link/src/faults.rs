@@ -25,6 +25,9 @@ pub struct Faults {
     pub garbage: f64,
     /// No navdata goes out until then.
     pub blackout_until: Option<Instant>,
+    /// Times the vehicle was told to reboot ([`FaultHandle::reboot`]); the emulator reboots it
+    /// when this grows.
+    pub reboots: u32,
 }
 
 impl Faults {
@@ -55,8 +58,16 @@ impl FaultHandle {
     /// Replaces the faults (keeping a blackout in progress).
     pub fn set(&self, faults: Faults) {
         if let Ok(mut f) = self.0.lock() {
-            let blackout_until = f.blackout_until;
-            *f = Faults { blackout_until, ..faults };
+            let (blackout_until, reboots) = (f.blackout_until, f.reboots);
+            *f = Faults { blackout_until, reboots, ..faults };
+        }
+    }
+
+    /// Power-cycles the vehicle: the emulator starts its protocol again from scratch (sequence
+    /// numbers from 1, bootstrap, no known client).
+    pub fn reboot(&self) {
+        if let Ok(mut f) = self.0.lock() {
+            f.reboots += 1;
         }
     }
 

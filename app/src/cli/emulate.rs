@@ -105,7 +105,7 @@ impl FaultArgs {
             jitter_s: self.jitter_ms / 1000.0,
             duplicate: self.duplicate,
             garbage: self.garbage,
-            blackout_until: None,
+            ..Faults::default()
         }
     }
 

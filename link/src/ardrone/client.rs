@@ -353,8 +353,12 @@ impl Client {
             self.publish();
             return Vec::new();
         };
-        let before = self.session.last_navdata_s();
+        let (before, restarts) = (self.session.last_navdata_s(), self.session.restarts());
         let answers = self.session.on_navdata(now_s, &packet);
+        if self.session.restarts() != restarts {
+            // A rebooted drone has lost its flat trim too.
+            self.trimmed = false;
+        }
         if self.session.last_navdata_s() == before {
             self.counters.stale += 1;
         } else {

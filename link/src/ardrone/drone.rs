@@ -114,6 +114,16 @@ impl EmulatedDrone {
         }
     }
 
+    /// A power cycle on the ground: the protocol starts again (navdata sequence from 1,
+    /// bootstrap until the demo key, no ACK, the AT sequence forgotten); the physics go on.
+    pub fn reboot(&mut self) {
+        self.navdata_seq = 0;
+        self.demo = false;
+        self.ack = false;
+        self.last_seq = 0;
+        self.last_command_s = None;
+    }
+
     /// The simulated vehicle.
     pub fn sim(&self) -> &Simulator {
         &self.sim

@@ -149,6 +149,7 @@ impl Emulator {
         let (mut at_buf, mut nav_buf) = (vec![0u8; 2048], vec![0u8; 64]);
         let mut queues = Queues::default();
         let mut steps = 0u32;
+        let mut seen_reboots = self.faults.faults().reboots;
         loop {
             let next_due = [queues.at_in.next_due(), queues.navdata_out.next_due()].into_iter().flatten().min();
             let far = Instant::now() + Duration::from_secs(3600);
@@ -193,6 +194,13 @@ impl Emulator {
                 }
                 _ = tick.tick() => {
                     let now_s = started.elapsed().as_secs_f64();
+                    let reboots = self.faults.faults().reboots;
+                    if reboots != seen_reboots {
+                        // A rebooted drone knows no client until the next handshake.
+                        seen_reboots = reboots;
+                        self.drone.reboot();
+                        client = None;
+                    }
                     self.drone.step(now_s, STEP.as_secs_f64());
                     steps += 1;
                     if steps.is_multiple_of(NAVDATA_EVERY_STEPS) {

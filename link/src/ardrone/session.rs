@@ -103,9 +103,13 @@ pub struct Session {
     last_navdata_s: Option<f64>,
     sequence: SequenceGuard,
     configs: VecDeque<(String, String)>,
+    /// Every key configured, to send again to a drone that rebooted.
+    configured: Vec<(String, String)>,
     config_sent_s: Option<f64>,
+    restarts: u32,
     origin: Origin,
     yaw_offset_rad: Option<f64>,
+    retie_heading: bool,
     pose: Reckoned,
     flags: u32,
 }
@@ -126,9 +130,12 @@ impl Session {
             last_navdata_s: None,
             sequence: SequenceGuard::default(),
             configs: VecDeque::from([("general:navdata_demo".to_owned(), "TRUE".to_owned())]),
+            configured: vec![("general:navdata_demo".to_owned(), "TRUE".to_owned())],
             config_sent_s: None,
+            restarts: 0,
             origin,
             yaw_offset_rad: None,
+            retie_heading: false,
             pose: Reckoned {
                 position_m: origin.position_m,
                 velocity_mps: Vector3::zeros(),
@@ -146,11 +153,17 @@ impl Session {
     /// keys before it are acknowledged.
     pub fn configure(&mut self, key: &str, value: &str) {
         self.configs.push_back((key.to_owned(), value.to_owned()));
+        self.configured.push((key.to_owned(), value.to_owned()));
     }
 
     /// Configuration keys not yet acknowledged.
     pub fn configs_pending(&self) -> usize {
         self.configs.len()
+    }
+
+    /// Times the drone came back in bootstrap after demo navdata (a reboot), so far.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
     }
 
     /// Navdata packets refused by sequence so far.
@@ -202,6 +215,17 @@ impl Session {
         self.flags = n.state;
         let mut answer = Vec::new();
         if n.has(state::BOOTSTRAP) && n.demo.is_none() {
+            if matches!(self.phase, LinkPhase::Ready | LinkPhase::Flying | LinkPhase::Watchdog | LinkPhase::Lost)
+                && self.configs.is_empty()
+            {
+                // Bootstrap after demo navdata: the drone rebooted and forgot its
+                // configuration. Configure it again, and tie its new heading to ours.
+                self.configs = self.configured.iter().cloned().collect();
+                self.config_sent_s = None;
+                self.yaw_offset_rad = None;
+                self.retie_heading = true;
+                self.restarts += 1;
+            }
             self.phase = LinkPhase::Bootstrap;
         }
         self.configuration(now_s, n, &mut answer);
@@ -212,7 +236,9 @@ impl Session {
             let (roll, pitch, psi_yaw) = attitude_from_drone(d.phi_mdeg, d.theta_mdeg, d.psi_mdeg);
             // The drone's heading is relative to whatever it woke up facing: the first packet
             // ties it to the origin's heading.
-            let offset = *self.yaw_offset_rad.get_or_insert(self.origin.yaw_rad - psi_yaw);
+            // After a reboot the new heading is tied to where the pose was heading.
+            let tie = if std::mem::take(&mut self.retie_heading) { self.pose.yaw_rad } else { self.origin.yaw_rad };
+            let offset = *self.yaw_offset_rad.get_or_insert(tie - psi_yaw);
             let yaw = crate::sim::quadrotor::wrap_angle(psi_yaw + offset);
             let body = velocity_from_drone(d.velocity_mmps);
             let (s, c) = yaw.sin_cos();
@@ -372,6 +398,29 @@ mod tests {
         let turned = Demo { psi_mdeg: 60_000.0, ..demo };
         s.on_navdata(1.1, &packet(state::NAVDATA_DEMO | state::FLYING, 12, Some(turned)));
         assert!((s.pose().yaw_rad - 60f64.to_radians()).abs() < 1e-6, "{}", s.pose().yaw_rad);
+    }
+
+    #[test]
+    fn a_drone_back_in_bootstrap_is_configured_again_and_keeps_its_heading() {
+        let mut s = Session::new(Deadlines::default());
+        s.configure("control:euler_angle_max", "0.2094");
+        let demo = Demo { psi_mdeg: 30_000.0, ..Default::default() };
+        s.on_navdata(0.0, &packet(state::BOOTSTRAP, 1, None));
+        s.on_navdata(0.1, &packet(state::NAVDATA_DEMO | state::COMMAND_ACK, 2, Some(demo)));
+        s.on_navdata(0.2, &packet(state::NAVDATA_DEMO, 3, Some(demo)));
+        s.on_navdata(0.3, &packet(state::NAVDATA_DEMO | state::COMMAND_ACK, 4, Some(demo)));
+        s.on_navdata(0.4, &packet(state::NAVDATA_DEMO, 5, Some(demo)));
+        assert_eq!((s.configs_pending(), s.phase(), s.restarts()), (0, LinkPhase::Ready, 0));
+        let yaw = s.pose().yaw_rad;
+        // The reboot: sequence from 1, bootstrap; taken on the third packet in order.
+        for seq in 1..=3 {
+            s.on_navdata(0.5 + f64::from(seq) * 0.07, &packet(state::BOOTSTRAP, seq, None));
+        }
+        assert_eq!((s.phase(), s.restarts(), s.configs_pending()), (LinkPhase::Bootstrap, 1, 2), "both keys again");
+        // It woke facing another way (psi 0): the heading carries on from the pose's.
+        let woke = Demo { psi_mdeg: 0.0, ..Default::default() };
+        s.on_navdata(0.8, &packet(state::NAVDATA_DEMO | state::COMMAND_ACK, 4, Some(woke)));
+        assert!((s.pose().yaw_rad - yaw).abs() < 1e-9, "{} vs {yaw}", s.pose().yaw_rad);
     }
 
     #[test]
