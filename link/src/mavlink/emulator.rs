@@ -424,4 +424,35 @@ mod tests {
         assert_eq!(status.state, crate::LinkState::Ready, "{status:?}");
         assert_eq!(status.refused_packets, counts.refused);
     }
+
+    /// A scene's obstacles reach the held scan through the link's virtual sensor, beside the
+    /// vehicle's own (here free) obstacle bins: a wall the emulated vehicle cannot see is in the
+    /// link's scans, where the scene puts it.
+    #[test]
+    fn a_scenes_virtual_wall_joins_the_vehicles_own_obstacle_data() {
+        let open = Scene::parse("name = \"open\"\n", Path::new("open.toml")).unwrap();
+        let wall = "name = \"wall\"\n[[obstacle]]\nshape = \"box\"\ncenter = [4.1, 0.0, 1.0]\nsize = [0.2, 6.0, 4.0]\n";
+        let walled = Scene::parse(wall, Path::new("wall.toml")).unwrap();
+        let listen = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let port = listen.local_addr().unwrap();
+        drop(listen);
+        let mut link = MavlinkLink::connect(MavlinkConfig::at(Address::UdpIn(port)), &walled).unwrap();
+        let emulator = Emulator::spawn(
+            &open,
+            EmulatorConfig { bind: "127.0.0.1:0".parse().unwrap(), gcs: Some(port), ..Default::default() },
+        )
+        .unwrap();
+        let start = std::time::Instant::now();
+        let mut on_the_wall = 0usize;
+        while start.elapsed() < Duration::from_secs(3) {
+            link.command(&VehicleCommand::MotorsOff, 0.01).unwrap();
+            if let Some(scan) = link.take_scan() {
+                on_the_wall = scan.points.iter().filter(|p| (scan.world_point(p).x - 4.0).abs() < 0.05).count();
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        drop(link);
+        emulator.stop().unwrap();
+        assert!(on_the_wall > 10, "the virtual wall's face at x = 4 m is in the scan: {on_the_wall} points");
+    }
 }
