@@ -6,8 +6,12 @@
 
 use std::process::Command;
 
+#[path = "support/console.rs"]
+mod console;
 #[path = "support/python.rs"]
 mod python;
+
+use console::console;
 
 fn asset(path: &str) -> String {
     format!("{}/../assets/{path}", env!("CARGO_MANIFEST_DIR"))
@@ -78,16 +82,6 @@ fn the_console_flies_a_script_and_saves_its_last_frame() {
 }
 
 /// The console binary, under `xvfb-run` unless there is a display.
-fn console() -> Command {
-    let bin = env!("CARGO_BIN_EXE_groundstation");
-    if std::env::var_os("DISPLAY").is_some() {
-        Command::new(bin)
-    } else {
-        let mut c = Command::new("xvfb-run");
-        c.args(["-a", "-s", "-screen 0 1280x900x24", bin]);
-        c
-    }
-}
 
 #[test]
 fn fly_sim_opens_the_built_in_scene_from_anywhere_and_reports_collisions() {

@@ -12,8 +12,12 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
+#[path = "support/console.rs"]
+mod console;
 #[path = "support/python.rs"]
 mod python;
+
+use console::console;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -152,16 +156,5 @@ fn mavsdk_as_the_autopilot_takes_our_consoles_commands_and_setpoints() {
         let ours = [s["vx"].as_f64().unwrap(), -s["vy"].as_f64().unwrap(), -s["vz"].as_f64().unwrap()];
         let matched = v_refs.iter().any(|v| (0..3).all(|k| (v[k] - ours[k]).abs() < 1e-4));
         assert!(matched, "setpoint {ours:?} is no logged V_ref");
-    }
-}
-
-fn console() -> Command {
-    let bin = env!("CARGO_BIN_EXE_groundstation");
-    if std::env::var_os("DISPLAY").is_some() {
-        Command::new(bin)
-    } else {
-        let mut c = Command::new("xvfb-run");
-        c.args(["-a", "-s", "-screen 0 1280x900x24", bin]);
-        c
     }
 }

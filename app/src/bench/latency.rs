@@ -190,9 +190,6 @@ fn respond(socket: &UdpSocket, arrivals: &Mutex<Vec<(u32, Instant)>>, stop: &Ato
                 socket.send_to(&wire::encode_from(me, seq, m), to)?;
                 seq = seq.wrapping_add(1);
             }
-        } else if gcs.is_none() && last_tx.elapsed() >= Duration::from_millis(20) {
-            // udpout: the link speaks first (its heartbeat); nothing to answer yet.
-            last_tx = Instant::now();
         }
     }
     Ok(())

@@ -247,14 +247,14 @@ impl Client {
     }
 
     async fn land_on_drop(&mut self, buf: &mut [u8]) {
-        if !self.session.status(self.now_s()).state.eq(&crate::status::LinkState::Flying) {
+        if self.session.status(self.now_s()).state != crate::status::LinkState::Flying {
             return;
         }
         let land = Outgoing { command: VehicleCommand::MotorsOff, at: Instant::now() };
         let until = Instant::now() + Duration::from_secs_f64(LAND_ON_DROP_S);
         while Instant::now() < until {
             self.tick(&land, false).await;
-            if self.session.report(self.now_s()).mode.contains("LAND") {
+            if self.session.landing() {
                 return;
             }
             let wait = tokio::time::sleep(Duration::from_secs_f64(TICK_S));

@@ -815,7 +815,7 @@ impl Session {
             landed: self.landed,
             gps: self.gps,
             loss_percent: loss.fraction() * 100.0,
-            counts: Counts { lost: loss.lost, refused: self.believe.refused, ..self.counts },
+            counts: self.counts(),
             notices: self.notices.iter().cloned().collect(),
             if_setpoints_stop: self.if_setpoints_stop(now_s),
             sectors: self.sectors.clone(),
@@ -839,6 +839,11 @@ impl Session {
                 "ArduPilot stops {ARDUPILOT_VELOCITY_TIMEOUT_S:.0} s after the last velocity setpoint and holds in GUIDED{when}"
             ),
         })
+    }
+
+    /// Whether the vehicle is in its land mode (PX4's AUTO.LAND, ArduPilot's LAND).
+    pub fn landing(&self) -> bool {
+        self.mode() == Some(FlightMode::Land)
     }
 
     /// Counts so far.
