@@ -205,8 +205,9 @@ pub struct FlightPicture<'a> {
     pub state: VehicleState,
     /// The flown path.
     pub path: Vec<Point3<f64>>,
-    /// The last cycle's position, its points (offsets from that position) and what it decided.
-    pub last: Option<(Point3<f64>, &'a [ObstaclePoint], &'a CycleOutcome)>,
+    /// The last cycle's position, the latest scan's points carried to its time (offsets from
+    /// that position) and what it decided.
+    pub last: Option<(Point3<f64>, Vec<ObstaclePoint>, &'a CycleOutcome)>,
     /// The occupancy map's cubes.
     pub map: Option<Vec<Cube>>,
 }
@@ -218,7 +219,8 @@ pub fn scene_frame(p: &FlightPicture<'_>) -> SceneFrame {
     let mut frame = frame(state, p.scene.vehicle.radius_m);
     frame.solids = solids(p.scene, p.world, t);
     frame.path = p.path.iter().copied().chain([state.position_m]).collect();
-    if let Some((origin, offsets, outcome)) = p.last {
+    if let Some((origin, offsets, outcome)) = &p.last {
+        let origin = *origin;
         frame.points = points(offsets.iter().map(|o| origin + o.offset_m), t as f32).collect();
         frame.shells = outcome.output.shells.iter().map(|s| shell_geometry(s, state.position_m)).collect();
         frame.arrows = arrows(state.position_m, outcome.command_mps, state.velocity_mps, outcome.reference_mps);

@@ -101,12 +101,15 @@ fn fly_sim_opens_the_built_in_scene_from_anywhere_and_reports_collisions() {
     assert!(report["first_collision_s"].is_null(), "{report}");
     assert!(report["min_clearance_m"].as_f64().is_some(), "{report}");
 
-    // narrow-fov-side-wall with its own script and the map off: the vehicle crashes into the
+    // narrow-fov-side-wall with its own script and the memory off: the vehicle crashes into the
     // wall (the console's default), stops there instead of passing through, and says so.
     let scene = asset("scenes/narrow-fov-side-wall.toml");
     let nomap = dir.join("nomap.toml");
-    std::fs::write(&nomap, std::fs::read_to_string(&scene).unwrap().replace("use_map = true", "use_map = false"))
-        .unwrap();
+    std::fs::write(
+        &nomap,
+        std::fs::read_to_string(&scene).unwrap().replace("[assist]", "[assist]\nhazard_memory = false"),
+    )
+    .unwrap();
     let log = dir.join("crash.mcap");
     let shot = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("console-crash.png");
     let text = std::fs::read_to_string(&scene).unwrap();

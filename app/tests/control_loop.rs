@@ -94,12 +94,12 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
 }
 
 /// The console's real control loop, in real time, flying `narrow-fov-side-wall`'s own stick
-/// script after its automatic take-off, recording to `log`; with `use_map` as given.
-fn console_flight(use_map: bool, log: &Path) -> app::Finished {
+/// script after its automatic take-off, recording to `log`; with the hazard memory as given.
+fn console_flight(memory: bool, log: &Path) -> app::Finished {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
     let scene = Scene::load(&path).unwrap();
     let mut config = scene.assist_config(&path).unwrap();
-    config.use_map = use_map;
+    config.hazard_memory = memory;
     // Collisions pass, as in the headless runner, so both report the same thing.
     let control = landed_loop(&scene, config, scene.vehicle.start[2], Instant::now())
         .with_script(link::sim::operator::ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps))
@@ -118,7 +118,7 @@ fn console_flight(use_map: bool, log: &Path) -> app::Finished {
 }
 
 #[test]
-fn the_console_keeps_off_the_side_wall_with_the_map_and_hits_it_without() {
+fn the_console_keeps_off_the_side_wall_with_the_memory_and_hits_it_without() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
     let (with_log, without_log) = (dir.join("side-wall-map.mcap"), dir.join("side-wall-nomap.mcap"));
     let without = std::thread::spawn({
@@ -128,27 +128,27 @@ fn the_console_keeps_off_the_side_wall_with_the_map_and_hits_it_without() {
     let with = console_flight(true, &with_log);
     let without = without.join().unwrap();
     let (w, wo) = (with.truth.unwrap(), without.truth.unwrap());
-    eprintln!("console, use_map on: {w:?}, final {}, period {:?}", with.state.position_m, with.period);
-    eprintln!("console, use_map off: {wo:?}, final {}, period {:?}", without.state.position_m, without.period);
-    assert_eq!(w.first_collision_s, None, "with the map: {w:?}");
+    eprintln!("console, memory on: {w:?}, final {}, period {:?}", with.state.position_m, with.period);
+    eprintln!("console, memory off: {wo:?}, final {}, period {:?}", without.state.position_m, without.period);
+    assert_eq!(w.first_collision_s, None, "with the memory: {w:?}");
     assert!(w.min_obstacle_clearance_m.unwrap() > 0.0, "{w:?}");
-    assert!(wo.first_collision_s.is_some(), "without the map the wall is never seen: {wo:?}");
+    assert!(wo.first_collision_s.is_some(), "on the latest scan alone the wall is never seen: {wo:?}");
     // The headless runner gives the same outcome on the same scene.
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
     let scene = Scene::load(&path).unwrap();
     let headless = app::run_scene(&scene, &path, &app::RunOptions::default()).unwrap().report;
-    assert!(!headless.collided, "headless with the map: {headless:?}");
+    assert!(!headless.collided, "headless with the memory: {headless:?}");
     let mut nomap = scene.clone();
-    nomap.assist.0.insert("use_map".into(), false.into());
+    nomap.assist.0.insert("hazard_memory".into(), false.into());
     let headless_nomap = app::run_scene(&nomap, &path, &app::RunOptions::default()).unwrap().report;
-    assert!(headless_nomap.collided, "headless without the map: {headless_nomap:?}");
+    assert!(headless_nomap.collided, "headless without the memory: {headless_nomap:?}");
     eprintln!(
-        "headless: map on min clearance {:.3} m; map off collides at {:?} s",
+        "headless: memory on min clearance {:.3} m; memory off collides at {:?} s",
         headless.min_clearance_m, headless_nomap.first_collision_s
     );
 
     // What-if re-runs the console's recorded flight through the same cycle: every cycle's V_ref
-    // comes back, map points included.
+    // comes back, the memory included.
     for (finished, log) in [(with, &with_log), (without, &without_log)] {
         let summary = finished.recording.unwrap().unwrap();
         assert_eq!(summary.dropped_cycles, 0, "{summary:?}");
@@ -176,8 +176,8 @@ fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
     for (c, s) in cycles.iter().zip(&flight.run.trace) {
         assert!((c.rerun_v_ref - s.reference_mps).norm() < app::whatif::SAME, "at {} s", s.time_s);
     }
-    // A change shows: the map off makes the same input turn into the wall.
-    let (_, changed) = app::whatif::run(&log, &[("use_map".into(), "false".into())]).unwrap();
+    // A change shows: the memory off makes the same input turn into the wall.
+    let (_, changed) = app::whatif::run(&log, &[("hazard_memory".into(), "false".into())]).unwrap();
     assert!(changed.differing_cycles > 0, "{changed:?}");
 }
 

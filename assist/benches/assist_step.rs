@@ -66,6 +66,7 @@ fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
         vehicle_velocity_mps: velocity(),
         points,
         scan: Default::default(),
+        spread_m: 0.0,
     });
     debug_assert_eq!(out.shells.len(), 2);
     out.reference
@@ -148,6 +149,7 @@ fn summary() {
                     vehicle_velocity_mps: velocity(),
                     points: &points,
                     scan: Default::default(),
+                    spread_m: 0.0,
                 });
                 for baseline in [scalar(&config, &points), naive(&config, &points)] {
                     assert!(

@@ -31,10 +31,12 @@ use crate::prefilter::{Lanes, OuterTest};
 use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
-    AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions, ObstaclePoint, SepfFrame,
-    SepfShape, Shell, ShellRole,
+    AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions, ObstaclePoint, Region,
+    SepfFrame, SepfShape, Shell, ShellRole,
 };
 
+/// How much wider the tubes of [`Assist::region`] are than the guard's.
+const REGION_SLACK_M: f64 = 0.25;
 /// Points per lane test.
 const LANES: usize = 4;
 /// Mask with every lane set, for SEPFs the lane test cannot handle.
@@ -136,9 +138,11 @@ impl Assist {
             stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
             max_decel_mps2: self.config.max_decel_mps2,
             delay_s: self.config.guard_delay_s,
+            spread_m: input.spread_m,
         };
         if matches!(input.command, Command::Velocity(_)) {
             let braked = brake::guard(&out.reference, &velocity, input.points, &limits);
+            out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
@@ -147,6 +151,51 @@ impl Assist {
         }
         out.guard_removed = reference - out.reference;
         out
+    }
+
+    /// Whether the mode runs the guards (and so reads the path tubes and the ball).
+    fn guarded(&self) -> bool {
+        matches!(self.config.mode, AssistMode::SepfGuard | AssistMode::Guard)
+    }
+
+    /// The radius of the braking guard's path tubes and ball.
+    fn tube_m(&self) -> f64 {
+        self.config.vehicle_radius_m + self.config.safety_distance_m + crate::brake::TUBE_MARGIN_M
+    }
+
+    /// Where a step for `input` will look before it runs: the boxes of its static SEPFs'
+    /// outer shells and, with the guards, the ball and tubes along the command and the
+    /// vehicle's velocity, a quarter metre wider than the guard's so a reference the SEPF
+    /// turns a little stays inside (see [`Region::covers`]).
+    pub fn region(&self, input: &AssistInput<'_>) -> Region {
+        let command = finite_or_zero(input.command.vector());
+        let velocity = finite_or_zero(input.vehicle_velocity_mps);
+        let units = input.command.units_per_mps(self.config.angle_per_mps);
+        let mut shells = AssistOutput::default();
+        self.static_sepfs(&command, &velocity, units, &mut shells);
+        let guarded = self.guarded();
+        let mut region = Region::ball(if guarded { self.tube_m() } else { 0.0 }, self.config.sensor_range_m);
+        for shell in &shells.shells {
+            region.add_shell(shell);
+        }
+        if guarded {
+            region.add_tube(&command, self.tube_m() + REGION_SLACK_M);
+            region.add_tube(&velocity, self.tube_m() + REGION_SLACK_M);
+        }
+        region
+    }
+
+    /// Where the step that gave `out` looked: its static shells' boxes and the guard's tubes.
+    pub fn region_read(&self, out: &AssistOutput) -> Region {
+        let guarded = self.guarded();
+        let mut region = Region::ball(if guarded { self.tube_m() } else { 0.0 }, self.config.sensor_range_m);
+        for shell in &out.shells {
+            region.add_shell(shell);
+        }
+        for path in &out.guard_paths {
+            region.add_tube(path, self.tube_m());
+        }
+        region
     }
 
     /// The braking guard in angle mode. `A_ref / angle_per_mps` is the velocity the tilt asks
@@ -163,6 +212,8 @@ impl Assist {
         let asked = out.reference / units;
         let braked = brake::guard(&asked, velocity, points, limits);
         let now = brake::guard(velocity, velocity, points, limits);
+        out.guard_paths.extend_from_slice(braked.paths());
+        out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);
         out.brake_infeasible = !braked.feasible;
         if (braked.reference - asked).norm() > 1e-9 || (now.reference - velocity).norm() > 1e-9 {

@@ -4,17 +4,37 @@
 use crate::brake::SpeedBound;
 use crate::cbf::Cbf;
 use crate::px4cp::Px4Cp;
-use crate::{Assist, AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput};
+use crate::{Assist, AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Region};
 
 /// A collision-avoidance method run once per control cycle.
 pub trait Avoidance: Send {
     /// One control cycle.
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput;
+
+    /// Where a step for `input` (its points aside) will look, for a source that culls what it
+    /// hands out ([`crate::step_on_memory`]). Everywhere unless the method knows better.
+    fn region(&self, _input: &AssistInput<'_>) -> Region {
+        Region::everything()
+    }
+
+    /// Where the step that gave `out` looked: a culled step is exact when its region covered
+    /// this.
+    fn region_read(&self, _out: &AssistOutput) -> Region {
+        Region::everything()
+    }
 }
 
 impl Avoidance for Assist {
     fn step(&mut self, input: &AssistInput<'_>) -> AssistOutput {
         Assist::step(self, input)
+    }
+
+    fn region(&self, input: &AssistInput<'_>) -> Region {
+        Assist::region(self, input)
+    }
+
+    fn region_read(&self, out: &AssistOutput) -> Region {
+        Assist::region_read(self, out)
     }
 }
 

@@ -35,6 +35,13 @@ pub struct BrakeLimits {
     /// Time from a point being sensed to the vehicle braking: sensor latency, control period
     /// and the vehicle's response.
     pub delay_s: f64,
+    /// The extent of the box a static point stands for (the hazard memory's voxel diagonal
+    /// `D`; zero for raw points). A representative is the box's point nearest the vehicle, so no
+    /// raw return is nearer, but a return's direction may differ from it by up to `D / |p|`;
+    /// closing at `|V|` toward the representative then understates the closing speed toward the
+    /// return by up to `|V| D / |p|`. The bound is lowered by that much, with `|V|` the speed of
+    /// the reference being guarded (the answer is never faster), and never below zero.
+    pub spread_m: f64,
 }
 
 /// A cap on the closing speed toward a point as a function of the gap beyond the stop distance
@@ -56,6 +63,11 @@ pub trait SpeedBound {
     fn tube_radius_m(&self) -> Option<f64> {
         None
     }
+    /// How far a static point may stand for raw returns around it (the hazard memory's voxel
+    /// diagonal; zero for raw points). See [`BrakeLimits::spread_m`].
+    fn spread_m(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Tube radius beyond the stop distance: rounding, noise and a path that curves a little.
@@ -72,6 +84,10 @@ impl SpeedBound for BrakeLimits {
 
     fn tube_radius_m(&self) -> Option<f64> {
         Some(self.stop_distance_m + TUBE_MARGIN_M)
+    }
+
+    fn spread_m(&self) -> f64 {
+        self.spread_m
     }
 
     fn bound_lanes(&self, gap_m: f32x4, _closing_mps: f32x4) -> f32x4 {
@@ -101,11 +117,54 @@ pub struct BrakeOutcome {
     /// False when no velocity satisfies every constraint (obstacles closing from opposite
     /// sides faster than the vehicle can brake); the reference is then the best effort.
     pub feasible: bool,
+    /// The path directions whose tubes the guard counted points in (the reference, each answer
+    /// it checked, and the vehicle's velocity), the first `path_count` of them.
+    pub paths: [Vector3<f64>; MAX_PATHS],
+    /// How many of `paths` are set.
+    pub path_count: usize,
+}
+
+/// Most path directions one guard call looks along: the reference, the first answer and one
+/// per round, and the vehicle's velocity.
+pub const MAX_PATHS: usize = MAX_ROUNDS + 3;
+
+impl BrakeOutcome {
+    /// The path directions the guard looked along.
+    pub fn paths(&self) -> &[Vector3<f64>] {
+        &self.paths[..self.path_count]
+    }
 }
 
 /// The half-space of one point: unit direction and bound, or `None` for points that cannot
 /// constrain (non-finite, or on the centre). `vehicle_mps` gives the present closing speed.
-fn constraint<L: SpeedBound>(p: &ObstaclePoint, vehicle_mps: &Vector3<f64>, limits: &L) -> Option<(Vector3<f64>, f64)> {
+/// How much a static point's bound is lowered for the raw returns it stands for: at speed
+/// `speed_mps`, a return within `spread_m` of a representative at `distance_m` (and no nearer
+/// the vehicle) lies at an angle `theta` with `sin theta <= D / |q|` (law of sines), so the unit
+/// vectors differ by `2 sin(theta / 2) <= D / (|q| - D)`, and so do the closing speeds per m/s.
+/// Within `D` of the vehicle, everything.
+pub fn spread_allowance_mps(speed_mps: f64, spread_m: f64, distance_m: f64) -> f64 {
+    if spread_m <= 0.0 {
+        0.0
+    } else if distance_m > spread_m {
+        speed_mps * spread_m / (distance_m - spread_m)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The speed being guarded and the spread of static points ([`SpeedBound::spread_m`]).
+#[derive(Clone, Copy)]
+struct Spread {
+    speed_mps: f64,
+    spread_m: f64,
+}
+
+fn constraint<L: SpeedBound>(
+    p: &ObstaclePoint,
+    vehicle_mps: &Vector3<f64>,
+    limits: &L,
+    spread: Spread,
+) -> Option<(Vector3<f64>, f64)> {
     let distance = p.offset_m.norm();
     if !(distance.is_finite() && distance > 1e-9) {
         return None;
@@ -113,7 +172,16 @@ fn constraint<L: SpeedBound>(p: &ObstaclePoint, vehicle_mps: &Vector3<f64>, limi
     let n = p.offset_m / distance;
     let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
     let closing = if L::USES_CLOSING { vehicle_mps.dot(&n) - own } else { 0.0 };
-    Some((n, limits.bound_mps(distance - limits.stop_distance_m(), closing) + own))
+    let bound = limits.bound_mps(distance - limits.stop_distance_m(), closing);
+    if moves(p) {
+        return Some((n, bound + own));
+    }
+    let allowance = spread_allowance_mps(spread.speed_mps, spread.spread_m, distance);
+    if allowance <= 0.0 {
+        return Some((n, bound));
+    }
+    // Lowered, but a bound that asks to back off (a barrier's) is never raised.
+    Some((n, (bound - allowance).max(bound.min(0.0))))
 }
 
 /// Whether a point moves (its constraint depends on more than its position).
@@ -159,6 +227,7 @@ impl Paths {
 /// the points in the way (see [`Paths`]). Static points are tested four at a time in single
 /// precision (`n . v > c_max - slack`); moving points are always included, since their bounds
 /// move with them.
+#[allow(clippy::too_many_arguments)]
 fn near_binding<L: SpeedBound>(
     v: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
@@ -166,8 +235,11 @@ fn near_binding<L: SpeedBound>(
     points: &[ObstaclePoint],
     limits: &L,
     slack_mps: f32,
+    spread: Spread,
     out: &mut Vec<usize>,
 ) {
+    let spread_speed = f32x4::splat((spread.speed_mps * spread.spread_m) as f32);
+    let spread_m = f32x4::splat(spread.spread_m as f32);
     let (vx, vy, vz) = (f32x4::splat(v.x as f32), f32x4::splat(v.y as f32), f32x4::splat(v.z as f32));
     let vehicle = [vehicle_mps.x, vehicle_mps.y, vehicle_mps.z].map(|c| f32x4::splat(c as f32));
     let stop = f32x4::splat(limits.stop_distance_m() as f32);
@@ -184,7 +256,10 @@ fn near_binding<L: SpeedBound>(
         } else {
             f32x4::ZERO
         };
-        let c_max = limits.bound_lanes(distance - stop, closing);
+        // The spread's allowance (see `spread_allowance_mps`); within the spread the bound is
+        // zero, which single precision reaches through a huge allowance.
+        let c_max =
+            limits.bound_lanes(distance - stop, closing) - spread_speed / (distance - spread_m).max(f32x4::splat(1e-6));
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
         let mut mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
         if let Some(paths) = paths {
@@ -215,14 +290,19 @@ pub fn guard(
     points: &[ObstaclePoint],
     limits: &impl SpeedBound,
 ) -> BrakeOutcome {
+    let mut paths_seen = [Vector3::zeros(); MAX_PATHS];
+    paths_seen[0] = *vehicle_mps;
+    paths_seen[1] = *reference;
+    let mut path_count = 2;
     let mut chosen: Vec<usize> = Vec::new();
+    let spread = Spread { speed_mps: reference.norm(), spread_m: limits.spread_m() };
     let paths = Paths::new(reference, vehicle_mps, limits);
-    near_binding(reference, vehicle_mps, paths.as_ref(), points, limits, CANDIDATE_SLACK_MPS, &mut chosen);
+    near_binding(reference, vehicle_mps, paths.as_ref(), points, limits, CANDIDATE_SLACK_MPS, spread, &mut chosen);
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
     let add = |indices: &[usize], normals: &mut Vec<Vector3<f64>>, bounds: &mut Vec<f64>| {
         for &i in indices {
-            if let Some((n, b)) = constraint(&points[i], vehicle_mps, limits) {
+            if let Some((n, b)) = constraint(&points[i], vehicle_mps, limits, spread) {
                 normals.push(n);
                 bounds.push(b);
             }
@@ -232,13 +312,17 @@ pub fn guard(
     let mut answer = closest_feasible(reference, &normals, &bounds);
     for _ in 0..MAX_ROUNDS {
         let mut flagged = Vec::new();
+        paths_seen[path_count] = answer.v;
+        path_count += 1;
         let paths = Paths::new(&answer.v, vehicle_mps, limits);
-        near_binding(&answer.v, vehicle_mps, paths.as_ref(), points, limits, CHECK_SLACK_MPS, &mut flagged);
+        near_binding(&answer.v, vehicle_mps, paths.as_ref(), points, limits, CHECK_SLACK_MPS, spread, &mut flagged);
         chosen.sort_unstable();
         let missing: Vec<usize> = flagged
             .into_iter()
             .filter(|i| chosen.binary_search(i).is_err())
-            .filter(|&i| constraint(&points[i], vehicle_mps, limits).is_some_and(|(n, b)| answer.v.dot(&n) > b + 1e-9))
+            .filter(|&i| {
+                constraint(&points[i], vehicle_mps, limits, spread).is_some_and(|(n, b)| answer.v.dot(&n) > b + 1e-9)
+            })
             .collect();
         if missing.is_empty() {
             break;
@@ -248,7 +332,7 @@ pub fn guard(
         answer = closest_feasible(reference, &normals, &bounds);
     }
     let Projection { v, feasible } = answer;
-    BrakeOutcome { reference: v, constraints: normals.len(), feasible }
+    BrakeOutcome { reference: v, constraints: normals.len(), feasible, paths: paths_seen, path_count }
 }
 
 #[cfg(test)]
@@ -256,7 +340,8 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    const LIMITS: BrakeLimits = BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15 };
+    const LIMITS: BrakeLimits =
+        BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15, spread_m: 0.0 };
 
     #[test]
     fn the_bound_stops_exactly_within_the_gap() {

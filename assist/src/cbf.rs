@@ -155,6 +155,7 @@ mod tests {
             vehicle_velocity_mps: command,
             points: &[],
             scan: Default::default(),
+            spread_m: 0.0,
         });
         assert_eq!(free.reference, command);
         let wall = [ObstaclePoint::fixed(Vector3::new(1.65, 0.0, 0.0))];
@@ -163,6 +164,7 @@ mod tests {
             vehicle_velocity_mps: command,
             points: &wall,
             scan: Default::default(),
+            spread_m: 0.0,
         });
         let gamma = AssistConfig::default().cbf_gamma_per_s;
         assert!((near.reference.x - gamma).abs() < 1e-9, "gamma h = gamma x 1.0 m: {}", near.reference);
@@ -172,6 +174,7 @@ mod tests {
             vehicle_velocity_mps: command,
             points: &inside,
             scan: Default::default(),
+            spread_m: 0.0,
         });
         assert!(back.reference.x < 0.0, "too close: the barrier backs off: {}", back.reference);
     }
@@ -188,6 +191,7 @@ mod tests {
             vehicle_velocity_mps: Vector3::zeros(),
             points: &wall,
             scan: Default::default(),
+            spread_m: 0.0,
         });
         assert_eq!(rest.reference, command);
         // Closing at 2 m/s with 2 m left: c^2 / 2a = 2 m, so h = 0 and the barrier asks for
@@ -197,6 +201,7 @@ mod tests {
             vehicle_velocity_mps: command,
             points: &wall,
             scan: Default::default(),
+            spread_m: 0.0,
         });
         let expected = 2.0 - config.max_decel_mps2 * config.cbf_lag_s;
         assert!((fast.reference.x - expected).abs() < 1e-9, "{} vs {expected}", fast.reference);

@@ -212,13 +212,29 @@ pub struct AssistConfig {
     pub px4_xy_gain_per_s: f64,
     /// `px4-cp`: width of a distance bin. Default 5°.
     pub px4_bin_deg: f64,
-    /// Also act on the occupancy map: occupied voxels within the sensor range join each cycle's
-    /// points as static obstacles, so a narrow sensor still protects the vehicle moving toward
-    /// something it saw earlier. Default off (the thesis acts on the latest scan only).
-    pub use_map: bool,
     /// Angle mode: command fraction per m/s of vehicle or closing speed, which turns the
     /// motion and moving-obstacle vectors into angle units. Default 0.5 (full tilt at 2 m/s).
     pub angle_per_mps: f64,
+    /// Fly on the hazard memory (`memory.rs`): every mode, ours and the baselines, is handed one
+    /// point per remembered voxel near the vehicle plus the moving points, instead of the latest
+    /// scan's returns. Default on; off is the thesis's latest-scan-only ablation.
+    pub hazard_memory: bool,
+    /// The memory's voxel edge. Default 0.05 m.
+    pub memory_voxel_m: f64,
+    /// A remembered voxel not hit for this long is forgotten. Default 20 s.
+    pub memory_horizon_s: f64,
+    /// Scans in a row whose rays see through a voxel before it is cleared; at least 2, so no
+    /// single miss erases a thin obstacle. Default 3.
+    pub memory_clear_scans: u32,
+    /// A ray sees through a voxel only when its return lies at least this far beyond the voxel
+    /// (range noise and grazing rays must not clear a wall). Default 0.1 m.
+    pub memory_hit_margin_m: f64,
+    /// Most voxels remembered; the farthest go first, and the overflow is counted. Default
+    /// 200,000 (about 10 MB).
+    pub memory_max_voxels: usize,
+    /// Moving points are carried forward by their velocity and forgotten this long after their
+    /// capture. Default 0.5 s.
+    pub memory_moving_s: f64,
 }
 
 impl Default for AssistConfig {
@@ -253,8 +269,14 @@ impl Default for AssistConfig {
             px4_jerk_mps3: 8.0,
             px4_xy_gain_per_s: 0.95,
             px4_bin_deg: 5.0,
-            use_map: false,
             angle_per_mps: 0.5,
+            hazard_memory: true,
+            memory_voxel_m: 0.05,
+            memory_horizon_s: 20.0,
+            memory_clear_scans: 3,
+            memory_hit_margin_m: 0.1,
+            memory_max_voxels: 200_000,
+            memory_moving_s: 0.5,
         }
     }
 }
@@ -310,6 +332,21 @@ impl AssistConfig {
         positive("cbf_gamma_per_s", self.cbf_gamma_per_s)?;
         positive("hocbf_gamma_per_s", self.hocbf_gamma_per_s)?;
         positive("cbf_lag_s", self.cbf_lag_s)?;
+        if !(self.memory_voxel_m.is_finite() && (0.01..=1.0).contains(&self.memory_voxel_m)) {
+            return Err(invalid("memory_voxel_m", format!("must lie in [0.01, 1], got {}", self.memory_voxel_m)));
+        }
+        positive("memory_horizon_s", self.memory_horizon_s)?;
+        if self.memory_clear_scans < 2 {
+            return Err(invalid(
+                "memory_clear_scans",
+                format!("must be at least 2 (one miss never clears), got {}", self.memory_clear_scans),
+            ));
+        }
+        non_negative("memory_hit_margin_m", self.memory_hit_margin_m)?;
+        if self.memory_max_voxels == 0 {
+            return Err(invalid("memory_max_voxels", "must be at least 1, got 0".into()));
+        }
+        positive("memory_moving_s", self.memory_moving_s)?;
         if !(self.sensor_fov_deg.is_finite() && self.sensor_fov_deg > 0.0 && self.sensor_fov_deg <= 360.0) {
             return Err(invalid("sensor_fov_deg", format!("must lie in (0, 360], got {}", self.sensor_fov_deg)));
         }

@@ -71,4 +71,7 @@ pub struct AssistInput<'a> {
     pub points: &'a [ObstaclePoint],
     /// Where the latest scan looked and how old it is.
     pub scan: ScanView,
+    /// How far each static point may stand for raw returns around it: the hazard memory's voxel
+    /// diagonal, zero for a raw scan. The braking guard allows for the direction it hides.
+    pub spread_m: f64,
 }

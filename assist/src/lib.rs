@@ -17,6 +17,9 @@
 //! - [`scalar`]: a plain scalar implementation, the benchmark's main baseline; [`naive`]: the
 //!   formulas transcribed literally, its second.
 //! - [`octree`]: the occupancy map, OctoMap's model and keys.
+//! - [`HazardMemory`]: what the sensor saw near the vehicle, in world-frame voxels, one point
+//!   each for the assist; [`Region`]: where a step looks, so the memory hands out only that;
+//!   [`step_on_memory`]: one step on the memory, exact under the culling.
 
 mod assist;
 pub mod avoidance;
@@ -29,6 +32,7 @@ mod exact;
 mod frame;
 pub mod guard;
 mod input;
+mod memory;
 mod moving;
 pub mod naive;
 pub mod octree;
@@ -36,6 +40,7 @@ mod output;
 mod prefilter;
 pub mod px4cp;
 pub mod qp;
+mod region;
 pub mod repulsion;
 pub mod scalar;
 pub mod sepf;
@@ -49,6 +54,8 @@ pub use crate::config::{AssistConfig, AssistMode, Combine, Directions};
 pub use crate::error::AssistError;
 pub use crate::frame::SepfFrame;
 pub use crate::input::{AssistInput, Command, ObstaclePoint, ScanView};
+pub use crate::memory::{step_on_memory, HazardMemory, MemorySettings, MemoryStats, PointMotion};
 pub use crate::output::{AssistOutput, MovingAvoidance, ObjectKey, Shell, ShellRole};
+pub use crate::region::Region;
 pub use crate::shape::{inner_front_length_m, stopping_distance_m, SepfShape};
 pub use crate::superellipsoid::{Prepared, SuperEllipsoid};

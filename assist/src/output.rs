@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::SepfShape;
+use crate::{MemoryStats, SepfShape};
 
 /// Which direction an SEPF was built on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,6 +78,20 @@ pub struct AssistOutput {
     /// Angle mode under `sepf+guard`: when braking binds, the velocity to track instead of the
     /// tilt (a tilt is an acceleration, so no tilt alone keeps the braking bound).
     pub velocity_override: Option<Vector3<f64>>,
+    /// The braking guard's path directions (m/s): the tubes it counted points in.
+    pub guard_paths: Vec<Vector3<f64>>,
+    /// Steps [`crate::step_on_memory`] took for this cycle (1 when its first region sufficed;
+    /// 0 for a step on a raw scan).
+    pub region_passes: u32,
+    /// The hazard memory after this cycle's scan, when the assist flies on it (filled in by the
+    /// flight cycle, which owns the memory).
+    pub memory: Option<MemoryStats>,
+    /// Scan work done this cycle, microseconds: the memory's insertion of a scan that came
+    /// (`None` when none came). Timed by the flight cycle.
+    pub scan_us: Option<f64>,
+    /// Cycle work, microseconds: the memory's points for this pose and the step. Timed by the
+    /// flight cycle.
+    pub cycle_us: f64,
 }
 
 impl AssistOutput {

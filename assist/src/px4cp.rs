@@ -197,6 +197,7 @@ mod tests {
             vehicle_velocity_mps: Vector3::zeros(),
             points: &[],
             scan: Default::default(),
+            spread_m: 0.0,
         });
         assert_eq!(free.reference, command);
         let wall: Vec<ObstaclePoint> =
@@ -206,6 +207,7 @@ mod tests {
             vehicle_velocity_mps: Vector3::zeros(),
             points: &wall,
             scan: Default::default(),
+            spread_m: 0.0,
         });
         assert!(out.reference.xy().norm() < 1e-9, "at the keep distance the setpoint stops: {}", out.reference);
         assert_eq!(out.reference.z, 0.3, "vertical motion is not limited, as in PX4");
@@ -215,6 +217,7 @@ mod tests {
             vehicle_velocity_mps: Vector3::zeros(),
             points: &behind,
             scan: Default::default(),
+            spread_m: 0.0,
         });
         assert_eq!(away.reference, command, "obstacles behind the setpoint do not limit it");
     }
@@ -225,7 +228,7 @@ mod tests {
         points: &'a [ObstaclePoint],
         scan: ScanView,
     ) -> AssistInput<'a> {
-        AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points, scan }
+        AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points, scan, spread_m: 0.0 }
     }
 
     use crate::ScanView;

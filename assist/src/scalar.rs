@@ -104,7 +104,7 @@ mod tests {
                 command: Command::Velocity(command),
                 vehicle_velocity_mps: velocity,
                 points: &points,
-                scan: Default::default(),
+                scan: Default::default(), spread_m: 0.0,
             });
             prop_assert!((plain - fast.reference).norm() < 1e-6, "{plain} vs {}", fast.reference);
         }

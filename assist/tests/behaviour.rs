@@ -21,6 +21,7 @@ fn step(
         vehicle_velocity_mps: velocity,
         points,
         scan: Default::default(),
+        spread_m: 0.0,
     })
 }
 
@@ -214,6 +215,7 @@ fn angle_mode_uses_the_command_magnitude() {
         vehicle_velocity_mps: Vector3::zeros(),
         points: &points,
         scan: Default::default(),
+        spread_m: 0.0,
     });
     // A point inside the inner shell cancels the tilt toward it exactly: A_ref = A_in - A_Sca.
     assert!((out.static_avoidance.x - 0.4).abs() < 1e-12);
@@ -225,6 +227,7 @@ fn angle_mode_uses_the_command_magnitude() {
         vehicle_velocity_mps: Vector3::new(1.0, 0.0, 0.0),
         points: &points,
         scan: Default::default(),
+        spread_m: 0.0,
     });
     assert!((out.static_avoidance.x - config.angle_per_mps).abs() < 1e-12);
 }
@@ -240,6 +243,7 @@ fn angle_mode_under_the_guard_hands_braking_to_the_velocity_loop() {
             vehicle_velocity_mps: Vector3::new(speed, 0.0, 0.0),
             points,
             scan: Default::default(),
+            spread_m: 0.0,
         })
     };
     // Open space, or a wall far ahead at a walking pace: the tilt flies as asked.
@@ -300,6 +304,7 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
             vehicle_velocity_mps: velocity,
             points: &points,
             scan: Default::default(),
+            spread_m: 0.0,
         });
     assert!(literal.inner_intrusion());
     assert!(literal.reference.x > 0.05, "as printed, the side wall cancels the push: {}", literal.reference);
@@ -308,6 +313,7 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
         vehicle_velocity_mps: velocity,
         points: &points,
         scan: Default::default(),
+        spread_m: 0.0,
     });
     assert!(guarded.reference.x <= 1e-9, "no motion toward the wall ahead: {}", guarded.reference);
     assert!(guarded.reference.z.abs() < 1e-9, "and no spurious climb: {}", guarded.reference);
@@ -322,6 +328,7 @@ fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
         stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
+        spread_m: 0.0,
     };
     let mut a = Assist::new(config).unwrap();
     let command = Vector3::new(2.0, 0.3, 0.0);
@@ -370,6 +377,7 @@ fn mode_guard_is_the_guards_alone_from_the_stick() {
         stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
+        spread_m: 0.0,
     };
     for p in &points {
         let d = p.offset_m.norm();

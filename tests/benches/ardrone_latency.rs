@@ -125,6 +125,7 @@ fn main() {
             vehicle_velocity_mps: Vector3::zeros(),
             points: &points,
             scan: Default::default(),
+            spread_m: 0.0,
         };
         let out = assist.step(&input);
         link.command(&VehicleCommand::Velocity { velocity_mps: out.reference, yaw_rate_rps: 0.0 }, 0.01)

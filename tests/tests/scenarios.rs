@@ -266,14 +266,14 @@ fn stops_hold_with_a_noisy_late_coarse_sensor() {
 }
 
 #[test]
-fn beyond_the_thesis_the_map_protects_a_narrow_sensor_moving_sideways() {
+fn beyond_the_thesis_the_memory_protects_a_narrow_sensor_moving_sideways() {
     let path = e2e::scene_path("narrow-fov-side-wall");
     let scene = link::Scene::load(&path).unwrap();
-    let with_map = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
-    no_collision(&with_map);
-    assert!(with_map.min_clearance_m > 0.2, "the mapped wall is kept off: {}", with_map.min_clearance_m);
+    let remembered = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    no_collision(&remembered);
+    assert!(remembered.min_clearance_m > 0.2, "the remembered wall is kept off: {}", remembered.min_clearance_m);
     let mut latest_only = scene.clone();
-    latest_only.assist.0.insert("use_map".into(), false.into());
+    latest_only.assist.0.insert("hazard_memory".into(), false.into());
     let without = app::run_scene(&latest_only, &path, &RunOptions::default()).unwrap().report;
     assert!(without.collided, "observed: the latest scan never shows the wall beside the vehicle");
 }

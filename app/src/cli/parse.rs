@@ -199,7 +199,7 @@ mod tests {
     fn assist_numbers_name_a_numeric_key() {
         assert_eq!(assist_number("cbf_gamma_per_s=2"), Ok(("cbf_gamma_per_s".to_owned(), 2.0)));
         assert!(assist_number("cbf_gama=2").unwrap_err().contains("not a numeric [assist] key"));
-        assert!(assist_number("use_map=1").is_err(), "a switch is not a number");
+        assert!(assist_number("hazard_memory=1").is_err(), "a switch is not a number");
         assert!(assist_number("cbf_gamma_per_s=fast").unwrap_err().contains("not a number"));
     }
 

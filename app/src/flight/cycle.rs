@@ -4,12 +4,14 @@
 //!
 //! [`FlightCycle::fly`], once per control period on any [`Link`]:
 //! 1. read the vehicle's state and take the newest scan, if one came: record it, hold it in the
-//!    world frame ([`HeldScan`]) and, with `use_map`, add it to the assist's map
-//!    ([`MapPoints`]);
+//!    world frame ([`HeldScan`]) and hand it to the hazard memory ([`HazardMemory::insert`]:
+//!    the scan work, timed);
 //! 2. ask the driver's pilot for this cycle's demand ([`PilotDemand`]: the phase's demand,
 //!    where it came from, assist on or off);
-//! 3. [`FlightCycle::decide`]: the held points carried to the vehicle's pose and time, plus the
-//!    map's voxels, go to the assist with `V_in` (or `A_in` in angle mode); the step is timed;
+//! 3. [`FlightCycle::decide`]: the memory's points near the vehicle (one per voxel in the
+//!    step's region, [`assist::step_on_memory`]), or with `hazard_memory = false` the held scan
+//!    carried to the vehicle's pose and time, go to the assist with `V_in` (or `A_in` in angle
+//!    mode); the cycle work is timed;
 //!    the reference is chosen (assist on or off, velocity or angle mode, the phase's direct
 //!    climb or descent, motors off, emergency); the nearest point, its time to contact and the
 //!    intervention figure are worked out;
@@ -21,14 +23,15 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use assist::octree::OccupancyOctree;
-use assist::{AssistConfig, AssistError, AssistInput, AssistOutput, Avoidance, Command, ObstaclePoint};
+use assist::{
+    AssistConfig, AssistError, AssistInput, AssistOutput, Avoidance, Command, HazardMemory, MemorySettings,
+    ObstaclePoint,
+};
 use link::{Link, LinkError, LinkStatus, Scan, Truth, VehicleCommand, VehicleState};
 use nalgebra::Vector3;
 
 use super::angle::AngleMode;
 use super::held::HeldScan;
-use super::map::MapPoints;
 use super::phase::{Demand, Phase};
 use super::record::{
     vector, CommandMode, CommandSource, ConfigJson, CycleRecord, CycleSink, InputJson, ReferenceJson, ScanRecord,
@@ -101,7 +104,9 @@ pub struct CycleOutcome {
     pub reference_mps: Vector3<f64>,
     /// The assist's output.
     pub output: AssistOutput,
-    /// Wall time of the assist step, microseconds.
+    /// Wall time of this cycle's assist work, microseconds: the scan work if a scan came this
+    /// cycle (the hazard memory's insertion) plus the cycle work (the memory's points and the
+    /// step). The split is in `output.scan_us` and `output.cycle_us`.
     pub step_us: f64,
     /// The nearest point fed to the assist.
     pub nearest: Option<Nearest>,
@@ -138,29 +143,34 @@ pub fn intervention(assist_enabled: bool, v_in: &Vector3<f64>, v_ref: &Vector3<f
     }
 }
 
-/// The nearest point: its gap from the vehicle's surface and the time to contact.
-pub fn nearest(points: &[ObstaclePoint], velocity: &Vector3<f64>, radius_m: f64) -> Option<Nearest> {
-    let p = points.iter().min_by(|a, b| a.offset_m.norm_squared().total_cmp(&b.offset_m.norm_squared()))?;
+/// The point nearest the vehicle.
+pub fn nearest_of(points: &[ObstaclePoint]) -> Option<ObstaclePoint> {
+    points.iter().min_by(|a, b| a.offset_m.norm_squared().total_cmp(&b.offset_m.norm_squared())).copied()
+}
+
+/// The nearest point's gap from the vehicle's surface and the time to contact.
+pub fn nearest(p: &ObstaclePoint, velocity: &Vector3<f64>, radius_m: f64) -> Nearest {
     let d = p.offset_m.norm();
     let n = p.offset_m / d.max(1e-9);
     let closing = (velocity - p.velocity_mps.unwrap_or_default()).dot(&n);
     let distance_m = d - radius_m;
-    Some(Nearest { distance_m, time_to_contact_s: (closing > 0.05).then(|| distance_m.max(0.0) / closing) })
+    Nearest { distance_m, time_to_contact_s: (closing > 0.05).then(|| distance_m.max(0.0) / closing) }
 }
 
-/// The cycle's state: the assist, the held scan, the map points, and the points buffer.
+/// The cycle's state: the assist, the held scan, the hazard memory, and the points buffer.
 pub struct FlightCycle {
     assist: Box<dyn Avoidance>,
     config: AssistConfig,
     angle: Option<AngleMode>,
     radius_m: f64,
     held: HeldScan,
-    map: Option<MapPoints>,
+    memory: Option<HazardMemory>,
+    scan_us: Option<f64>,
     points: Vec<ObstaclePoint>,
 }
 
 impl FlightCycle {
-    /// A cycle with the assist built from `config` (its `use_map` starts an empty map), for a
+    /// A cycle with the assist built from `config` (its `hazard_memory` starts an empty memory), for a
     /// vehicle of `radius_m`, in angle mode when `angle` is given.
     pub fn new(config: AssistConfig, radius_m: f64, angle: Option<AngleMode>) -> Result<Self, AssistError> {
         let mut cycle = Self {
@@ -169,15 +179,16 @@ impl FlightCycle {
             angle,
             radius_m,
             held: HeldScan::default(),
-            map: None,
+            memory: None,
+            scan_us: None,
             points: Vec::new(),
         };
         cycle.adopt(config);
         Ok(cycle)
     }
 
-    /// Rebuilds the assist with new settings; on an error the old ones stay. A map kept for
-    /// `use_map` survives a change of other settings.
+    /// Rebuilds the assist with new settings; on an error the old ones stay. The memory survives
+    /// a change of other settings (a new voxel size empties it).
     pub fn reconfigure(&mut self, config: AssistConfig) -> Result<(), AssistError> {
         self.assist = assist::build_avoidance(config.clone())?;
         self.adopt(config);
@@ -185,10 +196,11 @@ impl FlightCycle {
     }
 
     fn adopt(&mut self, config: AssistConfig) {
-        match (&mut self.map, config.use_map) {
-            (Some(m), true) => m.set_range(config.sensor_range_m),
-            (None, true) => self.map = Some(MapPoints::new(config.sensor_range_m)),
-            (_, false) => self.map = None,
+        let settings = MemorySettings::of(&config);
+        match (&mut self.memory, config.hazard_memory) {
+            (Some(m), true) => m.set_settings(settings),
+            (None, true) => self.memory = Some(HazardMemory::new(settings)),
+            (_, false) => self.memory = None,
         }
         if let Some(a) = &mut self.angle {
             a.per_mps = config.angle_per_mps;
@@ -215,22 +227,25 @@ impl FlightCycle {
         }
     }
 
-    /// Takes a new scan: held in the world frame, and into the map with `use_map`.
+    /// Takes a new scan: held in the world frame, into the hazard memory (timed: the scan
+    /// work).
     pub fn receive(&mut self, scan: &Scan) {
         self.held.replace(scan);
-        if let Some(m) = &mut self.map {
-            m.scan(scan);
+        if let Some(memory) = &mut self.memory {
+            let t0 = Instant::now();
+            self.held.remember(memory);
+            *self.scan_us.get_or_insert(0.0) += t0.elapsed().as_secs_f64() * 1e6;
         }
+    }
+
+    /// The hazard memory, when the assist flies on it.
+    pub fn memory(&self) -> Option<&HazardMemory> {
+        self.memory.as_ref()
     }
 
     /// The held scan.
     pub fn held(&self) -> &HeldScan {
         &self.held
-    }
-
-    /// The assist's map, with `use_map`.
-    pub fn map(&self) -> Option<&OccupancyOctree> {
-        self.map.as_ref().map(MapPoints::map)
     }
 
     /// The points the last decision fed the assist (offsets from the vehicle, world axes).
@@ -240,24 +255,41 @@ impl FlightCycle {
 
     /// Decides one cycle for the vehicle in `state` and the pilot's demand.
     pub fn decide(&mut self, state: &VehicleState, pilot: &PilotDemand) -> CycleOutcome {
-        self.held.offsets_into(state, &mut self.points);
-        if let Some(m) = &self.map {
-            m.append_offsets(&state.position_m, &mut self.points);
-        }
+        let t0 = Instant::now();
         let command_mps = pilot.demand.velocity_mps();
         let assist_in = match self.angle {
             Some(a) => Command::Angle(a.angle_in(&command_mps)),
             None => Command::Velocity(command_mps),
         };
-        let input = AssistInput {
+        let mut input = AssistInput {
             command: assist_in,
             vehicle_velocity_mps: state.velocity_mps,
-            points: &self.points,
+            points: &[],
             scan: self.held.view(state),
+            spread_m: 0.0,
         };
-        let t0 = Instant::now();
-        let output = self.assist.step(&input);
-        let step_us = t0.elapsed().as_secs_f64() * 1e6;
+        let (mut output, nearest_point) = match &self.memory {
+            Some(memory) => {
+                let out = assist::step_on_memory(
+                    self.assist.as_mut(),
+                    memory,
+                    &input,
+                    &state.position_m,
+                    state.time_s,
+                    &mut self.points,
+                );
+                (out, memory.nearest(&state.position_m, state.time_s))
+            }
+            None => {
+                self.held.offsets_into(state, &mut self.points);
+                input.points = &self.points;
+                (self.assist.step(&input), nearest_of(&self.points))
+            }
+        };
+        output.cycle_us = t0.elapsed().as_secs_f64() * 1e6;
+        output.scan_us = self.scan_us.take();
+        output.memory = self.memory.as_ref().map(HazardMemory::stats);
+        let step_us = output.cycle_us + output.scan_us.unwrap_or(0.0);
         let yaw_rate_rps = pilot.yaw_rate_rps;
         let (command, reference_mps) = match pilot.demand {
             Demand::Emergency => (VehicleCommand::Emergency, Vector3::zeros()),
@@ -286,7 +318,7 @@ impl FlightCycle {
             command_mps,
             assist_in,
             reference_mps,
-            nearest: nearest(&self.points, &state.velocity_mps, self.radius_m),
+            nearest: nearest_point.map(|p| nearest(&p, &state.velocity_mps, self.radius_m)),
             intervention: intervention(pilot.assist_enabled, &command_mps, &reference_mps),
             output,
             step_us,
@@ -340,12 +372,13 @@ mod tests {
     fn nearest_gap_and_time_to_contact() {
         let points =
             [ObstaclePoint::fixed(Vector3::new(3.0, 0.0, 0.0)), ObstaclePoint::fixed(Vector3::new(0.0, 2.0, 0.0))];
-        let n = nearest(&points, &Vector3::new(0.0, 1.0, 0.0), 0.5).unwrap();
+        let p = nearest_of(&points).unwrap();
+        let n = nearest(&p, &Vector3::new(0.0, 1.0, 0.0), 0.5);
         assert!((n.distance_m - 1.5).abs() < 1e-12);
         assert!((n.time_to_contact_s.unwrap() - 1.5).abs() < 1e-12);
-        let away = nearest(&points, &Vector3::new(0.0, -1.0, 0.0), 0.5).unwrap();
+        let away = nearest(&p, &Vector3::new(0.0, -1.0, 0.0), 0.5);
         assert_eq!(away.time_to_contact_s, None);
-        assert!(nearest(&[], &Vector3::zeros(), 0.5).is_none());
+        assert!(nearest_of(&[]).is_none());
     }
 
     #[test]
@@ -369,13 +402,13 @@ mod tests {
     }
 
     #[test]
-    fn use_map_is_switched_with_the_settings() {
+    fn the_memory_is_switched_with_the_settings() {
         let mut c = FlightCycle::new(AssistConfig::default(), 0.35, None).unwrap();
-        assert!(c.map().is_none());
-        c.reconfigure(AssistConfig { use_map: true, ..AssistConfig::default() }).unwrap();
-        assert!(c.map().is_some());
+        assert!(c.memory().is_some(), "on by default");
+        c.reconfigure(AssistConfig { hazard_memory: false, ..AssistConfig::default() }).unwrap();
+        assert!(c.memory().is_none());
         let bad = AssistConfig { safety_distance_m: -1.0, ..AssistConfig::default() };
         assert!(c.reconfigure(bad).is_err());
-        assert!(c.config().use_map, "a refused change keeps the old settings");
+        assert!(!c.config().hazard_memory, "a refused change keeps the old settings");
     }
 }

@@ -3,11 +3,11 @@
 //! with the pose it was captured at, then is carried forward by its known velocity for the
 //! scan's age (static points stay put).
 
-use assist::{ObstaclePoint, ScanView};
+use assist::{HazardMemory, ObstaclePoint, PointMotion, ScanView};
 use link::{Scan, VehicleState};
 use std::sync::Arc;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 
 /// One scan in the world frame, as the views draw it and the view's map takes it.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,19 +28,12 @@ impl WorldScan {
     }
 }
 
-/// How a held point moves: its surface's velocity and the obstacle it belongs to.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Motion {
-    velocity_mps: Vector3<f64>,
-    object_id: Option<u32>,
-}
-
 /// The newest scan's points and when it was captured. The world positions are shared
 /// ([`HeldScan::world_scan`]), so the views get the same points without a copy per scan.
 #[derive(Debug, Clone)]
 pub struct HeldScan {
     world: Arc<WorldScan>,
-    motion: Vec<Motion>,
+    motion: Vec<PointMotion>,
     capture_time_s: f64,
     heading_rad: f64,
 }
@@ -62,8 +55,9 @@ impl HeldScan {
         // A view may still hold the last scan's points; a fresh buffer then, never a copy.
         self.world = Arc::new(WorldScan::of(scan));
         self.motion.clear();
-        self.motion
-            .extend(scan.points.iter().map(|p| Motion { velocity_mps: p.velocity_world_mps, object_id: p.object_id }));
+        self.motion.extend(
+            scan.points.iter().map(|p| PointMotion { velocity_mps: p.velocity_world_mps, object_id: p.object_id }),
+        );
         self.capture_time_s = scan.capture_time_s;
         self.heading_rad = scan.world_from_body_rotation.euler_angles().2;
     }
@@ -76,6 +70,12 @@ impl HeldScan {
     /// The held points as they were captured, in the world, seen from the sensor.
     pub fn world_scan(&self) -> Arc<WorldScan> {
         Arc::clone(&self.world)
+    }
+
+    /// Hands the held scan to the hazard memory: its returns in the world, their motion, and
+    /// where and when it was taken.
+    pub fn remember(&self, memory: &mut HazardMemory) {
+        memory.insert(self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion);
     }
 
     /// The points relative to the vehicle in `state`, carried forward to its time, into `out`
@@ -96,6 +96,7 @@ mod tests {
     use super::*;
     use link::ScanPoint;
     use nalgebra::UnitQuaternion;
+    use nalgebra::Vector3;
 
     #[test]
     fn points_go_to_the_world_and_moving_ones_are_carried_forward() {

@@ -1,13 +1,9 @@
 //! Occupancy maps of the scans, all at one resolution ([`RESOLUTION_M`]) and from one
 //! conversion of a scan to the octree's input ([`octree_scan`]).
 //!
-//! Two kinds, because they answer to different clocks:
-//! - [`MapPoints`], the assist's `use_map`, lives inside the flight cycle and takes every scan
-//!   in the cycle that received it, so the headless runner, the console and what-if feed the
-//!   assist the same voxels (its occupied voxels within the sensor range join the latest scan's
-//!   points as static obstacles; they are gathered once per scan and turned into offsets every
-//!   cycle).
-//! - [`MapWorker`], a map on a thread of its own for the console's view and the recorder's
+//! The maps are what the pilot sees and exports; the assist flies on its hazard memory
+//! (`assist::HazardMemory`, in the flight cycle), not on a map.
+//! - [`MapWorker`] is a map on a thread of its own for the console's view and the recorder's
 //!   `/map/occupied`: ray casting a scan costs milliseconds, so it takes scans through a bounded
 //!   channel, skips (and counts) those that find it busy, and publishes its occupied cubes when
 //!   its owner has taken the last ones (at most every [`SNAPSHOT_EVERY`]), so a map that grows
@@ -24,13 +20,12 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use assist::octree::{InsertStats, OccupancyOctree, OccupancyParams};
-use assist::ObstaclePoint;
 use link::Scan;
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 
 use super::held::WorldScan;
 
-/// Voxel edge of every map the console keeps: the assist's `use_map`, the view, the log's
+/// Voxel edge of every map the console keeps: the view, the log's
 /// `/map/occupied`, and `groundstation map`'s default.
 pub const RESOLUTION_M: f64 = 0.1;
 
@@ -64,47 +59,6 @@ pub fn insert_scan(map: &mut OccupancyOctree, scan: &Scan) -> InsertStats {
 /// A map's occupied leaves (a pruned node as one larger cube).
 pub fn cubes(map: &OccupancyOctree) -> Vec<Cube> {
     map.occupied_cubes().into_iter().map(|(c, edge)| (Point3::from(c), edge)).collect()
-}
-
-/// The assist's map and the voxels near the vehicle.
-#[derive(Debug, Clone)]
-pub struct MapPoints {
-    map: OccupancyOctree,
-    range_m: f64,
-    near: Vec<Point3<f64>>,
-}
-
-impl MapPoints {
-    /// An empty map; voxels within `range_m` of the vehicle count.
-    pub fn new(range_m: f64) -> Self {
-        Self { map: OccupancyOctree::new(OccupancyParams::new(RESOLUTION_M)), range_m, near: Vec::new() }
-    }
-
-    /// Adds a scan and gathers the occupied voxels within range of where it was taken.
-    pub fn scan(&mut self, scan: &Scan) {
-        insert_scan(&mut self.map, scan);
-        let o = scan.world_from_body_position_m;
-        self.near = self.map.occupied_within([o.x, o.y, o.z], self.range_m).into_iter().map(Point3::from).collect();
-    }
-
-    /// Appends the gathered voxels as static points relative to `vehicle_m`.
-    pub fn append_offsets(&self, vehicle_m: &Point3<f64>, out: &mut Vec<ObstaclePoint>) {
-        out.extend(self.near.iter().map(|p| ObstaclePoint {
-            offset_m: p - vehicle_m,
-            velocity_mps: Some(Vector3::zeros()),
-            object_id: None,
-        }));
-    }
-
-    /// The map.
-    pub fn map(&self) -> &OccupancyOctree {
-        &self.map
-    }
-
-    /// Sets the range within which voxels count (the assist's sensor range).
-    pub fn set_range(&mut self, range_m: f64) {
-        self.range_m = range_m;
-    }
 }
 
 enum Job {

@@ -6,7 +6,7 @@
 //! - `phase`: take-off, flying, landing and the emergency stop, and what each demands.
 //! - `angle`: the thesis's angle mode.
 //! - `held`: the newest scan, held in the world frame between deliveries.
-//! - `map`: occupancy maps at the one resolution: the assist's `use_map` and the map thread.
+//! - `map`: occupancy maps at the one resolution, on the map thread (the view's and the log's).
 //! - `record`: what a cycle and a scan put in the log, and the one builder of a cycle's record.
 //! - `stats`: the one percentile rule and the loop's period histogram.
 

@@ -12,7 +12,7 @@ use anyhow::Context;
 use assist::octree::{OccupancyOctree, OccupancyParams};
 use assist::{AssistConfig, AssistMode, Combine, Directions};
 use link::sim::operator::ScriptedOperator;
-use link::{Scene, Simulator};
+use link::{Scene, Simulator, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use crate::flight::map;
@@ -90,6 +90,17 @@ struct Tally {
     inner_clamped: u64,
     skipped: u64,
     step_us: Vec<f64>,
+    cycle_us: f64,
+    scan_us: f64,
+    scans: u64,
+    raw_points: f64,
+    received: u64,
+    voxels: f64,
+}
+
+/// Scans received (at least one, for means).
+fn tally_scans(tally: &Tally) -> f64 {
+    tally.received.max(1) as f64
 }
 
 /// A flight stopped at some time: its report and trace so far, the simulator as it is then, and
@@ -99,19 +110,18 @@ pub struct Flight {
     pub run: Run,
     /// The simulator now.
     pub sim: Simulator,
-    /// The cycle: its held scan, its map and the points of its last decision.
+    /// The cycle: its held scan, its hazard memory and the points of its last decision.
     pub cycle: FlightCycle,
     /// The last control cycle's position and decision, if any ran.
-    pub last: Option<(Point3<f64>, CycleOutcome)>,
-    /// The occupancy map of every scan at `map_voxel_m`, when asked for one other than the
-    /// cycle's own `use_map` map.
-    extra_map: Option<OccupancyOctree>,
+    pub last: Option<(VehicleState, CycleOutcome)>,
+    /// The occupancy map of every scan at `map_voxel_m`, when asked for.
+    map: Option<OccupancyOctree>,
 }
 
 impl Flight {
-    /// The occupancy map of every scan, when one was asked for (or `use_map` kept one).
+    /// The occupancy map of every scan, when one was asked for.
     pub fn map(&self) -> Option<&OccupancyOctree> {
-        self.extra_map.as_ref().or_else(|| self.cycle.map())
+        self.map.as_ref()
     }
 
     /// The flight as the views draw it.
@@ -121,7 +131,11 @@ impl Flight {
             world: self.sim.world(),
             state: self.sim.state(),
             path: self.run.trace.iter().step_by(5).map(|s| s.position_m).collect(),
-            last: self.last.as_ref().map(|(p, o)| (*p, self.cycle.points(), o)),
+            last: self.last.as_ref().map(|(state, o)| {
+                let mut cloud = Vec::new();
+                self.cycle.held().offsets_into(state, &mut cloud);
+                (state.position_m, cloud, o)
+            }),
             map: self.map().map(map::cubes),
         }
     }
@@ -153,13 +167,7 @@ pub fn fly_recorded(
     if let Some(r) = recorder {
         r.settings(0.0, &cycle.settings());
     }
-    // The cycle's own map serves `--map` when it is the same map; another resolution is a
-    // second map of the same scans.
-    let own = cycle.map().is_some();
-    let mut extra_map = options
-        .map_voxel_m
-        .filter(|s| *s > 0.0 && !(own && (*s - map::RESOLUTION_M).abs() < 1e-12))
-        .map(|s| OccupancyOctree::new(OccupancyParams::new(s)));
+    let mut extra_map = options.map_voxel_m.filter(|s| *s > 0.0).map(|s| OccupancyOctree::new(OccupancyParams::new(s)));
     let operator = ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps);
     let mut sim = Simulator::new(scene);
     let started = Instant::now();
@@ -187,6 +195,18 @@ pub fn fly_recorded(
         let v_in = out.command_mps;
         tally.cycles += 1;
         tally.step_us.push(out.step_us);
+        tally.cycle_us += out.output.cycle_us;
+        if let Some(us) = out.output.scan_us {
+            tally.scan_us += us;
+            tally.scans += 1;
+        }
+        if let Some(m) = &out.output.memory {
+            tally.voxels += m.voxels as f64;
+        }
+        if let Some(scan) = &flown.scan {
+            tally.raw_points += scan.points.len() as f64;
+            tally.received += 1;
+        }
         tally.command_speed += v_in.norm();
         tally.tracking_error += (state.velocity_mps - v_in).norm();
         tally.reference_error += (state.velocity_mps - out.reference_mps).norm();
@@ -203,7 +223,7 @@ pub fn fly_recorded(
             command_mps: v_in,
             reference_mps: out.reference_mps,
         });
-        last = Some((state.position_m, flown.outcome));
+        last = Some((state, flown.outcome));
     }
 
     let wall_s = started.elapsed().as_secs_f64();
@@ -225,6 +245,10 @@ pub fn fly_recorded(
         max_speed_mps: tally.max_speed,
         assist_mean_us,
         assist_p99_us,
+        assist_scan_mean_us: tally.scan_us / tally.scans.max(1) as f64,
+        assist_cycle_mean_us: tally.cycle_us / n,
+        raw_points_per_scan: tally.raw_points / tally_scans(&tally),
+        memory_voxels: tally.voxels / n,
         points_per_step: tally.points / n,
         assist: enabled,
         mode: mode.to_string(),
@@ -240,5 +264,5 @@ pub fn fly_recorded(
         skipped_points: tally.skipped,
         realtime_factor: if wall_s > 0.0 { end.time_s / wall_s } else { f64::INFINITY },
     };
-    Ok(Flight { run: Run { report, trace }, sim, cycle, last, extra_map })
+    Ok(Flight { run: Run { report, trace }, sim, cycle, last, map: extra_map })
 }

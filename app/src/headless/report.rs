@@ -27,9 +27,11 @@ pub struct Report {
     pub mean_tracking_error_mps: f64,
     /// Largest |v_r|.
     pub max_speed_mps: f64,
-    /// Mean wall time of one assist step.
+    /// Mean wall time of the assist's work per control cycle: the cycle work plus the scan
+    /// work (the hazard memory's insertion) amortised over the cycles.
     pub assist_mean_us: f64,
-    /// 99th percentile wall time of one assist step.
+    /// 99th percentile wall time of one cycle's assist work (a cycle that took a scan includes
+    /// its scan work).
     pub assist_p99_us: f64,
     /// Mean number of sensor points fed to the assist.
     pub points_per_step: f64,
@@ -53,4 +55,14 @@ pub struct Report {
     pub skipped_points: u64,
     /// Extra: simulated seconds per wall-clock second.
     pub realtime_factor: f64,
+    /// Extra: mean scan work per scan (the hazard memory's insertion, its clearing and
+    /// forgetting), microseconds; 0 without the memory.
+    pub assist_scan_mean_us: f64,
+    /// Extra: mean cycle work per cycle (the memory's points for the pose and the step),
+    /// microseconds.
+    pub assist_cycle_mean_us: f64,
+    /// Extra: mean returns per scan received.
+    pub raw_points_per_scan: f64,
+    /// Extra: mean voxels the hazard memory kept (0 without it).
+    pub memory_voxels: f64,
 }

@@ -1,8 +1,7 @@
 //! A log's 3-D view at one time, as the renderer draws it (`groundstation render LOG.mcap --at
 //! T`): the newest cloud by then in the world, the occupied map logged by then, the path so far,
 //! the vehicle, the `V_in` / `v_r` / `V_ref` arrows, and the SEPF shells, which come from
-//! deciding that cycle again in a flight cycle with the settings in force (on that cloud: the
-//! shells do not depend on a `use_map` flight's map).
+//! deciding that cycle again in a flight cycle with the settings in force (on that cloud).
 
 use render::scene::SceneFrame;
 

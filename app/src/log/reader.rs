@@ -161,6 +161,16 @@ fn stream_records(
 }
 
 /// Refuses a channel of ours whose payloads are of another format version.
+/// A `/assist/config` payload. Logs written before the hazard memory carry `use_map`, which
+/// it replaced: the key is dropped, so those logs still open (their what-if flies the memory).
+fn settings_json(data: &[u8]) -> serde_json::Result<ConfigJson> {
+    let mut value: serde_json::Value = serde_json::from_slice(data)?;
+    if let Some(config) = value.get_mut("config").and_then(serde_json::Value::as_object_mut) {
+        config.remove("use_map");
+    }
+    serde_json::from_value(value)
+}
+
 fn check_format(topic: &str, metadata: &BTreeMap<String, String>) -> anyhow::Result<()> {
     if !topics::OURS.contains(&topic) {
         return Ok(());
@@ -252,7 +262,7 @@ impl Log {
             topics::STATUS => self.statuses.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?)),
             topics::VEHICLE => self.vehicle.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?)),
             topics::CONFIG => {
-                self.configs.push((t, serde_json::from_slice(m.data).map_err(|e| what(&e))?));
+                self.configs.push((t, settings_json(m.data).map_err(|e| what(&e))?));
             }
             topics::MAP => {
                 let update = SceneUpdate::decode(m.data).map_err(|e| what(&e))?;

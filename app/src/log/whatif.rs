@@ -1,6 +1,6 @@
 //! What-if: the flight cycle re-run over a log's inputs and point clouds with changed settings.
 //! Each cycle goes through the same [`FlightCycle`] the live loop flew: the clouds are received
-//! in the cycles that received them (held in the world and, with `use_map`, mapped again), and
+//! in the cycles that received them (held in the world and remembered again), and
 //! each logged cycle's state and pilot demand (phase, `V_in`, assist on or off) is decided
 //! again. With no change the logged reference comes back (to float32 point rounding); with
 //! one, the cycles that differ and by how much.

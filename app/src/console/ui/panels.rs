@@ -137,7 +137,7 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
             changed |= ui.selectable_value(&mut config.directions, d, d.name()).changed();
         }
     });
-    changed |= ui.checkbox(&mut config.use_map, "use the map (voxels of earlier scans)").changed();
+    changed |= ui.checkbox(&mut config.hazard_memory, "remember what the sensor saw (hazard memory)").changed();
     if let Some(e) = &t.config_error {
         ui.colored_label(Color32::RED, e);
     }

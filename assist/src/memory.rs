@@ -1,0 +1,721 @@
+//! The hazard memory: what the sensor has seen near the vehicle, kept between scans in
+//! world-frame sparse voxels, so a thin obstacle hit once stays an obstacle although later scans
+//! miss it, and the assist evaluates one point per voxel instead of every return.
+//!
+//! **Scan work** ([`HazardMemory::insert`], once per scan):
+//! - Each static return (speed at or below `moving_threshold_mps`) lands in the voxel of edge
+//!   `memory_voxel_m` that holds it. A voxel keeps the box spanned by the returns it stands for
+//!   (single precision, world frame), the time it was last hit and a miss count. Runs of returns
+//!   in one voxel (neighbouring rays) cost one lookup.
+//! - Returns that move replace the last scan's moving points; they are carried forward by their
+//!   velocity and forgotten `memory_moving_s` after their capture, never stored in voxels.
+//! - A voxel not hit by this scan gains a miss only when one of this scan's rays passed through
+//!   its box (grown by a quarter voxel) and ended at least `memory_hit_margin_m` beyond it: the
+//!   ray saw through it. A hit resets the count. `memory_clear_scans` (at least 2) misses in a
+//!   row clear the voxel, so one scan that misses a thin pole, or that does not look, never
+//!   does. To find the rays that may pass a voxel, the scan's returns are binned by direction
+//!   from the sensor on a cube map; each candidate is decided by an exact segment-box test.
+//! - A voxel farther than the sensor's range from the sensor, or not hit for `memory_horizon_s`,
+//!   is dropped. Past `memory_max_voxels` the farthest are dropped and counted.
+//!
+//! **Cycle work** ([`HazardMemory::points_into`], once per control cycle): each voxel within the
+//! sensor's range gives the point of its box nearest the vehicle, so no raw return it stands
+//! for is nearer the vehicle than its representative (the distances the SEPF and the guards
+//! read are never overstated); the moving points follow, carried to the cycle's time. The
+//! directions can differ from a raw return's by up to the box's extent over the distance; the
+//! braking guard's bound allows for it (`brake.rs`, `BrakeLimits::spread_m`).
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+use nalgebra::{Point3, Vector3};
+
+use crate::{AssistConfig, AssistInput, AssistOutput, Avoidance, ObstaclePoint, Region};
+
+/// How a return moves, as the source reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PointMotion {
+    /// The surface's velocity, world frame (zero for a static surface or an unknown one).
+    pub velocity_mps: Vector3<f64>,
+    /// The obstacle it belongs to, when the source knows.
+    pub object_id: Option<u32>,
+}
+
+/// The memory's settings, taken from [`AssistConfig`]'s `memory_*` keys.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemorySettings {
+    /// Voxel edge, metres.
+    pub voxel_m: f64,
+    /// Voxels farther than this from the sensor are dropped; voxels farther from the vehicle
+    /// are not handed to the assist.
+    pub range_m: f64,
+    /// A voxel not hit for this long is dropped.
+    pub horizon_s: f64,
+    /// Scans in a row whose rays see through a voxel before it is cleared.
+    pub clear_scans: u32,
+    /// A ray sees through a voxel only when its return lies this far beyond the voxel's box.
+    pub hit_margin_m: f64,
+    /// Most voxels kept; the farthest go first.
+    pub max_voxels: usize,
+    /// Moving points are forgotten this long after their capture.
+    pub moving_s: f64,
+    /// Returns faster than this are moving points.
+    pub moving_threshold_mps: f64,
+}
+
+impl MemorySettings {
+    /// The settings an assist configuration asks for.
+    pub fn of(config: &AssistConfig) -> Self {
+        Self {
+            voxel_m: config.memory_voxel_m,
+            range_m: config.sensor_range_m,
+            horizon_s: config.memory_horizon_s,
+            clear_scans: config.memory_clear_scans,
+            hit_margin_m: config.memory_hit_margin_m,
+            max_voxels: config.memory_max_voxels,
+            moving_s: config.memory_moving_s,
+            moving_threshold_mps: config.moving_threshold_mps,
+        }
+    }
+
+    /// The longest a voxel's box can be: its diagonal.
+    pub fn spread_m(&self) -> f64 {
+        self.voxel_m * 3f64.sqrt()
+    }
+}
+
+/// What the memory holds and has done, for the cycle's record and the run report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MemoryStats {
+    /// Returns in the last scan.
+    pub points_in: usize,
+    /// Static voxels kept.
+    pub voxels: usize,
+    /// Moving points held from the last scan.
+    pub moving: usize,
+    /// Returns refused so far: non-finite, or beyond the keys' reach (about 50 km at 5 cm).
+    pub rejected: u64,
+    /// Voxels cleared so far by rays that saw through them.
+    pub cleared: u64,
+    /// Voxels dropped so far for leaving the range or the horizon.
+    pub expired: u64,
+    /// Voxels dropped so far because the memory was full.
+    pub overflow: u64,
+}
+
+/// A multiplicative hash for the packed voxel keys (the standard SipHash costs more than the
+/// rest of an insertion).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0 ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    fn write_u64(&mut self, key: u64) {
+        let h = (key ^ self.0).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        self.0 = h ^ (h >> 29);
+    }
+}
+
+type KeyMap = HashMap<u64, u32, BuildHasherDefault<KeyHasher>>;
+
+/// Bits per axis of a packed chunk key; grid indices are offset by half the range.
+const KEY_BITS: u32 = 21;
+const KEY_HALF: i64 = 1 << (KEY_BITS + CHUNK_BITS - 1);
+/// A chunk is `2^CHUNK_BITS` voxels along each axis (0.4 m at 5 cm).
+const CHUNK_BITS: u32 = 3;
+const CHUNK_EDGE: usize = 1 << CHUNK_BITS;
+const CELLS: usize = CHUNK_EDGE * CHUNK_EDGE * CHUNK_EDGE;
+
+/// One remembered voxel.
+#[derive(Debug, Clone, Copy)]
+struct Voxel {
+    cell: u16,
+    min: [f32; 3],
+    max: [f32; 3],
+    last_hit_s: f64,
+    hit_scan: u32,
+    misses: u32,
+}
+
+/// A cube of voxels: the unit the assist's region culls and the cap drops.
+#[derive(Debug, Clone)]
+struct Chunk {
+    key: u64,
+    /// The box of every return it took, world frame (it never shrinks: a bound, not a fit).
+    lo: [f32; 3],
+    hi: [f32; 3],
+    /// Each cell's voxel slot plus one (0: none).
+    cells: Box<[u16]>,
+    voxels: Vec<Voxel>,
+}
+
+impl Chunk {
+    /// The centre of its box, as an offset from `from`, and the box's half-diagonal.
+    fn ball(&self, from: &Point3<f64>) -> (Vector3<f64>, f64) {
+        let lo = Vector3::from(self.lo.map(f64::from));
+        let hi = Vector3::from(self.hi.map(f64::from));
+        ((lo + hi) * 0.5 - from.coords, (hi - lo).norm() * 0.5)
+    }
+
+    /// Removes voxel `i` (the last one takes its place).
+    fn remove(&mut self, i: usize) {
+        let gone = self.voxels.swap_remove(i);
+        self.cells[usize::from(gone.cell)] = 0;
+        if let Some(moved) = self.voxels.get(i) {
+            self.cells[usize::from(moved.cell)] = i as u16 + 1;
+        }
+    }
+}
+
+/// Grows the box `[lo, hi]` to hold `at`.
+fn grow(lo: &mut [f32; 3], hi: &mut [f32; 3], at: &[f32; 3]) {
+    for ((l, h), &c) in lo.iter_mut().zip(hi.iter_mut()).zip(at) {
+        *l = l.min(c);
+        *h = h.max(c);
+    }
+}
+
+/// A moving return from the last scan.
+#[derive(Debug, Clone, Copy)]
+struct Moving {
+    position_m: Point3<f64>,
+    motion: PointMotion,
+}
+
+/// The hazard memory (see the module's doc).
+#[derive(Debug, Clone)]
+pub struct HazardMemory {
+    settings: MemorySettings,
+    index: KeyMap,
+    chunks: Vec<Chunk>,
+    voxel_count: usize,
+    moving: Vec<Moving>,
+    moving_time_s: f64,
+    scan: u32,
+    stats: MemoryStats,
+    bins: DirectionBins,
+}
+
+impl HazardMemory {
+    /// An empty memory.
+    pub fn new(settings: MemorySettings) -> Self {
+        Self {
+            settings,
+            index: KeyMap::default(),
+            chunks: Vec::new(),
+            voxel_count: 0,
+            moving: Vec::new(),
+            moving_time_s: f64::NEG_INFINITY,
+            scan: 0,
+            stats: MemoryStats::default(),
+            bins: DirectionBins::new(BINS_PER_FACE),
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &MemorySettings {
+        &self.settings
+    }
+
+    /// Takes new settings; a change of voxel size forgets everything.
+    pub fn set_settings(&mut self, settings: MemorySettings) {
+        if settings.voxel_m != self.settings.voxel_m {
+            self.clear();
+        }
+        self.settings = settings;
+    }
+
+    /// Forgets everything (the counts stay).
+    pub fn clear(&mut self) {
+        self.index.clear();
+        self.chunks.clear();
+        self.voxel_count = 0;
+        self.moving.clear();
+        self.stats.voxels = 0;
+        self.stats.moving = 0;
+    }
+
+    /// What it holds and has done.
+    pub fn stats(&self) -> MemoryStats {
+        self.stats
+    }
+
+    /// The chunk key and cell of a world position, or `None` beyond the keys' reach.
+    fn locate(&self, p: &Point3<f64>) -> Option<(u64, u16)> {
+        let inv = 1.0 / self.settings.voxel_m;
+        let (mut key, mut cell) = (0u64, 0u16);
+        for c in [p.x, p.y, p.z] {
+            let i = (c * inv).floor() + KEY_HALF as f64;
+            if !(0.0..(1u64 << (KEY_BITS + CHUNK_BITS)) as f64).contains(&i) {
+                return None;
+            }
+            let i = i as u64;
+            key = (key << KEY_BITS) | (i >> CHUNK_BITS);
+            cell = (cell << CHUNK_BITS) | (i as u16 & (CHUNK_EDGE as u16 - 1));
+        }
+        Some((key, cell))
+    }
+
+    /// The chunk slot for `key`, made when missing.
+    fn chunk_slot(&mut self, key: u64) -> usize {
+        let next = self.chunks.len();
+        let slot = *self.index.entry(key).or_insert(next as u32) as usize;
+        if slot == next {
+            let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+            self.chunks.push(Chunk { key, lo, hi, cells: vec![0; CELLS].into_boxed_slice(), voxels: Vec::new() });
+        }
+        slot
+    }
+
+    /// Takes one scan: `positions` are its returns in the world frame, `motions` their
+    /// velocities and objects (same length, or empty for a source that reports neither), seen
+    /// from `origin_m` at `time_s`.
+    pub fn insert(&mut self, time_s: f64, origin_m: &Point3<f64>, positions: &[Point3<f64>], motions: &[PointMotion]) {
+        self.scan = self.scan.wrapping_add(1);
+        self.moving.clear();
+        self.moving_time_s = time_s;
+        let threshold2 = self.settings.moving_threshold_mps * self.settings.moving_threshold_mps;
+        let mut last: Option<(u64, usize)> = None;
+        for (i, p) in positions.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                self.stats.rejected += 1;
+                continue;
+            }
+            let motion = motions.get(i).copied().unwrap_or_default();
+            if motion.velocity_mps.norm_squared() > threshold2 {
+                self.moving.push(Moving { position_m: *p, motion });
+                continue;
+            }
+            let Some((key, cell)) = self.locate(p) else {
+                self.stats.rejected += 1;
+                continue;
+            };
+            let slot = match last {
+                Some((k, slot)) if k == key => slot,
+                _ => {
+                    let slot = self.chunk_slot(key);
+                    last = Some((key, slot));
+                    slot
+                }
+            };
+            let chunk = &mut self.chunks[slot];
+            let at = [p.x as f32, p.y as f32, p.z as f32];
+            grow(&mut chunk.lo, &mut chunk.hi, &at);
+            let v = match chunk.cells[usize::from(cell)] {
+                0 => {
+                    chunk.voxels.push(Voxel { cell, min: at, max: at, last_hit_s: time_s, hit_scan: 0, misses: 0 });
+                    chunk.cells[usize::from(cell)] = chunk.voxels.len() as u16;
+                    self.voxel_count += 1;
+                    chunk.voxels.last_mut().unwrap_or_else(|| unreachable!("just pushed"))
+                }
+                k => &mut chunk.voxels[usize::from(k) - 1],
+            };
+            grow(&mut v.min, &mut v.max, &at);
+            v.last_hit_s = time_s;
+            v.hit_scan = self.scan;
+            v.misses = 0;
+        }
+        self.stats.points_in = positions.len();
+        self.stats.moving = self.moving.len();
+        self.forget(time_s, origin_m, positions);
+        self.stats.voxels = self.voxel_count;
+    }
+
+    /// The sweep after a scan: expiry, clearing by rays that saw through, and the cap.
+    fn forget(&mut self, time_s: f64, origin_m: &Point3<f64>, positions: &[Point3<f64>]) {
+        let s = self.settings;
+        self.bins.fill(origin_m, positions);
+        let grow = (s.voxel_m / 4.0) as f32;
+        let reach = s.range_m + s.spread_m();
+        let o = origin_m.coords;
+        let mut c = 0;
+        while c < self.chunks.len() {
+            let chunk = &mut self.chunks[c];
+            let (centre, radius) = chunk.ball(origin_m);
+            if centre.norm() - radius > reach {
+                // Out of range as a whole.
+                self.stats.expired += chunk.voxels.len() as u64;
+                self.voxel_count -= chunk.voxels.len();
+                chunk.voxels.clear();
+            }
+            // Whether any voxel here can be out of range, or seen through by some ray.
+            let inside = centre.norm() + radius <= reach;
+            let near = (centre.norm() - radius - f64::from(grow)).max(0.0);
+            let seen = self.bins.any_beyond(&centre, radius + f64::from(grow), near + s.hit_margin_m);
+            let mut i = 0;
+            while i < chunk.voxels.len() {
+                let v = chunk.voxels[i];
+                if v.hit_scan == self.scan {
+                    i += 1;
+                    continue;
+                }
+                let mut expired = time_s - v.last_hit_s > s.horizon_s;
+                let (mut lo, mut hi) = (Vector3::zeros(), Vector3::zeros());
+                if !expired && (seen || !inside) {
+                    lo = Vector3::new(v.min[0] - grow, v.min[1] - grow, v.min[2] - grow).cast::<f64>();
+                    hi = Vector3::new(v.max[0] + grow, v.max[1] + grow, v.max[2] + grow).cast::<f64>();
+                    expired = ((lo + hi) * 0.5 - o).norm() > reach;
+                }
+                let mut remove = expired;
+                if !expired && seen && self.bins.sees_through(origin_m, &lo, &hi, s.hit_margin_m) {
+                    let v = &mut chunk.voxels[i];
+                    v.misses += 1;
+                    remove = v.misses >= s.clear_scans;
+                    self.stats.cleared += u64::from(remove);
+                }
+                if remove {
+                    self.stats.expired += u64::from(expired);
+                    chunk.remove(i);
+                    self.voxel_count -= 1;
+                } else {
+                    i += 1;
+                }
+            }
+            if self.chunks[c].voxels.is_empty() {
+                self.remove_chunk(c);
+            } else {
+                c += 1;
+            }
+        }
+        if self.voxel_count > s.max_voxels {
+            self.drop_farthest(origin_m);
+        }
+    }
+
+    /// Removes chunk `c` (the last one takes its place).
+    fn remove_chunk(&mut self, c: usize) {
+        let gone = self.chunks.swap_remove(c);
+        self.voxel_count -= gone.voxels.len();
+        self.index.remove(&gone.key);
+        if let Some(moved) = self.chunks.get(c) {
+            self.index.insert(moved.key, c as u32);
+        }
+    }
+
+    /// Drops the chunks farthest from `origin_m` until the voxels fit the cap.
+    fn drop_farthest(&mut self, origin_m: &Point3<f64>) {
+        let distance = |c: &Chunk| c.ball(origin_m).0.norm_squared();
+        self.chunks.sort_unstable_by(|a, b| distance(a).total_cmp(&distance(b)));
+        while self.voxel_count > self.settings.max_voxels {
+            let Some(gone) = self.chunks.pop() else { break };
+            self.voxel_count -= gone.voxels.len();
+            self.stats.overflow += gone.voxels.len() as u64;
+        }
+        self.index.clear();
+        for (i, c) in self.chunks.iter().enumerate() {
+            self.index.insert(c.key, i as u32);
+        }
+    }
+
+    /// The points the assist evaluates for a vehicle at `position_m` at `time_s`, into `out`
+    /// (cleared first): one per voxel within range in the chunks that meet `region` (offsets
+    /// from the vehicle), the nearest point of its box; then the moving points carried forward
+    /// (while they are fresh), never culled.
+    pub fn points_into(&self, position_m: &Point3<f64>, time_s: f64, region: &Region, out: &mut Vec<ObstaclePoint>) {
+        out.clear();
+        let range = self.settings.range_m;
+        let range2 = (range * range) as f32;
+        let at = [position_m.x as f32, position_m.y as f32, position_m.z as f32];
+        for chunk in &self.chunks {
+            let (centre, radius) = chunk.ball(position_m);
+            if centre.norm() - radius > range || !region.meets_ball(&centre, radius) {
+                continue;
+            }
+            for v in &chunk.voxels {
+                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(v.min[a], v.max[a]) - at[a]);
+                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= range2 {
+                    out.push(ObstaclePoint::fixed(Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]))));
+                }
+            }
+        }
+        let age_s = time_s - self.moving_time_s;
+        if (0.0..=self.settings.moving_s).contains(&age_s) {
+            out.extend(self.moving.iter().map(|m| ObstaclePoint {
+                offset_m: m.position_m + m.motion.velocity_mps * age_s - position_m,
+                velocity_mps: Some(m.motion.velocity_mps),
+                object_id: m.motion.object_id,
+            }));
+        }
+    }
+
+    /// The nearest remembered point to `position_m` (an offset from it), static or moving, at
+    /// `time_s`.
+    pub fn nearest(&self, position_m: &Point3<f64>, time_s: f64) -> Option<ObstaclePoint> {
+        let mut best: Option<(f64, ObstaclePoint)> = None;
+        // Every point of a chunk lies within its ball: the nearest ball's far side bounds the
+        // answer, and only chunks whose near side is closer need a look.
+        let bound = self
+            .chunks
+            .iter()
+            .map(|c| {
+                let (centre, radius) = c.ball(position_m);
+                centre.norm() + radius
+            })
+            .fold(f64::INFINITY, f64::min);
+        let at = [position_m.x as f32, position_m.y as f32, position_m.z as f32];
+        for chunk in &self.chunks {
+            let (centre, radius) = chunk.ball(position_m);
+            let near = centre.norm() - radius;
+            if near > bound || best.is_some_and(|(d, _)| d <= near) {
+                continue;
+            }
+            for v in &chunk.voxels {
+                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(v.min[a], v.max[a]) - at[a]);
+                let offset = Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]));
+                let n = offset.norm();
+                if best.is_none_or(|(b, _)| n < b) {
+                    best = Some((n, ObstaclePoint::fixed(offset)));
+                }
+            }
+        }
+        let age_s = time_s - self.moving_time_s;
+        if (0.0..=self.settings.moving_s).contains(&age_s) {
+            for m in &self.moving {
+                let offset = m.position_m + m.motion.velocity_mps * age_s - position_m;
+                let n = offset.norm();
+                if best.is_none_or(|(b, _)| n < b) {
+                    let p = ObstaclePoint {
+                        offset_m: offset,
+                        velocity_mps: Some(m.motion.velocity_mps),
+                        object_id: m.motion.object_id,
+                    };
+                    best = Some((n, p));
+                }
+            }
+        }
+        best.map(|(_, p)| p)
+    }
+
+    /// The remembered voxels' boxes (min and max corners, world frame), for views and tests.
+    pub fn boxes(&self) -> impl Iterator<Item = (Point3<f64>, Point3<f64>)> + '_ {
+        self.chunks.iter().flat_map(|c| {
+            c.voxels.iter().map(|v| (Point3::from(v.min.map(f64::from)), Point3::from(v.max.map(f64::from))))
+        })
+    }
+}
+
+/// Steps of [`step_on_memory`] on widened regions before the last one, on everything.
+const MAX_REGION_PASSES: u32 = 3;
+
+/// One step of `avoidance` on the memory for a vehicle at `position_m` at `time_s`: `input`
+/// gives the command, velocity and scan view (its points are replaced), `points` is the buffer
+/// for the memory's points (kept, so no cycle allocates). The memory hands out only the chunks
+/// that meet the step's region ([`Avoidance::region`]); if the step read beyond it (a reference
+/// the SEPF turned further than the region's slack), the region grows by what it read and the
+/// step runs again, and the last pass takes everything, so the answer is always the one on all
+/// the memory's points.
+pub fn step_on_memory(
+    avoidance: &mut dyn Avoidance,
+    memory: &HazardMemory,
+    input: &AssistInput<'_>,
+    position_m: &Point3<f64>,
+    time_s: f64,
+    points: &mut Vec<ObstaclePoint>,
+) -> AssistOutput {
+    let mut region = avoidance.region(input);
+    let spread_m = memory.settings().spread_m();
+    for pass in 1.. {
+        if pass == MAX_REGION_PASSES {
+            region = Region::everything();
+        }
+        memory.points_into(position_m, time_s, &region, points);
+        let mut out = avoidance.step(&AssistInput { points, spread_m, ..*input });
+        out.region_passes = pass;
+        let read = avoidance.region_read(&out);
+        if region.covers(&read) {
+            return out;
+        }
+        region.extend(&read);
+    }
+    unreachable!("the last pass covers everything")
+}
+
+/// Cells per cube-map face edge: about 1.2 degrees at a face's centre.
+const BINS_PER_FACE: usize = 96;
+/// Fine cells per coarse cell edge of the farthest-return map (about 5 degrees).
+const COARSE: usize = 4;
+
+/// One scan's returns binned by direction from the sensor on a cube map, to find the rays that
+/// may pass a voxel.
+#[derive(Debug, Clone)]
+struct DirectionBins {
+    per_face: usize,
+    /// Start of each bin's returns in `hits` (one more than the bins).
+    starts: Vec<u32>,
+    /// The returns' unit directions from the sensor, grouped by bin, with their range.
+    hits: Vec<([f32; 3], f32)>,
+    bin_of: Vec<u32>,
+    /// The farthest return in each coarse cell (`COARSE` fine cells along each edge).
+    far: Vec<f32>,
+}
+
+/// A direction's cube-map face and its coordinates on it, each in `[-1, 1]`.
+fn face_of(d: &[f32; 3]) -> (usize, f32, f32) {
+    let (ax, ay, az) = (d[0].abs(), d[1].abs(), d[2].abs());
+    if ax >= ay && ax >= az {
+        (usize::from(d[0] < 0.0), d[1] / ax, d[2] / ax)
+    } else if ay >= az {
+        (2 + usize::from(d[1] < 0.0), d[0] / ay, d[2] / ay)
+    } else {
+        (4 + usize::from(d[2] < 0.0), d[0] / az, d[1] / az)
+    }
+}
+
+impl DirectionBins {
+    fn new(per_face: usize) -> Self {
+        let coarse = per_face / COARSE;
+        Self {
+            per_face,
+            starts: vec![0; 6 * per_face * per_face + 1],
+            hits: Vec::new(),
+            bin_of: Vec::new(),
+            far: vec![0.0; 6 * coarse * coarse],
+        }
+    }
+
+    fn cell(&self, u: f32) -> usize {
+        let n = self.per_face;
+        (((u + 1.0) * 0.5 * n as f32) as usize).min(n - 1)
+    }
+
+    /// Bins the returns (non-finite ones and returns on the sensor are left out).
+    fn fill(&mut self, origin_m: &Point3<f64>, positions: &[Point3<f64>]) {
+        let n = self.per_face;
+        let coarse = n / COARSE;
+        self.starts.iter_mut().for_each(|s| *s = 0);
+        self.far.iter_mut().for_each(|f| *f = 0.0);
+        self.bin_of.clear();
+        let mut relative = Vec::with_capacity(positions.len());
+        for p in positions {
+            let d = [(p.x - origin_m.x) as f32, (p.y - origin_m.y) as f32, (p.z - origin_m.z) as f32];
+            let range = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if !(range.is_finite() && range > 1e-3) {
+                continue;
+            }
+            let (face, u, v) = face_of(&d);
+            let (cu, cv) = (self.cell(u), self.cell(v));
+            let bin = (face * n + cu) * n + cv;
+            self.starts[bin + 1] += 1;
+            self.bin_of.push(bin as u32);
+            let far = &mut self.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
+            *far = far.max(range);
+            relative.push((d.map(|c| c / range), range));
+        }
+        for b in 1..self.starts.len() {
+            self.starts[b] += self.starts[b - 1];
+        }
+        self.hits.clear();
+        self.hits.resize(relative.len(), ([0.0; 3], 0.0));
+        let mut next = self.starts.clone();
+        for (hit, &bin) in relative.into_iter().zip(&self.bin_of) {
+            let at = &mut next[bin as usize];
+            self.hits[*at as usize] = hit;
+            *at += 1;
+        }
+    }
+
+    /// The cells of a ball at `centre` (offset from the sensor) of `radius`: its face and the
+    /// cell ranges along the face's two coordinates.
+    fn window(&self, centre: &[f32; 3], radius: f32) -> (usize, [usize; 4]) {
+        let distance = (centre[0] * centre[0] + centre[1] * centre[1] + centre[2] * centre[2]).sqrt();
+        let (face, u, v) = face_of(centre);
+        // Angular radius, and the most a face coordinate moves per radian (1 + u^2 + v^2 <= 3).
+        let spread = (radius / distance.max(1e-6)).min(1.0) * (1.0 + u * u + v * v);
+        (face, [self.cell(u - spread), self.cell(u + spread), self.cell(v - spread), self.cell(v + spread)])
+    }
+
+    /// Whether any return toward the ball at `centre` (offset from the sensor) of `radius`
+    /// lies farther than `beyond_m`: if not, no ray sees through anything in the ball. Looks
+    /// on the coarse map, so it may say yes when no fine cell would.
+    fn any_beyond(&self, centre: &Vector3<f64>, radius_m: f64, beyond_m: f64) -> bool {
+        let c = [centre.x as f32, centre.y as f32, centre.z as f32];
+        if centre.norm() <= radius_m {
+            return true;
+        }
+        let (face, [u0, u1, v0, v1]) = self.window(&c, radius_m as f32);
+        let coarse = self.per_face / COARSE;
+        let beyond = beyond_m as f32;
+        (u0 / COARSE..=u1 / COARSE).any(|cu| {
+            let row = (face * coarse + cu) * coarse;
+            self.far[row + v0 / COARSE..=row + v1 / COARSE].iter().any(|&f| f > beyond)
+        })
+    }
+
+    /// Whether some return's ray passes through the box `[lo, hi]` (world frame) and ends at
+    /// least `margin_m` beyond the point where it was inside.
+    fn sees_through(&self, origin_m: &Point3<f64>, lo: &Vector3<f64>, hi: &Vector3<f64>, margin_m: f64) -> bool {
+        let o = origin_m.coords;
+        let (lo, hi) = ((lo - o).cast::<f32>(), (hi - o).cast::<f32>());
+        if lo.x <= 0.0 && lo.y <= 0.0 && lo.z <= 0.0 && hi.x >= 0.0 && hi.y >= 0.0 && hi.z >= 0.0 {
+            return false; // The sensor is inside: every ray starts there.
+        }
+        let centre = (lo + hi) * 0.5;
+        let distance2 = centre.norm_squared();
+        let half = (hi - lo).norm() * 0.5;
+        let near = (distance2.sqrt() - half).max(0.0);
+        let (face, [u0, u1, v0, v1]) = self.window(&[centre.x, centre.y, centre.z], half);
+        let n = self.per_face;
+        let margin = margin_m as f32;
+        for cu in u0..=u1 {
+            let row = (face * n + cu) * n;
+            let (start, end) = (self.starts[row + v0] as usize, self.starts[row + v1 + 1] as usize);
+            for &(u, range) in &self.hits[start..end] {
+                if range - margin <= near {
+                    continue;
+                }
+                // The ray passes within the box's half-diagonal of its centre, before the box.
+                let along = u[0] * centre.x + u[1] * centre.y + u[2] * centre.z;
+                if distance2 - along * along > half * half || along - half > range - margin {
+                    continue;
+                }
+                if segment_meets_box(&u, 1.0, range - margin, &lo, &hi) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Whether the ray from the origin toward `d` (of length `range`) is inside the box
+/// `[lo, hi]` somewhere within its first `until` metres (slab test).
+fn segment_meets_box(
+    d: &[f32; 3],
+    range: f32,
+    until: f32,
+    lo: &nalgebra::Vector3<f32>,
+    hi: &nalgebra::Vector3<f32>,
+) -> bool {
+    let (mut t0, mut t1) = (0.0f32, until / range);
+    for a in 0..3 {
+        if d[a].abs() < 1e-12 {
+            if lo[a] > 0.0 || hi[a] < 0.0 {
+                return false;
+            }
+            continue;
+        }
+        let inv = 1.0 / d[a];
+        let (mut ta, mut tb) = (lo[a] * inv, hi[a] * inv);
+        if ta > tb {
+            std::mem::swap(&mut ta, &mut tb);
+        }
+        t0 = t0.max(ta);
+        t1 = t1.min(tb);
+        if t0 > t1 {
+            return false;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests;

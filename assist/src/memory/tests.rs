@@ -1,0 +1,292 @@
+use super::*;
+use crate::brake::{self, max_closing_speed_mps, spread_allowance_mps, BrakeLimits, TUBE_MARGIN_M};
+use crate::{Assist, AssistMode, Command, ScanView};
+use proptest::prelude::*;
+
+fn settings() -> MemorySettings {
+    MemorySettings::of(&AssistConfig::default())
+}
+
+fn still(n: usize) -> Vec<PointMotion> {
+    vec![PointMotion::default(); n]
+}
+
+/// Returns of rays from `origin` toward `targets`, as a sensor would report hits there.
+fn scan(memory: &mut HazardMemory, t: f64, origin: Point3<f64>, targets: &[Point3<f64>]) {
+    memory.insert(t, &origin, targets, &still(targets.len()));
+}
+
+/// A wall at x = 4 m seen from the origin: a grid of returns 2 cm apart.
+fn wall() -> Vec<Point3<f64>> {
+    (-25..=25).flat_map(|j| (-10..=10).map(move |k| Point3::new(4.0, j as f64 * 0.02, 1.5 + k as f64 * 0.02))).collect()
+}
+
+#[test]
+fn a_pole_hit_once_stays_while_scans_miss_it() {
+    let mut m = HazardMemory::new(settings());
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let pole = Point3::new(3.0, 0.0, 1.5);
+    scan(&mut m, 0.0, origin, &[pole]);
+    assert_eq!(m.stats().voxels, 1);
+    // Later scans hit only things beside the pole (rays 6 cm to either side): none passes it.
+    for i in 1..=20 {
+        let beside = [Point3::new(4.0, 0.08, 1.5), Point3::new(4.0, -0.08, 1.5)];
+        scan(&mut m, f64::from(i) * 0.1, origin, &beside);
+    }
+    let mut out = Vec::new();
+    m.points_into(&origin, 2.0, &Region::everything(), &mut out);
+    let nearest = out.iter().map(|p| p.offset_m.norm()).fold(f64::INFINITY, f64::min);
+    assert!((nearest - 3.0).abs() < 1e-6, "the pole is still there: {nearest}");
+}
+
+#[test]
+fn rays_that_see_through_clear_a_voxel_only_after_several_scans() {
+    let s = settings();
+    let mut m = HazardMemory::new(s);
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let ghost = Point3::new(2.0, 0.0, 1.5);
+    scan(&mut m, 0.0, origin, &[ghost]);
+    // The ray toward the ghost now returns from the wall 2 m behind it.
+    let through = [Point3::new(4.0, 0.0, 1.5)];
+    let has_ghost = |m: &HazardMemory| m.boxes().any(|(lo, _)| (lo.x - 2.0).abs() < 0.05);
+    for i in 1..s.clear_scans {
+        scan(&mut m, f64::from(i) * 0.1, origin, &through);
+        assert!(has_ghost(&m), "cleared after {i} scans");
+    }
+    scan(&mut m, 1.0, origin, &through);
+    assert!(!has_ghost(&m), "not cleared after {} scans", s.clear_scans);
+    assert_eq!(m.stats().cleared, 1);
+}
+
+#[test]
+fn a_hit_in_between_resets_the_misses() {
+    let s = settings();
+    let mut m = HazardMemory::new(s);
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let ghost = Point3::new(2.0, 0.0, 1.5);
+    let through = [Point3::new(4.0, 0.0, 1.5)];
+    scan(&mut m, 0.0, origin, &[ghost]);
+    for round in 0..5 {
+        for i in 1..s.clear_scans {
+            scan(&mut m, f64::from(round * 10 + i) * 0.01, origin, &through);
+        }
+        scan(&mut m, f64::from(round * 10 + 9) * 0.01, origin, &[ghost]);
+    }
+    assert_eq!(m.stats().cleared, 0);
+}
+
+#[test]
+fn a_noisy_wall_seen_again_and_again_is_never_cleared() {
+    let mut m = HazardMemory::new(settings());
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let base = wall();
+    for i in 0..40 {
+        // 1 cm of range noise, a different draw each scan, and the rays a little turned.
+        let noisy: Vec<Point3<f64>> = base
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let e = (((k * 7919 + i * 104_729) % 1000) as f64 / 1000.0 - 0.5) * 0.04;
+                let d = p - origin;
+                origin + d * (1.0 + e / d.norm()) + Vector3::new(0.0, (i % 3) as f64 * 0.007, 0.0)
+            })
+            .collect();
+        scan(&mut m, f64::from(i as u32) * 0.05, origin, &noisy);
+    }
+    assert_eq!(m.stats().cleared, 0, "{:?}", m.stats());
+    assert!(m.stats().voxels > 100);
+}
+
+#[test]
+fn moving_points_are_carried_forward_and_then_forgotten() {
+    let mut m = HazardMemory::new(settings());
+    let origin = Point3::origin();
+    let motion = [PointMotion { velocity_mps: Vector3::new(-1.0, 0.0, 0.0), object_id: Some(4) }];
+    m.insert(1.0, &origin, &[Point3::new(3.0, 0.0, 0.0)], &motion);
+    assert_eq!((m.stats().voxels, m.stats().moving), (0, 1), "a moving return is not a voxel");
+    let mut out = Vec::new();
+    m.points_into(&origin, 1.25, &Region::everything(), &mut out);
+    assert_eq!(out.len(), 1);
+    assert!((out[0].offset_m - Vector3::new(2.75, 0.0, 0.0)).norm() < 1e-12, "{}", out[0].offset_m);
+    assert_eq!((out[0].velocity_mps, out[0].object_id), (Some(motion[0].velocity_mps), Some(4)));
+    m.points_into(&origin, 1.0 + settings().moving_s + 0.01, &Region::everything(), &mut out);
+    assert!(out.is_empty(), "stale moving points are dropped");
+}
+
+#[test]
+fn range_and_horizon_forget_and_the_cap_keeps_the_nearest() {
+    let s = MemorySettings { max_voxels: 10, ..settings() };
+    let mut m = HazardMemory::new(s);
+    let line: Vec<Point3<f64>> = (1..=30).map(|i| Point3::new(f64::from(i) * 0.1 + 0.01, 0.01, 0.01)).collect();
+    scan(&mut m, 0.0, Point3::origin(), &line);
+    // Whole chunks (0.4 m) go, the farthest first: 0.1 to 0.7 m stay (the next chunk would
+    // make eleven).
+    let kept = m.stats().voxels;
+    assert_eq!(kept, 7, "{:?}", m.stats());
+    assert_eq!(m.stats().overflow, 30 - kept as u64);
+    assert!(m.boxes().all(|(lo, _)| lo.x < 0.8), "the nearest stay");
+    // Flying 10 m away: all of it is out of range.
+    scan(&mut m, 0.1, Point3::new(10.0, 0.0, 0.0), &[]);
+    assert_eq!(m.stats().voxels, 0);
+    assert_eq!(m.stats().expired, kept as u64);
+    let mut m = HazardMemory::new(settings());
+    scan(&mut m, 0.0, Point3::origin(), &[Point3::new(1.0, 0.0, 0.0)]);
+    scan(&mut m, settings().horizon_s + 0.5, Point3::origin(), &[]);
+    assert_eq!(m.stats().voxels, 0, "past the horizon");
+}
+
+#[test]
+fn bad_returns_are_refused_and_counted() {
+    let mut m = HazardMemory::new(settings());
+    let bad = [Point3::new(f64::NAN, 0.0, 0.0), Point3::new(1e9, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0)];
+    scan(&mut m, 0.0, Point3::origin(), &bad);
+    assert_eq!((m.stats().rejected, m.stats().voxels), (2, 1));
+}
+
+fn cloud() -> impl Strategy<Value = Vec<Point3<f64>>> {
+    prop::collection::vec(prop::array::uniform3(-2.5f64..2.5), 1..120)
+        .prop_map(|v| v.into_iter().map(Point3::from).collect())
+}
+
+proptest! {
+    #[test]
+    fn no_raw_return_is_nearer_than_its_representative(
+        raw in cloud(),
+        at in prop::array::uniform3(-1.0f64..1.0),
+    ) {
+        let mut m = HazardMemory::new(settings());
+        scan(&mut m, 0.0, Point3::origin(), &raw);
+        let vehicle = Point3::from(at);
+        let mut out = Vec::new();
+        m.points_into(&vehicle, 0.0, &Region::everything(), &mut out);
+        let spread = settings().spread_m() + 1e-6;
+        for p in &raw {
+            let d = (p - vehicle).norm();
+            if d > settings().range_m {
+                continue;
+            }
+            // Its own voxel's representative: within the voxel's diagonal, and no farther.
+            let found = out.iter().any(|q| (vehicle + q.offset_m - p).norm() <= spread && q.offset_m.norm() <= d + 1e-5);
+            prop_assert!(found, "{p} at {d} has no representative");
+        }
+    }
+
+    #[test]
+    fn the_braking_bound_holds_for_every_raw_return(
+        raw in cloud(),
+        v in prop::array::uniform3(-2.0f64..2.0),
+        vehicle in prop::array::uniform3(-2.0f64..2.0),
+    ) {
+        let s = settings();
+        let mut m = HazardMemory::new(s);
+        // Returns outside the vehicle's sphere only: 0.35 m.
+        let raw: Vec<Point3<f64>> = raw.into_iter().filter(|p| p.coords.norm() > 0.4).collect();
+        scan(&mut m, 0.0, Point3::origin(), &raw);
+        let mut reps = Vec::new();
+        m.points_into(&Point3::origin(), 0.0, &Region::everything(), &mut reps);
+        let limits = BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.2, spread_m: s.spread_m() };
+        let (v0, vehicle) = (Vector3::from(v), Vector3::from(vehicle));
+        let out = brake::guard(&v0, &vehicle, &reps, &limits);
+        let radius = limits.stop_distance_m + TUBE_MARGIN_M - 1e-3 - s.spread_m();
+        let on_path = |p: &Vector3<f64>, u: &Vector3<f64>| {
+            let along = p.dot(u) / u.norm().max(1e-9);
+            p.norm() < radius || (along > 0.0 && p.norm_squared() - along * along < radius * radius)
+        };
+        for p in &raw {
+            let p = p.coords;
+            if !(on_path(&p, &out.reference) || on_path(&p, &vehicle)) {
+                continue;
+            }
+            let d = p.norm();
+            let bound = max_closing_speed_mps(d - limits.stop_distance_m, &limits);
+            let closing = out.reference.dot(&(p / d));
+            // Where the allowance for the representative's direction takes the whole bound
+            // (within centimetres of the stop distance), the guard holds the vehicle off the box
+            // instead: no approach to the representative, so its distance does not shrink.
+            let rep = reps.iter().filter(|q| (q.offset_m - p).norm() <= s.spread_m() + 1e-6)
+                .min_by(|a, b| a.offset_m.norm().total_cmp(&b.offset_m.norm())).unwrap();
+            let q = rep.offset_m.norm();
+            let clamped = max_closing_speed_mps(q - limits.stop_distance_m, &limits) <= spread_allowance_mps(v0.norm(), s.spread_m(), q);
+            if clamped {
+                prop_assert!(out.reference.dot(&(rep.offset_m / q)) <= 1e-7);
+            } else {
+                prop_assert!(closing <= bound + 1e-6, "{closing} > {bound} at {p} (representative at {q})");
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    #[test]
+    fn a_step_on_the_culled_memory_is_the_step_on_all_of_it(
+        walls in prop::collection::vec((prop::array::uniform3(-4.0f64..4.0), prop::array::uniform3(0.05f64..1.5)), 1..6),
+        command in prop::array::uniform3(-2.0f64..2.0),
+        velocity in prop::array::uniform3(-2.0f64..2.0),
+        mode in prop::sample::select(vec![AssistMode::SepfGuard, AssistMode::Sepf, AssistMode::Guard, AssistMode::None]),
+        angle in any::<bool>(),
+    ) {
+        // Boxes of returns on a 4 cm grid around the vehicle, and the ground below it.
+        let mut raw = Vec::new();
+        for (c, size) in &walls {
+            let n = size.map(|s| (s / 0.04).ceil() as i32);
+            for i in 0..=n[0] { for j in 0..=n[1] { for k in 0..=n[2] {
+                let p = Point3::new(c[0] + f64::from(i) * 0.04, c[1] + f64::from(j) * 0.04, c[2] + f64::from(k) * 0.04);
+                if p.coords.norm() > 0.5 { raw.push(p); }
+            }}}
+        }
+        raw.extend((-60..=60).flat_map(|i| (-60..=60).map(move |j| Point3::new(f64::from(i) * 0.07, f64::from(j) * 0.07, -1.5))));
+        let mut m = HazardMemory::new(settings());
+        scan(&mut m, 0.0, Point3::origin(), &raw);
+        let config = AssistConfig { mode, ..AssistConfig::default() };
+        let mut assist = Assist::new(config).unwrap();
+        let command = Vector3::from(command);
+        let input = AssistInput {
+            command: if angle { Command::Angle(command * 0.4) } else { Command::Velocity(command) },
+            vehicle_velocity_mps: Vector3::from(velocity),
+            points: &[],
+            scan: ScanView::default(),
+            spread_m: 0.0,
+        };
+        let mut points = Vec::new();
+        let culled = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points);
+        let culled_points = points.len();
+        let mut all = Vec::new();
+        m.points_into(&Point3::origin(), 0.0, &Region::everything(), &mut all);
+        let full = assist.step(&AssistInput { points: &all, spread_m: m.settings().spread_m(), ..input });
+        prop_assert!(culled_points <= all.len());
+        prop_assert!(culled.region_passes >= 1);
+        // Equal up to the last bits: the lanes group the points differently.
+        let close = |a: &Vector3<f64>, b: &Vector3<f64>| (a - b).norm() <= 1e-9;
+        prop_assert!(close(&culled.reference, &full.reference), "{} vs {}", culled.reference, full.reference);
+        prop_assert!(close(&culled.static_avoidance, &full.static_avoidance));
+        prop_assert!(close(&culled.guard_removed, &full.guard_removed));
+        prop_assert_eq!(culled.shells, full.shells);
+        prop_assert_eq!(
+            (culled.active_points, culled.inner_points, culled.brake_constraints, culled.brake_infeasible),
+            (full.active_points, full.inner_points, full.brake_constraints, full.brake_infeasible)
+        );
+    }
+}
+
+#[test]
+fn level_flight_reads_a_fraction_of_the_memory() {
+    let mut m = HazardMemory::new(settings());
+    let ground: Vec<Point3<f64>> = (-70..=70)
+        .flat_map(|i| (-70..=70).map(move |j| Point3::new(f64::from(i) * 0.05, f64::from(j) * 0.05, -1.5)))
+        .collect();
+    scan(&mut m, 0.0, Point3::origin(), &ground);
+    let mut assist = Assist::new(AssistConfig::default()).unwrap();
+    let input = AssistInput {
+        command: Command::Velocity(Vector3::new(2.0, 0.0, 0.0)),
+        vehicle_velocity_mps: Vector3::new(2.0, 0.0, 0.0),
+        points: &[],
+        scan: ScanView::default(),
+        spread_m: 0.0,
+    };
+    let mut points = Vec::new();
+    let out = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points);
+    assert_eq!(out.region_passes, 1);
+    assert!(points.len() * 20 < m.stats().voxels, "{} of {}", points.len(), m.stats().voxels);
+    assert_eq!(out.reference, Vector3::new(2.0, 0.0, 0.0));
+}
