@@ -336,10 +336,10 @@ impl AssistConfig {
             return Err(invalid("memory_voxel_m", format!("must lie in [0.01, 1], got {}", self.memory_voxel_m)));
         }
         positive("memory_horizon_s", self.memory_horizon_s)?;
-        if self.memory_clear_scans < 2 {
+        if !(2..=255).contains(&self.memory_clear_scans) {
             return Err(invalid(
                 "memory_clear_scans",
-                format!("must be at least 2 (one miss never clears), got {}", self.memory_clear_scans),
+                format!("must lie in 2..=255 (one miss never clears), got {}", self.memory_clear_scans),
             ));
         }
         non_negative("memory_hit_margin_m", self.memory_hit_margin_m)?;
@@ -446,6 +446,9 @@ mod tests {
             (AssistConfig { inner_height_m: Some(0.2), ..Default::default() }, "inner_height_m"),
             (AssistConfig { front_exponent: 2.0, ..Default::default() }, "front_exponent"),
             (AssistConfig { sensor_range_m: 1.6, ..Default::default() }, "sensor_range_m"),
+            (AssistConfig { memory_clear_scans: 1, ..Default::default() }, "memory_clear_scans"),
+            (AssistConfig { memory_voxel_m: 0.0, ..Default::default() }, "memory_voxel_m"),
+            (AssistConfig { memory_max_voxels: 0, ..Default::default() }, "memory_max_voxels"),
             (
                 AssistConfig {
                     safety_distance_m: 1.0,

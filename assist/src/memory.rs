@@ -11,12 +11,16 @@
 //!   velocity and forgotten `memory_moving_s` after their capture, never stored in voxels.
 //! - A voxel not hit by this scan gains a miss only when one of this scan's rays passed through
 //!   its box (grown by a quarter voxel) and ended at least `memory_hit_margin_m` beyond it: the
-//!   ray saw through it. A hit resets the count. `memory_clear_scans` (at least 2) misses in a
-//!   row clear the voxel, so one scan that misses a thin pole, or that does not look, never
-//!   does. To find the rays that may pass a voxel, the scan's returns are binned by direction
-//!   from the sensor on a cube map; each candidate is decided by an exact segment-box test.
-//! - A voxel farther than the sensor's range from the sensor, or not hit for `memory_horizon_s`,
-//!   is dropped. Past `memory_max_voxels` the farthest are dropped and counted.
+//!   ray saw through it. A hit resets the count. `memory_clear_scans` (at least 2) misses clear
+//!   the voxel, so one scan that misses a thin pole, or that does not look, never does. To find
+//!   the rays that may pass a voxel, the scan's returns are binned by direction from the sensor
+//!   on a cube map; each candidate is decided by an exact segment-box test. A chunk whose
+//!   directions hold no return beyond it (a coarse map of the farthest return) is skipped, and
+//!   each chunk is looked through on one scan in [`EVIDENCE_EVERY`], so the sweep's cost is
+//!   spread over scans.
+//! - A voxel farther than the sensor's range from the sensor, or not hit for `memory_horizon_s`
+//!   (checked on its chunk's turn), is dropped. Past `memory_max_voxels` the farthest chunks
+//!   are dropped and their voxels counted.
 //!
 //! **Cycle work** ([`HazardMemory::points_into`], once per control cycle): each voxel within the
 //! sensor's range gives the point of its box nearest the vehicle, so no raw return it stands
@@ -135,22 +139,35 @@ const CHUNK_BITS: u32 = 3;
 const CHUNK_EDGE: usize = 1 << CHUNK_BITS;
 const CELLS: usize = CHUNK_EDGE * CHUNK_EDGE * CHUNK_EDGE;
 
-/// One remembered voxel.
+/// Steps of a voxel's box within its cell (the box is kept to 1/255 of a voxel, 0.2 mm at 5 cm,
+/// rounded outward so it always holds its returns).
+const STEPS: f64 = 255.0;
+
+/// One remembered voxel: 16 bytes, so a scan's voxels stay in cache.
 #[derive(Debug, Clone, Copy)]
 struct Voxel {
+    /// The box of its returns within the cell, in 1/255 steps of the edge.
+    min: [u8; 3],
+    max: [u8; 3],
+    /// Which cell of the chunk.
     cell: u16,
-    min: [f32; 3],
-    max: [f32; 3],
-    last_hit_s: f64,
-    hit_scan: u32,
-    misses: u32,
+    /// Scans in a row whose rays saw through it (on its chunk's turns).
+    misses: u8,
+    /// When it was last hit, seconds after the memory's first scan (single precision keeps
+    /// milliseconds for hours).
+    last_hit_s: f32,
 }
+
+const _: () = assert!(std::mem::size_of::<Voxel>() == 16);
 
 /// A cube of voxels: the unit the assist's region culls and the cap drops.
 #[derive(Debug, Clone)]
 struct Chunk {
     key: u64,
-    /// The box of every return it took, world frame (it never shrinks: a bound, not a fit).
+    /// The cube's lowest corner, world frame; everything else is relative to it.
+    origin: [f64; 3],
+    /// The box of every return it took, relative to `origin` (it never shrinks: a bound, not a
+    /// fit).
     lo: [f32; 3],
     hi: [f32; 3],
     /// Each cell's voxel slot plus one (0: none).
@@ -163,7 +180,22 @@ impl Chunk {
     fn ball(&self, from: &Point3<f64>) -> (Vector3<f64>, f64) {
         let lo = Vector3::from(self.lo.map(f64::from));
         let hi = Vector3::from(self.hi.map(f64::from));
-        ((lo + hi) * 0.5 - from.coords, (hi - lo).norm() * 0.5)
+        ((lo + hi) * 0.5 + (Vector3::from(self.origin) - from.coords), (hi - lo).norm() * 0.5)
+    }
+
+    /// `from` relative to the chunk's origin, in single precision.
+    fn local(&self, from: &Point3<f64>) -> [f32; 3] {
+        [(from.x - self.origin[0]) as f32, (from.y - self.origin[1]) as f32, (from.z - self.origin[2]) as f32]
+    }
+
+    /// A voxel's box relative to the chunk's origin, for voxels of edge `voxel_m`.
+    fn voxel_box(v: &Voxel, voxel_m: f64) -> ([f32; 3], [f32; 3]) {
+        let corner = cell_corner(v.cell);
+        let step = (voxel_m / STEPS) as f32;
+        let edge = voxel_m as f32;
+        let lo = std::array::from_fn(|a| corner[a] as f32 * edge + f32::from(v.min[a]) * step);
+        let hi = std::array::from_fn(|a| corner[a] as f32 * edge + f32::from(v.max[a]) * step);
+        (lo, hi)
     }
 
     /// Removes voxel `i` (the last one takes its place).
@@ -174,6 +206,12 @@ impl Chunk {
             self.cells[usize::from(moved.cell)] = i as u16 + 1;
         }
     }
+}
+
+/// A cell's position in its chunk, in voxels along each axis.
+fn cell_corner(cell: u16) -> [u16; 3] {
+    let mask = CHUNK_EDGE as u16 - 1;
+    [cell >> (2 * CHUNK_BITS), (cell >> CHUNK_BITS) & mask, cell & mask]
 }
 
 /// Grows the box `[lo, hi]` to hold `at`.
@@ -201,6 +239,8 @@ pub struct HazardMemory {
     moving: Vec<Moving>,
     moving_time_s: f64,
     scan: u32,
+    /// The first scan's time: voxels keep times after it.
+    epoch_s: Option<f64>,
     stats: MemoryStats,
     bins: DirectionBins,
 }
@@ -216,6 +256,7 @@ impl HazardMemory {
             moving: Vec::new(),
             moving_time_s: f64::NEG_INFINITY,
             scan: 0,
+            epoch_s: None,
             stats: MemoryStats::default(),
             bins: DirectionBins::new(BINS_PER_FACE),
         }
@@ -249,20 +290,32 @@ impl HazardMemory {
         self.stats
     }
 
-    /// The chunk key and cell of a world position, or `None` beyond the keys' reach.
-    fn locate(&self, p: &Point3<f64>) -> Option<(u64, u16)> {
+    /// The chunk key and cell of a world position and where in the cell it lies (each axis in
+    /// `[0, 1)`), or `None` beyond the keys' reach.
+    fn locate(&self, p: &Point3<f64>) -> Option<(u64, u16, [f64; 3])> {
         let inv = 1.0 / self.settings.voxel_m;
-        let (mut key, mut cell) = (0u64, 0u16);
-        for c in [p.x, p.y, p.z] {
-            let i = (c * inv).floor() + KEY_HALF as f64;
-            if !(0.0..(1u64 << (KEY_BITS + CHUNK_BITS)) as f64).contains(&i) {
+        let (mut key, mut cell, mut within) = (0u64, 0u16, [0.0; 3]);
+        for (a, c) in [p.x, p.y, p.z].into_iter().enumerate() {
+            let g = c * inv + KEY_HALF as f64;
+            if !(0.0..(1u64 << (KEY_BITS + CHUNK_BITS)) as f64).contains(&g) {
                 return None;
             }
-            let i = i as u64;
+            // Truncation is the floor for `g >= 0` (and needs no libm call).
+            let i = g as u64;
+            within[a] = g - i as f64;
             key = (key << KEY_BITS) | (i >> CHUNK_BITS);
             cell = (cell << CHUNK_BITS) | (i as u16 & (CHUNK_EDGE as u16 - 1));
         }
-        Some((key, cell))
+        Some((key, cell, within))
+    }
+
+    /// The world corner of the chunk with `key`.
+    fn chunk_origin(&self, key: u64) -> [f64; 3] {
+        let mask = (1u64 << KEY_BITS) - 1;
+        [2 * KEY_BITS, KEY_BITS, 0].map(|shift| {
+            let i = (((key >> shift) & mask) << CHUNK_BITS) as i64 - KEY_HALF;
+            i as f64 * self.settings.voxel_m
+        })
     }
 
     /// The chunk slot for `key`, made when missing.
@@ -271,7 +324,9 @@ impl HazardMemory {
         let slot = *self.index.entry(key).or_insert(next as u32) as usize;
         if slot == next {
             let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-            self.chunks.push(Chunk { key, lo, hi, cells: vec![0; CELLS].into_boxed_slice(), voxels: Vec::new() });
+            let origin = self.chunk_origin(key);
+            let cells = vec![0; CELLS].into_boxed_slice();
+            self.chunks.push(Chunk { key, origin, lo, hi, cells, voxels: Vec::new() });
         }
         slot
     }
@@ -283,6 +338,8 @@ impl HazardMemory {
         self.scan = self.scan.wrapping_add(1);
         self.moving.clear();
         self.moving_time_s = time_s;
+        let epoch = *self.epoch_s.get_or_insert(time_s);
+        let hit_s = (time_s - epoch) as f32;
         let threshold2 = self.settings.moving_threshold_mps * self.settings.moving_threshold_mps;
         let mut last: Option<(u64, usize)> = None;
         for (i, p) in positions.iter().enumerate() {
@@ -295,7 +352,7 @@ impl HazardMemory {
                 self.moving.push(Moving { position_m: *p, motion });
                 continue;
             }
-            let Some((key, cell)) = self.locate(p) else {
+            let Some((key, cell, within)) = self.locate(p) else {
                 self.stats.rejected += 1;
                 continue;
             };
@@ -308,20 +365,33 @@ impl HazardMemory {
                 }
             };
             let chunk = &mut self.chunks[slot];
-            let at = [p.x as f32, p.y as f32, p.z as f32];
-            grow(&mut chunk.lo, &mut chunk.hi, &at);
+            let local = chunk.local(p);
+            grow(&mut chunk.lo, &mut chunk.hi, &local);
+            // Rounded outward, so the box holds the return.
+            let lo: [u8; 3] = within.map(|w| (w * STEPS) as u8);
+            let hi: [u8; 3] = within.map(|w| {
+                let f = w * STEPS;
+                let t = f as u8;
+                if f64::from(t) < f {
+                    t.saturating_add(1)
+                } else {
+                    t
+                }
+            });
             let v = match chunk.cells[usize::from(cell)] {
                 0 => {
-                    chunk.voxels.push(Voxel { cell, min: at, max: at, last_hit_s: time_s, hit_scan: 0, misses: 0 });
+                    chunk.voxels.push(Voxel { min: lo, max: hi, cell, misses: 0, last_hit_s: hit_s });
                     chunk.cells[usize::from(cell)] = chunk.voxels.len() as u16;
                     self.voxel_count += 1;
                     chunk.voxels.last_mut().unwrap_or_else(|| unreachable!("just pushed"))
                 }
                 k => &mut chunk.voxels[usize::from(k) - 1],
             };
-            grow(&mut v.min, &mut v.max, &at);
-            v.last_hit_s = time_s;
-            v.hit_scan = self.scan;
+            for a in 0..3 {
+                v.min[a] = v.min[a].min(lo[a]);
+                v.max[a] = v.max[a].max(hi[a]);
+            }
+            v.last_hit_s = hit_s;
             v.misses = 0;
         }
         self.stats.points_in = positions.len();
@@ -336,7 +406,8 @@ impl HazardMemory {
         self.bins.fill(origin_m, positions);
         let grow = (s.voxel_m / 4.0) as f32;
         let reach = s.range_m + s.spread_m();
-        let o = origin_m.coords;
+        let now_s = (time_s - self.epoch_s.unwrap_or(time_s)) as f32;
+        let horizon_s = s.horizon_s as f32;
         let mut c = 0;
         while c < self.chunks.len() {
             let chunk = &mut self.chunks[c];
@@ -350,26 +421,39 @@ impl HazardMemory {
             // Whether any voxel here can be out of range, or seen through by some ray.
             let inside = centre.norm() + radius <= reach;
             let near = (centre.norm() - radius - f64::from(grow)).max(0.0);
-            let seen = self.bins.any_beyond(&centre, radius + f64::from(grow), near + s.hit_margin_m);
+            // Each chunk is looked through on every `EVIDENCE_EVERY`-th scan (by a hash of its
+            // key, so neighbours take turns): the sweep's cost is spread, and clearing takes
+            // that many times `memory_clear_scans` scans.
+            let turn = (chunk.key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) as u32;
+            let turn = turn.wrapping_add(self.scan) % EVIDENCE_EVERY == 0;
+            if !turn && inside {
+                // The horizon is checked on the chunk's turn too.
+                c += 1;
+                continue;
+            }
+            let seen = turn && self.bins.any_beyond(&centre, radius + f64::from(grow), near + s.hit_margin_m);
+            let origin = Vector3::from(chunk.origin);
             let mut i = 0;
             while i < chunk.voxels.len() {
                 let v = chunk.voxels[i];
-                if v.hit_scan == self.scan {
+                if v.last_hit_s == now_s {
+                    // Hit by this scan.
                     i += 1;
                     continue;
                 }
-                let mut expired = time_s - v.last_hit_s > s.horizon_s;
+                let mut expired = now_s - v.last_hit_s > horizon_s;
                 let (mut lo, mut hi) = (Vector3::zeros(), Vector3::zeros());
                 if !expired && (seen || !inside) {
-                    lo = Vector3::new(v.min[0] - grow, v.min[1] - grow, v.min[2] - grow).cast::<f64>();
-                    hi = Vector3::new(v.max[0] + grow, v.max[1] + grow, v.max[2] + grow).cast::<f64>();
-                    expired = ((lo + hi) * 0.5 - o).norm() > reach;
+                    let (l, h) = Chunk::voxel_box(&v, s.voxel_m);
+                    lo = origin + Vector3::from(l.map(|c| c - grow)).cast::<f64>();
+                    hi = origin + Vector3::from(h.map(|c| c + grow)).cast::<f64>();
+                    expired = ((lo + hi) * 0.5 - origin_m.coords).norm() > reach;
                 }
                 let mut remove = expired;
                 if !expired && seen && self.bins.sees_through(origin_m, &lo, &hi, s.hit_margin_m) {
                     let v = &mut chunk.voxels[i];
-                    v.misses += 1;
-                    remove = v.misses >= s.clear_scans;
+                    v.misses = v.misses.saturating_add(1);
+                    remove = u32::from(v.misses) >= s.clear_scans;
                     self.stats.cleared += u64::from(remove);
                 }
                 if remove {
@@ -424,14 +508,15 @@ impl HazardMemory {
         out.clear();
         let range = self.settings.range_m;
         let range2 = (range * range) as f32;
-        let at = [position_m.x as f32, position_m.y as f32, position_m.z as f32];
         for chunk in &self.chunks {
             let (centre, radius) = chunk.ball(position_m);
             if centre.norm() - radius > range || !region.meets_ball(&centre, radius) {
                 continue;
             }
+            let at = chunk.local(position_m);
             for v in &chunk.voxels {
-                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(v.min[a], v.max[a]) - at[a]);
+                let (lo, hi) = Chunk::voxel_box(v, self.settings.voxel_m);
+                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
                 if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= range2 {
                     out.push(ObstaclePoint::fixed(Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]))));
                 }
@@ -461,15 +546,16 @@ impl HazardMemory {
                 centre.norm() + radius
             })
             .fold(f64::INFINITY, f64::min);
-        let at = [position_m.x as f32, position_m.y as f32, position_m.z as f32];
         for chunk in &self.chunks {
             let (centre, radius) = chunk.ball(position_m);
             let near = centre.norm() - radius;
             if near > bound || best.is_some_and(|(d, _)| d <= near) {
                 continue;
             }
+            let at = chunk.local(position_m);
             for v in &chunk.voxels {
-                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(v.min[a], v.max[a]) - at[a]);
+                let (lo, hi) = Chunk::voxel_box(v, self.settings.voxel_m);
+                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
                 let offset = Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]));
                 let n = offset.norm();
                 if best.is_none_or(|(b, _)| n < b) {
@@ -497,11 +583,22 @@ impl HazardMemory {
 
     /// The remembered voxels' boxes (min and max corners, world frame), for views and tests.
     pub fn boxes(&self) -> impl Iterator<Item = (Point3<f64>, Point3<f64>)> + '_ {
-        self.chunks.iter().flat_map(|c| {
-            c.voxels.iter().map(|v| (Point3::from(v.min.map(f64::from)), Point3::from(v.max.map(f64::from))))
+        let voxel_m = self.settings.voxel_m;
+        self.chunks.iter().flat_map(move |c| {
+            let origin = Vector3::from(c.origin);
+            c.voxels.iter().map(move |v| {
+                let (lo, hi) = Chunk::voxel_box(v, voxel_m);
+                (
+                    Point3::from(origin + Vector3::from(lo.map(f64::from))),
+                    Point3::from(origin + Vector3::from(hi.map(f64::from))),
+                )
+            })
         })
     }
 }
+
+/// A chunk's voxels are looked through for clearing on every this many scans.
+pub const EVIDENCE_EVERY: u32 = 4;
 
 /// Steps of [`step_on_memory`] on widened regions before the last one, on everything.
 const MAX_REGION_PASSES: u32 = 3;
@@ -539,8 +636,8 @@ pub fn step_on_memory(
     unreachable!("the last pass covers everything")
 }
 
-/// Cells per cube-map face edge: about 1.2 degrees at a face's centre.
-const BINS_PER_FACE: usize = 96;
+/// Cells per cube-map face edge: about 1.8 degrees at a face's centre.
+const BINS_PER_FACE: usize = 64;
 /// Fine cells per coarse cell edge of the farthest-return map (about 5 degrees).
 const COARSE: usize = 4;
 
@@ -556,6 +653,9 @@ struct DirectionBins {
     bin_of: Vec<u32>,
     /// The farthest return in each coarse cell (`COARSE` fine cells along each edge).
     far: Vec<f32>,
+    /// Scratch, kept so no scan allocates: the returns in scan order, each bin's next slot.
+    relative: Vec<([f32; 3], f32)>,
+    next: Vec<u32>,
 }
 
 /// A direction's cube-map face and its coordinates on it, each in `[-1, 1]`.
@@ -579,6 +679,8 @@ impl DirectionBins {
             hits: Vec::new(),
             bin_of: Vec::new(),
             far: vec![0.0; 6 * coarse * coarse],
+            relative: Vec::new(),
+            next: Vec::new(),
         }
     }
 
@@ -594,7 +696,7 @@ impl DirectionBins {
         self.starts.iter_mut().for_each(|s| *s = 0);
         self.far.iter_mut().for_each(|f| *f = 0.0);
         self.bin_of.clear();
-        let mut relative = Vec::with_capacity(positions.len());
+        self.relative.clear();
         for p in positions {
             let d = [(p.x - origin_m.x) as f32, (p.y - origin_m.y) as f32, (p.z - origin_m.z) as f32];
             let range = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -608,17 +710,18 @@ impl DirectionBins {
             self.bin_of.push(bin as u32);
             let far = &mut self.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
             *far = far.max(range);
-            relative.push((d.map(|c| c / range), range));
+            self.relative.push((d.map(|c| c / range), range));
         }
         for b in 1..self.starts.len() {
             self.starts[b] += self.starts[b - 1];
         }
         self.hits.clear();
-        self.hits.resize(relative.len(), ([0.0; 3], 0.0));
-        let mut next = self.starts.clone();
-        for (hit, &bin) in relative.into_iter().zip(&self.bin_of) {
-            let at = &mut next[bin as usize];
-            self.hits[*at as usize] = hit;
+        self.hits.resize(self.relative.len(), ([0.0; 3], 0.0));
+        self.next.clear();
+        self.next.extend_from_slice(&self.starts);
+        for (hit, &bin) in self.relative.iter().zip(&self.bin_of) {
+            let at = &mut self.next[bin as usize];
+            self.hits[*at as usize] = *hit;
             *at += 1;
         }
     }

@@ -1,8 +1,9 @@
 //! The safety benchmark's worst flights (`groundstation bench safety --seed 1 --export DIR`),
 //! kept as scenes under `assets/scenes/regressions/`: in each the thesis's method as printed
 //! collides and the default `sepf+guard` does not. Thin poles head-on (`--seed 2`) show what an
-//! interleaved scan pattern buys, and one scene documents a known
-//! limit: a pole a coarse fixed grid resolves too late, where the default collides too.
+//! interleaved scan pattern buys, and two scenes document a known limit: a pole a fixed grid
+//! resolves too late (its rays straddle the pole's bearing, so it is never hit until close),
+//! where the hazard memory cannot help, having nothing to remember.
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
@@ -49,6 +50,34 @@ fn pole_flight(name: &str, interleave: bool) -> app::Report {
     let mut scene = Scene::load(&path).unwrap();
     scene.sensor.interleave = interleave;
     run_scene(&scene, &path, &RunOptions::default()).unwrap().report
+}
+
+/// Flies a regression scene in the default mode with the hazard memory as given.
+fn remembering(name: &str, memory: bool) -> app::Report {
+    let path = scene_path(&format!("regressions/{name}"));
+    let mut scene = Scene::load(&path).unwrap();
+    scene.assist.0.insert("hazard_memory".into(), memory.into());
+    run_scene(&scene, &path, &RunOptions::default()).unwrap().report
+}
+
+#[test]
+fn known_limit_a_pole_between_fixed_rays_is_not_seen_in_time_memory_or_not() {
+    // Issue 16's pole: 10 cm, dead ahead, 2-degree fixed grid, full stick. The rays at +-1 degree
+    // first touch it at 2.9 m, and the vehicle needs about 3 m to stop from 2 m/s: it stops
+    // millimetres from the pole with or without the memory (observed 3.6 mm and 4.0 mm), 30 cm
+    // inside d_s. When this starts failing, the sensor or the guard got better.
+    let safety_m = 0.3;
+    for memory in [true, false] {
+        let r = remembering("pole-ahead-fixed-grid", memory);
+        assert!(!r.collided, "memory {memory}: collided at {:?}", r.first_collision_s);
+        assert!(r.min_clearance_m < safety_m - 0.05, "memory {memory}: clearance {}", r.min_clearance_m);
+    }
+    // The same flight on an interleaved grid sees the pole from afar.
+    let path = scene_path("regressions/pole-ahead-fixed-grid");
+    let mut scene = Scene::load(&path).unwrap();
+    scene.sensor.interleave = true;
+    let interleaved = run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    assert!(interleaved.min_clearance_m > safety_m - 0.05, "interleaved: {}", interleaved.min_clearance_m);
 }
 
 #[test]

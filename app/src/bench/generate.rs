@@ -5,14 +5,77 @@
 //! Geometry: corridors, closed and open corners, scattered boxes, thin poles, sloped walls and
 //! ceilings, gaps a little wider than the vehicle, and spheres moving at up to 1.5 m/s. Pilots:
 //! full stick at the nearest obstacle, diagonally into a corner, toward a point behind a wall,
-//! or random stick switching every 0.5-3 s. The sensor is lighter than the scenes' default:
-//! 180 x 30 rays (2 degrees apart horizontally, 6 vertically) at 10 Hz, with 1 cm range noise and
-//! 50 ms latency. A coarser 96 x 32 grid missed thin poles until too late (see the regression
-//! scene `thin-pole-head-on`).
+//! or random stick switching every 0.5-3 s. The sensor is one of the classes a pilot has
+//! ([`SensorClass`]); all have 1 cm range noise and 50 ms latency. The default, `interleaved`, is
+//! lighter than the scenes' default: 180 x 30 rays (2 degrees apart horizontally, 6 vertically)
+//! at 10 Hz. A coarser 96 x 32 grid missed thin poles until too late (see the regression scene
+//! `thin-pole-head-on`).
 
 use link::scene::{Motion, Obstacle, OperatorEntry, Scene, Sensor, ShapeKind, Vehicle, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The range sensors a pilot has, as the benchmark flies them.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorClass {
+    /// A spinning lidar not phase-locked to its scan rate: 180 x 30 rays over the sphere, 10 Hz,
+    /// each scan's grid turned a further golden-ratio fraction of the spacing.
+    #[default]
+    Interleaved,
+    /// The same grid fixed to the body, as a multi-beam lidar at fixed elevations.
+    FixedGrid,
+    /// A forward depth camera: 90 x 60 degrees, 90 x 60 rays (1 degree apart), fixed, 15 Hz.
+    DepthCamera,
+    /// MAVLink's `OBSTACLE_DISTANCE`: one horizontal ring of 72 rays, 5 degrees apart, 10 Hz.
+    Ring72,
+}
+
+impl SensorClass {
+    /// Every class.
+    pub const ALL: [Self; 4] = [Self::Interleaved, Self::FixedGrid, Self::DepthCamera, Self::Ring72];
+
+    /// The name on the command line and in tables.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Interleaved => "interleaved",
+            Self::FixedGrid => "fixed-grid",
+            Self::DepthCamera => "depth-camera",
+            Self::Ring72 => "ring-72",
+        }
+    }
+
+    /// The scene's `[sensor]` for this class.
+    pub fn sensor(&self) -> Sensor {
+        let base = Sensor { noise_std_m: 0.01, latency_s: 0.05, ..Sensor::default() };
+        match self {
+            Self::Interleaved => {
+                Sensor { horizontal_rays: 180, vertical_rays: 30, rate_hz: 10.0, interleave: true, ..base }
+            }
+            Self::FixedGrid => Sensor { horizontal_rays: 180, vertical_rays: 30, rate_hz: 10.0, ..base },
+            Self::DepthCamera => Sensor {
+                horizontal_fov_deg: 90.0,
+                vertical_fov_deg: 60.0,
+                horizontal_rays: 90,
+                vertical_rays: 60,
+                rate_hz: 15.0,
+                ..base
+            },
+            Self::Ring72 => {
+                Sensor { vertical_fov_deg: 2.0, horizontal_rays: 72, vertical_rays: 1, rate_hz: 10.0, ..base }
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for SensorClass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Simulated time of one flight.
 pub const FLIGHT_S: f64 = 8.0;
@@ -183,9 +246,10 @@ fn pilot(obstacles: &[Obstacle], behind: [f64; 3], rng: &mut ChaCha8Rng) -> (Str
 /// Smallest clearance a flight may start with: every flight starts flyable.
 const START_CLEARANCE_M: f64 = 0.5;
 
-/// One generated flight: its scene (operator included) and a label `kind/pilot`. Geometry that
-/// would start the vehicle within [`START_CLEARANCE_M`] of a surface is drawn again.
-pub fn flight(seed: u64, index: u64) -> (Scene, String) {
+/// One generated flight with the sensor of `class`: its scene (operator included) and a label
+/// `kind/pilot`. Geometry that would start the vehicle within [`START_CLEARANCE_M`] of a surface
+/// is drawn again. The geometry and the pilot do not depend on the class.
+pub fn flight(seed: u64, index: u64, class: SensorClass) -> (Scene, String) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     let kind = KINDS[rng.random_range(0..KINDS.len())];
     let start = Vehicle::default();
@@ -204,15 +268,7 @@ pub fn flight(seed: u64, index: u64) -> (Scene, String) {
         seed: index,
         world: World { ground: true },
         vehicle: Vehicle::default(),
-        sensor: Sensor {
-            horizontal_rays: 180,
-            vertical_rays: 30,
-            rate_hz: 10.0,
-            noise_std_m: 0.01,
-            latency_s: 0.05,
-            interleave: true,
-            ..Sensor::default()
-        },
+        sensor: class.sensor(),
         assist: Default::default(),
         operator,
         obstacle: obstacles,
@@ -226,19 +282,21 @@ mod tests {
 
     #[test]
     fn flights_are_deterministic_valid_and_varied() {
-        let (a, label_a) = flight(7, 3);
-        let (b, label_b) = flight(7, 3);
+        let (a, label_a) = flight(7, 3, SensorClass::Interleaved);
+        let (b, label_b) = flight(7, 3, SensorClass::Interleaved);
         assert_eq!(a, b);
         assert_eq!(label_a, label_b);
         let mut kinds = std::collections::HashSet::new();
         for i in 0..200 {
-            let (scene, label) = flight(7, i);
+            let class = SensorClass::ALL[i as usize % SensorClass::ALL.len()];
+            let (scene, label) = flight(7, i, class);
+            assert_eq!(scene.obstacle, flight(7, i, SensorClass::Interleaved).0.obstacle, "same geometry");
             scene.validate(std::path::Path::new("generated")).unwrap_or_else(|e| panic!("{label}: {e}"));
             kinds.insert(label);
         }
         assert!(kinds.len() >= 25, "kinds x pilots covered: {}", kinds.len());
         for i in 0..200 {
-            let (scene, label) = flight(7, i);
+            let (scene, label) = flight(7, i, SensorClass::Interleaved);
             let world = link::sim::world::World::new(&scene.obstacle, false);
             let c =
                 world.at(0.0).clearance(&nalgebra::Point3::from(scene.vehicle.start), scene.vehicle.radius_m, false);

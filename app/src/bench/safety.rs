@@ -19,12 +19,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::bench::generate::{flight, FLIGHT_S};
+use crate::bench::generate::{flight, SensorClass, FLIGHT_S};
 use crate::bench::metrics::{measure, FlightMetrics};
 use crate::flight::stats::percentile;
 use crate::headless::{fly, RunOptions};
 
-/// A mode and the assist parameters it flies with beyond the scene's (`[assist]` keys).
+/// A mode, the assist parameters it flies with beyond the scene's (`[assist]` keys), the sensor
+/// class and whether the hazard memory is on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Setting {
     /// The mode.
@@ -32,19 +33,32 @@ pub struct Setting {
     /// `[assist]` keys and values set on every flight.
     #[serde(default)]
     pub overrides: BTreeMap<String, f64>,
+    /// The sensor every flight carries.
+    #[serde(default)]
+    pub sensor: SensorClass,
+    /// Fly on the hazard memory (off: the latest scan only, the thesis's way).
+    #[serde(default = "memory_on")]
+    pub memory: bool,
+}
+
+fn memory_on() -> bool {
+    true
 }
 
 impl Setting {
-    /// A mode with the defaults.
+    /// A mode with the defaults: the interleaved lidar, the memory on.
     pub fn of(mode: AssistMode) -> Self {
-        Self { mode, overrides: BTreeMap::new() }
+        Self { mode, overrides: BTreeMap::new(), sensor: SensorClass::default(), memory: true }
     }
 
-    /// `mode` or `mode key=value ...`, as tables show it.
+    /// `mode` or `mode key=value ...`, then ` latest-scan` without the memory, as tables show it.
     pub fn label(&self) -> String {
         let mut label = self.mode.name().to_owned();
         for (key, value) in &self.overrides {
             label.push_str(&format!(" {key}={value}"));
+        }
+        if !self.memory {
+            label.push_str(" latest-scan");
         }
         label
     }
@@ -240,9 +254,12 @@ pub fn fly_part(flights: u64, seed: u64, settings: &[Setting], jobs: usize, shar
             indices
                 .par_iter()
                 .map(|&index| {
-                    let (mut scene, _label) = flight(seed, index);
+                    let (mut scene, _label) = flight(seed, index, setting.sensor);
                     for (key, value) in &setting.overrides {
                         scene.assist.0.insert(key.clone(), toml::Value::Float(*value));
+                    }
+                    if !setting.memory {
+                        scene.assist.0.insert("hazard_memory".into(), toml::Value::Boolean(false));
                     }
                     let path = Path::new(&scene.name);
                     let options = RunOptions { mode: Some(setting.mode), ..Default::default() };
@@ -316,15 +333,18 @@ pub fn merge(parts: &[(String, Part)]) -> anyhow::Result<Part> {
 pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: creating the folder", dir.display()))?;
     let mut written = Vec::new();
-    for (name, _) in summaries.iter().flat_map(|s| &s.worst) {
+    for (class, name) in summaries.iter().flat_map(|s| s.worst.iter().map(|(name, _)| (s.setting.sensor, name))) {
         // `bench-SEED-INDEX-...`: the index regenerates the flight.
         let index: u64 = name
             .split('-')
             .nth(2)
             .and_then(|i| i.parse().ok())
             .with_context(|| format!("{name}: not a benchmark flight name"))?;
-        let (scene, _) = flight(seed, index);
-        let path = dir.join(format!("{name}.toml"));
+        let (scene, _) = flight(seed, index, class);
+        let path = match class {
+            SensorClass::Interleaved => dir.join(format!("{name}.toml")),
+            other => dir.join(format!("{name}-{other}.toml")),
+        };
         if !written.contains(&path) {
             std::fs::write(&path, scene.to_toml()?)
                 .with_context(|| format!("{}: writing the scene", path.display()))?;
@@ -337,11 +357,12 @@ pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow:
 /// The summaries as markdown: the main table, then each mode's collisions by geometry kind.
 pub fn markdown(summaries: &[ModeSummary]) -> String {
     let mut out = String::from(
-        "| mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| sensor | mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for s in summaries {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
+            "| {} | {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
+            s.setting.sensor,
             s.setting.label(),
             s.flights,
             s.collisions,
@@ -362,14 +383,14 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
     }
     let kinds = crate::bench::generate::KINDS;
     out.push_str(&format!(
-        "\nCollisions by geometry kind:\n\n| mode | {} |\n|{}\n",
+        "\nCollisions by geometry kind:\n\n| sensor | mode | {} |\n|{}\n",
         kinds.join(" | "),
-        " --- |".repeat(kinds.len() + 1)
+        " --- |".repeat(kinds.len() + 2)
     ));
     for s in summaries {
         let cells: Vec<String> =
             kinds.iter().map(|k| s.collisions_by_kind.get(*k).copied().unwrap_or(0).to_string()).collect();
-        out.push_str(&format!("| {} | {} |\n", s.setting.label(), cells.join(" | ")));
+        out.push_str(&format!("| {} | {} | {} |\n", s.setting.sensor, s.setting.label(), cells.join(" | ")));
     }
     out
 }
@@ -394,7 +415,7 @@ mod tests {
         assert_eq!(table.lines().count(), 4 + 5 + a.len(), "{table}");
         // The per-kind rows add up to each mode's collisions.
         for (s, line) in a.iter().zip(table.lines().skip(9)) {
-            let sum: usize = line.split('|').skip(2).filter_map(|c| c.trim().parse::<usize>().ok()).sum();
+            let sum: usize = line.split('|').skip(3).filter_map(|c| c.trim().parse::<usize>().ok()).sum();
             assert_eq!(sum, s.collisions, "{line}");
         }
     }
@@ -409,7 +430,12 @@ mod tests {
     fn merged_shards_give_the_summary_of_one_run() {
         let settings = [
             Setting::of(AssistMode::SepfGuard),
-            Setting { mode: AssistMode::Cbf, overrides: BTreeMap::from([("cbf_gamma_per_s".to_owned(), 2.0)]) },
+            Setting {
+                overrides: BTreeMap::from([("cbf_gamma_per_s".to_owned(), 2.0)]),
+                sensor: SensorClass::DepthCamera,
+                memory: false,
+                ..Setting::of(AssistMode::Cbf)
+            },
         ];
         let whole: Vec<ModeSummary> = run(9, 5, &settings, 2).unwrap().into_iter().map(untimed).collect();
         // Three shards, written as JSON and read back as `bench merge` does, in any order.
@@ -425,7 +451,7 @@ mod tests {
         assert!(summarise(&parts[0].1).is_err(), "a slice is not a run");
         let merged: Vec<ModeSummary> = summarise(&merge(&parts).unwrap()).unwrap().into_iter().map(untimed).collect();
         assert_eq!(merged, whole);
-        assert_eq!(whole[1].setting.label(), "cbf cbf_gamma_per_s=2");
+        assert_eq!(whole[1].setting.label(), "cbf cbf_gamma_per_s=2 latest-scan");
         // A missing or doubled shard, or another run's part, is refused with the file named.
         let missing = merge(&parts[..2]).unwrap_err().to_string();
         assert!(missing.contains("shard 2/3 is missing"), "{missing}");

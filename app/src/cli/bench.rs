@@ -87,6 +87,21 @@ pub struct SafetyArgs {
     /// Set an `[assist]` number on every flight of every mode (repeatable), as `KEY=VALUE`.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse::assist_number)]
     pub overrides: Vec<(String, f64)>,
+    /// Sensor classes to fly every mode with (comma-separated); all by default.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub sensors: Vec<crate::bench::generate::SensorClass>,
+    /// Fly with the hazard memory, on the latest scan only, or both (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "on")]
+    pub memory: Vec<MemoryArg>,
+}
+
+/// `--memory`: the hazard memory on, or the latest scan only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MemoryArg {
+    /// The hazard memory (the default).
+    On,
+    /// The latest scan only.
+    Off,
 }
 
 impl BenchCommand {
@@ -129,10 +144,24 @@ impl SafetyArgs {
         } else {
             self.modes.iter().copied().map(Into::into).collect()
         };
-        let settings: Vec<safety::Setting> = modes
-            .into_iter()
-            .map(|mode| safety::Setting { mode, overrides: self.overrides.iter().cloned().collect() })
-            .collect();
+        let sensors = if self.sensors.is_empty() {
+            crate::bench::generate::SensorClass::ALL.to_vec()
+        } else {
+            self.sensors.clone()
+        };
+        let mut settings = Vec::new();
+        for &sensor in &sensors {
+            for &memory in &self.memory {
+                for &mode in &modes {
+                    settings.push(safety::Setting {
+                        mode,
+                        overrides: self.overrides.iter().cloned().collect(),
+                        sensor,
+                        memory: memory == MemoryArg::On,
+                    });
+                }
+            }
+        }
         let jobs = jobs(self.jobs);
         let started = std::time::Instant::now();
         if let Some(shard) = self.shard {

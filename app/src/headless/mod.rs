@@ -96,6 +96,7 @@ struct Tally {
     raw_points: f64,
     received: u64,
     voxels: f64,
+    passes: f64,
 }
 
 /// Scans received (at least one, for means).
@@ -203,6 +204,7 @@ pub fn fly_recorded(
         if let Some(m) = &out.output.memory {
             tally.voxels += m.voxels as f64;
         }
+        tally.passes += f64::from(out.output.region_passes);
         if let Some(scan) = &flown.scan {
             tally.raw_points += scan.points.len() as f64;
             tally.received += 1;
@@ -249,6 +251,7 @@ pub fn fly_recorded(
         assist_cycle_mean_us: tally.cycle_us / n,
         raw_points_per_scan: tally.raw_points / tally_scans(&tally),
         memory_voxels: tally.voxels / n,
+        region_passes: tally.passes / n,
         points_per_step: tally.points / n,
         assist: enabled,
         mode: mode.to_string(),

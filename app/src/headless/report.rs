@@ -65,4 +65,7 @@ pub struct Report {
     pub raw_points_per_scan: f64,
     /// Extra: mean voxels the hazard memory kept (0 without it).
     pub memory_voxels: f64,
+    /// Extra: mean steps per cycle on the memory (1 when the first region sufficed; 0 without
+    /// the memory).
+    pub region_passes: f64,
 }

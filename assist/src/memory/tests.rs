@@ -49,12 +49,19 @@ fn rays_that_see_through_clear_a_voxel_only_after_several_scans() {
     // The ray toward the ghost now returns from the wall 2 m behind it.
     let through = [Point3::new(4.0, 0.0, 1.5)];
     let has_ghost = |m: &HazardMemory| m.boxes().any(|(lo, _)| (lo.x - 2.0).abs() < 0.05);
-    for i in 1..s.clear_scans {
+    // Each chunk is looked through on one scan in EVIDENCE_EVERY: the ghost goes within that
+    // many times `clear_scans` scans, and never before `clear_scans`.
+    let most = s.clear_scans * EVIDENCE_EVERY;
+    let mut cleared_at = None;
+    for i in 1..=most {
         scan(&mut m, f64::from(i) * 0.1, origin, &through);
-        assert!(has_ghost(&m), "cleared after {i} scans");
+        if !has_ghost(&m) {
+            cleared_at = Some(i);
+            break;
+        }
     }
-    scan(&mut m, 1.0, origin, &through);
-    assert!(!has_ghost(&m), "not cleared after {} scans", s.clear_scans);
+    let cleared_at = cleared_at.unwrap_or_else(|| panic!("not cleared after {most} scans"));
+    assert!(cleared_at >= s.clear_scans, "cleared after {cleared_at} scans");
     assert_eq!(m.stats().cleared, 1);
 }
 
@@ -67,7 +74,7 @@ fn a_hit_in_between_resets_the_misses() {
     let through = [Point3::new(4.0, 0.0, 1.5)];
     scan(&mut m, 0.0, origin, &[ghost]);
     for round in 0..5 {
-        for i in 1..s.clear_scans {
+        for i in 1..=(s.clear_scans - 1) * EVIDENCE_EVERY {
             scan(&mut m, f64::from(round * 10 + i) * 0.01, origin, &through);
         }
         scan(&mut m, f64::from(round * 10 + 9) * 0.01, origin, &[ghost]);
@@ -131,8 +138,14 @@ fn range_and_horizon_forget_and_the_cap_keeps_the_nearest() {
     assert_eq!(m.stats().expired, kept as u64);
     let mut m = HazardMemory::new(settings());
     scan(&mut m, 0.0, Point3::origin(), &[Point3::new(1.0, 0.0, 0.0)]);
-    scan(&mut m, settings().horizon_s + 0.5, Point3::origin(), &[]);
-    assert_eq!(m.stats().voxels, 0, "past the horizon");
+    for k in 0..EVIDENCE_EVERY {
+        scan(&mut m, settings().horizon_s - 1.0 + f64::from(k) * 0.1, Point3::origin(), &[]);
+    }
+    assert_eq!(m.stats().voxels, 1, "before the horizon");
+    for k in 0..EVIDENCE_EVERY {
+        scan(&mut m, settings().horizon_s + 0.5 + f64::from(k) * 0.1, Point3::origin(), &[]);
+    }
+    assert_eq!(m.stats().voxels, 0, "past the horizon (checked on the chunk's turn)");
 }
 
 #[test]
