@@ -425,7 +425,7 @@ impl HazardMemory {
             // key, so neighbours take turns): the sweep's cost is spread, and clearing takes
             // that many times `memory_clear_scans` scans.
             let turn = (chunk.key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) as u32;
-            let turn = turn.wrapping_add(self.scan) % EVIDENCE_EVERY == 0;
+            let turn = turn.wrapping_add(self.scan).is_multiple_of(EVIDENCE_EVERY);
             if !turn && inside {
                 // The horizon is checked on the chunk's turn too.
                 c += 1;
