@@ -31,12 +31,10 @@ use crate::prefilter::{Lanes, OuterTest};
 use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
-    AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions, ObstaclePoint, Region,
-    SepfFrame, SepfShape, Shell, ShellRole,
+    memory::REGION_SLACK_M, AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions,
+    ObstaclePoint, Region, SepfFrame, SepfShape, Shell, ShellRole,
 };
 
-/// How much wider the tubes of [`Assist::region`] are than the guard's.
-const REGION_SLACK_M: f64 = 0.25;
 /// Points per lane test.
 const LANES: usize = 4;
 /// Mask with every lane set, for SEPFs the lane test cannot handle.

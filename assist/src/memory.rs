@@ -368,16 +368,13 @@ impl HazardMemory {
             let local = chunk.local(p);
             grow(&mut chunk.lo, &mut chunk.hi, &local);
             // Rounded outward, so the box holds the return.
-            let lo: [u8; 3] = within.map(|w| (w * STEPS) as u8);
-            let hi: [u8; 3] = within.map(|w| {
-                let f = w * STEPS;
+            let (mut lo, mut hi) = ([0u8; 3], [0u8; 3]);
+            for a in 0..3 {
+                let f = within[a] * STEPS;
                 let t = f as u8;
-                if f64::from(t) < f {
-                    t.saturating_add(1)
-                } else {
-                    t
-                }
-            });
+                lo[a] = t;
+                hi[a] = if f64::from(t) < f { t.saturating_add(1) } else { t };
+            }
             let v = match chunk.cells[usize::from(cell)] {
                 0 => {
                     chunk.voxels.push(Voxel { min: lo, max: hi, cell, misses: 0, last_hit_s: hit_s });
@@ -600,6 +597,10 @@ impl HazardMemory {
 /// A chunk's voxels are looked through for clearing on every this many scans.
 pub const EVIDENCE_EVERY: u32 = 4;
 
+/// How much wider than the guard's the tubes of a step's first region are: a reference that
+/// turns by up to about `asin(slack / range)` (3 degrees at 5 m) stays inside.
+pub const REGION_SLACK_M: f64 = 0.25;
+
 /// Steps of [`step_on_memory`] on widened regions before the last one, on everything.
 const MAX_REGION_PASSES: u32 = 3;
 
@@ -609,7 +610,9 @@ const MAX_REGION_PASSES: u32 = 3;
 /// that meet the step's region ([`Avoidance::region`]); if the step read beyond it (a reference
 /// the SEPF turned further than the region's slack), the region grows by what it read and the
 /// step runs again, and the last pass takes everything, so the answer is always the one on all
-/// the memory's points.
+/// the memory's points. `last_read` carries what the previous cycle's step read: its tubes,
+/// widened by [`REGION_SLACK_M`], join the first region (the reference turns little from one
+/// cycle to the next, so the first pass usually suffices), and it is replaced by this step's.
 pub fn step_on_memory(
     avoidance: &mut dyn Avoidance,
     memory: &HazardMemory,
@@ -617,8 +620,12 @@ pub fn step_on_memory(
     position_m: &Point3<f64>,
     time_s: f64,
     points: &mut Vec<ObstaclePoint>,
+    last_read: &mut Option<Region>,
 ) -> AssistOutput {
     let mut region = avoidance.region(input);
+    if let Some(last) = last_read.as_ref() {
+        region.add_tubes_of(last, REGION_SLACK_M);
+    }
     let spread_m = memory.settings().spread_m();
     for pass in 1.. {
         if pass == MAX_REGION_PASSES {
@@ -629,6 +636,7 @@ pub fn step_on_memory(
         out.region_passes = pass;
         let read = avoidance.region_read(&out);
         if region.covers(&read) {
+            *last_read = Some(read);
             return out;
         }
         region.extend(&read);
@@ -662,11 +670,14 @@ struct DirectionBins {
 fn face_of(d: &[f32; 3]) -> (usize, f32, f32) {
     let (ax, ay, az) = (d[0].abs(), d[1].abs(), d[2].abs());
     if ax >= ay && ax >= az {
-        (usize::from(d[0] < 0.0), d[1] / ax, d[2] / ax)
+        let inv = 1.0 / ax;
+        (usize::from(d[0] < 0.0), d[1] * inv, d[2] * inv)
     } else if ay >= az {
-        (2 + usize::from(d[1] < 0.0), d[0] / ay, d[2] / ay)
+        let inv = 1.0 / ay;
+        (2 + usize::from(d[1] < 0.0), d[0] * inv, d[2] * inv)
     } else {
-        (4 + usize::from(d[2] < 0.0), d[0] / az, d[1] / az)
+        let inv = 1.0 / az;
+        (4 + usize::from(d[2] < 0.0), d[0] * inv, d[1] * inv)
     }
 }
 
@@ -710,7 +721,9 @@ impl DirectionBins {
             self.bin_of.push(bin as u32);
             let far = &mut self.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
             *far = far.max(range);
-            self.relative.push((d.map(|c| c / range), range));
+            // Unit directions: the candidates' tests need no division.
+            let inv = 1.0 / range;
+            self.relative.push(([d[0] * inv, d[1] * inv, d[2] * inv], range));
         }
         for b in 1..self.starts.len() {
             self.starts[b] += self.starts[b - 1];

@@ -136,6 +136,13 @@ impl Region {
         shells && tubes
     }
 
+    /// Adds the tubes of `other`, `slack_m` wider (its shells and ball are left out: a step's
+    /// own come from its input).
+    pub fn add_tubes_of(&mut self, other: &Region, slack_m: f64) {
+        self.everything |= other.everything;
+        self.tubes.extend(other.tubes.iter().map(|t| Tube { radius_m: t.radius_m + slack_m, ..*t }));
+    }
+
     /// Adds every place of `other`.
     pub fn extend(&mut self, other: &Region) {
         self.everything |= other.everything;

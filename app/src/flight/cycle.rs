@@ -165,6 +165,7 @@ pub struct FlightCycle {
     radius_m: f64,
     held: HeldScan,
     memory: Option<HazardMemory>,
+    last_read: Option<assist::Region>,
     scan_us: Option<f64>,
     points: Vec<ObstaclePoint>,
 }
@@ -180,6 +181,7 @@ impl FlightCycle {
             radius_m,
             held: HeldScan::default(),
             memory: None,
+            last_read: None,
             scan_us: None,
             points: Vec::new(),
         };
@@ -277,6 +279,7 @@ impl FlightCycle {
                     &state.position_m,
                     state.time_s,
                     &mut self.points,
+                    &mut self.last_read,
                 );
                 (out, memory.nearest(&state.position_m, state.time_s))
             }

@@ -262,7 +262,11 @@ proptest! {
             spread_m: 0.0,
         };
         let mut points = Vec::new();
-        let culled = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points);
+        // Twice: the second step starts from the first one's paths.
+        let mut last = None;
+        step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
+        prop_assert!(last.is_some());
+        let culled = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
         let culled_points = points.len();
         let mut all = Vec::new();
         m.points_into(&Point3::origin(), 0.0, &Region::everything(), &mut all);
@@ -298,7 +302,7 @@ fn level_flight_reads_a_fraction_of_the_memory() {
         spread_m: 0.0,
     };
     let mut points = Vec::new();
-    let out = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points);
+    let out = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut None);
     assert_eq!(out.region_passes, 1);
     assert!(points.len() * 20 < m.stats().voxels, "{} of {}", points.len(), m.stats().voxels);
     assert_eq!(out.reference, Vector3::new(2.0, 0.0, 0.0));

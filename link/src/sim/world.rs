@@ -12,6 +12,9 @@ use crate::scene::{Motion, Obstacle, ShapeKind};
 #[derive(Clone)]
 pub struct WorldObstacle {
     shape: SharedShape,
+    /// For cylinders: radius and half-height (parry's frame: the axis is local y), for the
+    /// analytic ray test.
+    cylinder: Option<(f64, f64)>,
     center0: Vector3<f64>,
     rotation: UnitQuaternion<f64>,
     motion: Motion,
@@ -54,7 +57,57 @@ impl WorldObstacle {
         };
         let [r, p, y] = o.rotation_deg.map(f64::to_radians);
         let rotation = UnitQuaternion::from_euler_angles(r, p, y) * local_fix;
-        Self { shape, center0: Vector3::from(o.center), rotation, motion: o.motion, bound_m }
+        let cylinder = matches!(o.shape, ShapeKind::Cylinder).then_some((sx, sz / 2.0));
+        Self { shape, cylinder, center0: Vector3::from(o.center), rotation, motion: o.motion, bound_m }
+    }
+
+    /// First hit of `ray` within `max_m` at `pose` (0 when the ray starts inside). Cylinders
+    /// are solved in closed form (parry casts them by GJK, the simulator's cost with many
+    /// pillars); boxes and spheres go to parry's own closed forms.
+    fn cast(&self, pose: &Isometry3<f64>, ray: &Ray, max_m: f64) -> Option<f64> {
+        let Some((radius, half)) = self.cylinder else {
+            return self.shape.cast_ray(pose, ray, max_m, true);
+        };
+        let o = pose.inverse_transform_point(&ray.origin);
+        let d = pose.inverse_transform_vector(&ray.dir);
+        let inside_radially = |t: f64| {
+            let (x, z) = (o.x + t * d.x, o.z + t * d.z);
+            x * x + z * z <= radius * radius
+        };
+        if o.y.abs() <= half && inside_radially(0.0) {
+            return Some(0.0);
+        }
+        let mut best: Option<f64> = None;
+        let mut consider = |t: f64| {
+            if (0.0..=max_m).contains(&t) && best.is_none_or(|b| t < b) {
+                best = Some(t);
+            }
+        };
+        // The side: x^2 + z^2 = r^2 within the height.
+        let a = d.x * d.x + d.z * d.z;
+        if a > 1e-18 {
+            let b = o.x * d.x + o.z * d.z;
+            let c = o.x * o.x + o.z * o.z - radius * radius;
+            let disc = b * b - a * c;
+            if disc >= 0.0 {
+                let root = disc.sqrt();
+                for t in [(-b - root) / a, (-b + root) / a] {
+                    if (o.y + t * d.y).abs() <= half {
+                        consider(t);
+                    }
+                }
+            }
+        }
+        // The caps.
+        if d.y.abs() > 1e-18 {
+            for y in [-half, half] {
+                let t = (y - o.y) / d.y;
+                if inside_radially(t) {
+                    consider(t);
+                }
+            }
+        }
+        best
     }
 
     /// Centre at time `t`.
@@ -159,7 +212,7 @@ impl WorldAt<'_> {
             if miss2 > o.bound_m * o.bound_m || along - o.bound_m > limit {
                 continue;
             }
-            if let Some(t) = o.shape.cast_ray(pose, &ray, limit, true) {
+            if let Some(t) = o.cast(pose, &ray, limit) {
                 if t < limit {
                     limit = t;
                     best = Some(Hit { distance_m: t, velocity_mps: self.velocities[i], obstacle: Some(i) });
@@ -190,6 +243,42 @@ mod tests {
 
     fn obstacle(shape: ShapeKind, center: [f64; 3], size: [f64; 3], rotation_deg: [f64; 3]) -> Obstacle {
         Obstacle { shape, center, size, rotation_deg, motion: Motion::None }
+    }
+
+    #[test]
+    fn the_closed_form_cylinder_agrees_with_parry() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut hits = 0;
+        for _ in 0..3000 {
+            let tilt = [rng.random_range(-60.0..60.0), rng.random_range(-60.0..60.0), rng.random_range(0.0..360.0)];
+            let size = [rng.random_range(0.02..1.0), 0.0, rng.random_range(0.1..4.0)];
+            let o = WorldObstacle::new(&obstacle(ShapeKind::Cylinder, [1.0, -0.5, 1.5], size, tilt));
+            let pose = o.pose_at(0.0);
+            let origin =
+                Point3::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-1.0..4.0));
+            let aim = Point3::new(1.0, -0.5, 1.5)
+                + Vector3::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5), rng.random_range(-2.0..2.0));
+            let ray = Ray::new(origin, (aim - origin).normalize());
+            let ours = o.cast(&pose, &ray, 10.0);
+            let parry = o.shape.cast_ray(&pose, &ray, 10.0, true);
+            match (ours, parry) {
+                (Some(a), Some(b)) => {
+                    hits += 1;
+                    assert!((a - b).abs() < 1e-6, "{a} vs parry {b}");
+                }
+                (None, None) => {}
+                // A ray grazing the rim may go either way within rounding.
+                (a, b) => {
+                    let t = a.or(b).unwrap_or_default();
+                    let p = pose.inverse_transform_point(&ray.point_at(t));
+                    let (r, h) = o.cylinder.unwrap();
+                    let rim = ((p.x * p.x + p.z * p.z).sqrt() - r).abs().min((p.y.abs() - h).abs());
+                    assert!(rim < 1e-6, "ours {a:?}, parry {b:?} away from the rim ({rim})");
+                }
+            }
+        }
+        assert!(hits > 500, "{hits} hits");
     }
 
     #[test]
