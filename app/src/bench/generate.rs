@@ -31,6 +31,8 @@ pub enum SensorClass {
     /// A forward depth camera: 90 x 60 degrees, 90 x 60 rays (1 degree apart), fixed, 15 Hz.
     DepthCamera,
     /// MAVLink's `OBSTACLE_DISTANCE`: one horizontal ring of 72 rays, 5 degrees apart, 10 Hz.
+    #[serde(rename = "ring-72")]
+    #[value(name = "ring-72")]
     Ring72,
 }
 
@@ -279,6 +281,16 @@ pub fn flight(seed: u64, index: u64, class: SensorClass) -> (Scene, String) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sensor_classes_show_the_word_the_command_line_and_json_use() {
+        use clap::ValueEnum;
+        for class in SensorClass::ALL {
+            let word = class.to_string();
+            assert_eq!(serde_json::to_string(&class).unwrap(), format!("\"{word}\""));
+            assert_eq!(SensorClass::from_str(&word, false), Ok(class), "{word}");
+        }
+    }
 
     #[test]
     fn flights_are_deterministic_valid_and_varied() {
