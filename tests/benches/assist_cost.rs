@@ -38,7 +38,7 @@ fn main() {
             flown.assist.0.insert("hazard_memory".into(), memory.into());
             let r = run_scene(&flown, &path, &RunOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}")).report;
             println!(
-                "| {name} | {} | {:.0} us | {:.0} us | {:.0} us | {:.0} | {:.0} | {:.1} | {} | {:.0}x |",
+                "| {name} | {} | {:.0} us | {:.0} us | {:.0} us | {:.0} | {:.0} | {:.1} | {} | {:.1}x |",
                 if memory { "memory" } else { "latest scan" },
                 r.assist_mean_us,
                 r.assist_scan_mean_us,
