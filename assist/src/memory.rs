@@ -222,6 +222,15 @@ fn grow(lo: &mut [f32; 3], hi: &mut [f32; 3], at: &[f32; 3]) {
     }
 }
 
+/// A scan begun and not yet all taken.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    time_s: f64,
+    origin_m: Point3<f64>,
+    /// The next static return to take.
+    next: usize,
+}
+
 /// A moving return from the last scan.
 #[derive(Debug, Clone, Copy)]
 struct Moving {
@@ -241,6 +250,9 @@ pub struct HazardMemory {
     scan: u32,
     /// The first scan's time: voxels keep times after it.
     epoch_s: Option<f64>,
+    /// The scan being taken, and its static returns.
+    pending: Option<Pending>,
+    statics: Vec<Point3<f64>>,
     stats: MemoryStats,
     bins: DirectionBins,
 }
@@ -257,6 +269,8 @@ impl HazardMemory {
             moving_time_s: f64::NEG_INFINITY,
             scan: 0,
             epoch_s: None,
+            pending: None,
+            statics: Vec::new(),
             stats: MemoryStats::default(),
             bins: DirectionBins::new(BINS_PER_FACE),
         }
@@ -281,6 +295,7 @@ impl HazardMemory {
         self.chunks.clear();
         self.voxel_count = 0;
         self.moving.clear();
+        self.pending = None;
         self.stats.voxels = 0;
         self.stats.moving = 0;
     }
@@ -331,17 +346,28 @@ impl HazardMemory {
         slot
     }
 
-    /// Takes one scan: `positions` are its returns in the world frame, `motions` their
-    /// velocities and objects (same length, or empty for a source that reports neither), seen
-    /// from `origin_m` at `time_s`.
+    /// Takes one scan at once: [`HazardMemory::begin`] and all of [`HazardMemory::advance`].
     pub fn insert(&mut self, time_s: f64, origin_m: &Point3<f64>, positions: &[Point3<f64>], motions: &[PointMotion]) {
+        self.begin(time_s, origin_m, positions, motions);
+        self.advance(usize::MAX);
+    }
+
+    /// Starts taking one scan: `positions` are its returns in the world frame, `motions` their
+    /// velocities and objects (same length, or empty for a source that reports neither), seen
+    /// from `origin_m` at `time_s`. A scan still being taken is finished first. The moving
+    /// points are taken now and the rays binned for the clearing; the static returns wait for
+    /// [`HazardMemory::advance`], so a control loop can spread a dense scan over its cycles.
+    pub fn begin(&mut self, time_s: f64, origin_m: &Point3<f64>, positions: &[Point3<f64>], motions: &[PointMotion]) {
+        if self.pending.is_some() {
+            self.advance(usize::MAX);
+        }
         self.scan = self.scan.wrapping_add(1);
         self.moving.clear();
         self.moving_time_s = time_s;
-        let epoch = *self.epoch_s.get_or_insert(time_s);
-        let hit_s = (time_s - epoch) as f32;
+        self.epoch_s.get_or_insert(time_s);
         let threshold2 = self.settings.moving_threshold_mps * self.settings.moving_threshold_mps;
-        let mut last: Option<(u64, usize)> = None;
+        let mut statics = std::mem::take(&mut self.statics);
+        statics.clear();
         for (i, p) in positions.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
                 self.stats.rejected += 1;
@@ -350,8 +376,27 @@ impl HazardMemory {
             let motion = motions.get(i).copied().unwrap_or_default();
             if motion.velocity_mps.norm_squared() > threshold2 {
                 self.moving.push(Moving { position_m: *p, motion });
-                continue;
+            } else {
+                statics.push(*p);
             }
+        }
+        self.statics = statics;
+        self.bins.fill(origin_m, positions);
+        self.stats.points_in = positions.len();
+        self.stats.moving = self.moving.len();
+        self.pending = Some(Pending { time_s, origin_m: *origin_m, next: 0 });
+    }
+
+    /// Takes up to `budget` more static returns of the scan begun; once all are in, sweeps
+    /// (clearing, expiry, the cap). Returns whether there was anything to do.
+    pub fn advance(&mut self, budget: usize) -> bool {
+        let Some(pending) = self.pending else { return false };
+        let epoch = self.epoch_s.unwrap_or(pending.time_s);
+        let hit_s = (pending.time_s - epoch) as f32;
+        let end = pending.next.saturating_add(budget).min(self.statics.len());
+        let statics = std::mem::take(&mut self.statics);
+        let mut last: Option<(u64, usize)> = None;
+        for p in &statics[pending.next..end] {
             let Some((key, cell, within)) = self.locate(p) else {
                 self.stats.rejected += 1;
                 continue;
@@ -391,16 +436,25 @@ impl HazardMemory {
             v.last_hit_s = hit_s;
             v.misses = 0;
         }
-        self.stats.points_in = positions.len();
-        self.stats.moving = self.moving.len();
-        self.forget(time_s, origin_m, positions);
+        self.statics = statics;
+        if end < self.statics.len() {
+            self.pending = Some(Pending { next: end, ..pending });
+        } else {
+            self.pending = None;
+            self.forget(pending.time_s, &pending.origin_m);
+        }
         self.stats.voxels = self.voxel_count;
+        true
+    }
+
+    /// Whether a scan is still being taken.
+    pub fn pending(&self) -> bool {
+        self.pending.is_some()
     }
 
     /// The sweep after a scan: expiry, clearing by rays that saw through, and the cap.
-    fn forget(&mut self, time_s: f64, origin_m: &Point3<f64>, positions: &[Point3<f64>]) {
+    fn forget(&mut self, time_s: f64, origin_m: &Point3<f64>) {
         let s = self.settings;
-        self.bins.fill(origin_m, positions);
         let grow = (s.voxel_m / 4.0) as f32;
         let reach = s.range_m + s.spread_m();
         let now_s = (time_s - self.epoch_s.unwrap_or(time_s)) as f32;

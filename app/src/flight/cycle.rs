@@ -37,6 +37,12 @@ use super::record::{
     vector, CommandMode, CommandSource, ConfigJson, CycleRecord, CycleSink, InputJson, ReferenceJson, ScanRecord,
 };
 
+/// Static returns the hazard memory takes per cycle: a dense scan (161k returns at 20 Hz) is
+/// spread over the cycles until the next one, so no cycle spends more than a few milliseconds
+/// on scan work (about 40-60 ns a return here). Scans of up to this many go in whole, in the
+/// cycle that received them.
+pub const MEMORY_SLICE_RETURNS: usize = 40_000;
+
 /// What the pilot (or its stand-in: a script, a log) asks of one cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PilotDemand {
@@ -229,8 +235,9 @@ impl FlightCycle {
         }
     }
 
-    /// Takes a new scan: held in the world frame, into the hazard memory (timed: the scan
-    /// work).
+    /// Takes a new scan: held in the world frame, and begun by the hazard memory (timed: the
+    /// scan work; its static returns go in over this and the next cycles' decisions, at most
+    /// [`MEMORY_SLICE_RETURNS`] a cycle).
     pub fn receive(&mut self, scan: &Scan) {
         self.held.replace(scan);
         if let Some(memory) = &mut self.memory {
@@ -257,6 +264,12 @@ impl FlightCycle {
 
     /// Decides one cycle for the vehicle in `state` and the pilot's demand.
     pub fn decide(&mut self, state: &VehicleState, pilot: &PilotDemand) -> CycleOutcome {
+        if let Some(memory) = &mut self.memory {
+            let t = Instant::now();
+            if memory.advance(MEMORY_SLICE_RETURNS) {
+                *self.scan_us.get_or_insert(0.0) += t.elapsed().as_secs_f64() * 1e6;
+            }
+        }
         let t0 = Instant::now();
         let command_mps = pilot.demand.velocity_mps();
         let assist_in = match self.angle {

@@ -72,10 +72,10 @@ impl HeldScan {
         Arc::clone(&self.world)
     }
 
-    /// Hands the held scan to the hazard memory: its returns in the world, their motion, and
-    /// where and when it was taken.
+    /// Hands the held scan to the hazard memory to begin taking it: its returns in the world,
+    /// their motion, and where and when it was taken.
     pub fn remember(&self, memory: &mut HazardMemory) {
-        memory.insert(self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion);
+        memory.begin(self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion);
     }
 
     /// The points relative to the vehicle in `state`, carried forward to its time, into `out`

@@ -92,7 +92,6 @@ struct Tally {
     step_us: Vec<f64>,
     cycle_us: f64,
     scan_us: f64,
-    scans: u64,
     raw_points: f64,
     received: u64,
     voxels: f64,
@@ -199,7 +198,6 @@ pub fn fly_recorded(
         tally.cycle_us += out.output.cycle_us;
         if let Some(us) = out.output.scan_us {
             tally.scan_us += us;
-            tally.scans += 1;
         }
         if let Some(m) = &out.output.memory {
             tally.voxels += m.voxels as f64;
@@ -247,7 +245,8 @@ pub fn fly_recorded(
         max_speed_mps: tally.max_speed,
         assist_mean_us,
         assist_p99_us,
-        assist_scan_mean_us: tally.scan_us / tally.scans.max(1) as f64,
+        // Per scan received: a dense scan's work is spread over several cycles.
+        assist_scan_mean_us: tally.scan_us / tally_scans(&tally),
         assist_cycle_mean_us: tally.cycle_us / n,
         raw_points_per_scan: tally.raw_points / tally_scans(&tally),
         memory_voxels: tally.voxels / n,

@@ -307,3 +307,30 @@ fn level_flight_reads_a_fraction_of_the_memory() {
     assert!(points.len() * 20 < m.stats().voxels, "{} of {}", points.len(), m.stats().voxels);
     assert_eq!(out.reference, Vector3::new(2.0, 0.0, 0.0));
 }
+
+#[test]
+fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
+    let (mut whole, mut sliced) = (HazardMemory::new(settings()), HazardMemory::new(settings()));
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    for k in 0..6 {
+        let t = f64::from(k) * 0.05;
+        let shifted: Vec<Point3<f64>> =
+            wall().iter().map(|p| p + Vector3::new(0.0, 0.01 * f64::from(k), 0.0)).collect();
+        whole.insert(t, &origin, &shifted, &[]);
+        sliced.begin(t, &origin, &shifted, &[]);
+        let mut slices = 0;
+        while sliced.pending() {
+            assert!(sliced.advance(100));
+            slices += 1;
+        }
+        assert!(slices > 5, "{slices} slices");
+        assert!(!sliced.advance(100), "nothing left");
+    }
+    let boxes = |m: &HazardMemory| {
+        let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
+        b.sort_by(|a, c| a.partial_cmp(c).unwrap());
+        b
+    };
+    assert_eq!(boxes(&whole), boxes(&sliced));
+    assert_eq!(whole.stats(), sliced.stats());
+}
