@@ -176,6 +176,17 @@ pub enum ShapeKind {
     Cylinder,
 }
 
+impl std::fmt::Display for ShapeKind {
+    /// The word scene files use.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Box => "box",
+            Self::Sphere => "sphere",
+            Self::Cylinder => "cylinder",
+        })
+    }
+}
+
 /// How an obstacle moves.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]

@@ -56,11 +56,12 @@ struct Caster {
 impl Caster {
     fn cast(&mut self, c: &Capture) -> Scan {
         let at = self.world.at(c.t_s);
-        let mut points = Vec::new();
+        let mut rays = at.rays_from(&c.position, self.range_m);
+        let mut points = Vec::with_capacity(self.directions_body.len());
         for dir_grid in self.directions_body.iter() {
             let dir_body = c.turn * dir_grid;
             let dir_world = c.attitude * dir_body;
-            let Some(hit) = at.cast(&c.position, &dir_world, self.range_m) else { continue };
+            let Some(hit) = rays.cast(&dir_world) else { continue };
             let noisy = match &self.noise {
                 Some(n) => (hit.distance_m + n.sample(&mut self.rng)).max(0.0),
                 None => hit.distance_m,
