@@ -23,7 +23,7 @@
 
 use nalgebra::Vector3;
 
-use crate::brake::{self, BrakeLimits};
+use crate::brake::{self, BrakeLimits, PointLanes};
 use crate::combine::Combiner;
 use crate::exact::{ExactLanes, ExactSepf};
 use crate::moving::MovingObstacles;
@@ -67,6 +67,8 @@ pub struct Assist {
     config: AssistConfig,
     moving: MovingObstacles,
     forbidden: Vec<Vector3<f64>>,
+    /// The points' single-precision lanes, made by the SEPF pass and read by the guard.
+    lanes: PointLanes,
 }
 
 impl std::fmt::Debug for Assist {
@@ -92,7 +94,7 @@ impl Assist {
     /// An assist with a validated configuration.
     pub fn new(config: AssistConfig) -> Result<Self, AssistError> {
         config.validate()?;
-        Ok(Self { config, moving: MovingObstacles::default(), forbidden: Vec::new() })
+        Ok(Self { config, moving: MovingObstacles::default(), forbidden: Vec::new(), lanes: PointLanes::default() })
     }
 
     /// The configuration in use.
@@ -113,6 +115,7 @@ impl Assist {
         let mut combiner = Combiner::new(self.config.combine);
         self.moving.clear();
         self.forbidden.clear();
+        self.lanes.clear();
 
         for (c, chunk) in input.points.chunks(LANES).enumerate() {
             self.static_chunk(c * LANES, chunk, sepfs, &lane_sepfs, &mut combiner, &velocity, &mut out);
@@ -139,13 +142,13 @@ impl Assist {
             spread_m: input.spread_m,
         };
         if matches!(input.command, Command::Velocity(_)) {
-            let braked = brake::guard(&out.reference, &velocity, input.points, &limits);
+            let braked = brake::guard_on_lanes(&out.reference, &velocity, input.points, &self.lanes, &limits);
             out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
         } else {
-            Self::brake_angle(&velocity, units, input.points, &limits, &mut out);
+            Self::brake_angle(&velocity, units, input.points, &self.lanes, &limits, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
@@ -204,12 +207,13 @@ impl Assist {
         velocity: &Vector3<f64>,
         units: f64,
         points: &[ObstaclePoint],
+        lanes: &PointLanes,
         limits: &BrakeLimits,
         out: &mut AssistOutput,
     ) {
         let asked = out.reference / units;
-        let braked = brake::guard(&asked, velocity, points, limits);
-        let now = brake::guard(velocity, velocity, points, limits);
+        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, limits);
+        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, limits);
         out.guard_paths.extend_from_slice(braked.paths());
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);
@@ -246,6 +250,8 @@ impl Assist {
         out: &mut AssistOutput,
     ) {
         let lanes = Lanes::new(chunk);
+        let (x, y, z) = lanes.xyz();
+        self.lanes.push(x, y, z);
         let mut valid = (1 << chunk.len()) - 1;
         let plainly = lanes.plainly_valid() & valid;
         let mut any_velocity = false;

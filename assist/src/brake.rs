@@ -223,16 +223,56 @@ impl Paths {
     }
 }
 
+/// The points' offsets in single precision, four to a lane group, built once per cycle: the
+/// assist's SEPF pass fills them as it goes (one conversion serves both SEPFs and every round of
+/// the guard), and [`guard`] fills them itself for other callers. Kept between cycles so no
+/// cycle allocates once the buffers have grown.
+#[derive(Debug, Clone, Default)]
+pub struct PointLanes {
+    xyz: Vec<[f32x4; 3]>,
+}
+
+impl PointLanes {
+    /// Empties the lanes, keeping their memory.
+    pub fn clear(&mut self) {
+        self.xyz.clear();
+    }
+
+    /// Appends the next four points' coordinates (a short last group padded with anything:
+    /// lanes past the points' end are never read).
+    #[inline(always)]
+    pub fn push(&mut self, x: f32x4, y: f32x4, z: f32x4) {
+        self.xyz.push([x, y, z]);
+    }
+
+    /// The lanes of `points`.
+    pub fn fill(&mut self, points: &[ObstaclePoint]) {
+        self.clear();
+        for chunk in points.chunks(4) {
+            let lane = |f: fn(&Vector3<f64>) -> f64| {
+                f32x4::new(std::array::from_fn(|k| chunk.get(k).map_or(0.0, |p| f(&p.offset_m) as f32)))
+            };
+            self.push(lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
+        }
+    }
+
+    /// Whether these are the lanes of `count` points.
+    fn holds(&self, count: usize) -> bool {
+        self.xyz.len() == count.div_ceil(4)
+    }
+}
+
 /// Indices of the points whose constraint `v` comes within `slack_mps` of, or violates, among
 /// the points in the way (see [`Paths`]). Static points are tested four at a time in single
-/// precision (`n . v > c_max - slack`); moving points are always included, since their bounds
-/// move with them.
+/// precision (`n . v > c_max - slack`) on their lanes; moving points are always included,
+/// since their bounds move with them.
 #[allow(clippy::too_many_arguments)]
 fn near_binding<L: SpeedBound>(
     v: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
     paths: Option<&Paths>,
     points: &[ObstaclePoint],
+    lanes: &PointLanes,
     limits: &L,
     slack_mps: f32,
     spread: Spread,
@@ -244,11 +284,7 @@ fn near_binding<L: SpeedBound>(
     let vehicle = [vehicle_mps.x, vehicle_mps.y, vehicle_mps.z].map(|c| f32x4::splat(c as f32));
     let stop = f32x4::splat(limits.stop_distance_m() as f32);
     let slack = f32x4::splat(slack_mps);
-    for (c, chunk) in points.chunks(4).enumerate() {
-        let lane = |f: fn(&Vector3<f64>) -> f64| {
-            f32x4::new(std::array::from_fn(|k| chunk.get(k).map_or(0.0, |p| f(&p.offset_m) as f32)))
-        };
-        let (x, y, z) = (lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
+    for (c, &[x, y, z]) in lanes.xyz.iter().enumerate() {
         let distance_squared = x * x + y * y + z * z;
         let distance = distance_squared.sqrt();
         let closing = if L::USES_CLOSING {
@@ -265,9 +301,10 @@ fn near_binding<L: SpeedBound>(
         if let Some(paths) = paths {
             mask &= paths.mask(x, y, z, distance_squared);
         }
-        for (k, p) in chunk.iter().enumerate() {
+        let base = c * 4;
+        for (k, p) in points[base..points.len().min(base + 4)].iter().enumerate() {
             if mask & (1 << k) != 0 || moves(p) {
-                out.push(c * 4 + k);
+                out.push(base + k);
             }
         }
     }
@@ -290,6 +327,23 @@ pub fn guard(
     points: &[ObstaclePoint],
     limits: &impl SpeedBound,
 ) -> BrakeOutcome {
+    let mut lanes = PointLanes::default();
+    lanes.fill(points);
+    guard_on_lanes(reference, vehicle_mps, points, &lanes, limits)
+}
+
+/// [`guard`] on lanes already made from `points` (by the assist's SEPF pass, or
+/// [`PointLanes::fill`]); lanes of another length are remade.
+pub fn guard_on_lanes(
+    reference: &Vector3<f64>,
+    vehicle_mps: &Vector3<f64>,
+    points: &[ObstaclePoint],
+    lanes: &PointLanes,
+    limits: &impl SpeedBound,
+) -> BrakeOutcome {
+    if !lanes.holds(points.len()) {
+        return guard(reference, vehicle_mps, points, limits);
+    }
     let mut paths_seen = [Vector3::zeros(); MAX_PATHS];
     paths_seen[0] = *vehicle_mps;
     paths_seen[1] = *reference;
@@ -297,7 +351,17 @@ pub fn guard(
     let mut chosen: Vec<usize> = Vec::new();
     let spread = Spread { speed_mps: reference.norm(), spread_m: limits.spread_m() };
     let paths = Paths::new(reference, vehicle_mps, limits);
-    near_binding(reference, vehicle_mps, paths.as_ref(), points, limits, CANDIDATE_SLACK_MPS, spread, &mut chosen);
+    near_binding(
+        reference,
+        vehicle_mps,
+        paths.as_ref(),
+        points,
+        lanes,
+        limits,
+        CANDIDATE_SLACK_MPS,
+        spread,
+        &mut chosen,
+    );
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
     let add = |indices: &[usize], normals: &mut Vec<Vector3<f64>>, bounds: &mut Vec<f64>| {
@@ -315,7 +379,17 @@ pub fn guard(
         paths_seen[path_count] = answer.v;
         path_count += 1;
         let paths = Paths::new(&answer.v, vehicle_mps, limits);
-        near_binding(&answer.v, vehicle_mps, paths.as_ref(), points, limits, CHECK_SLACK_MPS, spread, &mut flagged);
+        near_binding(
+            &answer.v,
+            vehicle_mps,
+            paths.as_ref(),
+            points,
+            lanes,
+            limits,
+            CHECK_SLACK_MPS,
+            spread,
+            &mut flagged,
+        );
         chosen.sort_unstable();
         let missing: Vec<usize> = flagged
             .into_iter()

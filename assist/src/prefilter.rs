@@ -42,6 +42,12 @@ impl Lanes {
         Self { x: lane(|p| p.x), y: lane(|p| p.y), z: lane(|p| p.z) }
     }
 
+    /// The lanes' x, y and z.
+    #[inline(always)]
+    pub fn xyz(&self) -> (f32x4, f32x4, f32x4) {
+        (self.x, self.y, self.z)
+    }
+
     /// Bit `i` set when lane `i` is certainly finite and off the vehicle's centre. A clear
     /// bit only means "check exactly": single precision overflows and underflows sooner.
     #[inline(always)]
