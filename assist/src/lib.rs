@@ -45,6 +45,7 @@ pub mod repulsion;
 pub mod scalar;
 pub mod sepf;
 mod shape;
+pub mod slab;
 mod superellipsoid;
 
 pub use crate::assist::Assist;

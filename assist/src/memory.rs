@@ -847,44 +847,13 @@ impl DirectionBins {
                 if distance2 - along * along > half * half || along - half > range - margin {
                     continue;
                 }
-                if segment_meets_box(&u, 1.0, range - margin, &lo, &hi) {
+                if crate::slab::ray_box_entry(&u, &lo.into(), &hi.into(), range - margin, 1e-12).is_some() {
                     return true;
                 }
             }
         }
         false
     }
-}
-
-/// Whether the ray from the origin toward `d` (of length `range`) is inside the box
-/// `[lo, hi]` somewhere within its first `until` metres (slab test).
-fn segment_meets_box(
-    d: &[f32; 3],
-    range: f32,
-    until: f32,
-    lo: &nalgebra::Vector3<f32>,
-    hi: &nalgebra::Vector3<f32>,
-) -> bool {
-    let (mut t0, mut t1) = (0.0f32, until / range);
-    for a in 0..3 {
-        if d[a].abs() < 1e-12 {
-            if lo[a] > 0.0 || hi[a] < 0.0 {
-                return false;
-            }
-            continue;
-        }
-        let inv = 1.0 / d[a];
-        let (mut ta, mut tb) = (lo[a] * inv, hi[a] * inv);
-        if ta > tb {
-            std::mem::swap(&mut ta, &mut tb);
-        }
-        t0 = t0.max(ta);
-        t1 = t1.min(tb);
-        if t0 > t1 {
-            return false;
-        }
-    }
-    true
 }
 
 #[cfg(test)]

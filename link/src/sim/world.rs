@@ -89,26 +89,10 @@ impl WorldObstacle {
     fn local_cast(&self, o: &Point3<f64>, d: &Vector3<f64>, max_m: f64) -> Option<f64> {
         match self.form {
             Form::Box { half } => {
-                let (mut t0, mut t1) = (0.0f64, max_m);
-                for a in 0..3 {
-                    if d[a].abs() < 1e-15 {
-                        if o[a].abs() > half[a] {
-                            return None;
-                        }
-                        continue;
-                    }
-                    let inv = 1.0 / d[a];
-                    let (mut ta, mut tb) = ((-half[a] - o[a]) * inv, (half[a] - o[a]) * inv);
-                    if ta > tb {
-                        std::mem::swap(&mut ta, &mut tb);
-                    }
-                    t0 = t0.max(ta);
-                    t1 = t1.min(tb);
-                    if t0 > t1 {
-                        return None;
-                    }
-                }
-                Some(t0)
+                // The box relative to the ray's origin.
+                let lo = std::array::from_fn(|a| -half[a] - o[a]);
+                let hi = std::array::from_fn(|a| half[a] - o[a]);
+                assist::slab::ray_box_entry(&[d.x, d.y, d.z], &lo, &hi, max_m, 1e-15)
             }
             Form::Sphere { radius } => {
                 let c = o.coords.norm_squared() - radius * radius;
