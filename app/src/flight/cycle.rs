@@ -4,11 +4,12 @@
 //!
 //! [`FlightCycle::fly`], once per control period on any [`Link`]:
 //! 1. read the vehicle's state and take the newest scan, if one came: record it, hold it in the
-//!    world frame ([`HeldScan`]) and hand it to the hazard memory ([`HazardMemory::insert`]:
-//!    the scan work, timed);
+//!    world frame ([`HeldScan`]) and begin it in the hazard memory ([`HazardMemory::begin`]:
+//!    the scan work, timed; its static returns go in by slices in step 3);
 //! 2. ask the driver's pilot for this cycle's demand ([`PilotDemand`]: the phase's demand,
 //!    where it came from, assist on or off);
-//! 3. [`FlightCycle::decide`]: the memory's points near the vehicle (one per voxel in the
+//! 3. [`FlightCycle::decide`]: the next slice of the scan into the memory
+//!    ([`HazardMemory::advance`], timed with the scan work), then the memory's points near the vehicle (one per voxel in the
 //!    step's region, [`assist::step_on_memory`]), or with `hazard_memory = false` the held scan
 //!    carried to the vehicle's pose and time, go to the assist with `V_in` (or `A_in` in angle
 //!    mode); the cycle work is timed;
@@ -38,9 +39,9 @@ use super::record::{
 };
 
 /// Static returns the hazard memory takes per cycle: a dense scan (161k returns at 20 Hz) is
-/// spread over the cycles until the next one, so no cycle spends more than a few milliseconds
-/// on scan work (about 40-60 ns a return here). Scans of up to this many go in whole, in the
-/// cycle that received them.
+/// spread over the cycles until the next one (five slices, one a cycle), so no one cycle takes
+/// all of its scan work (12.8 ms a scan on the dense corridor here, `assist_cost`). Scans of up
+/// to this many go in whole, in the cycle that received them.
 pub const MEMORY_SLICE_RETURNS: usize = 40_000;
 
 /// What the pilot (or its stand-in: a script, a log) asks of one cycle.

@@ -262,7 +262,7 @@ impl World {
 }
 
 impl RaysFrom<'_> {
-    /// First hit along unit `direction` (world frame): the distance [`WorldAt::cast`] gives.
+    /// First hit along unit `direction` (world frame).
     pub fn cast(&mut self, direction: &Vector3<f64>) -> Option<Hit> {
         let at = self.at;
         let (mut best, mut limit) = at.ground_hit(&self.origin, direction, self.max_m);
@@ -304,24 +304,7 @@ pub struct Clearance {
 impl WorldAt<'_> {
     /// First hit of a ray from `origin` along unit `direction` within `max_m`.
     pub fn cast(&self, origin: &Point3<f64>, direction: &Vector3<f64>, max_m: f64) -> Option<Hit> {
-        let (mut best, mut limit) = self.ground_hit(origin, direction, max_m);
-        let ray = Ray::new(*origin, *direction);
-        for (i, (o, pose)) in self.world.obstacles.iter().zip(&self.poses).enumerate() {
-            // Reject obstacles whose bounding sphere the ray misses or lies beyond the best hit.
-            let to_center = pose.translation.vector - origin.coords;
-            let along = to_center.dot(direction);
-            let miss2 = to_center.norm_squared() - along * along;
-            if miss2 > o.bound_m * o.bound_m || along - o.bound_m > limit {
-                continue;
-            }
-            if let Some(t) = o.cast(pose, &ray, limit) {
-                if t < limit {
-                    limit = t;
-                    best = Some(Hit { distance_m: t, velocity_mps: self.velocities[i], obstacle: Some(i) });
-                }
-            }
-        }
-        best
+        self.rays_from(origin, max_m).cast(direction)
     }
 
     /// The ground's hit within `max_m`, and the limit left for the obstacles.
@@ -453,9 +436,19 @@ mod tests {
             // A lidar-like sweep, so neighbouring rays are neighbours, as in a scan.
             let (azimuth, elevation) = (i as f64 * 0.0157, ((i % 40) as f64 - 20.0) * 0.04);
             let d = Vector3::new(azimuth.cos() * elevation.cos(), azimuth.sin() * elevation.cos(), elevation.sin());
-            let (a, b) = (rays.cast(&d), at.cast(&origin, &d, 6.0));
-            match (a, b) {
-                (Some(a), Some(b)) => assert!((a.distance_m - b.distance_m).abs() < 1e-9, "ray {i}: {a:?} vs {b:?}"),
+            // Every obstacle and the ground tried, nothing culled.
+            let ray = Ray::new(origin, d);
+            let ground = (d.z < 0.0).then(|| -origin.z / d.z).filter(|&t| t <= 6.0);
+            let every = world
+                .obstacles
+                .iter()
+                .zip(&at.poses)
+                .filter_map(|(o, pose)| o.cast(pose, &ray, 6.0))
+                .chain(ground)
+                .min_by(f64::total_cmp);
+            let (a, b) = (rays.cast(&d), every);
+            match (a.map(|h| h.distance_m), b) {
+                (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "ray {i}: {a} vs {b}"),
                 (a, b) => assert_eq!(a, b, "ray {i}"),
             }
             hits += usize::from(a.is_some());
