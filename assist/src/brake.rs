@@ -135,8 +135,6 @@ impl BrakeOutcome {
     }
 }
 
-/// The half-space of one point: unit direction and bound, or `None` for points that cannot
-/// constrain (non-finite, or on the centre). `vehicle_mps` gives the present closing speed.
 /// How much a static point's bound is lowered for the raw returns it stands for: at speed
 /// `speed_mps`, a return within `spread_m` of a representative at `distance_m` (and no nearer
 /// the vehicle) lies at an angle `theta` with `sin theta <= D / |q|` (law of sines), so the unit
@@ -159,6 +157,8 @@ struct Spread {
     spread_m: f64,
 }
 
+/// The half-space of one point: unit direction and bound, or `None` for points that cannot
+/// constrain (non-finite, or on the centre). `vehicle_mps` gives the present closing speed.
 fn constraint<L: SpeedBound>(
     p: &ObstaclePoint,
     vehicle_mps: &Vector3<f64>,
