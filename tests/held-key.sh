@@ -62,6 +62,10 @@ print(f"cycle work p50 {w['p50_ms']:.2f} ms, p99 {w['p99_ms']:.2f} ms, max {w['m
 a = report.get("stick_age")
 if a:
     print(f"stick age at command: p50 {a['p50_ms']:.2f} ms, p99 {a['p99_ms']:.2f} ms, max {a['max_ms']:.1f} ms")
+a = report.get("scan_age")
+if a:
+    print(f"scan age when taken: p50 {a['p50_ms']:.2f} ms, p99 {a['p99_ms']:.2f} ms, max {a['max_ms']:.1f} ms; "
+          f"{report.get('scans_dropped', 0)} scans dropped")
 print(f"frames {report['frames']} ({report['fps']:.1f} fps); moved {report['moved_m']:.2f} m, path {report['path_m']:.2f} m")
 print(f"with W held: {len(window)} cycles in 10 s, {held} held (gate closed), {len(window) - held} flew")
 print(f"peak resident memory {max(l['rss_mb'] for l in stats):.0f} MB; CPU {stats[-1]['cpu_percent']:.0f} % of a core")

@@ -2,11 +2,19 @@
 //! world-frame sparse voxels, so a thin obstacle hit once stays an obstacle although later scans
 //! miss it, and the assist evaluates one point per voxel instead of every return.
 //!
-//! **Scan work** ([`HazardMemory::insert`], once per scan):
+//! **Scan work** (once per scan), in two parts. [`ScanDigest::new`] is a pure function of the
+//! scan and the settings, so it runs on any thread (the console runs it off the control loop):
+//! it sets the moving returns aside, locates each static one (chunk, cell, its box in the cell)
+//! and groups them by chunk, and bins the rays by direction for the clearing. The memory then
+//! takes the digest ([`HazardMemory::begin_digest`]) and, in slices of a budget a control loop
+//! can spread over its cycles ([`HazardMemory::advance`]), its updates and then the sweep;
+//! [`HazardMemory::insert`] does it all at once. Between slices the memory holds what the last
+//! sweep kept plus the updates taken so far (nothing is cleared before the sweep), so a cycle
+//! that reads it mid-scan misses nothing the previous scan left.
 //! - Each static return (speed at or below `moving_threshold_mps`) lands in the voxel of edge
 //!   `memory_voxel_m` that holds it. A voxel keeps the box spanned by the returns it stands for
-//!   (single precision, world frame), the time it was last hit and a miss count. Runs of returns
-//!   in one voxel (neighbouring rays) cost one lookup.
+//!   (single precision, world frame), the time it was last hit and a miss count. The updates of
+//!   one chunk are taken together, so its tables are fetched once a scan.
 //! - Returns that move replace the last scan's moving points; they are carried forward by their
 //!   velocity and forgotten `memory_moving_s` after their capture, never stored in voxels.
 //! - A voxel not hit by this scan gains a miss only when one of this scan's rays passed through
@@ -222,13 +230,14 @@ fn grow(lo: &mut [f32; 3], hi: &mut [f32; 3], at: &[f32; 3]) {
     }
 }
 
-/// A scan begun and not yet all taken.
-#[derive(Debug, Clone, Copy)]
+/// Where the scan being taken stands: its digest, the next update to take, and once all are
+/// in, the next chunk the sweep looks at.
+#[derive(Debug, Clone)]
 struct Pending {
-    time_s: f64,
-    origin_m: Point3<f64>,
-    /// The next static return to take.
-    next: usize,
+    digest: Box<ScanDigest>,
+    next_group: usize,
+    next_update: usize,
+    sweep: Option<usize>,
 }
 
 /// A moving return from the last scan.
@@ -237,6 +246,224 @@ struct Moving {
     position_m: Point3<f64>,
     motion: PointMotion,
 }
+
+/// One static return as the memory takes it: the cell of its chunk and its box within the
+/// cell (rounded outward), 8 bytes.
+#[derive(Debug, Clone, Copy)]
+struct Update {
+    cell: u16,
+    min: [u8; 3],
+    max: [u8; 3],
+}
+
+/// The updates of one chunk: its key, where they start in [`ScanDigest::updates`], and the box
+/// of their returns relative to the chunk's origin.
+#[derive(Debug, Clone, Copy)]
+struct Group {
+    key: u64,
+    start: u32,
+    lo: [f32; 3],
+    hi: [f32; 3],
+}
+
+/// One scan made ready for the memory, by a pure function of the scan and the memory's
+/// settings, so it can be built on any thread (the console builds it beside the sensor, off the
+/// control loop): the moving returns set aside, the static ones located (chunk, cell, box within
+/// the cell) and grouped by chunk, so taking them touches each chunk's tables once, and the
+/// rays binned by direction for the clearing. [`HazardMemory::begin_digest`] takes it.
+#[derive(Debug, Clone)]
+pub struct ScanDigest {
+    voxel_m: f64,
+    moving_threshold_mps: f64,
+    time_s: f64,
+    origin_m: Point3<f64>,
+    points_in: usize,
+    rejected: u64,
+    moving: Vec<Moving>,
+    groups: Vec<Group>,
+    updates: Vec<Update>,
+    bins: DirectionBins,
+}
+
+impl ScanDigest {
+    /// The digest of one scan for a memory with `settings`: `positions` are its returns in the
+    /// world frame, `motions` their velocities and objects (same length, or empty for a source
+    /// that reports neither), seen from `origin_m` at `time_s`.
+    pub fn new(
+        settings: &MemorySettings,
+        time_s: f64,
+        origin_m: &Point3<f64>,
+        positions: &[Point3<f64>],
+        motions: &[PointMotion],
+    ) -> Self {
+        let threshold2 = settings.moving_threshold_mps * settings.moving_threshold_mps;
+        let mut rejected = 0;
+        let mut moving = Vec::new();
+        // Pass 1: locate each static return and number its chunk's group (neighbouring rays
+        // mostly land in the chunk of the one before, which costs no lookup).
+        let mut index = KeyMap::default();
+        let mut groups: Vec<Group> = Vec::new();
+        let mut origins: Vec<[f64; 3]> = Vec::new();
+        let mut located: Vec<(u32, Update)> = Vec::with_capacity(positions.len());
+        let mut last: Option<(u64, u32)> = None;
+        for (i, p) in positions.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                rejected += 1;
+                continue;
+            }
+            let motion = motions.get(i).copied().unwrap_or_default();
+            if motion.velocity_mps.norm_squared() > threshold2 {
+                moving.push(Moving { position_m: *p, motion });
+                continue;
+            }
+            let Some((key, cell, within)) = locate(settings.voxel_m, p) else {
+                rejected += 1;
+                continue;
+            };
+            let g = match last {
+                Some((k, g)) if k == key => g,
+                _ => {
+                    let next = groups.len() as u32;
+                    let g = *index.entry(key).or_insert(next);
+                    if g == next {
+                        let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                        groups.push(Group { key, start: 0, lo, hi });
+                        origins.push(chunk_origin(settings.voxel_m, key));
+                    }
+                    last = Some((key, g));
+                    g
+                }
+            };
+            let group = &mut groups[g as usize];
+            let o = &origins[g as usize];
+            let local = [(p.x - o[0]) as f32, (p.y - o[1]) as f32, (p.z - o[2]) as f32];
+            grow(&mut group.lo, &mut group.hi, &local);
+            // Counts first; the starts follow from them.
+            group.start += 1;
+            // Rounded outward, so the box holds the return.
+            let (mut min, mut max) = ([0u8; 3], [0u8; 3]);
+            for a in 0..3 {
+                let f = within[a] * STEPS;
+                let t = f as u8;
+                min[a] = t;
+                max[a] = if f64::from(t) < f { t.saturating_add(1) } else { t };
+            }
+            located.push((g, Update { cell, min, max }));
+        }
+        // Pass 2: each group's start, then the updates in group order.
+        let mut next: Vec<u32> = Vec::with_capacity(groups.len());
+        let mut at = 0u32;
+        for group in &mut groups {
+            let count = group.start;
+            group.start = at;
+            next.push(at);
+            at += count;
+        }
+        let filler = Update { cell: 0, min: [0; 3], max: [0; 3] };
+        let mut grouped = vec![filler; located.len()];
+        for (g, update) in located {
+            let slot = &mut next[g as usize];
+            grouped[*slot as usize] = update;
+            *slot += 1;
+        }
+        // Pass 3: one update per voxel of each chunk (neighbouring rays often hit one voxel),
+        // its box the union of its returns' boxes.
+        let mut updates = Vec::with_capacity(grouped.len());
+        let mut slot_of = vec![0u32; CELLS];
+        for g in 0..groups.len() {
+            let end = groups.get(g + 1).map_or(grouped.len(), |n| n.start as usize);
+            let first = updates.len();
+            for u in &grouped[groups[g].start as usize..end] {
+                match slot_of[usize::from(u.cell)] {
+                    0 => {
+                        updates.push(*u);
+                        slot_of[usize::from(u.cell)] = updates.len() as u32;
+                    }
+                    k => {
+                        let v: &mut Update = &mut updates[k as usize - 1];
+                        for a in 0..3 {
+                            v.min[a] = v.min[a].min(u.min[a]);
+                            v.max[a] = v.max[a].max(u.max[a]);
+                        }
+                    }
+                }
+            }
+            for u in &updates[first..] {
+                slot_of[usize::from(u.cell)] = 0;
+            }
+            groups[g].start = first as u32;
+        }
+        let mut bins = DirectionBins::new(BINS_PER_FACE);
+        bins.fill(origin_m, positions);
+        Self {
+            voxel_m: settings.voxel_m,
+            moving_threshold_mps: settings.moving_threshold_mps,
+            time_s,
+            origin_m: *origin_m,
+            points_in: positions.len(),
+            rejected,
+            moving,
+            groups,
+            updates,
+            bins,
+        }
+    }
+
+    /// Whether it was made for a memory with `settings` (the voxel size and what counts as
+    /// moving decide it).
+    pub fn fits(&self, settings: &MemorySettings) -> bool {
+        self.voxel_m == settings.voxel_m && self.moving_threshold_mps == settings.moving_threshold_mps
+    }
+
+    /// The voxel updates it holds: one per voxel its static returns hit.
+    pub fn voxel_updates(&self) -> usize {
+        self.updates.len()
+    }
+
+    /// The updates of group `g`.
+    fn range_of(&self, g: usize) -> std::ops::Range<usize> {
+        let start = self.groups[g].start as usize;
+        let end = self.groups.get(g + 1).map_or(self.updates.len(), |n| n.start as usize);
+        start..end
+    }
+}
+
+/// The chunk key and cell of a world position and where in the cell it lies (each axis in
+/// `[0, 1)`), for voxels of edge `voxel_m`, or `None` beyond the keys' reach.
+fn locate(voxel_m: f64, p: &Point3<f64>) -> Option<(u64, u16, [f64; 3])> {
+    let inv = 1.0 / voxel_m;
+    let (mut key, mut cell, mut within) = (0u64, 0u16, [0.0; 3]);
+    for (a, c) in [p.x, p.y, p.z].into_iter().enumerate() {
+        let g = c * inv + KEY_HALF as f64;
+        if !(0.0..(1u64 << (KEY_BITS + CHUNK_BITS)) as f64).contains(&g) {
+            return None;
+        }
+        // Truncation is the floor for `g >= 0` (and needs no libm call).
+        let i = g as u64;
+        within[a] = g - i as f64;
+        key = (key << KEY_BITS) | (i >> CHUNK_BITS);
+        cell = (cell << CHUNK_BITS) | (i as u16 & (CHUNK_EDGE as u16 - 1));
+    }
+    Some((key, cell, within))
+}
+
+/// The world corner of the chunk with `key`, for voxels of edge `voxel_m`.
+fn chunk_origin(voxel_m: f64, key: u64) -> [f64; 3] {
+    let mask = (1u64 << KEY_BITS) - 1;
+    [2 * KEY_BITS, KEY_BITS, 0].map(|shift| {
+        let i = (((key >> shift) & mask) << CHUNK_BITS) as i64 - KEY_HALF;
+        i as f64 * voxel_m
+    })
+}
+
+/// What the sweep's look at one voxel costs against taking one return, in
+/// [`HazardMemory::advance`]'s budget: a voxel visited costs one unit, a voxel whose box is
+/// tested against the scan's rays this many more (the ray tests cost about that much more than
+/// an update, `assist_cost`).
+pub const SWEEP_TEST_UNITS: usize = 8;
+
+/// Digests taken in full that [`HazardMemory::take_finished`] keeps for its caller.
+pub const MAX_FINISHED: usize = 4;
 
 /// The hazard memory (see the module's doc).
 #[derive(Debug, Clone)]
@@ -250,11 +477,12 @@ pub struct HazardMemory {
     scan: u32,
     /// The first scan's time: voxels keep times after it.
     epoch_s: Option<f64>,
-    /// The scan being taken, and its static returns.
+    /// The scan being taken, and the next one waiting for it.
     pending: Option<Pending>,
-    statics: Vec<Point3<f64>>,
+    queued: Option<Box<ScanDigest>>,
+    /// Digests taken in full, kept for [`HazardMemory::take_finished`].
+    finished: Vec<Box<ScanDigest>>,
     stats: MemoryStats,
-    bins: DirectionBins,
 }
 
 impl HazardMemory {
@@ -270,9 +498,9 @@ impl HazardMemory {
             scan: 0,
             epoch_s: None,
             pending: None,
-            statics: Vec::new(),
+            queued: None,
+            finished: Vec::new(),
             stats: MemoryStats::default(),
-            bins: DirectionBins::new(BINS_PER_FACE),
         }
     }
 
@@ -296,6 +524,7 @@ impl HazardMemory {
         self.voxel_count = 0;
         self.moving.clear();
         self.pending = None;
+        self.queued = None;
         self.stats.voxels = 0;
         self.stats.moving = 0;
     }
@@ -305,41 +534,13 @@ impl HazardMemory {
         self.stats
     }
 
-    /// The chunk key and cell of a world position and where in the cell it lies (each axis in
-    /// `[0, 1)`), or `None` beyond the keys' reach.
-    fn locate(&self, p: &Point3<f64>) -> Option<(u64, u16, [f64; 3])> {
-        let inv = 1.0 / self.settings.voxel_m;
-        let (mut key, mut cell, mut within) = (0u64, 0u16, [0.0; 3]);
-        for (a, c) in [p.x, p.y, p.z].into_iter().enumerate() {
-            let g = c * inv + KEY_HALF as f64;
-            if !(0.0..(1u64 << (KEY_BITS + CHUNK_BITS)) as f64).contains(&g) {
-                return None;
-            }
-            // Truncation is the floor for `g >= 0` (and needs no libm call).
-            let i = g as u64;
-            within[a] = g - i as f64;
-            key = (key << KEY_BITS) | (i >> CHUNK_BITS);
-            cell = (cell << CHUNK_BITS) | (i as u16 & (CHUNK_EDGE as u16 - 1));
-        }
-        Some((key, cell, within))
-    }
-
-    /// The world corner of the chunk with `key`.
-    fn chunk_origin(&self, key: u64) -> [f64; 3] {
-        let mask = (1u64 << KEY_BITS) - 1;
-        [2 * KEY_BITS, KEY_BITS, 0].map(|shift| {
-            let i = (((key >> shift) & mask) << CHUNK_BITS) as i64 - KEY_HALF;
-            i as f64 * self.settings.voxel_m
-        })
-    }
-
     /// The chunk slot for `key`, made when missing.
     fn chunk_slot(&mut self, key: u64) -> usize {
         let next = self.chunks.len();
         let slot = *self.index.entry(key).or_insert(next as u32) as usize;
         if slot == next {
             let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-            let origin = self.chunk_origin(key);
+            let origin = chunk_origin(self.settings.voxel_m, key);
             let cells = vec![0; CELLS].into_boxed_slice();
             self.chunks.push(Chunk { key, origin, lo, hi, cells, voxels: Vec::new() });
         }
@@ -352,117 +553,175 @@ impl HazardMemory {
         self.advance(usize::MAX);
     }
 
-    /// Starts taking one scan: `positions` are its returns in the world frame, `motions` their
-    /// velocities and objects (same length, or empty for a source that reports neither), seen
-    /// from `origin_m` at `time_s`. A scan still being taken is finished first. The moving
-    /// points are taken now and the rays binned for the clearing; the static returns wait for
-    /// [`HazardMemory::advance`], so a control loop can spread a dense scan over its cycles.
+    /// Starts taking one scan: its [`ScanDigest`] made here, then [`HazardMemory::begin_digest`].
     pub fn begin(&mut self, time_s: f64, origin_m: &Point3<f64>, positions: &[Point3<f64>], motions: &[PointMotion]) {
-        if self.pending.is_some() {
+        let digest = ScanDigest::new(&self.settings, time_s, origin_m, positions, motions);
+        self.begin_digest(digest);
+    }
+
+    /// Starts taking one scan from its digest (made for other settings, only its rays count:
+    /// the caller should check [`ScanDigest::fits`] and make it anew from the scan). Its moving
+    /// points replace the last scan's now; its static returns and the sweep after them wait for
+    /// [`HazardMemory::advance`], so a control loop can spread a dense scan over its cycles. A
+    /// scan still being taken goes on first and this one waits its turn; a third scan finishes
+    /// both at once (the budget was too small for the scan rate).
+    pub fn begin_digest(&mut self, digest: ScanDigest) {
+        self.epoch_s.get_or_insert(digest.time_s);
+        let fits = digest.fits(&self.settings);
+        self.moving.clear();
+        if fits {
+            self.moving.extend_from_slice(&digest.moving);
+        }
+        self.moving_time_s = digest.time_s;
+        self.stats.points_in = digest.points_in;
+        self.stats.moving = self.moving.len();
+        self.stats.rejected += digest.rejected;
+        let mut digest = Box::new(digest);
+        if !fits {
+            // Nothing of it can be taken into voxels of another size.
+            digest.groups.clear();
+            digest.updates.clear();
+        }
+        digest.moving = Vec::new();
+        if self.pending.is_none() {
+            self.start(digest);
+        } else if self.queued.is_none() {
+            self.queued = Some(digest);
+        } else {
             self.advance(usize::MAX);
+            self.start(digest);
+        }
+    }
+
+    fn start(&mut self, digest: Box<ScanDigest>) {
+        if self.finished.len() >= MAX_FINISHED {
+            self.finished.remove(0);
         }
         self.scan = self.scan.wrapping_add(1);
-        self.moving.clear();
-        self.moving_time_s = time_s;
-        self.epoch_s.get_or_insert(time_s);
-        let threshold2 = self.settings.moving_threshold_mps * self.settings.moving_threshold_mps;
-        let mut statics = std::mem::take(&mut self.statics);
-        statics.clear();
-        for (i, p) in positions.iter().enumerate() {
-            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-                self.stats.rejected += 1;
-                continue;
-            }
-            let motion = motions.get(i).copied().unwrap_or_default();
-            if motion.velocity_mps.norm_squared() > threshold2 {
-                self.moving.push(Moving { position_m: *p, motion });
-            } else {
-                statics.push(*p);
-            }
-        }
-        self.statics = statics;
-        self.bins.fill(origin_m, positions);
-        self.stats.points_in = positions.len();
-        self.stats.moving = self.moving.len();
-        self.pending = Some(Pending { time_s, origin_m: *origin_m, next: 0 });
+        self.pending = Some(Pending { digest, next_group: 0, next_update: 0, sweep: None });
     }
 
-    /// Takes up to `budget` more static returns of the scan begun; once all are in, sweeps
-    /// (clearing, expiry, the cap). Returns whether there was anything to do.
+    /// Does up to `budget` units of the scans begun: each one's static returns first (one unit
+    /// each), then the sweep after them (clearing, expiry, the cap; [`SWEEP_TEST_UNITS`]), then
+    /// the next scan waiting. Returns whether there was anything to do.
     pub fn advance(&mut self, budget: usize) -> bool {
-        let Some(pending) = self.pending else { return false };
-        let epoch = self.epoch_s.unwrap_or(pending.time_s);
-        let hit_s = (pending.time_s - epoch) as f32;
-        let end = pending.next.saturating_add(budget).min(self.statics.len());
-        let statics = std::mem::take(&mut self.statics);
-        let mut last: Option<(u64, usize)> = None;
-        for p in &statics[pending.next..end] {
-            let Some((key, cell, within)) = self.locate(p) else {
-                self.stats.rejected += 1;
-                continue;
-            };
-            let slot = match last {
-                Some((k, slot)) if k == key => slot,
-                _ => {
-                    let slot = self.chunk_slot(key);
-                    last = Some((key, slot));
-                    slot
+        let mut did = false;
+        let mut left = budget;
+        while let Some(mut pending) = self.pending.take() {
+            did = true;
+            if pending.sweep.is_none() {
+                left = self.take_updates(&mut pending, left);
+                if pending.next_group < pending.digest.groups.len() {
+                    self.pending = Some(pending);
+                    break;
                 }
-            };
-            let chunk = &mut self.chunks[slot];
-            let local = chunk.local(p);
-            grow(&mut chunk.lo, &mut chunk.hi, &local);
-            // Rounded outward, so the box holds the return.
-            let (mut lo, mut hi) = ([0u8; 3], [0u8; 3]);
-            for a in 0..3 {
-                let f = within[a] * STEPS;
-                let t = f as u8;
-                lo[a] = t;
-                hi[a] = if f64::from(t) < f { t.saturating_add(1) } else { t };
+                pending.sweep = Some(0);
             }
-            let v = match chunk.cells[usize::from(cell)] {
-                0 => {
-                    chunk.voxels.push(Voxel { min: lo, max: hi, cell, misses: 0, last_hit_s: hit_s });
-                    chunk.cells[usize::from(cell)] = chunk.voxels.len() as u16;
-                    self.voxel_count += 1;
-                    chunk.voxels.last_mut().unwrap_or_else(|| unreachable!("just pushed"))
+            let from = pending.sweep.unwrap_or(0);
+            let before = left;
+            match self.sweep(&pending.digest, from, left) {
+                (Some(next), _) => {
+                    pending.sweep = Some(next);
+                    self.pending = Some(pending);
+                    break;
                 }
-                k => &mut chunk.voxels[usize::from(k) - 1],
-            };
-            for a in 0..3 {
-                v.min[a] = v.min[a].min(lo[a]);
-                v.max[a] = v.max[a].max(hi[a]);
+                (None, spent) => {
+                    if self.voxel_count > self.settings.max_voxels {
+                        self.drop_farthest(&pending.digest.origin_m);
+                    }
+                    left = before.saturating_sub(spent);
+                    self.finished.push(pending.digest);
+                }
             }
-            v.last_hit_s = hit_s;
-            v.misses = 0;
-        }
-        self.statics = statics;
-        if end < self.statics.len() {
-            self.pending = Some(Pending { next: end, ..pending });
-        } else {
-            self.pending = None;
-            self.forget(pending.time_s, &pending.origin_m);
+            match self.queued.take() {
+                Some(next) if left > 0 => self.start(next),
+                Some(next) => {
+                    self.start(next);
+                    break;
+                }
+                None => break,
+            }
         }
         self.stats.voxels = self.voxel_count;
-        true
+        did
     }
 
-    /// Whether a scan is still being taken.
+    /// Takes the digest's updates from where `pending` stands, within `budget`; what is left
+    /// of the budget.
+    fn take_updates(&mut self, pending: &mut Pending, budget: usize) -> usize {
+        let Pending { digest, next_group, next_update, .. } = pending;
+        let epoch = self.epoch_s.unwrap_or(digest.time_s);
+        let hit_s = (digest.time_s - epoch) as f32;
+        let mut left = budget;
+        while *next_group < digest.groups.len() && left > 0 {
+            let group = digest.groups[*next_group];
+            let range = digest.range_of(*next_group);
+            let start = range.start.max(*next_update);
+            let end = range.end.min(start.saturating_add(left));
+            let slot = self.chunk_slot(group.key);
+            let chunk = &mut self.chunks[slot];
+            if start == range.start {
+                grow(&mut chunk.lo, &mut chunk.hi, &group.lo);
+                grow(&mut chunk.lo, &mut chunk.hi, &group.hi);
+            }
+            for u in &digest.updates[start..end] {
+                let v = match chunk.cells[usize::from(u.cell)] {
+                    0 => {
+                        chunk.voxels.push(Voxel { min: u.min, max: u.max, cell: u.cell, misses: 0, last_hit_s: hit_s });
+                        chunk.cells[usize::from(u.cell)] = chunk.voxels.len() as u16;
+                        self.voxel_count += 1;
+                        continue;
+                    }
+                    k => &mut chunk.voxels[usize::from(k) - 1],
+                };
+                for a in 0..3 {
+                    v.min[a] = v.min[a].min(u.min[a]);
+                    v.max[a] = v.max[a].max(u.max[a]);
+                }
+                v.last_hit_s = hit_s;
+                v.misses = 0;
+            }
+            left -= end - start;
+            *next_update = end;
+            if end == range.end {
+                *next_group += 1;
+            }
+        }
+        left
+    }
+
+    /// The digests taken in full since the last call, so their buffers (megabytes for a dense
+    /// scan) are freed where the caller likes: freeing them costs milliseconds a control loop
+    /// need not spend. At most [`MAX_FINISHED`] are kept; older ones are freed here.
+    pub fn take_finished(&mut self) -> impl Iterator<Item = Box<ScanDigest>> + '_ {
+        self.finished.drain(..)
+    }
+
+    /// Whether a scan is still being taken (or waits its turn).
     pub fn pending(&self) -> bool {
-        self.pending.is_some()
+        self.pending.is_some() || self.queued.is_some()
     }
 
-    /// The sweep after a scan: expiry, clearing by rays that saw through, and the cap.
-    fn forget(&mut self, time_s: f64, origin_m: &Point3<f64>) {
+    /// The sweep after a scan, from chunk `from`, within `budget`: expiry, clearing by rays
+    /// that saw through, and the cap. Returns the chunk to go on from (`None` when done) and the
+    /// units spent. A chunk is looked at whole, so a slice may overrun its budget by one chunk.
+    fn sweep(&mut self, digest: &ScanDigest, from: usize, budget: usize) -> (Option<usize>, usize) {
         let s = self.settings;
+        let origin_m = &digest.origin_m;
+        let bins = &digest.bins;
         let grow = (s.voxel_m / 4.0) as f32;
         let reach = s.range_m + s.spread_m();
-        let now_s = (time_s - self.epoch_s.unwrap_or(time_s)) as f32;
+        let now_s = (digest.time_s - self.epoch_s.unwrap_or(digest.time_s)) as f32;
         let horizon_s = s.horizon_s as f32;
-        let mut c = 0;
+        let mut spent = 0usize;
+        let mut c = from;
         while c < self.chunks.len() {
+            if spent >= budget {
+                return (Some(c), spent);
+            }
             let chunk = &mut self.chunks[c];
             let (centre, radius) = chunk.ball(origin_m);
+            spent += 1;
             if centre.norm() - radius > reach {
                 // Out of range as a whole.
                 self.stats.expired += chunk.voxels.len() as u64;
@@ -482,11 +741,12 @@ impl HazardMemory {
                 c += 1;
                 continue;
             }
-            let seen = turn && self.bins.any_beyond(&centre, radius + f64::from(grow), near + s.hit_margin_m);
+            let seen = turn && bins.any_beyond(&centre, radius + f64::from(grow), near + s.hit_margin_m);
             let origin = Vector3::from(chunk.origin);
             let mut i = 0;
             while i < chunk.voxels.len() {
                 let v = chunk.voxels[i];
+                spent += 1;
                 if v.last_hit_s == now_s {
                     // Hit by this scan.
                     i += 1;
@@ -501,11 +761,14 @@ impl HazardMemory {
                     expired = ((lo + hi) * 0.5 - origin_m.coords).norm() > reach;
                 }
                 let mut remove = expired;
-                if !expired && seen && self.bins.sees_through(origin_m, &lo, &hi, s.hit_margin_m) {
-                    let v = &mut chunk.voxels[i];
-                    v.misses = v.misses.saturating_add(1);
-                    remove = u32::from(v.misses) >= s.clear_scans;
-                    self.stats.cleared += u64::from(remove);
+                if !expired && seen {
+                    spent += SWEEP_TEST_UNITS;
+                    if bins.sees_through(origin_m, &lo, &hi, s.hit_margin_m) {
+                        let v = &mut chunk.voxels[i];
+                        v.misses = v.misses.saturating_add(1);
+                        remove = u32::from(v.misses) >= s.clear_scans;
+                        self.stats.cleared += u64::from(remove);
+                    }
                 }
                 if remove {
                     self.stats.expired += u64::from(expired);
@@ -521,9 +784,7 @@ impl HazardMemory {
                 c += 1;
             }
         }
-        if self.voxel_count > s.max_voxels {
-            self.drop_farthest(origin_m);
-        }
+        (None, spent)
     }
 
     /// Removes chunk `c` (the last one takes its place).
@@ -791,6 +1052,14 @@ impl DirectionBins {
             self.hits[*at as usize] = *hit;
             *at += 1;
         }
+        // Farthest first in each bin: a voxel's test stops at the first return that does not
+        // reach past it (most voxels lie on the surfaces the rays end at).
+        for b in 0..self.starts.len() - 1 {
+            let (start, end) = (self.starts[b] as usize, self.starts[b + 1] as usize);
+            if end - start > 1 {
+                self.hits[start..end].sort_unstable_by(|a, c| c.1.total_cmp(&a.1));
+            }
+        }
     }
 
     /// The cells of a ball at `centre` (offset from the sensor) of `radius`: its face and the
@@ -835,19 +1104,20 @@ impl DirectionBins {
         let (face, [u0, u1, v0, v1]) = self.window(&[centre.x, centre.y, centre.z], half);
         let n = self.per_face;
         let margin = margin_m as f32;
+        let sees = |&(u, range): &([f32; 3], f32)| {
+            // The ray passes within the box's half-diagonal of its centre, before the box.
+            let along = u[0] * centre.x + u[1] * centre.y + u[2] * centre.z;
+            if distance2 - along * along > half * half || along - half > range - margin {
+                return false;
+            }
+            crate::slab::ray_box_entry(&u, &lo.into(), &hi.into(), range - margin, 1e-12).is_some()
+        };
         for cu in u0..=u1 {
             let row = (face * n + cu) * n;
-            let (start, end) = (self.starts[row + v0] as usize, self.starts[row + v1 + 1] as usize);
-            for &(u, range) in &self.hits[start..end] {
-                if range - margin <= near {
-                    continue;
-                }
-                // The ray passes within the box's half-diagonal of its centre, before the box.
-                let along = u[0] * centre.x + u[1] * centre.y + u[2] * centre.z;
-                if distance2 - along * along > half * half || along - half > range - margin {
-                    continue;
-                }
-                if crate::slab::ray_box_entry(&u, &lo.into(), &hi.into(), range - margin, 1e-12).is_some() {
+            for bin in row + v0..=row + v1 {
+                let hits = &self.hits[self.starts[bin] as usize..self.starts[bin + 1] as usize];
+                // Farthest first: the first return that does not reach past the box ends the bin.
+                if hits.iter().take_while(|h| h.1 - margin > near).any(sees) {
                     return true;
                 }
             }

@@ -10,6 +10,32 @@
 /// nice 10 about a tenth of the share of one at nice 0).
 pub const BACKGROUND_NICE: i32 = 10;
 
+/// The real-time priority [`run_in_realtime`] asks for, on the scale of 0 to 100 of the
+/// `thread-priority` crate (low among real-time threads: any system service above it wins).
+pub const REALTIME_PRIORITY: u8 = 10;
+
+/// Moves the calling thread to a real-time policy (SCHED_FIFO, [`REALTIME_PRIORITY`]) where the
+/// system allows it (root, CAP_SYS_NICE, or an RLIMIT_RTPRIO limit above zero), so it runs
+/// whenever it is runnable, ahead of every normal thread. Refused elsewhere, with the reason.
+/// Only for a thread that sleeps most of its time (the control loop): the kernel's real-time
+/// throttling keeps a spinning one from taking more than 95 % of a core.
+pub fn run_in_realtime() -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use thread_priority::unix::{
+            set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadSchedulePolicy,
+        };
+        let priority = thread_priority::ThreadPriority::try_from(REALTIME_PRIORITY).map_err(std::io::Error::other)?;
+        let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+        set_thread_priority_and_policy(thread_native_id(), priority, policy)
+            .map_err(|e| std::io::Error::other(format!("SCHED_FIFO refused: {e:?}")))
+    }
+    #[cfg(not(unix))]
+    {
+        Err(std::io::Error::other("real-time priorities are only asked for on Unix"))
+    }
+}
+
 /// Makes the calling thread (and the threads it starts from now on) a background thread.
 pub fn run_in_background() -> std::io::Result<()> {
     #[cfg(unix)]

@@ -10,6 +10,9 @@
 //! link to report itself ready ([`link::LinkStatus::not_ready`]); until then it is refused with
 //! the reason on screen. A link that refuses commands is logged once per burst of refusals.
 //!
+//! Priority: the loop asks for a real-time priority (SCHED_FIFO) and runs at the default one
+//! where the system refuses; everything else of the console runs in the background.
+//!
 //! Timing: sleep to a millisecond before the deadline, then yield until it; a cycle that starts
 //! more than a period late is counted as an overrun and the schedule restarts from now instead
 //! of bursting to catch up.
@@ -53,6 +56,12 @@ pub struct Finished {
     /// How long each cycle's own work took (its start to its telemetry sent): what is left of
     /// the period is the scheduler's.
     pub work: PeriodSummary,
+    /// Each scan's age when a cycle took it, from its capture.
+    pub scan_age: PeriodSummary,
+    /// Scans the cycle's preparer dropped.
+    pub scans_dropped: u64,
+    /// Whether the loop ran at a real-time priority ([`link::background::run_in_realtime`]).
+    pub realtime: bool,
     /// The simulator's truth at the end; `None` for a real vehicle.
     pub truth: Option<Truth>,
     /// The recording, closed (or why it failed).
@@ -71,6 +80,7 @@ struct Memory {
     script_took_off: bool,
     refusing: bool,
     stick_age: PeriodStats,
+    scan_age: PeriodStats,
     /// The link's vehicle report, refreshed every [`REPORT_EVERY_CYCLES`].
     vehicle: Option<std::sync::Arc<link::mavlink::report::VehicleReport>>,
     cycles: u64,
@@ -107,6 +117,21 @@ impl ControlLoop {
 
     /// Runs until [`ToControl::Quit`] or the UI's side of the channel goes away.
     pub fn run(mut self, inbox: Receiver<ToControl>, outbox: SyncSender<Telemetry>) -> Finished {
+        // A real-time priority where the system grants one: then no other thread of the console
+        // (the window, a software renderer, the sensor) delays a cycle's start.
+        let realtime = match link::background::run_in_realtime() {
+            Ok(()) => {
+                tracing::info!("the control loop runs at a real-time priority (SCHED_FIFO)");
+                true
+            }
+            Err(e) => {
+                tracing::info!(
+                    "the control loop runs at the default priority ({e}); allow real-time \
+                     priorities (RLIMIT_RTPRIO, e.g. limits.conf `rtprio`) for steadier cycles"
+                );
+                false
+            }
+        };
         let start_m = self.link.state().position_m;
         let mut m = Memory::default();
         let mut stats = PeriodStats::default();
@@ -158,6 +183,9 @@ impl ControlLoop {
             period: stats.summary(),
             stick_age: m.stick_age.summary(),
             work: work.summary(),
+            scan_age: m.scan_age.summary(),
+            scans_dropped: self.cycle.scans_dropped(),
+            realtime,
             truth: self.link.truth(),
             recording,
         }
@@ -269,6 +297,9 @@ impl ControlLoop {
                 m.refusing = false;
             }
             _ => {}
+        }
+        if let Some(scan) = &flown.scan {
+            m.scan_age.record((flown.state.time_s - scan.capture_time_s).max(0.0));
         }
         let out = flown.outcome;
         if m.cycles.is_multiple_of(REPORT_EVERY_CYCLES) {

@@ -105,6 +105,13 @@ pub struct ExitReport {
     pub stick_age: PeriodSummary,
     /// Each control cycle's own work, its start to its telemetry sent (`overruns` unused).
     pub cycle_work: PeriodSummary,
+    /// Each scan's age when the control loop took it, from its capture (the sensor's latency
+    /// and the preparation off the loop; `overruns` unused).
+    pub scan_age: PeriodSummary,
+    /// Scans dropped because their preparation was still busy with earlier ones.
+    pub scans_dropped: u64,
+    /// Whether the control loop ran at a real-time priority (where the system allows it).
+    pub realtime: bool,
     /// The flight log written.
     pub log: Option<String>,
     /// Point clouds the recorder dropped.
@@ -173,7 +180,9 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         None => None,
     };
     let epoch = Instant::now();
-    let cycle = FlightCycle::new(options.assist.clone(), scene.vehicle.radius_m, angle).context("[assist]")?;
+    let mut cycle = FlightCycle::new(options.assist.clone(), scene.vehicle.radius_m, angle).context("[assist]")?;
+    // The live loop leaves each scan's preparation to a thread of its own (flight::prepare).
+    cycle.prepare_off_thread().context("starting the scan preparer")?;
     let mut control = ControlLoop::new(link, cycle, Phases::landed(scene.vehicle.radius_m, takeoff_z), epoch);
     if let Some(script) = &options.script {
         control = control.with_script(ScriptedOperator::new(script, scene.vehicle.max_speed_mps));
@@ -205,6 +214,9 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     report.period = finished.period;
     report.stick_age = finished.stick_age;
     report.cycle_work = finished.work;
+    report.scan_age = finished.scan_age;
+    report.scans_dropped = finished.scans_dropped;
+    report.realtime = finished.realtime;
     if let Some(truth) = finished.truth {
         report.collided = Some(truth.first_collision_s.is_some());
         report.first_collision_s = truth.first_collision_s;

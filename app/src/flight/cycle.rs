@@ -32,17 +32,19 @@ use link::{Link, LinkError, LinkStatus, Scan, Truth, VehicleCommand, VehicleStat
 use nalgebra::Vector3;
 
 use super::angle::AngleMode;
-use super::held::HeldScan;
+use super::held::{HeldScan, PreparedScan};
 use super::phase::{Demand, Phase};
+use super::prepare::ScanPreparer;
 use super::record::{
     vector, CommandMode, CommandSource, ConfigJson, CycleRecord, CycleSink, InputJson, ReferenceJson, ScanRecord,
 };
 
-/// Static returns the hazard memory takes per cycle: a dense scan (161k returns at 20 Hz) is
-/// spread over the cycles until the next one (five slices, one a cycle), so no one cycle takes
-/// all of its scan work (12.8 ms a scan on the dense corridor here, `assist_cost`). Scans of up
-/// to this many go in whole, in the cycle that received them.
-pub const MEMORY_SLICE_RETURNS: usize = 40_000;
+/// The hazard memory's work per cycle ([`HazardMemory::advance`]'s units: one per static
+/// return taken or voxel swept, more for a voxel tested against the rays): a dense scan (161k
+/// returns at 20 Hz, `dense-corridor`) is spread over the cycles until the next one, about 1 ms
+/// of each here, so no one cycle takes all of its scan work. Thesis scans (8-11k returns) go in
+/// whole, in the cycle that received them.
+pub const MEMORY_SLICE_UNITS: usize = 100_000;
 
 /// What the pilot (or its stand-in: a script, a log) asks of one cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,6 +177,7 @@ pub struct FlightCycle {
     last_read: Option<assist::Region>,
     scan_us: Option<f64>,
     points: Vec<ObstaclePoint>,
+    preparer: Option<ScanPreparer>,
 }
 
 impl FlightCycle {
@@ -191,6 +194,7 @@ impl FlightCycle {
             last_read: None,
             scan_us: None,
             points: Vec::new(),
+            preparer: None,
         };
         cycle.adopt(config);
         Ok(cycle)
@@ -236,16 +240,44 @@ impl FlightCycle {
         }
     }
 
-    /// Takes a new scan: held in the world frame, and begun by the hazard memory (timed: the
-    /// scan work; its static returns go in over this and the next cycles' decisions, at most
-    /// [`MEMORY_SLICE_RETURNS`] a cycle).
+    /// From now on [`FlightCycle::fly`] prepares the link's scans on a thread of its own
+    /// ([`super::prepare`]) and takes each when it is ready, in a later cycle; until then a scan
+    /// is prepared in the cycle that takes it.
+    pub fn prepare_off_thread(&mut self) -> std::io::Result<()> {
+        if self.preparer.is_none() {
+            self.preparer = Some(ScanPreparer::spawn()?);
+        }
+        Ok(())
+    }
+
+    /// Scans dropped because the preparing thread was still busy with earlier ones.
+    pub fn scans_dropped(&self) -> u64 {
+        self.preparer.as_ref().map_or(0, ScanPreparer::dropped)
+    }
+
+    /// Takes a new scan, prepared here (see [`FlightCycle::adopt_scan`]).
     pub fn receive(&mut self, scan: &Scan) {
-        self.held.replace(scan);
+        let prepared = PreparedScan::new(scan, self.memory.as_ref().map(HazardMemory::settings));
+        drop(self.adopt_scan(prepared));
+    }
+
+    /// Takes a prepared scan: held in the world frame, and begun by the hazard memory (the
+    /// digest's and the beginning's time are scan work; a digest made for other settings is made
+    /// again); its static returns go in over this and the next cycles' decisions, at most
+    /// [`MEMORY_SLICE_UNITS`] a cycle.
+    /// Returns the scan held until now, for the caller to free where it likes.
+    pub fn adopt_scan(&mut self, prepared: PreparedScan) -> HeldScan {
+        let last = std::mem::replace(&mut self.held, prepared.held);
         if let Some(memory) = &mut self.memory {
             let t0 = Instant::now();
-            self.held.remember(memory);
-            *self.scan_us.get_or_insert(0.0) += t0.elapsed().as_secs_f64() * 1e6;
+            let digest = match prepared.digest {
+                Some(d) if d.fits(memory.settings()) => d,
+                _ => self.held.digest(memory.settings()),
+            };
+            memory.begin_digest(digest);
+            *self.scan_us.get_or_insert(0.0) += prepared.digest_us + t0.elapsed().as_secs_f64() * 1e6;
         }
+        last
     }
 
     /// The hazard memory, when the assist flies on it.
@@ -267,7 +299,7 @@ impl FlightCycle {
     pub fn decide(&mut self, state: &VehicleState, pilot: &PilotDemand) -> CycleOutcome {
         if let Some(memory) = &mut self.memory {
             let t = Instant::now();
-            if memory.advance(MEMORY_SLICE_RETURNS) {
+            if memory.advance(MEMORY_SLICE_UNITS) {
                 *self.scan_us.get_or_insert(0.0) += t.elapsed().as_secs_f64() * 1e6;
             }
         }
@@ -353,15 +385,46 @@ impl FlightCycle {
         sink: Option<&dyn CycleSink>,
     ) -> Flown {
         let state = link.state();
-        let scan = link.take_scan().map(Arc::new);
-        if let Some(scan) = &scan {
-            self.receive(scan);
-            if let Some(s) = sink {
+        let taken = link.take_scan().map(Arc::new);
+        let mut adopted = Vec::new();
+        match &mut self.preparer {
+            None => {
+                if let Some(scan) = taken {
+                    self.receive(&scan);
+                    adopted.push(scan);
+                }
+            }
+            Some(preparer) => {
+                if let Some(scan) = taken {
+                    preparer.submit(scan, self.memory.as_ref().map(|m| *m.settings()));
+                }
+                while let Some((scan, prepared)) = self.preparer.as_mut().and_then(ScanPreparer::take) {
+                    let last = self.adopt_scan(prepared);
+                    if let Some(p) = &self.preparer {
+                        p.discard(Box::new(last));
+                    }
+                    adopted.push(scan);
+                }
+            }
+        }
+        // Recorded in the cycle that took them, so what-if takes them there too.
+        if let Some(s) = sink {
+            for scan in &adopted {
                 s.scan(ScanRecord { received_s: state.time_s, scan: Arc::clone(scan) });
             }
         }
+        let scan = adopted.pop();
         let pilot = pilot(&state);
         let outcome = self.decide(&state, &pilot);
+        // The memory's spent digests are freed off the loop when there is a thread for it.
+        if let Some(memory) = &mut self.memory {
+            for digest in memory.take_finished() {
+                match &self.preparer {
+                    Some(p) => p.discard(digest),
+                    None => drop(digest),
+                }
+            }
+        }
         let (status, truth) = (link.status(), link.truth());
         if let Some(s) = sink {
             s.cycle(CycleRecord::new(&state, &pilot, &outcome, status, truth));

@@ -2,8 +2,14 @@
 //! give the assist points relative to where the vehicle is now: each return moves to the world
 //! with the pose it was captured at, then is carried forward by its known velocity for the
 //! scan's age (static points stay put).
+//!
+//! A [`PreparedScan`] is everything the cycle needs of a new scan that does not depend on the
+//! cycle's state (the held scan and the hazard memory's [`ScanDigest`]), so a driver can make it
+//! on another thread ([`super::prepare`]) and the control cycle only swaps it in.
 
-use assist::{HazardMemory, ObstaclePoint, PointMotion, ScanView};
+use std::time::Instant;
+
+use assist::{MemorySettings, ObstaclePoint, PointMotion, ScanDigest, ScanView};
 use link::{Scan, VehicleState};
 use std::sync::Arc;
 
@@ -50,16 +56,18 @@ impl Default for HeldScan {
 }
 
 impl HeldScan {
-    /// Replaces the held points with a new scan's.
-    pub fn replace(&mut self, scan: &Scan) {
-        // A view may still hold the last scan's points; a fresh buffer then, never a copy.
-        self.world = Arc::new(WorldScan::of(scan));
-        self.motion.clear();
-        self.motion.extend(
-            scan.points.iter().map(|p| PointMotion { velocity_mps: p.velocity_world_mps, object_id: p.object_id }),
-        );
-        self.capture_time_s = scan.capture_time_s;
-        self.heading_rad = scan.world_from_body_rotation.euler_angles().2;
+    /// A scan's points held in the world.
+    pub fn of(scan: &Scan) -> Self {
+        Self {
+            world: Arc::new(WorldScan::of(scan)),
+            motion: scan
+                .points
+                .iter()
+                .map(|p| PointMotion { velocity_mps: p.velocity_world_mps, object_id: p.object_id })
+                .collect(),
+            capture_time_s: scan.capture_time_s,
+            heading_rad: scan.world_from_body_rotation.euler_angles().2,
+        }
     }
 
     /// Where the held scan looked and its age for the vehicle in `state`.
@@ -72,10 +80,10 @@ impl HeldScan {
         Arc::clone(&self.world)
     }
 
-    /// Hands the held scan to the hazard memory to begin taking it: its returns in the world,
-    /// their motion, and where and when it was taken.
-    pub fn remember(&self, memory: &mut HazardMemory) {
-        memory.begin(self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion);
+    /// The hazard memory's digest of the held scan, for a memory with `settings`: its returns in
+    /// the world, their motion, and where and when it was taken.
+    pub fn digest(&self, settings: &MemorySettings) -> ScanDigest {
+        ScanDigest::new(settings, self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion)
     }
 
     /// The points relative to the vehicle in `state`, carried forward to its time, into `out`
@@ -88,6 +96,27 @@ impl HeldScan {
             velocity_mps: Some(m.velocity_mps),
             object_id: m.object_id,
         }));
+    }
+}
+
+/// A new scan made ready for the cycle: held in the world, and digested for the hazard memory
+/// when the cycle has one (see the module's doc).
+#[derive(Debug, Clone)]
+pub struct PreparedScan {
+    pub(crate) held: HeldScan,
+    pub(crate) digest: Option<ScanDigest>,
+    /// What the digest took, microseconds: scan work, wherever it ran.
+    pub(crate) digest_us: f64,
+}
+
+impl PreparedScan {
+    /// `scan` made ready for a cycle whose memory has `memory` settings (`None`: no memory).
+    pub fn new(scan: &Scan, memory: Option<&MemorySettings>) -> Self {
+        let held = HeldScan::of(scan);
+        let t0 = Instant::now();
+        let digest = memory.map(|m| held.digest(m));
+        let digest_us = if digest.is_some() { t0.elapsed().as_secs_f64() * 1e6 } else { 0.0 };
+        Self { held, digest, digest_us }
     }
 }
 
@@ -117,8 +146,7 @@ mod tests {
                 },
             ],
         };
-        let mut held = HeldScan::default();
-        held.replace(&scan);
+        let held = HeldScan::of(&scan);
         assert!((held.world_scan().points[0] - Point3::new(1.0, 2.0, 1.0)).norm() < 1e-12);
         let state = VehicleState {
             time_s: 1.5,

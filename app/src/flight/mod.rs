@@ -5,7 +5,9 @@
 //! - `cycle`: [`FlightCycle`], the per-cycle sequence (scan, assist, reference, command, record).
 //! - `phase`: take-off, flying, landing and the emergency stop, and what each demands.
 //! - `angle`: the thesis's angle mode.
-//! - `held`: the newest scan, held in the world frame between deliveries.
+//! - `held`: the newest scan, held in the world frame between deliveries, and a new scan made
+//!   ready for the cycle (`PreparedScan`).
+//! - `prepare`: scans made ready on a thread of their own, for the console's live loop.
 //! - `map`: occupancy maps at the one resolution, on the map thread (the view's and the log's).
 //! - `record`: what a cycle and a scan put in the log, and the one builder of a cycle's record.
 //! - `stats`: the one percentile rule and the loop's period histogram.
@@ -15,6 +17,7 @@ pub mod cycle;
 pub mod held;
 pub mod map;
 pub mod phase;
+pub mod prepare;
 pub mod record;
 pub mod stats;
 

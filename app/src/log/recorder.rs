@@ -70,20 +70,37 @@ impl Recorder {
     /// Creates the log at `path` and starts the writer thread; `link` names the vehicle in
     /// `/link/status`.
     pub fn start(path: &Path, link: &str, blocking: bool) -> anyhow::Result<Self> {
-        let writer = LogWriter::create(path)?;
         let (tx, rx) = sync_channel(QUEUE);
+        let (created_tx, created) = sync_channel::<anyhow::Result<()>>(1);
         let counters = Arc::new(Counters::default());
         let shared = Arc::clone(&counters);
         let link = link.to_owned();
+        let path = path.to_owned();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
                 // Encoding clouds must never take the control loop's CPU: a recorder that
-                // falls behind drops clouds (counted), never cycles of the vehicle.
+                // falls behind drops clouds (counted), never cycles of the vehicle. The writer
+                // is made here, after the nice value is raised, because its compressor starts
+                // worker threads that inherit it (made on the caller's thread, they would
+                // compress at the control loop's priority).
                 crate::flight::run_in_background("the recorder");
+                let writer = match LogWriter::create(&path) {
+                    Ok(w) => w,
+                    Err(e) => {
+                        let message = format!("{e:#}");
+                        // The caller waits for this answer; it can only be gone if it panicked.
+                        created_tx.send(Err(e)).ok();
+                        anyhow::bail!("{message}");
+                    }
+                };
+                if created_tx.send(Ok(())).is_err() {
+                    anyhow::bail!("the recording's owner went away at its start");
+                }
                 write_all(writer, rx, &shared, &link)
             })
             .context("starting the recorder thread")?;
+        created.recv().map_err(|_| anyhow::anyhow!("the recorder thread stopped at its start"))??;
         Ok(Self { tx: Some(tx), counters, blocking, thread: Some(thread) })
     }
 

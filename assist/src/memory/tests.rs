@@ -320,11 +320,11 @@ fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
         sliced.begin(t, &origin, &shifted, &[]);
         let mut slices = 0;
         while sliced.pending() {
-            assert!(sliced.advance(100));
+            assert!(sliced.advance(20));
             slices += 1;
         }
         assert!(slices > 5, "{slices} slices");
-        assert!(!sliced.advance(100), "nothing left");
+        assert!(!sliced.advance(20), "nothing left");
     }
     let boxes = |m: &HazardMemory| {
         let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
@@ -333,4 +333,84 @@ fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
     };
     assert_eq!(boxes(&whole), boxes(&sliced));
     assert_eq!(whole.stats(), sliced.stats());
+}
+
+#[test]
+fn a_digest_made_elsewhere_is_the_scan_begun_here() {
+    let (mut here, mut elsewhere) = (HazardMemory::new(settings()), HazardMemory::new(settings()));
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    // The wall steps back after two scans: rays through its old place clear it.
+    for k in 0..16 {
+        let t = f64::from(k) * 0.05;
+        let back = if k < 2 { 0.0 } else { 0.5 };
+        let shifted: Vec<Point3<f64>> = wall().iter().map(|p| p + Vector3::new(back, 0.0, 0.0)).collect();
+        here.insert(t, &origin, &shifted, &[]);
+        let digest =
+            std::thread::spawn(move || ScanDigest::new(&settings(), t, &origin, &shifted, &[])).join().unwrap();
+        assert!(digest.fits(elsewhere.settings()));
+        elsewhere.begin_digest(digest);
+        // Sweep slices too: a budget smaller than the memory's voxels.
+        let mut slices = 0;
+        while elsewhere.advance(20) {
+            slices += 1;
+        }
+        assert!(slices > 5, "{slices} slices");
+    }
+    let boxes = |m: &HazardMemory| {
+        let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
+        b.sort_by(|a, c| a.partial_cmp(c).unwrap());
+        b
+    };
+    assert_eq!(boxes(&here), boxes(&elsewhere));
+    assert_eq!(here.stats(), elsewhere.stats());
+    assert!(here.stats().cleared > 0, "the shifted walls cleared voxels: the sweep ran");
+}
+
+#[test]
+fn a_digest_for_another_voxel_size_takes_no_voxels() {
+    let mut m = HazardMemory::new(settings());
+    let other = MemorySettings { voxel_m: 0.1, ..settings() };
+    let digest = ScanDigest::new(&other, 0.0, &Point3::new(0.0, 0.0, 1.5), &wall(), &[]);
+    assert!(!digest.fits(m.settings()));
+    m.begin_digest(digest);
+    while m.advance(usize::MAX) {}
+    assert_eq!(m.stats().voxels, 0);
+    assert_eq!(m.stats().points_in, wall().len());
+}
+
+#[test]
+fn a_scan_that_comes_while_one_is_taken_waits_its_turn() {
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let walls: Vec<Vec<Point3<f64>>> =
+        (0..3).map(|k| wall().iter().map(|p| p + Vector3::new(0.3 * f64::from(k), 0.0, 0.0)).collect()).collect();
+    let mut whole = HazardMemory::new(settings());
+    for (k, w) in walls.iter().enumerate().take(2) {
+        whole.insert(k as f64 * 0.05, &origin, w, &[]);
+    }
+    let mut queued = HazardMemory::new(settings());
+    queued.begin(0.0, &origin, &walls[0], &[]);
+    assert!(queued.advance(20));
+    queued.begin(0.05, &origin, &walls[1], &[]);
+    let mut slices = 0;
+    while queued.advance(20) {
+        slices += 1;
+    }
+    assert!(slices > 5, "{slices} slices");
+    let boxes = |m: &HazardMemory| {
+        let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
+        b.sort_by(|a, c| a.partial_cmp(c).unwrap());
+        b
+    };
+    assert_eq!(boxes(&whole), boxes(&queued));
+    assert_eq!(whole.stats(), queued.stats());
+    // A third scan while one is taken and one waits: the two are finished at once.
+    let mut three = HazardMemory::new(settings());
+    for (k, w) in walls.iter().enumerate() {
+        three.begin(k as f64 * 0.05, &origin, w, &[]);
+    }
+    whole.begin(0.1, &origin, &walls[2], &[]);
+    assert_eq!(boxes(&whole), boxes(&three), "only the third is left to take");
+    while three.advance(usize::MAX) {}
+    whole.advance(usize::MAX);
+    assert_eq!(boxes(&whole), boxes(&three));
 }
