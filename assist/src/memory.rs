@@ -481,7 +481,7 @@ pub struct HazardMemory {
     pending: Option<Pending>,
     queued: Option<Box<ScanDigest>>,
     /// Digests taken in full, kept for [`HazardMemory::take_finished`].
-    finished: Vec<Box<ScanDigest>>,
+    finished: Vec<ScanDigest>,
     stats: MemoryStats,
 }
 
@@ -630,7 +630,7 @@ impl HazardMemory {
                         self.drop_farthest(&pending.digest.origin_m);
                     }
                     left = before.saturating_sub(spent);
-                    self.finished.push(pending.digest);
+                    self.finished.push(*pending.digest);
                 }
             }
             match self.queued.take() {
@@ -693,7 +693,7 @@ impl HazardMemory {
     /// The digests taken in full since the last call, so their buffers (megabytes for a dense
     /// scan) are freed where the caller likes: freeing them costs milliseconds a control loop
     /// need not spend. At most [`MAX_FINISHED`] are kept; older ones are freed here.
-    pub fn take_finished(&mut self) -> impl Iterator<Item = Box<ScanDigest>> + '_ {
+    pub fn take_finished(&mut self) -> impl Iterator<Item = ScanDigest> + '_ {
         self.finished.drain(..)
     }
 

@@ -420,7 +420,7 @@ impl FlightCycle {
         if let Some(memory) = &mut self.memory {
             for digest in memory.take_finished() {
                 match &self.preparer {
-                    Some(p) => p.discard(digest),
+                    Some(p) => p.discard(Box::new(digest)),
                     None => drop(digest),
                 }
             }

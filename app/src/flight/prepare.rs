@@ -16,7 +16,7 @@
 //! loop up to 12 ms a scan here. The thread runs in the background ([`super::run_in_background`]),
 //! so it never takes the control loop's CPU; dropping the preparer ends it.
 
-use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, TryRecvError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::sync::Arc;
 
 use assist::MemorySettings;
@@ -26,6 +26,9 @@ use super::held::PreparedScan;
 
 /// Scans handed over and not yet taken back before a new one is dropped.
 pub const MAX_IN_FLIGHT: usize = 2;
+
+/// Jobs the thread's queue holds: the scans in flight, and discards (about two a scan).
+const JOB_QUEUE: usize = 16;
 
 /// What the thread is asked: prepare a scan for a memory with these settings, or free something.
 enum Job {
@@ -38,7 +41,7 @@ type Done = (Arc<Scan>, PreparedScan);
 
 /// The preparing thread's two ends (see the module's doc).
 pub struct ScanPreparer {
-    jobs: Sender<Job>,
+    jobs: SyncSender<Job>,
     done: Receiver<Done>,
     in_flight: usize,
     dropped: u64,
@@ -53,8 +56,8 @@ impl std::fmt::Debug for ScanPreparer {
 impl ScanPreparer {
     /// Starts the thread.
     pub fn spawn() -> std::io::Result<Self> {
-        // Unbounded, so a discard never waits; the scans in it are bounded by `in_flight`.
-        let (jobs, jobs_rx) = channel::<Job>();
+        // Room for the scans in flight and the discards of a few scans besides: neither waits.
+        let (jobs, jobs_rx) = sync_channel::<Job>(JOB_QUEUE);
         let (done_tx, done) = sync_channel::<Done>(MAX_IN_FLIGHT);
         std::thread::Builder::new().name("scan preparer".into()).spawn(move || {
             super::run_in_background("the scan preparer");
@@ -81,7 +84,7 @@ impl ScanPreparer {
             self.dropped += 1;
             return false;
         }
-        if self.jobs.send(Job::Prepare(scan, memory)).is_err() {
+        if self.jobs.try_send(Job::Prepare(scan, memory)).is_err() {
             self.dropped += 1;
             return false;
         }
@@ -89,11 +92,11 @@ impl ScanPreparer {
         true
     }
 
-    /// Frees `gone` on the thread, not the caller's (if the thread is gone, here).
+    /// Frees `gone` on the thread, not the caller's (if the queue is full or the thread gone,
+    /// here: the job comes back inside the error and is freed with it).
     pub fn discard(&self, gone: Box<dyn Send>) {
-        if self.jobs.send(Job::Discard(gone)).is_err() {
-            // The job came back inside the error and is freed with it.
-            tracing::debug!("the scan preparer is gone: freed on the control thread");
+        if self.jobs.try_send(Job::Discard(gone)).is_err() {
+            tracing::debug!("the scan preparer's queue is full: freed on the control thread");
         }
     }
 
