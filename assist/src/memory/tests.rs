@@ -308,6 +308,13 @@ fn level_flight_reads_a_fraction_of_the_memory() {
     assert_eq!(out.reference, Vector3::new(2.0, 0.0, 0.0));
 }
 
+/// A memory's voxel boxes in a fixed order, to compare two memories.
+fn boxes(m: &HazardMemory) -> Vec<[f64; 6]> {
+    let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
+    b.sort_by(|a, c| a.partial_cmp(c).unwrap());
+    b
+}
+
 #[test]
 fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
     let (mut whole, mut sliced) = (HazardMemory::new(settings()), HazardMemory::new(settings()));
@@ -326,11 +333,6 @@ fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
         assert!(slices > 5, "{slices} slices");
         assert!(!sliced.advance(20), "nothing left");
     }
-    let boxes = |m: &HazardMemory| {
-        let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
-        b.sort_by(|a, c| a.partial_cmp(c).unwrap());
-        b
-    };
     assert_eq!(boxes(&whole), boxes(&sliced));
     assert_eq!(whole.stats(), sliced.stats());
 }
@@ -356,11 +358,6 @@ fn a_digest_made_elsewhere_is_the_scan_begun_here() {
         }
         assert!(slices > 5, "{slices} slices");
     }
-    let boxes = |m: &HazardMemory| {
-        let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
-        b.sort_by(|a, c| a.partial_cmp(c).unwrap());
-        b
-    };
     assert_eq!(boxes(&here), boxes(&elsewhere));
     assert_eq!(here.stats(), elsewhere.stats());
     assert!(here.stats().cleared > 0, "the shifted walls cleared voxels: the sweep ran");
@@ -396,11 +393,6 @@ fn a_scan_that_comes_while_one_is_taken_waits_its_turn() {
         slices += 1;
     }
     assert!(slices > 5, "{slices} slices");
-    let boxes = |m: &HazardMemory| {
-        let mut b: Vec<_> = m.boxes().map(|(lo, hi)| [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]).collect();
-        b.sort_by(|a, c| a.partial_cmp(c).unwrap());
-        b
-    };
     assert_eq!(boxes(&whole), boxes(&queued));
     assert_eq!(whole.stats(), queued.stats());
     // A third scan while one is taken and one waits: the two are finished at once.
