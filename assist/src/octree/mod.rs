@@ -13,12 +13,10 @@
 //! Storage is an arena: nodes are 8 bytes (value and the index of their children's block of
 //! eight), blocks are reused after pruning. No pointers, no per-node allocation.
 
+mod batch;
 mod io;
 pub mod key;
 pub mod ray;
-
-use std::collections::HashSet;
-use std::hash::{BuildHasherDefault, Hasher};
 
 pub use key::{KeyFrame, OcKey};
 
@@ -86,31 +84,6 @@ pub struct InsertStats {
     pub occupied_voxels: usize,
 }
 
-/// A fast hasher for packed keys (a multiply and a shift): the key sets of one scan are the
-/// hot path, and SipHash would dominate it.
-#[derive(Default, Clone, Copy)]
-pub struct KeyHasher(u64);
-
-impl Hasher for KeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 = (self.0.rotate_left(8) ^ u64::from(*b)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        }
-    }
-
-    fn write_u64(&mut self, v: u64) {
-        let h = v.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        self.0 = h ^ (h >> 29);
-    }
-}
-
-/// A hash set of packed keys.
-pub type KeySet = HashSet<u64, BuildHasherDefault<KeyHasher>>;
-
 /// A key's Morton code: the child index at each level, root level in the top bits, so the
 /// voxels under any node are one run of a sorted list.
 pub fn morton(key: OcKey) -> u64 {
@@ -140,9 +113,9 @@ pub struct OccupancyOctree {
     free_blocks: Vec<u32>,
     free_nodes: Vec<u32>,
     root: u32,
-    scratch_ray: Vec<OcKey>,
-    scratch_free: KeySet,
-    scratch_occupied: KeySet,
+    scratch_codes: Vec<u64>,
+    scratch_sort: Vec<u64>,
+    scratch_recent: batch::Recent,
     scratch_batch: Vec<(u64, bool)>,
 }
 
@@ -157,9 +130,9 @@ impl OccupancyOctree {
             free_blocks: Vec::new(),
             free_nodes: Vec::new(),
             root: NONE,
-            scratch_ray: Vec::new(),
-            scratch_free: KeySet::default(),
-            scratch_occupied: KeySet::default(),
+            scratch_codes: Vec::new(),
+            scratch_sort: Vec::new(),
+            scratch_recent: batch::Recent::default(),
             scratch_batch: Vec::new(),
         }
     }
@@ -270,10 +243,15 @@ impl OccupancyOctree {
     /// inner node's value once on the way back, instead of once per voxel. Values do not depend
     /// on the order, so the result is that of OctoMap's voxel-by-voxel `updateNode`.
     fn apply_batch(&mut self, batch: &mut [(u64, bool)]) {
+        batch.sort_unstable_by_key(|u| u.0);
+        self.apply_sorted(batch);
+    }
+
+    /// [`Self::apply_batch`] on updates already sorted by code.
+    fn apply_sorted(&mut self, batch: &[(u64, bool)]) {
         if batch.is_empty() {
             return;
         }
-        batch.sort_unstable_by_key(|u| u.0);
         let created = self.root == NONE;
         if created {
             self.root = self.new_node(0.0);
@@ -375,14 +353,21 @@ impl OccupancyOctree {
         true
     }
 
-    /// Inserts one scan: `points` in the world frame seen from `origin`.
+    /// Inserts one scan: `points` in the world frame seen from `origin`. Its updates are
+    /// gathered, sorted and reduced to one per voxel by `batch.rs`, then applied in one descent.
     pub fn insert_scan(&mut self, origin: [f32; 3], points: &[[f32; 3]]) -> InsertStats {
         let mut stats = InsertStats::default();
-        let mut free = std::mem::take(&mut self.scratch_free);
-        let mut occupied = std::mem::take(&mut self.scratch_occupied);
-        let mut ray = std::mem::take(&mut self.scratch_ray);
-        free.clear();
-        occupied.clear();
+        let mut codes = std::mem::take(&mut self.scratch_codes);
+        let recent = &mut self.scratch_recent;
+        codes.clear();
+        recent.clear();
+        // A Morton code with the hit in its lowest bit, unless it was pushed lately.
+        let mut push = |code: u64, hit: bool| {
+            let code = (code << 1) | u64::from(hit);
+            if !recent.seen(code) {
+                codes.push(code);
+            }
+        };
         let max_range = self.params.max_range_m;
         if origin.iter().all(|c| c.is_finite()) && self.frame.key(origin).is_some() {
             for p in points {
@@ -392,7 +377,6 @@ impl OccupancyOctree {
                 }
                 let d = [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]];
                 let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                ray.clear();
                 let within = max_range.is_none_or(|r| f64::from(length) <= r);
                 let end = match max_range {
                     // OctoMap: origin + normalised direction * maxrange, in single precision.
@@ -402,14 +386,13 @@ impl OccupancyOctree {
                     }
                     _ => *p,
                 };
-                if !ray::ray_keys(&self.frame, origin, end, &mut ray) {
+                if !ray::walk_ray(&self.frame, origin, end, |_, code| push(code, false)) {
                     stats.out_of_range += 1;
                     continue;
                 }
-                free.extend(ray.iter().map(|k| k.packed()));
                 if within {
                     if let Some(k) = self.frame.key(*p) {
-                        occupied.insert(k.packed());
+                        push(morton(k), true);
                     }
                 }
                 stats.points += 1;
@@ -417,21 +400,13 @@ impl OccupancyOctree {
         } else {
             stats.out_of_range += points.len();
         }
-        let mut batch = std::mem::take(&mut self.scratch_batch);
-        batch.clear();
-        for &k in &free {
-            if !occupied.contains(&k) {
-                batch.push((morton(OcKey::unpacked(k)), false));
-            }
-        }
-        stats.free_voxels = batch.len();
-        batch.extend(occupied.iter().map(|&k| (morton(OcKey::unpacked(k)), true)));
-        stats.occupied_voxels = occupied.len();
-        self.apply_batch(&mut batch);
-        self.scratch_batch = batch;
-        self.scratch_free = free;
-        self.scratch_occupied = occupied;
-        self.scratch_ray = ray;
+        batch::radix_sort(&mut codes, &mut self.scratch_sort);
+        let mut updates = std::mem::take(&mut self.scratch_batch);
+        stats.free_voxels = batch::one_per_voxel(&codes, &mut updates);
+        stats.occupied_voxels = updates.len() - stats.free_voxels;
+        self.apply_sorted(&updates);
+        self.scratch_batch = updates;
+        self.scratch_codes = codes;
         stats
     }
 

@@ -5,15 +5,37 @@
 //! grazes an edge.
 
 use super::key::{KeyFrame, OcKey};
+use super::morton;
 
 /// Appends the free voxels from `origin` to `end` to `out`; false when either end is outside
 /// the key range (nothing is appended then).
 pub fn ray_keys(frame: &KeyFrame, origin: [f32; 3], end: [f32; 3], out: &mut Vec<OcKey>) -> bool {
+    walk_ray(frame, origin, end, |k, _| out.push(k))
+}
+
+/// The bits of a Morton code that hold the x coordinate (y and z: shifted by one and two).
+const DILATED_X: u64 = 0x2492_4924_9249;
+
+/// A Morton code with the coordinate of `axis` moved by `step` (+1 or -1): the other axes'
+/// bits are filled with ones (or cleared) so the carry (or borrow) runs through them.
+#[inline]
+fn morton_step(code: u64, axis: usize, step: i32) -> u64 {
+    let mask = DILATED_X << axis;
+    let one = 1u64 << axis;
+    let moved = if step > 0 { (code | !mask).wrapping_add(one) } else { (code & mask).wrapping_sub(one) };
+    (moved & mask) | (code & !mask)
+}
+
+/// [`ray_keys`], handing each free voxel (its key and Morton code) to `visit` as the walk
+/// reaches it. The code follows the walk a step at a time rather than being made per voxel.
+#[inline]
+pub fn walk_ray(frame: &KeyFrame, origin: [f32; 3], end: [f32; 3], mut visit: impl FnMut(OcKey, u64)) -> bool {
     let (Some(key_origin), Some(key_end)) = (frame.key(origin), frame.key(end)) else { return false };
     if key_origin == key_end {
         return true;
     }
-    out.push(key_origin);
+    let mut code = morton(key_origin);
+    visit(key_origin, code);
     let mut direction = [end[0] - origin[0], end[1] - origin[1], end[2] - origin[2]];
     let length = (direction[0] * direction[0] + direction[1] * direction[1] + direction[2] * direction[2]).sqrt();
     for d in &mut direction {
@@ -60,7 +82,8 @@ pub fn ray_keys(frame: &KeyFrame, origin: [f32; 3], end: [f32; 3], out: &mut Vec
         if t_max[0].min(t_max[1]).min(t_max[2]) > length {
             return true;
         }
-        out.push(key);
+        code = morton_step(code, dim, step[dim]);
+        visit(key, code);
     }
 }
 
@@ -85,6 +108,25 @@ mod tests {
         assert!(ray_keys(&f, [0.01, 0.01, 0.01], [0.02, 0.02, 0.02], &mut out));
         assert!(out.is_empty(), "one voxel: nothing free");
         assert!(!ray_keys(&f, [0.0; 3], [5000.0, 0.0, 0.0], &mut out));
+    }
+
+    #[test]
+    fn a_step_s_morton_code_is_the_code_of_the_moved_key() {
+        for key in [[0u16, 0, 0], [7, 65534, 3], [32767, 32768, 1023], [65535, 12, 65535]] {
+            for axis in 0..3 {
+                for step in [1i32, -1] {
+                    let moved = i32::from(key[axis]) + step;
+                    let Ok(moved) = u16::try_from(moved) else { continue };
+                    let mut next = key;
+                    next[axis] = moved;
+                    assert_eq!(
+                        morton_step(morton(OcKey(key)), axis, step),
+                        morton(OcKey(next)),
+                        "{key:?} {axis} {step}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
