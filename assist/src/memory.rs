@@ -742,7 +742,10 @@ impl HazardMemory {
                 continue;
             }
             let seen = turn && bins.any_beyond(&centre, radius + f64::from(grow), near + s.hit_margin_m);
-            let origin = Vector3::from(chunk.origin);
+            // The chunk's corner relative to the sensor: each voxel's test is in single
+            // precision from here on.
+            let corner: [f32; 3] = std::array::from_fn(|a| (chunk.origin[a] - origin_m[a]) as f32);
+            let (reach2, margin) = ((reach * reach) as f32, s.hit_margin_m as f32);
             let mut i = 0;
             while i < chunk.voxels.len() {
                 let v = chunk.voxels[i];
@@ -753,17 +756,18 @@ impl HazardMemory {
                     continue;
                 }
                 let mut expired = now_s - v.last_hit_s > horizon_s;
-                let (mut lo, mut hi) = (Vector3::zeros(), Vector3::zeros());
+                let (mut lo, mut hi) = ([0.0; 3], [0.0; 3]);
                 if !expired && (seen || !inside) {
                     let (l, h) = Chunk::voxel_box(&v, s.voxel_m);
-                    lo = origin + Vector3::from(l.map(|c| c - grow)).cast::<f64>();
-                    hi = origin + Vector3::from(h.map(|c| c + grow)).cast::<f64>();
-                    expired = ((lo + hi) * 0.5 - origin_m.coords).norm() > reach;
+                    lo = std::array::from_fn(|a| corner[a] + l[a] - grow);
+                    hi = std::array::from_fn(|a| corner[a] + h[a] + grow);
+                    let centre: [f32; 3] = std::array::from_fn(|a| (lo[a] + hi[a]) * 0.5);
+                    expired = centre[0] * centre[0] + centre[1] * centre[1] + centre[2] * centre[2] > reach2;
                 }
                 let mut remove = expired;
                 if !expired && seen {
                     spent += SWEEP_TEST_UNITS;
-                    if bins.sees_through(origin_m, &lo, &hi, s.hit_margin_m) {
+                    if bins.sees_through(&lo, &hi, margin) {
                         let v = &mut chunk.voxels[i];
                         v.misses = v.misses.saturating_add(1);
                         remove = u32::from(v.misses) >= s.clear_scans;
@@ -1062,10 +1066,9 @@ impl DirectionBins {
         }
     }
 
-    /// The cells of a ball at `centre` (offset from the sensor) of `radius`: its face and the
-    /// cell ranges along the face's two coordinates.
-    fn window(&self, centre: &[f32; 3], radius: f32) -> (usize, [usize; 4]) {
-        let distance = (centre[0] * centre[0] + centre[1] * centre[1] + centre[2] * centre[2]).sqrt();
+    /// The cells of a ball at `centre` (offset from the sensor, `distance` away) of `radius`:
+    /// its face and the cell ranges along the face's two coordinates.
+    fn window(&self, centre: &[f32; 3], distance: f32, radius: f32) -> (usize, [usize; 4]) {
         let (face, u, v) = face_of(centre);
         // Angular radius, and the most a face coordinate moves per radian (1 + u^2 + v^2 <= 3).
         let spread = (radius / distance.max(1e-6)).min(1.0) * (1.0 + u * u + v * v);
@@ -1080,7 +1083,7 @@ impl DirectionBins {
         if centre.norm() <= radius_m {
             return true;
         }
-        let (face, [u0, u1, v0, v1]) = self.window(&c, radius_m as f32);
+        let (face, [u0, u1, v0, v1]) = self.window(&c, centre.norm() as f32, radius_m as f32);
         let coarse = self.per_face / COARSE;
         let beyond = beyond_m as f32;
         (u0 / COARSE..=u1 / COARSE).any(|cu| {
@@ -1089,28 +1092,27 @@ impl DirectionBins {
         })
     }
 
-    /// Whether some return's ray passes through the box `[lo, hi]` (world frame) and ends at
-    /// least `margin_m` beyond the point where it was inside.
-    fn sees_through(&self, origin_m: &Point3<f64>, lo: &Vector3<f64>, hi: &Vector3<f64>, margin_m: f64) -> bool {
-        let o = origin_m.coords;
-        let (lo, hi) = ((lo - o).cast::<f32>(), (hi - o).cast::<f32>());
-        if lo.x <= 0.0 && lo.y <= 0.0 && lo.z <= 0.0 && hi.x >= 0.0 && hi.y >= 0.0 && hi.z >= 0.0 {
+    /// Whether some return's ray passes through the box `[lo, hi]` (relative to the sensor) and
+    /// ends at least `margin` beyond the point where it was inside.
+    fn sees_through(&self, lo: &[f32; 3], hi: &[f32; 3], margin: f32) -> bool {
+        if lo.iter().all(|&c| c <= 0.0) && hi.iter().all(|&c| c >= 0.0) {
             return false; // The sensor is inside: every ray starts there.
         }
-        let centre = (lo + hi) * 0.5;
-        let distance2 = centre.norm_squared();
-        let half = (hi - lo).norm() * 0.5;
-        let near = (distance2.sqrt() - half).max(0.0);
-        let (face, [u0, u1, v0, v1]) = self.window(&[centre.x, centre.y, centre.z], half);
+        let centre: [f32; 3] = std::array::from_fn(|a| (lo[a] + hi[a]) * 0.5);
+        let distance2 = centre[0] * centre[0] + centre[1] * centre[1] + centre[2] * centre[2];
+        let distance = distance2.sqrt();
+        let size: [f32; 3] = std::array::from_fn(|a| hi[a] - lo[a]);
+        let half = (size[0] * size[0] + size[1] * size[1] + size[2] * size[2]).sqrt() * 0.5;
+        let near = (distance - half).max(0.0);
+        let (face, [u0, u1, v0, v1]) = self.window(&centre, distance, half);
         let n = self.per_face;
-        let margin = margin_m as f32;
-        let sees = |&(u, range): &([f32; 3], f32)| {
+        let sees = |(u, range): &([f32; 3], f32)| {
             // The ray passes within the box's half-diagonal of its centre, before the box.
-            let along = u[0] * centre.x + u[1] * centre.y + u[2] * centre.z;
+            let along = u[0] * centre[0] + u[1] * centre[1] + u[2] * centre[2];
             if distance2 - along * along > half * half || along - half > range - margin {
                 return false;
             }
-            crate::slab::ray_box_entry(&u, &lo.into(), &hi.into(), range - margin, 1e-12).is_some()
+            crate::slab::ray_box_entry(u, lo, hi, range - margin, 1e-12).is_some()
         };
         for cu in u0..=u1 {
             let row = (face * n + cu) * n;
