@@ -393,7 +393,7 @@ impl ScanDigest {
             }
             groups[g].start = first as u32;
         }
-        let mut bins = DirectionBins::new(BINS_PER_FACE);
+        let mut bins = DirectionBins::new(bins_per_face(positions.len()));
         bins.fill(origin_m, positions);
         Self {
             voxel_m: settings.voxel_m,
@@ -963,8 +963,15 @@ pub fn step_on_memory(
     unreachable!("the last pass covers everything")
 }
 
-/// Cells per cube-map face edge: about 1.8 degrees at a face's centre.
+/// Cells per cube-map face edge at most: about 1.8 degrees at a face's centre.
 const BINS_PER_FACE: usize = 64;
+
+/// Cells per face edge for a scan of `returns`: about one return per cell, so a sparse scan
+/// does not pay for a dense scan's map (a multiple of [`COARSE`], 16 to [`BINS_PER_FACE`]).
+fn bins_per_face(returns: usize) -> usize {
+    let edge = ((returns as f64 / 6.0).sqrt() / COARSE as f64).ceil() as usize * COARSE;
+    edge.clamp(16, BINS_PER_FACE)
+}
 /// Fine cells per coarse cell edge of the farthest-return map (about 5 degrees).
 const COARSE: usize = 4;
 

@@ -406,3 +406,16 @@ fn a_scan_that_comes_while_one_is_taken_waits_its_turn() {
     whole.advance(usize::MAX);
     assert_eq!(boxes(&whole), boxes(&three));
 }
+
+#[test]
+fn the_direction_map_is_sized_to_the_scan() {
+    // About one return per cell, whole coarse cells, between 16 and 64 cells an edge.
+    assert_eq!(bins_per_face(0), 16);
+    assert_eq!(bins_per_face(9_000), 40);
+    assert_eq!(bins_per_face(161_000), BINS_PER_FACE);
+    for returns in [10, 1_000, 5_000, 9_000, 20_000, 50_000] {
+        let edge = bins_per_face(returns);
+        assert_eq!(edge % COARSE, 0, "{returns} returns: {edge}");
+        assert!(6 * edge * edge >= returns.min(6 * BINS_PER_FACE * BINS_PER_FACE), "{returns} returns: {edge}");
+    }
+}
