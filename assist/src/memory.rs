@@ -393,8 +393,7 @@ impl ScanDigest {
             }
             groups[g].start = first as u32;
         }
-        let mut bins = DirectionBins::new(bins_per_face(positions.len()));
-        bins.fill(origin_m, positions);
+        let bins = DirectionBins::of(bins_per_face(positions.len()), origin_m, positions);
         Self {
             voxel_m: settings.voxel_m,
             moving_threshold_mps: settings.moving_threshold_mps,
@@ -568,21 +567,22 @@ impl HazardMemory {
     pub fn begin_digest(&mut self, digest: ScanDigest) {
         self.epoch_s.get_or_insert(digest.time_s);
         let fits = digest.fits(&self.settings);
+        let mut digest = Box::new(digest);
+        // The digest's moving points become the memory's; the last scan's go with the digest,
+        // to be freed where it is.
         self.moving.clear();
         if fits {
-            self.moving.extend_from_slice(&digest.moving);
+            std::mem::swap(&mut self.moving, &mut digest.moving);
         }
         self.moving_time_s = digest.time_s;
         self.stats.points_in = digest.points_in;
         self.stats.moving = self.moving.len();
         self.stats.rejected += digest.rejected;
-        let mut digest = Box::new(digest);
         if !fits {
             // Nothing of it can be taken into voxels of another size.
             digest.groups.clear();
             digest.updates.clear();
         }
-        digest.moving = Vec::new();
         if self.pending.is_none() {
             self.start(digest);
         } else if self.queued.is_none() {
@@ -984,12 +984,8 @@ struct DirectionBins {
     starts: Vec<u32>,
     /// The returns' unit directions from the sensor, grouped by bin, with their range.
     hits: Vec<([f32; 3], f32)>,
-    bin_of: Vec<u32>,
     /// The farthest return in each coarse cell (`COARSE` fine cells along each edge).
     far: Vec<f32>,
-    /// Scratch, kept so no scan allocates: the returns in scan order, each bin's next slot.
-    relative: Vec<([f32; 3], f32)>,
-    next: Vec<u32>,
 }
 
 /// A direction's cube-map face and its coordinates on it, each in `[-1, 1]`.
@@ -1008,32 +1004,21 @@ fn face_of(d: &[f32; 3]) -> (usize, f32, f32) {
 }
 
 impl DirectionBins {
-    fn new(per_face: usize) -> Self {
-        let coarse = per_face / COARSE;
-        Self {
-            per_face,
-            starts: vec![0; 6 * per_face * per_face + 1],
-            hits: Vec::new(),
-            bin_of: Vec::new(),
-            far: vec![0.0; 6 * coarse * coarse],
-            relative: Vec::new(),
-            next: Vec::new(),
-        }
-    }
-
     fn cell(&self, u: f32) -> usize {
         let n = self.per_face;
         (((u + 1.0) * 0.5 * n as f32) as usize).min(n - 1)
     }
 
-    /// Bins the returns (non-finite ones and returns on the sensor are left out).
-    fn fill(&mut self, origin_m: &Point3<f64>, positions: &[Point3<f64>]) {
-        let n = self.per_face;
+    /// The returns from `origin_m` binned on a map of `per_face` cells a face edge (non-finite
+    /// ones and returns on the sensor are left out).
+    fn of(per_face: usize, origin_m: &Point3<f64>, positions: &[Point3<f64>]) -> Self {
+        let n = per_face;
         let coarse = n / COARSE;
-        self.starts.iter_mut().for_each(|s| *s = 0);
-        self.far.iter_mut().for_each(|f| *f = 0.0);
-        self.bin_of.clear();
-        self.relative.clear();
+        let mut bins =
+            Self { per_face, starts: vec![0; 6 * n * n + 1], hits: Vec::new(), far: vec![0.0; 6 * coarse * coarse] };
+        // The returns in scan order and their bins, before they are grouped.
+        let mut bin_of = Vec::with_capacity(positions.len());
+        let mut relative = Vec::with_capacity(positions.len());
         for p in positions {
             let d = [(p.x - origin_m.x) as f32, (p.y - origin_m.y) as f32, (p.z - origin_m.z) as f32];
             let range = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -1041,25 +1026,30 @@ impl DirectionBins {
                 continue;
             }
             let (face, u, v) = face_of(&d);
-            let (cu, cv) = (self.cell(u), self.cell(v));
+            let (cu, cv) = (bins.cell(u), bins.cell(v));
             let bin = (face * n + cu) * n + cv;
-            self.starts[bin + 1] += 1;
-            self.bin_of.push(bin as u32);
-            let far = &mut self.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
+            bins.starts[bin + 1] += 1;
+            bin_of.push(bin as u32);
+            let far = &mut bins.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
             *far = far.max(range);
             // Unit directions: the candidates' tests need no division.
             let inv = 1.0 / range;
-            self.relative.push(([d[0] * inv, d[1] * inv, d[2] * inv], range));
+            relative.push(([d[0] * inv, d[1] * inv, d[2] * inv], range));
         }
+        bins.group(&relative, &bin_of);
+        bins
+    }
+
+    /// Puts the returns (with their bins, counted in `starts`) in bin order, farthest first in
+    /// each bin.
+    fn group(&mut self, relative: &[([f32; 3], f32)], bin_of: &[u32]) {
         for b in 1..self.starts.len() {
             self.starts[b] += self.starts[b - 1];
         }
-        self.hits.clear();
-        self.hits.resize(self.relative.len(), ([0.0; 3], 0.0));
-        self.next.clear();
-        self.next.extend_from_slice(&self.starts);
-        for (hit, &bin) in self.relative.iter().zip(&self.bin_of) {
-            let at = &mut self.next[bin as usize];
+        self.hits = vec![([0.0; 3], 0.0); relative.len()];
+        let mut next = self.starts.clone();
+        for (hit, &bin) in relative.iter().zip(bin_of) {
+            let at = &mut next[bin as usize];
             self.hits[*at as usize] = *hit;
             *at += 1;
         }
