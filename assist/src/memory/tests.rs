@@ -21,6 +21,20 @@ fn wall() -> Vec<Point3<f64>> {
     (-25..=25).flat_map(|j| (-10..=10).map(move |k| Point3::new(4.0, j as f64 * 0.02, 1.5 + k as f64 * 0.02))).collect()
 }
 
+/// [`wall`] moved by `by`.
+fn wall_moved(by: Vector3<f64>) -> Vec<Point3<f64>> {
+    wall().iter().map(|p| p + by).collect()
+}
+
+/// Takes what the memory has begun in slices of 20 units; how many slices did something.
+fn slices_to_finish(memory: &mut HazardMemory) -> usize {
+    let mut slices = 0;
+    while memory.advance(20) {
+        slices += 1;
+    }
+    slices
+}
+
 #[test]
 fn a_pole_hit_once_stays_while_scans_miss_it() {
     let mut m = HazardMemory::new(settings());
@@ -321,8 +335,7 @@ fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
     let origin = Point3::new(0.0, 0.0, 1.5);
     for k in 0..6 {
         let t = f64::from(k) * 0.05;
-        let shifted: Vec<Point3<f64>> =
-            wall().iter().map(|p| p + Vector3::new(0.0, 0.01 * f64::from(k), 0.0)).collect();
+        let shifted = wall_moved(Vector3::new(0.0, 0.01 * f64::from(k), 0.0));
         whole.insert(t, &origin, &shifted, &[]);
         sliced.begin(t, &origin, &shifted, &[]);
         let mut slices = 0;
@@ -345,17 +358,14 @@ fn a_digest_made_elsewhere_is_the_scan_begun_here() {
     for k in 0..16 {
         let t = f64::from(k) * 0.05;
         let back = if k < 2 { 0.0 } else { 0.5 };
-        let shifted: Vec<Point3<f64>> = wall().iter().map(|p| p + Vector3::new(back, 0.0, 0.0)).collect();
+        let shifted = wall_moved(Vector3::new(back, 0.0, 0.0));
         here.insert(t, &origin, &shifted, &[]);
         let digest =
             std::thread::spawn(move || ScanDigest::new(&settings(), t, &origin, &shifted, &[])).join().unwrap();
         assert!(digest.fits(elsewhere.settings()));
         elsewhere.begin_digest(digest);
         // Sweep slices too: a budget smaller than the memory's voxels.
-        let mut slices = 0;
-        while elsewhere.advance(20) {
-            slices += 1;
-        }
+        let slices = slices_to_finish(&mut elsewhere);
         assert!(slices > 5, "{slices} slices");
     }
     assert_eq!(boxes(&here), boxes(&elsewhere));
@@ -378,8 +388,7 @@ fn a_digest_for_another_voxel_size_takes_no_voxels() {
 #[test]
 fn a_scan_that_comes_while_one_is_taken_waits_its_turn() {
     let origin = Point3::new(0.0, 0.0, 1.5);
-    let walls: Vec<Vec<Point3<f64>>> =
-        (0..3).map(|k| wall().iter().map(|p| p + Vector3::new(0.3 * f64::from(k), 0.0, 0.0)).collect()).collect();
+    let walls: Vec<Vec<Point3<f64>>> = (0..3).map(|k| wall_moved(Vector3::new(0.3 * f64::from(k), 0.0, 0.0))).collect();
     let mut whole = HazardMemory::new(settings());
     for (k, w) in walls.iter().enumerate().take(2) {
         whole.insert(k as f64 * 0.05, &origin, w, &[]);
@@ -388,10 +397,7 @@ fn a_scan_that_comes_while_one_is_taken_waits_its_turn() {
     queued.begin(0.0, &origin, &walls[0], &[]);
     assert!(queued.advance(20));
     queued.begin(0.05, &origin, &walls[1], &[]);
-    let mut slices = 0;
-    while queued.advance(20) {
-        slices += 1;
-    }
+    let slices = slices_to_finish(&mut queued);
     assert!(slices > 5, "{slices} slices");
     assert_eq!(boxes(&whole), boxes(&queued));
     assert_eq!(whole.stats(), queued.stats());
