@@ -235,19 +235,13 @@ impl OccupancyOctree {
 
     /// One voxel's update by a hit or a miss: a batch of one.
     pub fn update(&mut self, key: OcKey, hit: bool) {
-        self.apply_batch(&mut [(morton(key), hit)]);
+        self.apply_sorted(&[(morton(key), hit)]);
     }
 
-    /// Applies one scan's updates (Morton code, hit), each voxel at most once: sorted, they are
-    /// applied in one descent that visits every touched node once, pruning and updating each
-    /// inner node's value once on the way back, instead of once per voxel. Values do not depend
-    /// on the order, so the result is that of OctoMap's voxel-by-voxel `updateNode`.
-    fn apply_batch(&mut self, batch: &mut [(u64, bool)]) {
-        batch.sort_unstable_by_key(|u| u.0);
-        self.apply_sorted(batch);
-    }
-
-    /// [`Self::apply_batch`] on updates already sorted by code.
+    /// Applies one scan's updates (Morton code, hit), sorted by code, each voxel at most once:
+    /// in one descent that visits every touched node once, pruning and updating each inner
+    /// node's value once on the way back, instead of once per voxel. Values do not depend on
+    /// the order, so the result is that of OctoMap's voxel-by-voxel `updateNode`.
     fn apply_sorted(&mut self, batch: &[(u64, bool)]) {
         if batch.is_empty() {
             return;
