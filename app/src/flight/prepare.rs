@@ -111,9 +111,10 @@ impl ScanPreparer {
         }
     }
 
-    /// Waits for every scan handed over and returns them, oldest first (a driver that stops,
-    /// and the tests).
-    pub fn drain(&mut self) -> Vec<Done> {
+    /// Waits for every scan handed over and returns them, oldest first (for the tests: a live
+    /// cycle only takes what is ready).
+    #[cfg(test)]
+    fn drain(&mut self) -> Vec<Done> {
         let mut all = Vec::with_capacity(self.in_flight);
         while self.in_flight > 0 {
             match self.done.recv() {
