@@ -103,7 +103,7 @@ fn console_flight(memory: bool, log: &Path) -> app::Finished {
     // Collisions pass, as in the headless runner, so both report the same thing.
     let control = landed_loop(&scene, config, scene.vehicle.start[2], Instant::now())
         .with_script(link::sim::operator::ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps))
-        .with_recorder(app::Recorder::start(log, "simulator", false).unwrap());
+        .with_recorder(app::Recorder::start(Some(log), None, "simulator", false).unwrap());
     let (tx, inbox) = sync_channel(64);
     let (outbox, rx) = sync_channel(8);
     let handle = std::thread::spawn(move || control.run(inbox, outbox));
@@ -166,7 +166,7 @@ fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
     let scene = Scene::load(&path).unwrap();
     let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join("side-wall-headless.mcap");
-    let recorder = app::Recorder::start(&log, "simulator", true).unwrap();
+    let recorder = app::Recorder::start(Some(&log), None, "simulator", true).unwrap();
     let flight = app::fly_recorded(&scene, &path, &app::RunOptions::default(), 10.0, Some(&recorder)).unwrap();
     recorder.finish().unwrap();
     let log = app::Log::open(&log).unwrap();

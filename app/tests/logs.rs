@@ -213,7 +213,7 @@ fn a_recorder_that_falls_behind_drops_clouds_first_and_counts_them() {
     use app::{CommandSource, CycleRecord, CycleSink as _, InputJson, Phase, Recorder, ReferenceJson, ScanRecord};
     use nalgebra::{Point3, UnitQuaternion, Vector3};
     let path = tmp("behind.mcap");
-    let recorder = Recorder::start(&path, "test", false).unwrap();
+    let recorder = Recorder::start(Some(&path), None, "test", false).unwrap();
     let points = (0..50_000)
         .map(|i| link::ScanPoint {
             position_body_m: Vector3::new(1.0 + f64::from(i % 100) * 0.05, f64::from(i / 100) * 0.01, 0.0),

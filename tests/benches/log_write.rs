@@ -88,7 +88,7 @@ fn main() -> anyhow::Result<()> {
 
     // Ours: the recorder, blocking (nothing dropped), as fast as it goes.
     let path = dir.join("big.mcap");
-    let recorder = Recorder::start(&path, "bench", true)?;
+    let recorder = Recorder::start(Some(&path), None, "bench", true)?;
     let started = Instant::now();
     let mut k = 0u64;
     loop {
@@ -163,7 +163,7 @@ fn main() -> anyhow::Result<()> {
     // Real time: 300k-point clouds at 10 Hz, cycles at 100 Hz, 10 s, non-blocking.
     let big = scan(300_000);
     let path = dir.join("realtime.mcap");
-    let recorder = Recorder::start(&path, "bench", false)?;
+    let recorder = Recorder::start(Some(&path), None, "bench", false)?;
     let started = Instant::now();
     for step in 0..1000u64 {
         let t = step as f64 * 0.01;

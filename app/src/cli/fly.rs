@@ -105,6 +105,14 @@ pub struct FlyArgs {
     /// Do not record the flight.
     #[arg(long)]
     pub no_record: bool,
+    /// The live view.
+    #[command(flatten)]
+    pub live: super::LiveArgs,
+    /// With `--foxglove`: let the live view's clients fly the vehicle with a Twist (Foxglove's
+    /// Teleop panel, JSON), through the same input gate as the stick (stale after 200 ms, then
+    /// a hover until the client re-centres). The console's own stick, moved, takes over.
+    #[arg(long, requires = "foxglove")]
+    pub foxglove_teleop: bool,
 }
 
 /// What the stick commands.
@@ -227,6 +235,8 @@ impl FlyArgs {
         };
         let report = crate::console::run(ConsoleOptions {
             record,
+            live: self.live.options(),
+            live_teleop: self.foxglove_teleop,
             vehicle,
             mode: self.command.into(),
             on_collision: self.on_collision.into(),

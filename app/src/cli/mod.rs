@@ -132,6 +132,29 @@ pub struct WindowArgs {
     pub stats_every: f64,
 }
 
+/// The live view, for `fly`, `replay` and `sim --headless`.
+#[derive(Debug, clap::Args)]
+pub struct LiveArgs {
+    /// Stream the flight live over the Foxglove WebSocket protocol, listening at HOST:PORT
+    /// (default 127.0.0.1:8765, this machine only). In Foxglove: Open connection -> Foxglove
+    /// WebSocket -> ws://127.0.0.1:8765. Any other address lets others on the network watch
+    /// without a password: the stream is not authenticated.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = crate::log::live::DEFAULT_ADDRESS, value_parser = parse::live_address)]
+    pub foxglove: Option<std::net::SocketAddr>,
+}
+
+impl LiveArgs {
+    /// The live view asked for, if any.
+    pub fn options(&self) -> Option<crate::log::live::LiveOptions> {
+        self.foxglove.map(|address| crate::log::live::LiveOptions { address })
+    }
+
+    /// Starts the live view if asked (see [`crate::log::live::LiveStream::start_announced`]).
+    pub fn start(&self, hooks: crate::log::live::LiveHooks) -> anyhow::Result<Option<crate::log::live::LiveStream>> {
+        self.options().map(|o| crate::log::live::LiveStream::start_announced(&o, hooks)).transpose()
+    }
+}
+
 impl WindowArgs {
     /// `--stats` with its interval.
     pub fn stats(&self) -> Option<(std::path::PathBuf, f64)> {

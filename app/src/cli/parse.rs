@@ -191,9 +191,45 @@ pub fn shard(text: &str) -> Result<crate::bench::safety::Shard, String> {
     text.parse()
 }
 
+/// Where the live view listens: `IP:PORT` (`[::1]:PORT` for IPv6) or `localhost:PORT`. A name
+/// other than `localhost` is refused rather than looked up, so the address bound is the one
+/// written.
+pub fn live_address(text: &str) -> Result<std::net::SocketAddr, String> {
+    let text = text.trim();
+    if let Ok(address) = text.parse::<std::net::SocketAddr>() {
+        return Ok(address);
+    }
+    if let Some(port) = text.strip_prefix("localhost:") {
+        let port = port.parse::<u16>().map_err(|_| format!("`{port}` is not a port (0 to 65535)"))?;
+        return Ok(std::net::SocketAddr::from(([127, 0, 0, 1], port)));
+    }
+    Err(format!("`{text}` is not HOST:PORT with an IP address (127.0.0.1:8765, [::1]:8765, 0.0.0.0:8765)"))
+}
+
+/// A playback speed: more than 0, at most 1000 times real time.
+pub fn speed(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if v > 0.0 && v <= 1000.0 {
+        Ok(v)
+    } else {
+        Err(format!("a speed must lie in (0, 1000] times real time, got {v}"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn live_addresses_are_ip_and_port_or_localhost() {
+        assert_eq!(live_address("127.0.0.1:8765"), Ok(std::net::SocketAddr::from(([127, 0, 0, 1], 8765))));
+        assert_eq!(live_address("localhost:9000"), Ok(std::net::SocketAddr::from(([127, 0, 0, 1], 9000))));
+        assert!(live_address("[::1]:8765").unwrap().ip().is_loopback());
+        assert!(live_address("example.com:8765").unwrap_err().contains("not HOST:PORT"));
+        assert!(live_address("localhost:99999").unwrap_err().contains("not a port"));
+        assert_eq!(speed("2"), Ok(2.0));
+        assert!(speed("0").is_err() && speed("inf").is_err());
+    }
 
     #[test]
     fn assist_numbers_name_a_numeric_key() {

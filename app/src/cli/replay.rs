@@ -24,11 +24,20 @@ pub struct ReplayArgs {
     /// The window.
     #[command(flatten)]
     pub window: WindowArgs,
+    /// The live view: the log streamed as the player passes it, Foxglove's playback bar
+    /// driving the player.
+    #[command(flatten)]
+    pub live: super::LiveArgs,
 }
 
 impl ReplayArgs {
     /// Replays the log.
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+        if self.json && self.live.foxglove.is_some() {
+            return Err(super::usage(
+                "--foxglove streams the replay in the console's window; --json runs what-if without one",
+            ));
+        }
         if self.json {
             let log = Log::open(&self.log)?;
             let (_, report) = whatif::run(&log, &self.what_if)?;
@@ -43,6 +52,7 @@ impl ReplayArgs {
             exit_after_s: self.window.exit_after,
             screenshot: self.window.screenshot.clone(),
             stats: self.window.stats(),
+            live: self.live.options(),
         })?;
         writeln!(out, "{}", serde_json::to_string(&report)?)?;
         Ok(())

@@ -7,7 +7,7 @@ use anyhow::Context as _;
 use clap::ValueEnum;
 use link::Scene;
 
-use super::{ModeArg, OnOff};
+use super::{parse, LiveArgs, ModeArg, OnOff};
 use crate::headless::{fly_recorded, Report, RunOptions, TraceSample};
 use crate::log::recorder::Recorder;
 
@@ -41,6 +41,13 @@ pub struct SimArgs {
     /// Record the flight to an MCAP log (every cycle and scan; nothing is dropped headless).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// The live view; with it the run keeps to real time (or `--speed`).
+    #[command(flatten)]
+    pub live: LiveArgs,
+    /// Fly at this many times real time (default with `--foxglove`: 1; without it, as fast as
+    /// it goes).
+    #[arg(long, value_name = "X", value_parser = parse::speed)]
+    pub speed: Option<f64>,
 }
 
 /// [`assist::Directions`] on the command line.
@@ -93,6 +100,7 @@ impl SimArgs {
             combine: self.combine.map(Into::into),
             mode: self.mode.map(Into::into),
             map_voxel_m: None,
+            pace: self.speed.or(self.live.foxglove.map(|_| 1.0)),
         }
     }
 
@@ -100,15 +108,18 @@ impl SimArgs {
     pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
         let scene = Scene::load(&self.scene)?;
         tracing::info!(scene = %scene.name, file = %self.scene.display(), "running headless");
-        let recorder = match &self.record {
-            Some(path) => Some(Recorder::start(path, "simulator", true)?),
-            None => None,
+        let live = self.live.start(crate::log::live::LiveHooks::default())?;
+        let recorder = match (&self.record, live) {
+            (None, None) => None,
+            (path, live) => Some(Recorder::start(path.as_deref(), live, "simulator", true)?),
         };
         let duration_s = scene.duration(&self.scene)?;
         let run = fly_recorded(&scene, &self.scene, &self.options(), duration_s, recorder.as_ref())?.run;
         if let Some(r) = recorder {
             let summary = r.finish()?;
-            tracing::info!(log = %summary.path.display(), messages = summary.messages, "recorded");
+            if let Some(path) = &summary.path {
+                tracing::info!(log = %path.display(), messages = summary.messages, "recorded");
+            }
         }
         if let Some(path) = &self.trace {
             write_trace(&run.trace, path).with_context(|| format!("{}: writing the trace", path.display()))?;

@@ -25,7 +25,7 @@ use link::{Link, Truth, VehicleState};
 use nalgebra::{Point3, Vector3};
 
 use super::input::gate::InputGate;
-use super::protocol::{StickReport, Telemetry, ToControl};
+use super::protocol::{RemoteStick, StickReport, Telemetry, ToControl};
 use crate::flight::stats::{PeriodStats, PeriodSummary};
 use crate::flight::{CommandSource, CycleSink, FlightCycle, Phase, Phases, PilotDemand, Request, CONTROL_PERIOD_S};
 use crate::log::recorder::{Recorder, RecorderSummary};
@@ -73,6 +73,9 @@ pub struct Finished {
 struct Memory {
     gate: InputGate,
     stick: StickReport,
+    /// A live-view client's stick (`--foxglove-teleop`), through a gate of its own.
+    remote: Option<RemoteStick>,
+    remote_gate: InputGate,
     assist_disabled: bool,
     config_error: Option<String>,
     notice: Option<String>,
@@ -209,6 +212,11 @@ impl ControlLoop {
     fn handle(&mut self, message: ToControl, m: &mut Memory) {
         match message {
             ToControl::Stick(s) => m.stick = s,
+            // The newest client to send flies; one that left lets the next send take over.
+            ToControl::Remote(r) => match m.remote {
+                Some(now) if now.client != r.client && !r.stick.connected => {}
+                _ => m.remote = Some(r),
+            },
             ToControl::Request(r) => {
                 self.request(r, m);
             }
@@ -253,14 +261,29 @@ impl ControlLoop {
             }
             None => {
                 m.gate.update(m.stick.connected, now_s - m.stick.stamp_s, m.stick.centred);
-                if m.gate.is_open() {
-                    m.stick_age.record((now_s - m.stick.stamp_s).max(0.0));
-                    let c = m.stick.command;
-                    let v = c.velocity_body_mps;
-                    let stick = [v.x, v.y, v.z, c.yaw_rate_rps];
-                    (body_to_world(&v, yaw), c.yaw_rate_rps, CommandSource::Stick, Some(stick))
-                } else {
-                    (Vector3::zeros(), 0.0, CommandSource::Held, None)
+                let remote = m.remote.map(|r| r.stick);
+                if let Some(r) = &remote {
+                    m.remote_gate.update(r.connected, now_s - r.stamp_s, r.centred);
+                }
+                // The console's own stick, moved, always flies; a client flies while the stick
+                // is centred (or absent) and the client's gate is open.
+                let local = m.gate.is_open();
+                let flying = match remote {
+                    Some(r) if m.remote_gate.is_open() && (!local || m.stick.centred) => {
+                        Some((r, CommandSource::Teleop))
+                    }
+                    _ if local => Some((m.stick, CommandSource::Stick)),
+                    _ => None,
+                };
+                match flying {
+                    Some((s, source)) => {
+                        m.stick_age.record((now_s - s.stamp_s).max(0.0));
+                        let c = s.command;
+                        let v = c.velocity_body_mps;
+                        let stick = [v.x, v.y, v.z, c.yaw_rate_rps];
+                        (body_to_world(&v, yaw), c.yaw_rate_rps, source, Some(stick))
+                    }
+                    None => (Vector3::zeros(), 0.0, CommandSource::Held, None),
                 }
             }
         };
@@ -315,8 +338,9 @@ impl ControlLoop {
         Telemetry {
             state: flown.state,
             phase: flown.pilot.phase,
-            gate: m.gate.state(),
+            gate: if flown.pilot.source == CommandSource::Teleop { m.remote_gate.state() } else { m.gate.state() },
             source: flown.pilot.source,
+            teleop_client: m.remote.filter(|r| r.stick.connected).map(|r| r.client),
             command_mps: out.command_mps,
             reference_mps: out.reference_mps,
             nearest: out.nearest,
@@ -335,6 +359,7 @@ impl ControlLoop {
             truth: flown.truth,
             mode: out.mode,
             replay: None,
+            live: self.recorder.as_ref().and_then(Recorder::live_report),
             output: out.output,
         }
     }

@@ -7,6 +7,7 @@
 //! - `control`: the live driver, the real-time loop around the flight cycle.
 //! - `replay`: the replay driver, the player around the same cycle on a log.
 //! - `input`: devices, stick shaping, the stale/disconnect gate, hold-to-confirm.
+//! - `remote`: what a live view's clients may do in a flight (settings, teleop).
 //! - `ui`: panels, plots, instruments, the 3-D view's settings and camera.
 //! - `window`: winit, wgpu and egui glue.
 
@@ -15,12 +16,14 @@ mod fonts;
 pub mod input;
 pub mod protocol;
 pub mod redraw;
+pub mod remote;
 pub mod replay;
 pub mod ui;
 pub mod usage;
 pub mod window;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context as _;
@@ -79,6 +82,10 @@ pub struct ConsoleOptions {
     pub height: u32,
     /// Record the flight to this MCAP log.
     pub record: Option<PathBuf>,
+    /// Stream it live over the Foxglove WebSocket protocol.
+    pub live: Option<crate::log::live::LiveOptions>,
+    /// Let the live view's clients fly the vehicle with a Twist.
+    pub live_teleop: bool,
 }
 
 /// Printed as JSON on stdout when the console closes.
@@ -175,11 +182,25 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         max_tilt_rad,
         max_speed_mps: limits.max_speed_mps,
     });
-    let recorder = match &options.record {
-        Some(path) => Some(crate::log::recorder::Recorder::start(path, link.name(), false)?),
+    let epoch = Instant::now();
+    let (to_control, inbox) = std::sync::mpsc::sync_channel(64);
+    let live = match &options.live {
+        Some(live) => {
+            let clients = Arc::new(remote::RemoteClients::new(to_control.clone(), epoch, limits));
+            let hooks = crate::log::live::LiveHooks {
+                settings: Some(Arc::clone(&clients) as Arc<dyn crate::log::live::SettingsControl>),
+                teleop: options.live_teleop.then(|| Arc::clone(&clients) as Arc<dyn crate::log::live::Teleop>),
+                flight: options.live_teleop.then_some(clients as Arc<dyn crate::log::live::FlightRequests>),
+                player: None,
+            };
+            Some(crate::log::live::LiveStream::start_announced(live, hooks)?)
+        }
         None => None,
     };
-    let epoch = Instant::now();
+    let recorder = match (&options.record, live) {
+        (None, None) => None,
+        (path, live) => Some(crate::log::recorder::Recorder::start(path.as_deref(), live, link.name(), false)?),
+    };
     let mut cycle = FlightCycle::new(options.assist.clone(), scene.vehicle.radius_m, angle).context("[assist]")?;
     // The live loop leaves each scan's preparation to a thread of its own (flight::prepare).
     cycle.prepare_off_thread().context("starting the scan preparer")?;
@@ -190,7 +211,6 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     if let Some(recorder) = recorder {
         control = control.with_recorder(recorder);
     }
-    let (to_control, inbox) = std::sync::mpsc::sync_channel(64);
     let (outbox, telemetry) = std::sync::mpsc::sync_channel(8);
     let handle = std::thread::Builder::new()
         .name("control".into())
@@ -225,7 +245,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     }
     match finished.recording {
         Some(Ok(summary)) => {
-            report.log = Some(summary.path.display().to_string());
+            report.log = summary.path.map(|p| p.display().to_string());
             report.dropped_clouds = summary.dropped_clouds;
         }
         Some(Err(e)) => return Err(e.context("the flight log")),

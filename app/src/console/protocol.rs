@@ -30,6 +30,15 @@ pub struct StickReport {
     pub stamp_s: f64,
 }
 
+/// A live-view client's stick (`--foxglove-teleop`): its Twist as a stick report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RemoteStick {
+    /// The client, as the server numbers them.
+    pub client: u32,
+    /// Its demand; `connected` is false once its Twist channel is gone.
+    pub stick: StickReport,
+}
+
 /// What the replay's timeline asks.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ReplayCommand {
@@ -46,6 +55,8 @@ pub enum ReplayCommand {
 pub enum ToControl {
     /// The latest stick.
     Stick(StickReport),
+    /// A live-view client's latest Twist, or that it went away.
+    Remote(RemoteStick),
     /// Take off, land, emergency.
     Request(Request),
     /// Put a crashed simulated vehicle back at the scene's start.
@@ -92,6 +103,8 @@ pub struct Telemetry {
     pub gate: GateState,
     /// Where the command came from.
     pub source: CommandSource,
+    /// The live-view client whose Twists may fly (`--foxglove-teleop`), if one is sending.
+    pub teleop_client: Option<u32>,
     /// `V_in`, world frame.
     pub command_mps: Vector3<f64>,
     /// What was sent.
@@ -128,6 +141,8 @@ pub struct Telemetry {
     pub mode: CommandMode,
     /// Replaying a log: where in it, and the what-if reference.
     pub replay: Option<ReplayState>,
+    /// The live view, when one is on.
+    pub live: Option<crate::log::live::LiveReport>,
 }
 
 impl Telemetry {
@@ -144,6 +159,7 @@ impl Telemetry {
             phase: Phase::Landed,
             gate: GateState::Open,
             source: CommandSource::Stick,
+            teleop_client: None,
             command_mps: Vector3::zeros(),
             reference_mps: Vector3::zeros(),
             output: AssistOutput::default(),
@@ -162,6 +178,7 @@ impl Telemetry {
             truth: None,
             mode: CommandMode::Velocity,
             replay: None,
+            live: None,
         }
     }
 }

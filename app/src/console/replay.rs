@@ -24,12 +24,14 @@ use super::input::gate::GateState;
 use super::input::pilot::PilotLimits;
 use super::input::Pilot;
 use super::protocol::{ReplayCommand, ReplayState, Telemetry, ToControl};
+use super::remote;
 use super::{ConsoleOptions, ExitReport, Vehicle};
 use crate::flight::record::{vector, ConfigJson};
 use crate::flight::stats::PeriodSummary;
 use crate::flight::{FlightCycle, Nearest, PilotDemand};
 use crate::log::info::{markers, Marker};
-use crate::log::reader::Log;
+use crate::log::live::{LiveHooks, LiveReport, LiveStream, PlayerState};
+use crate::log::reader::{Log, MessageCursor};
 use crate::log::whatif;
 
 /// The replay speeds offered.
@@ -54,6 +56,50 @@ pub struct ReplayOptions {
     pub screenshot: Option<PathBuf>,
     /// The usage log and its interval.
     pub stats: Option<(PathBuf, f64)>,
+    /// Stream the log live over the Foxglove WebSocket protocol, its playback bar driving the
+    /// player.
+    pub live: Option<crate::log::live::LiveOptions>,
+}
+
+/// A replay streamed live: the log's own messages, as the player passes them.
+struct LiveReplay {
+    stream: LiveStream,
+    cursor: Option<MessageCursor>,
+    /// Log time streamed up to, ns.
+    published_ns: u64,
+    /// The timeline jumped: the latched topics go out again from the new time.
+    seeked: bool,
+    shared: Arc<remote::SharedPlayer>,
+    last_state: Option<PlayerState>,
+}
+
+impl LiveReplay {
+    /// Streams the log's messages up to `t_ns` and the player's state.
+    fn publish(&mut self, log: &Log, t_ns: u64, state: PlayerState) -> anyhow::Result<()> {
+        if self.seeked || t_ns < self.published_ns || self.cursor.is_none() {
+            for topic in crate::log::live::LATCHED {
+                if let Some((at, data)) = log.latest_raw(topic, t_ns)? {
+                    self.stream.message(topic, at, &data);
+                }
+            }
+            self.cursor = Some(log.cursor(t_ns.saturating_add(1))?);
+            self.seeked = false;
+        } else if let Some(cursor) = &mut self.cursor {
+            let stream = &self.stream;
+            cursor.until(t_ns, |topic, at, data| stream.message(topic, at, data))?;
+        }
+        self.published_ns = t_ns;
+        self.stream.time(t_ns);
+        self.shared.set(state);
+        if self
+            .last_state
+            .is_none_or(|s| s.playing != state.playing || s.ended != state.ended || s.speed != state.speed)
+        {
+            self.stream.player(&state);
+        }
+        self.last_state = Some(state);
+        Ok(())
+    }
 }
 
 /// A log as the replay link plays it.
@@ -102,6 +148,7 @@ struct Player {
     config_error: Option<String>,
     /// The log's flight-controller reports, by time.
     vehicle: Vec<(f64, Arc<link::mavlink::report::VehicleReport>)>,
+    live: Option<LiveReplay>,
 }
 
 impl Player {
@@ -121,12 +168,18 @@ impl Player {
             logged,
             cycle,
             config_error: None,
+            live: None,
         })
     }
 
     fn handle(&mut self, message: ToControl) {
         match message {
-            ToControl::Replay(ReplayCommand::Seek(t)) => self.link.seek(t),
+            ToControl::Replay(ReplayCommand::Seek(t)) => {
+                self.link.seek(t);
+                if let Some(live) = &mut self.live {
+                    live.seeked = true;
+                }
+            }
             ToControl::Replay(ReplayCommand::Play(on)) => self.link.play(on),
             ToControl::Replay(ReplayCommand::Speed(s)) => {
                 self.link.set_speed(s.clamp(SPEEDS[0], SPEEDS[SPEEDS.len() - 1]))
@@ -137,6 +190,7 @@ impl Player {
             },
             // A log is not flown: sticks, requests and resets do not apply.
             ToControl::Stick(_)
+            | ToControl::Remote(_)
             | ToControl::Request(_)
             | ToControl::Reset
             | ToControl::AssistEnabled(_)
@@ -158,12 +212,27 @@ impl Player {
         let edited = *self.cycle.config() != self.logged.config;
         let what_if_mps = edited.then_some(flown.outcome.reference_mps);
         let (start_s, end_s) = self.link.span_s();
-        let notice = flown.command_error.map(|e| e.to_string()).or_else(|| self.link.read_error().map(str::to_owned));
+        let mut notice =
+            flown.command_error.map(|e| e.to_string()).or_else(|| self.link.read_error().map(str::to_owned));
+        let live = self.live.as_mut().map(|live| {
+            let state = PlayerState {
+                playing: self.link.playing(),
+                ended: self.link.time_s() >= end_s,
+                time_ns: crate::log::convert::nanos(self.link.time_s()),
+                speed: self.link.speed(),
+            };
+            if let Err(e) = live.publish(&self.link.flight().log, state.time_ns, state) {
+                notice = Some(format!("live view: {e:#}"));
+            }
+            let view = live.stream.view();
+            LiveReport { url: view.url(), clients: view.clients(), dropped: 0 }
+        });
         Telemetry {
             state: flown.state,
             phase: c.reference.phase,
             gate: GateState::Open,
             source: c.input.source,
+            teleop_client: None,
             command_mps: vector(&c.input.v_in),
             reference_mps: vector(&c.reference.v_ref),
             assist_enabled: c.reference.assist_enabled,
@@ -195,6 +264,7 @@ impl Player {
                 what_if_mps,
                 lost: self.link.flight().log.lost.clone(),
             }),
+            live,
         }
     }
 
@@ -227,13 +297,25 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
     if let Some(lost) = &log.lost {
         tracing::warn!("{}: {lost}; replaying what is whole", options.log.display());
     }
-    let player = Player::new(log, &options.overrides)?;
+    let mut player = Player::new(log, &options.overrides)?;
     let config = player.cycle.config().clone();
     let scene = Scene::parse(
         &format!("name = \"replay\"\n[vehicle]\nradius_m = {}\n", config.vehicle_radius_m),
         std::path::Path::new("(replay)"),
     )?;
     let (to_player, inbox) = std::sync::mpsc::sync_channel(64);
+    if let Some(live) = &options.live {
+        let (start_s, end_s) = player.link.span_s();
+        let shared = Arc::new(remote::SharedPlayer::default());
+        let control =
+            remote::RemotePlayer::new(to_player.clone(), Arc::clone(&shared), (SPEEDS[0], SPEEDS[SPEEDS.len() - 1]));
+        let range = (crate::log::convert::nanos(start_s), crate::log::convert::nanos(end_s));
+        let hooks = LiveHooks { player: Some((Arc::new(control), range)), ..LiveHooks::default() };
+        let stream = LiveStream::start_announced(live, hooks)?;
+        // The cursor is made by the first frame (a seek to where the player stands).
+        player.live =
+            Some(LiveReplay { stream, cursor: None, published_ns: 0, seeked: true, shared, last_state: None });
+    }
     let (outbox, telemetry) = std::sync::mpsc::sync_channel(8);
     let handle = std::thread::Builder::new()
         .name("replay".into())
@@ -252,6 +334,8 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
         width: options.width,
         height: options.height,
         record: None,
+        live: None,
+        live_teleop: false,
     };
     let limits = PilotLimits { max_speed_mps: 1.0, max_climb_mps: 1.0, max_yaw_rate_rps: 1.0 };
     let mut app =

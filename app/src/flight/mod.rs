@@ -10,6 +10,7 @@
 //! - `prepare`: scans made ready on a thread of their own, for the console's live loop.
 //! - `map`: occupancy maps at the one resolution, on the map thread (the view's and the log's).
 //! - `record`: what a cycle and a scan put in the log, and the one builder of a cycle's record.
+//! - `settings`: the assist's settings by key, and the one check new settings pass.
 //! - `stats`: the one percentile rule and the loop's period histogram.
 
 pub mod angle;
@@ -19,6 +20,7 @@ pub mod map;
 pub mod phase;
 pub mod prepare;
 pub mod record;
+pub mod settings;
 pub mod stats;
 
 pub use angle::AngleMode;

@@ -60,6 +60,8 @@ pub enum CommandSource {
     Script,
     /// Nothing: the input gate is closed (stale or disconnected input), the vehicle hovers.
     Held,
+    /// A live-view client's Twist (`fly --foxglove-teleop`), through its own input gate.
+    Teleop,
 }
 
 /// What the stick commands.
@@ -80,6 +82,7 @@ impl CommandSource {
             Self::Stick => "stick",
             Self::Script => "script",
             Self::Held => "held",
+            Self::Teleop => "teleop",
         }
     }
 }

@@ -6,7 +6,7 @@
 pub mod report;
 
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use assist::octree::{OccupancyOctree, OccupancyParams};
@@ -35,6 +35,8 @@ pub struct RunOptions {
     pub mode: Option<AssistMode>,
     /// Build the occupancy map from every scan, at this resolution.
     pub map_voxel_m: Option<f64>,
+    /// Fly at this many times real time (a live view watches it) instead of as fast as it goes.
+    pub pace: Option<f64>,
 }
 
 /// One control cycle, for tests and plots.
@@ -171,11 +173,18 @@ pub fn fly_recorded(
     let operator = ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps);
     let mut sim = Simulator::new(scene);
     let started = Instant::now();
+    let paced_from_unix_s =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
     let cycles = (duration_s / CONTROL_PERIOD_S).round() as u64;
     let mut tally = Tally { step_us: Vec::with_capacity(cycles as usize), ..Default::default() };
     let mut trace = Vec::with_capacity(cycles as usize);
     let mut last = None;
-    for _ in 0..cycles {
+    for index in 0..cycles {
+        if let Some(speed) = options.pace {
+            // The cycle flies when the vehicle clock, scaled, reaches the wall clock.
+            let due = started + Duration::from_secs_f64(index as f64 * CONTROL_PERIOD_S / speed);
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
         let flown = cycle.fly(
             &mut sim,
             CONTROL_PERIOD_S,
@@ -265,6 +274,7 @@ pub fn fly_recorded(
         inner_clamped_cycles: tally.inner_clamped,
         skipped_points: tally.skipped,
         realtime_factor: if wall_s > 0.0 { end.time_s / wall_s } else { f64::INFINITY },
+        paced_from_unix_s: options.pace.map(|_| paced_from_unix_s),
     };
     Ok(Flight { run: Run { report, trace }, sim, cycle, last, map: extra_map })
 }

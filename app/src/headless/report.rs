@@ -68,4 +68,8 @@ pub struct Report {
     /// Extra: mean steps per cycle on the memory (1 when the first region sufficed; 0 without
     /// the memory).
     pub region_passes: f64,
+    /// Extra, when the run kept to a pace (`--speed`, `--foxglove`): the wall clock (Unix
+    /// seconds) at which vehicle time 0 was due; cycle `t` was due at this plus `t / speed`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paced_from_unix_s: Option<f64>,
 }

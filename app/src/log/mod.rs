@@ -11,6 +11,7 @@
 
 pub mod convert;
 pub mod info;
+pub mod live;
 pub mod picture;
 pub mod reader;
 pub mod recorder;

@@ -74,6 +74,55 @@ struct Partial {
     reference: Option<ReferenceJson>,
 }
 
+/// One of our topics by its name in a log (other topics are not ours to stream).
+fn static_topic(name: &str) -> Option<&'static str> {
+    topics::OURS.iter().copied().find(|t| *t == name)
+}
+
+/// Messages of a log in log-time order from a time on, handed out up to a time at a call
+/// ([`Log::cursor`]).
+pub struct MessageCursor {
+    reader: IndexedReader,
+    file: File,
+    path: PathBuf,
+    topics: BTreeMap<u16, &'static str>,
+    buf: Vec<u8>,
+    /// The first message past the last call's end: (topic, log time, data).
+    pending: Option<(&'static str, u64, Vec<u8>)>,
+}
+
+impl MessageCursor {
+    /// Hands `visit` every message up to and including `until_ns` not yet handed out.
+    pub fn until(&mut self, until_ns: u64, mut visit: impl FnMut(&'static str, u64, &[u8])) -> anyhow::Result<()> {
+        if let Some((topic, t, data)) = &self.pending {
+            if *t > until_ns {
+                return Ok(());
+            }
+            visit(topic, *t, data);
+            self.pending = None;
+        }
+        while let Some(event) = self.reader.next_event() {
+            match event.with_context(|| format!("{}: reading through the index", self.path.display()))? {
+                IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                    self.file.seek(SeekFrom::Start(offset))?;
+                    self.buf.resize(length, 0);
+                    self.file.read_exact(&mut self.buf)?;
+                    self.reader.insert_chunk_record_data(offset, &self.buf)?;
+                }
+                IndexedReadEvent::Message { header, data } => {
+                    let Some(topic) = self.topics.get(&header.channel_id).copied() else { continue };
+                    if header.log_time > until_ns {
+                        self.pending = Some((topic, header.log_time, data.to_vec()));
+                        return Ok(());
+                    }
+                    visit(topic, header.log_time, data);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Logs bigger than this show a progress bar while they are read.
 const PROGRESS_OVER_BYTES: u64 = 100_000_000;
 
@@ -353,6 +402,54 @@ impl Log {
                     let scan = convert::scan(&cloud).context("/sensor/points: not our point layout")?;
                     return Ok(Some((t, scan)));
                 }
+            }
+        }
+        Ok(None)
+    }
+
+    /// A cursor over every message from `from_ns` on, in log-time order, read through the
+    /// index (a live replay streams the log's own frames with it); a log cut short has no
+    /// index, and is refused naming the file.
+    pub fn cursor(&self, from_ns: u64) -> anyhow::Result<MessageCursor> {
+        let summary = self.summary.as_ref().with_context(|| {
+            format!("{}: the log has no index (it was cut short), so it cannot be streamed live", self.path.display())
+        })?;
+        let options = IndexedReaderOptions::new()
+            .starting_at(from_ns)
+            .with_order(ReadOrder::LogTime)
+            .with_record_length_limit(MAX_RECORD_BYTES);
+        let topics = summary.channels.iter().filter_map(|(id, c)| Some((*id, static_topic(&c.topic)?))).collect();
+        Ok(MessageCursor {
+            reader: IndexedReader::new_with_options(summary, options)?,
+            file: File::open(&self.path).with_context(|| format!("{}: cannot open the log", self.path.display()))?,
+            path: self.path.clone(),
+            topics,
+            buf: Vec::new(),
+            pending: None,
+        })
+    }
+
+    /// The newest message on `topic` at or before `t_ns`, raw (for a live replay that seeks).
+    pub fn latest_raw(&self, topic: &'static str, t_ns: u64) -> anyhow::Result<Option<(u64, Vec<u8>)>> {
+        let Some(summary) = &self.summary else { return Ok(None) };
+        let options = IndexedReaderOptions::new()
+            .include_topics([topic])
+            .ending_at(t_ns.saturating_add(1))
+            .with_order(ReadOrder::ReverseLogTime)
+            .with_record_length_limit(MAX_RECORD_BYTES);
+        let mut reader = IndexedReader::new_with_options(summary, options)?;
+        let mut file =
+            File::open(&self.path).with_context(|| format!("{}: cannot open the log", self.path.display()))?;
+        let mut buf = Vec::new();
+        while let Some(event) = reader.next_event() {
+            match event? {
+                IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                    file.seek(SeekFrom::Start(offset))?;
+                    buf.resize(length, 0);
+                    file.read_exact(&mut buf)?;
+                    reader.insert_chunk_record_data(offset, &buf)?;
+                }
+                IndexedReadEvent::Message { header, data } => return Ok(Some((header.log_time, data.to_vec()))),
             }
         }
         Ok(None)

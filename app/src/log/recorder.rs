@@ -1,5 +1,6 @@
-//! The recorder: a thread of its own that owns the [`LogWriter`], fed through a bounded channel
-//! so the control loop never waits on the disk. When the writer falls behind, point clouds are
+//! The recorder: a thread of its own that owns the [`LogWriter`] (the MCAP file, the live view,
+//! or both), fed through a bounded channel so the control loop never waits on the disk or the
+//! network. When the writer falls behind, point clouds are
 //! dropped first (a cloud is hundreds of kilobytes, a cycle a few hundred bytes): a cloud is
 //! only queued while fewer than [`CLOUD_BACKLOG`] entries wait; a cycle is dropped only when the
 //! queue is full. Drops are counted, logged as warnings and written into the log's metadata.
@@ -19,6 +20,7 @@ use std::thread::JoinHandle;
 
 use anyhow::Context as _;
 
+use super::live::{LiveReport, LiveStream, LiveView};
 use super::writer::LogWriter;
 use crate::flight::held::WorldScan;
 use crate::flight::map::MapWorker;
@@ -38,11 +40,14 @@ enum Entry {
     Vehicle(f64, Box<VehicleJson>),
 }
 
+/// What the writer thread ends with: the log's path (if any) and the messages written.
+type Written = (Option<PathBuf>, u64);
+
 /// What the recorder did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RecorderSummary {
-    /// The log.
-    pub path: PathBuf,
+    /// The log, when there is one (a live view alone writes none).
+    pub path: Option<PathBuf>,
     /// Messages written.
     pub messages: u64,
     /// Point clouds dropped because the writer fell behind.
@@ -63,19 +68,21 @@ pub struct Recorder {
     tx: Option<SyncSender<Entry>>,
     counters: Arc<Counters>,
     blocking: bool,
-    thread: Option<JoinHandle<anyhow::Result<(PathBuf, u64)>>>,
+    live: Option<LiveView>,
+    thread: Option<JoinHandle<anyhow::Result<Written>>>,
 }
 
 impl Recorder {
-    /// Creates the log at `path` and starts the writer thread; `link` names the vehicle in
-    /// `/link/status`.
-    pub fn start(path: &Path, link: &str, blocking: bool) -> anyhow::Result<Self> {
+    /// Creates the log at `path` (if any), streams to `live` (if given) and starts the writer
+    /// thread; `link` names the vehicle in `/link/status`.
+    pub fn start(path: Option<&Path>, live: Option<LiveStream>, link: &str, blocking: bool) -> anyhow::Result<Self> {
         let (tx, rx) = sync_channel(QUEUE);
         let (created_tx, created) = sync_channel::<anyhow::Result<()>>(1);
         let counters = Arc::new(Counters::default());
         let shared = Arc::clone(&counters);
         let link = link.to_owned();
-        let path = path.to_owned();
+        let path = path.map(Path::to_owned);
+        let view = live.as_ref().map(LiveStream::view);
         let thread = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
@@ -85,7 +92,7 @@ impl Recorder {
                 // worker threads that inherit it (made on the caller's thread, they would
                 // compress at the control loop's priority).
                 crate::flight::run_in_background("the recorder");
-                let writer = match LogWriter::create(&path) {
+                let writer = match LogWriter::create(path.as_deref(), live) {
                     Ok(w) => w,
                     Err(e) => {
                         let message = format!("{e:#}");
@@ -101,7 +108,7 @@ impl Recorder {
             })
             .context("starting the recorder thread")?;
         created.recv().map_err(|_| anyhow::anyhow!("the recorder thread stopped at its start"))??;
-        Ok(Self { tx: Some(tx), counters, blocking, thread: Some(thread) })
+        Ok(Self { tx: Some(tx), counters, blocking, live: view, thread: Some(thread) })
     }
 
     fn send(&self, entry: Entry, is_cloud: bool) {
@@ -126,6 +133,17 @@ impl Recorder {
             }
             Err(TrySendError::Disconnected(_)) => {}
         }
+    }
+
+    /// The live view's clients and what the recorder dropped, when it streams one.
+    pub fn live_report(&self) -> Option<LiveReport> {
+        let view = self.live.as_ref()?;
+        let c = &self.counters;
+        Some(LiveReport {
+            url: view.url(),
+            clients: view.clients(),
+            dropped: c.dropped_clouds.load(Ordering::Relaxed) + c.dropped_cycles.load(Ordering::Relaxed),
+        })
     }
 
     /// Records the settings flown from `time_s`.
@@ -180,12 +198,7 @@ fn note_drop(counter: &AtomicU64, what: &str) {
     }
 }
 
-fn write_all(
-    mut writer: LogWriter,
-    rx: Receiver<Entry>,
-    counters: &Counters,
-    link: &str,
-) -> anyhow::Result<(PathBuf, u64)> {
+fn write_all(mut writer: LogWriter, rx: Receiver<Entry>, counters: &Counters, link: &str) -> anyhow::Result<Written> {
     let mut map = MapWorker::start("recorder-map").context("starting the recorder's map thread")?;
     let mut map_every = super::Every::new(MAP_EVERY_S);
     let mut said_full = false;

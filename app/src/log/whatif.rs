@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use super::reader::{Log, LoggedCycle};
 use crate::flight::record::{vector, ConfigJson};
-use crate::flight::{FlightCycle, PilotDemand};
+use crate::flight::{settings, FlightCycle, PilotDemand};
 
 /// Differences under this (m/s, or angle units) count as equal: float32 points.
 pub const SAME: f64 = 1e-3;
@@ -52,29 +52,15 @@ pub struct WhatIfReport {
 
 /// `config` with `overrides` applied; an unknown key or a bad value is an error naming it.
 pub fn apply(config: &AssistConfig, overrides: &[(String, String)]) -> anyhow::Result<AssistConfig> {
-    let mut table = match toml::Value::try_from(config).context("the logged settings")? {
-        toml::Value::Table(t) => t,
-        _ => bail!("the logged settings are not a table"),
-    };
-    for (key, value) in overrides {
-        if !table.contains_key(key) {
-            bail!(
-                "--what-if {key}: no such assist setting (known: {})",
-                table.keys().cloned().collect::<Vec<_>>().join(", ")
-            );
-        }
+    let values = overrides.iter().map(|(key, value)| {
         // A TOML value if it parses as one (numbers, booleans), else a string (`mode=sepf`).
         let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.clone()));
-        table.insert(key.clone(), parsed);
-    }
-    let changed: AssistConfig = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("--what-if: {}", e.message()))?;
-    changed.validate().map_err(|e| anyhow::anyhow!("--what-if: {e}"))?;
-    Ok(changed)
+        (key.clone(), parsed)
+    });
+    settings::with_all(config, values).context("--what-if")
 }
 
 /// A flight cycle with the logged settings and the overrides.

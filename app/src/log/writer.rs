@@ -1,4 +1,5 @@
-//! The MCAP writer: Foxglove's well-known schemas in protobuf (the schemas and encoders of the
+//! The log writer: the log's frames, encoded once and written to the MCAP file and the live view
+//! (`super::live`), either or both. Foxglove's well-known schemas in protobuf (the schemas and encoders of the
 //! `foxglove` crate) and JSON topics, zstd-compressed chunks of 4 MiB written as they fill, so a
 //! crash loses at most the chunk in progress. Log time is the vehicle clock.
 //!
@@ -20,6 +21,7 @@ use anyhow::Context as _;
 use foxglove::Encode;
 
 use super::convert;
+use super::live::LiveStream;
 use super::{topics, Every};
 use crate::flight::record::{
     vector, ConfigJson, CycleRecord, InputJson, ReferenceJson, ScanRecord, StatusJson, VehicleJson, FORMAT_VERSION,
@@ -32,26 +34,69 @@ pub const FORMAT_KEY: &str = "groundstation.format";
 pub const CHUNK_BYTES: u64 = 4 << 20;
 /// How often `/link/status` goes out without a change.
 const STATUS_EVERY_S: f64 = 0.1;
+/// How often the live view broadcasts the vehicle clock. The time goes to each client's
+/// control queue, which closes a client that leaves it full (`super::live`), so it is sent at
+/// 20 Hz, not per cycle: a client stuck for up to about 12 s stays connected.
+const TIME_EVERY_S: f64 = 0.05;
 /// How often `/assist/shells` goes out (each is a few thousand triangles).
 const SHELLS_EVERY_S: f64 = 0.2;
 
-/// An open log.
-pub struct LogWriter {
+/// One of the log's channels: its topic, schema and message encoding. The MCAP file and the
+/// live stream (`super::live`) both take their channels from [`channel_table`].
+pub struct ChannelSpec {
+    /// The topic.
+    pub topic: &'static str,
+    /// The schema, under the name the log gives it.
+    pub schema: foxglove::Schema,
+    /// `protobuf` or `json`.
+    pub encoding: String,
+}
+
+/// Every channel the log has, in one table.
+pub fn channel_table() -> anyhow::Result<Vec<ChannelSpec>> {
+    use foxglove::messages::{FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
+    let schemas: [(&'static str, Option<foxglove::Schema>, String); 11] = [
+        (topics::TF, FrameTransforms::get_schema(), FrameTransforms::get_message_encoding()),
+        (topics::POSE, PoseInFrame::get_schema(), PoseInFrame::get_message_encoding()),
+        (topics::POINTS, PointCloud::get_schema(), PointCloud::get_message_encoding()),
+        (topics::MAP, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+        (topics::ARROWS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+        (topics::SHELLS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+        (topics::INPUT, InputJson::get_schema(), InputJson::get_message_encoding()),
+        (topics::REFERENCE, ReferenceJson::get_schema(), ReferenceJson::get_message_encoding()),
+        (topics::STATUS, StatusJson::get_schema(), StatusJson::get_message_encoding()),
+        (topics::CONFIG, ConfigJson::get_schema(), ConfigJson::get_message_encoding()),
+        (topics::VEHICLE, VehicleJson::get_schema(), VehicleJson::get_message_encoding()),
+    ];
+    schemas
+        .into_iter()
+        .map(|(topic, schema, encoding)| {
+            let mut schema = schema.with_context(|| format!("{topic}: no schema"))?;
+            // Our own JSON types go by the project's name, not Rust's module path.
+            if let Some((_, short)) = schema.name.rsplit_once("::") {
+                schema.name = format!("groundstation.{short}");
+            }
+            Ok(ChannelSpec { topic, schema, encoding })
+        })
+        .collect()
+}
+
+/// Every channel's metadata: the payloads' format version.
+pub fn format_metadata() -> BTreeMap<String, String> {
+    BTreeMap::from([(FORMAT_KEY.to_owned(), FORMAT_VERSION.to_string())])
+}
+
+/// The MCAP file a log goes to.
+struct LogFile {
     path: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
-    status_every: Every,
-    last_status: Option<(link::LinkState, link::Failsafe)>,
-    shells_every: Every,
-    buf: Vec<u8>,
-    /// Messages written.
-    pub messages: u64,
 }
 
-impl LogWriter {
+impl LogFile {
     /// Creates `path` (and its folder) and writes the header and channels.
-    pub fn create(path: &Path) -> anyhow::Result<Self> {
+    fn create(path: &Path) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("{}: creating the log folder", dir.display()))?;
         }
@@ -63,61 +108,66 @@ impl LogWriter {
             .compression_level(1)
             .profile("")
             .library(format!("groundstation {}", env!("CARGO_PKG_VERSION")));
-        let mcap = options.create(BufWriter::new(file)).with_context(|| format!("{}: MCAP header", path.display()))?;
-        let mut writer = Self {
-            path: path.to_owned(),
-            mcap,
-            channels: BTreeMap::new(),
-            sequence: 0,
-            status_every: Every::new(STATUS_EVERY_S),
-            last_status: None,
-            shells_every: Every::new(SHELLS_EVERY_S),
-            buf: Vec::new(),
-            messages: 0,
-        };
-        writer.channels()?;
-        Ok(writer)
-    }
-
-    fn channels(&mut self) -> anyhow::Result<()> {
-        use foxglove::messages::{FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
-        let schemas: [(&'static str, Option<foxglove::Schema>, String); 11] = [
-            (topics::TF, FrameTransforms::get_schema(), FrameTransforms::get_message_encoding()),
-            (topics::POSE, PoseInFrame::get_schema(), PoseInFrame::get_message_encoding()),
-            (topics::POINTS, PointCloud::get_schema(), PointCloud::get_message_encoding()),
-            (topics::MAP, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
-            (topics::ARROWS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
-            (topics::SHELLS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
-            (topics::INPUT, InputJson::get_schema(), InputJson::get_message_encoding()),
-            (topics::REFERENCE, ReferenceJson::get_schema(), ReferenceJson::get_message_encoding()),
-            (topics::STATUS, StatusJson::get_schema(), StatusJson::get_message_encoding()),
-            (topics::CONFIG, ConfigJson::get_schema(), ConfigJson::get_message_encoding()),
-            (topics::VEHICLE, VehicleJson::get_schema(), VehicleJson::get_message_encoding()),
-        ];
-        let metadata = BTreeMap::from([(FORMAT_KEY.to_owned(), FORMAT_VERSION.to_string())]);
-        for (topic, schema, encoding) in schemas {
-            let schema = schema.with_context(|| format!("{topic}: no schema"))?;
-            // Our own JSON types go by the project's name, not Rust's module path.
-            let name = match schema.name.rsplit_once("::") {
-                Some((_, short)) => format!("groundstation.{short}"),
-                None => schema.name.clone(),
-            };
-            let id = self.mcap.add_schema(&name, &schema.encoding, &schema.data)?;
-            let channel = self.mcap.add_channel(id, topic, &encoding, &metadata)?;
-            self.channels.insert(topic, channel);
+        let mut mcap =
+            options.create(BufWriter::new(file)).with_context(|| format!("{}: MCAP header", path.display()))?;
+        let metadata = format_metadata();
+        let mut channels = BTreeMap::new();
+        for spec in channel_table()? {
+            let id = mcap.add_schema(&spec.schema.name, &spec.schema.encoding, &spec.schema.data)?;
+            channels.insert(spec.topic, mcap.add_channel(id, spec.topic, &spec.encoding, &metadata)?);
         }
-        Ok(())
+        Ok(Self { path: path.to_owned(), mcap, channels, sequence: 0 })
     }
 
-    fn raw(&mut self, topic: &'static str, time_s: f64, data: &[u8]) -> anyhow::Result<()> {
+    fn write(&mut self, topic: &'static str, ns: u64, data: &[u8]) -> anyhow::Result<()> {
         let channel_id = *self.channels.get(topic).with_context(|| format!("{topic}: no such channel"))?;
         self.sequence = self.sequence.wrapping_add(1);
-        let ns = convert::nanos(time_s);
         let header =
             mcap::records::MessageHeader { channel_id, sequence: self.sequence, log_time: ns, publish_time: ns };
         self.mcap
             .write_to_known_channel(&header, data)
-            .with_context(|| format!("{}: writing {topic}", self.path.display()))?;
+            .with_context(|| format!("{}: writing {topic}", self.path.display()))
+    }
+}
+
+/// The log's frames, encoded once and written to the MCAP file, the live view, or both.
+pub struct LogWriter {
+    file: Option<LogFile>,
+    live: Option<LiveStream>,
+    status_every: Every,
+    last_status: Option<(link::LinkState, link::Failsafe)>,
+    shells_every: Every,
+    time_every: Every,
+    buf: Vec<u8>,
+    /// Messages written.
+    pub messages: u64,
+}
+
+impl LogWriter {
+    /// Creates the log at `path` (and its folder), if one is asked for, and streams to `live`,
+    /// if given.
+    pub fn create(path: Option<&Path>, live: Option<LiveStream>) -> anyhow::Result<Self> {
+        let file = path.map(LogFile::create).transpose()?;
+        Ok(Self {
+            file,
+            live,
+            status_every: Every::new(STATUS_EVERY_S),
+            last_status: None,
+            shells_every: Every::new(SHELLS_EVERY_S),
+            time_every: Every::new(TIME_EVERY_S),
+            buf: Vec::new(),
+            messages: 0,
+        })
+    }
+
+    fn raw(&mut self, topic: &'static str, time_s: f64, data: &[u8]) -> anyhow::Result<()> {
+        let ns = convert::nanos(time_s);
+        if let Some(file) = &mut self.file {
+            file.write(topic, ns, data)?;
+        }
+        if let Some(live) = &self.live {
+            live.message(topic, ns, data);
+        }
         self.messages += 1;
         Ok(())
     }
@@ -135,6 +185,9 @@ impl LogWriter {
     /// One control cycle's topics.
     pub fn cycle(&mut self, r: &CycleRecord, link_name: &str) -> anyhow::Result<()> {
         let t = r.state.time_s;
+        if let (Some(live), true) = (&self.live, self.time_every.due(t)) {
+            live.time(convert::nanos(t));
+        }
         self.encoded(topics::TF, t, &convert::transforms(&r.state))?;
         self.encoded(topics::POSE, t, &convert::vehicle_pose(&r.state))?;
         self.encoded(topics::INPUT, t, &r.input)?;
@@ -174,10 +227,12 @@ impl LogWriter {
         self.encoded(topics::CONFIG, time_s, settings)
     }
 
-    /// Writes the recorder's counts as metadata, the summary and the footer.
-    pub fn finish(mut self, counts: BTreeMap<String, String>) -> anyhow::Result<PathBuf> {
-        self.mcap.write_metadata(&mcap::records::Metadata { name: "recorder".into(), metadata: counts })?;
-        self.mcap.finish().with_context(|| format!("{}: finishing the log", self.path.display()))?;
-        Ok(self.path)
+    /// Writes the recorder's counts as metadata, the summary and the footer; returns the log's
+    /// path, if there is a log. The live view closes with it.
+    pub fn finish(self, counts: BTreeMap<String, String>) -> anyhow::Result<Option<PathBuf>> {
+        let Some(mut file) = self.file else { return Ok(None) };
+        file.mcap.write_metadata(&mcap::records::Metadata { name: "recorder".into(), metadata: counts })?;
+        file.mcap.finish().with_context(|| format!("{}: finishing the log", file.path.display()))?;
+        Ok(Some(file.path))
     }
 }

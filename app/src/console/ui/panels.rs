@@ -48,12 +48,16 @@ pub fn status_bar(
         ui.separator();
         let input = if t.source == CommandSource::Script {
             "script".to_owned()
+        } else if t.source == CommandSource::Teleop {
+            let client = t.teleop_client.map_or_else(String::new, |c| format!(" {c}"));
+            format!("foxglove teleop, client{client} (live)")
         } else {
             let state = match t.gate {
                 GateState::Open => "live",
                 GateState::Closed(_) => "held",
             };
-            format!("{} ({state}, speed x{scale:.2})", pilot.sample.device)
+            let standby = t.teleop_client.map_or_else(String::new, |c| format!("; foxglove client {c} standing by"));
+            format!("{} ({state}, speed x{scale:.2}){standby}", pilot.sample.device)
         };
         ui.label(format!("input: {input}"));
         ui.separator();
@@ -67,6 +71,19 @@ pub fn status_bar(
         ui.separator();
         ui.label(format!("{fps:.0} fps ({renderer})"));
         ui.separator();
+        if let Some(live) = &t.live {
+            let clients = match live.clients {
+                1 => "1 client".to_owned(),
+                n => format!("{n} clients"),
+            };
+            let text = format!("foxglove: {} ({clients}, {} dropped)", live.url, live.dropped);
+            ui.label(if live.dropped > 0 {
+                RichText::new(text).color(Color32::from_rgb(240, 170, 30))
+            } else {
+                text.into()
+            });
+            ui.separator();
+        }
         let mb = |bytes: usize| bytes as f64 / f64::from(1u32 << 20);
         if map.full {
             ui.label(
