@@ -7,6 +7,9 @@
 //!   span it was connected for.
 //! - The same client stalled (it stops reading after subscribing): the flight still finishes
 //!   on its pace, and the client gets the newest messages, not a backlog without end.
+//! - The same client against `replay LOG --foxglove`: playback control over the log's range
+//!   (pause, seek to the middle and play at 2x), the states it answers, and `/tf` streaming
+//!   from the seek at twice real time.
 //! - Foxglove's own client, node `@foxglove/ws-protocol` over `ws` (`tests/node`), against a
 //!   console flight with `--foxglove-teleop`: parameters read, set and refused; the `takeoff`
 //!   service; a client-published Twist that moves the simulated vehicle; the gate closing when
@@ -157,4 +160,35 @@ fn foxglove_ws_protocol_sets_parameters_and_flies_the_simulator_by_teleop() {
     assert!(summary["held_after_ms"].as_f64().unwrap() < 1000.0, "{summary}");
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["collided"], false, "{report}");
+}
+
+#[test]
+fn a_client_drives_the_replay_with_playback_control() {
+    let python = python::python_with_tools();
+    let log = tmp("playback.mcap");
+    let scene = format!("{}/../assets/scenes/wall-ahead.toml", env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new(env!("CARGO_BIN_EXE_groundstation"))
+        .args(["sim", &scene, "--headless", "--record"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut replay = console::console()
+        .arg("replay")
+        .arg(&log)
+        .args(["--foxglove", "127.0.0.1:0", "--exit-after", "25"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let url = announced_url(&mut replay);
+    let peer = Command::new(&python).args([&script(), "playback", &url]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&peer.stdout);
+    let done = replay.wait_with_output().unwrap();
+    assert!(peer.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&peer.stderr));
+    assert!(done.status.success(), "the replay failed");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    eprintln!("{summary}");
+    // wall-ahead's log spans 0 to 19.99 s of vehicle time.
+    assert_eq!(summary["range_ns"][1], 19_990_000_000u64, "{summary}");
 }

@@ -7,6 +7,11 @@ and what arrived checked against the MCAP log of the same run, read with the `mc
         Connects (retrying until the server is up), subscribes to the topics and collects every
         message until the server closes the connection; writes what arrived to OUT.json.
         With --stall, the client stops reading after subscribing, for S seconds, then reads on.
+    foxglove_live.py playback URL
+        Against `replay LOG --foxglove`: the server offers playback control over the log's time
+        range; the client pauses it, seeks to the middle and plays at 2x, and checks the states
+        that come back and that `/tf` then streams from the seek at about twice real time.
+        Prints a JSON summary.
     foxglove_live.py check OUT.json LOG.mcap [--paced-from UNIX_S --speed X]
         Checks each topic: the messages that arrived are the log's messages in the span the
         client was connected for, the same count, the same bytes and the same decoded values.
@@ -37,6 +42,10 @@ PROTOBUF = {
 }
 OP_MESSAGE_DATA = 1
 OP_TIME = 2
+OP_PLAYBACK_STATE = 5
+OP_PLAYBACK_CONTROL_REQUEST = 3
+PLAY, PAUSE = 0, 1
+PLAYING, PAUSED = 0, 1
 
 
 async def connect(url, retry_until):
@@ -108,6 +117,89 @@ async def collect(args):
                    "statuses": statuses}, f)
 
 
+def playback_request(command, speed, seek_ns, request_id):
+    rid = request_id.encode()
+    return (struct.pack("<BBfB", OP_PLAYBACK_CONTROL_REQUEST, command, speed, seek_ns is not None)
+            + struct.pack("<QI", seek_ns or 0, len(rid)) + rid)
+
+
+def parse_playback_state(frame):
+    status, current, speed, did_seek, n = struct.unpack_from("<BQfBI", frame, 1)
+    rid = frame[19:19 + n].decode()
+    return {"status": status, "time_ns": current, "speed": speed, "did_seek": bool(did_seek), "request_id": rid}
+
+
+async def playback(args):
+    deadline = time.monotonic() + args.timeout
+    ws = await connect(args.url, deadline)
+    info, tf_channel, states = None, None, []
+    tf = []  # (log time, arrival)
+    phase, seek_ns = "start", None
+    summary = {}
+
+    async def next_frame():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            sys.exit(f"playback: timed out in phase {phase}: {summary} states {states}")
+        return await asyncio.wait_for(ws.recv(), remaining)
+
+    while True:
+        frame = await next_frame()
+        now = time.monotonic()
+        if isinstance(frame, str):
+            message = json.loads(frame)
+            if message["op"] == "serverInfo":
+                info = message
+                caps = info.get("capabilities", [])
+                if "playbackControl" not in caps:
+                    sys.exit(f"no playbackControl capability: {caps}")
+                start, end = info["dataStartTime"], info["dataEndTime"]
+                start_ns = start["sec"] * 10**9 + start["nsec"]
+                end_ns = end["sec"] * 10**9 + end["nsec"]
+                summary["range_ns"] = [start_ns, end_ns]
+            elif message["op"] == "advertise":
+                for channel in message["channels"]:
+                    if channel["topic"] == "/tf":
+                        tf_channel = channel["id"]
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": tf_channel}]}))
+                        await ws.send(playback_request(PAUSE, 1.0, None, "pause"))
+                        phase = "pausing"
+        elif frame[0] == OP_PLAYBACK_STATE:
+            state = parse_playback_state(frame)
+            states.append(state)
+            if state["request_id"] == "pause":
+                if state["status"] != PAUSED:
+                    sys.exit(f"pause answered {state}")
+                seek_ns = (summary["range_ns"][0] + summary["range_ns"][1]) // 2
+                await ws.send(playback_request(PLAY, 2.0, seek_ns, "seek"))
+                phase = "seeking"
+            elif state["request_id"] == "seek":
+                if state["status"] != PLAYING or not state["did_seek"] or state["time_ns"] != seek_ns \
+                        or abs(state["speed"] - 2.0) > 1e-6:
+                    sys.exit(f"seek-and-play answered {state}")
+                phase = "playing"
+                tf.clear()
+        elif frame[0] == OP_MESSAGE_DATA and phase == "playing":
+            (log_time,) = struct.unpack_from("<Q", frame, 5)
+            # The answer comes on the control queue, ahead of data queued before the seek.
+            if not tf and log_time < seek_ns:
+                summary["stale_after_answer"] = summary.get("stale_after_answer", 0) + 1
+                continue
+            tf.append((log_time, now))
+            if tf[-1][1] - tf[0][1] > 2.0:
+                break
+    await ws.close()
+    first, last = tf[0], tf[-1]
+    summary["first_after_seek_ns"] = first[0] - seek_ns
+    summary["rate"] = (last[0] - first[0]) / 1e9 / (last[1] - first[1])
+    summary["states"] = len(states)
+    if not 0 <= summary["first_after_seek_ns"] < 500_000_000:
+        sys.exit(f"after the seek /tf began at {summary['first_after_seek_ns']} ns from it: {summary}")
+    if not 1.5 < summary["rate"] < 2.5:
+        sys.exit(f"at 2x the log advanced {summary['rate']:.2f} s per second: {summary}")
+    print(json.dumps(summary))
+
+
 def decode(channel, payload):
     if channel["encoding"] == "json":
         return json.loads(payload)
@@ -169,6 +261,9 @@ def main():
     c.add_argument("--topic", action="append")
     c.add_argument("--timeout", type=float, default=60.0)
     c.add_argument("--stall", type=float)
+    p = sub.add_parser("playback")
+    p.add_argument("url")
+    p.add_argument("--timeout", type=float, default=40.0)
     k = sub.add_parser("check")
     k.add_argument("got")
     k.add_argument("log")
@@ -178,6 +273,8 @@ def main():
     if args.command == "connect":
         args.topic = args.topic or DEFAULT_TOPICS
         asyncio.run(collect(args))
+    elif args.command == "playback":
+        asyncio.run(playback(args))
     else:
         check(args)
 
