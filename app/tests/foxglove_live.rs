@@ -10,6 +10,8 @@
 //! - The same client against `replay LOG --foxglove`: playback control over the log's range
 //!   (pause, seek to the middle and play at 2x), the states it answers, and `/tf` streaming
 //!   from the seek at twice real time.
+//! - A console flight (a stick script) with a client that subscribes and never reads, against
+//!   the same flight without one: the control loop's period p99 is the same.
 //! - Foxglove's own client, node `@foxglove/ws-protocol` over `ws` (`tests/node`), against a
 //!   console flight with `--foxglove-teleop`: parameters read, set and refused; the `takeoff`
 //!   service; a client-published Twist that moves the simulated vehicle; the gate closing when
@@ -191,4 +193,46 @@ fn a_client_drives_the_replay_with_playback_control() {
     eprintln!("{summary}");
     // wall-ahead's log spans 0 to 19.99 s of vehicle time.
     assert_eq!(summary["range_ns"][1], 19_990_000_000u64, "{summary}");
+}
+
+/// Flies the playground tour in the console for 15 s with the live view; returns its exit
+/// report. With `stalled`, a client subscribes to everything and never reads.
+fn scripted_console(python: &Path, stalled: bool) -> serde_json::Value {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut flight = console::console()
+        .args(["fly", "--sim", "--script"])
+        .arg(root.join("assets/scripts/playground-tour.toml"))
+        .args(["--foxglove", "127.0.0.1:0", "--no-record", "--exit-after", "15"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let url = announced_url(&mut flight);
+    let client = stalled.then(|| {
+        let topics = ["/tf", "/sensor/points", "/assist/arrows", "/cmd/reference", "/assist/shells", "/map/occupied"];
+        let mut c = Command::new(python);
+        c.args([&script(), "connect", &url]).arg(tmp("never-reads.json")).args(["--stall", "60", "--timeout", "90"]);
+        for t in topics {
+            c.args(["--topic", t]);
+        }
+        c.stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap()
+    });
+    let out = flight.wait_with_output().unwrap();
+    if let Some(mut c) = client {
+        c.kill().ok();
+        c.wait().unwrap();
+    }
+    assert!(out.status.success(), "the console failed");
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn a_client_that_never_reads_leaves_the_control_loop_its_period() {
+    let python = python::python_with_tools();
+    let alone = scripted_console(&python, false);
+    let watched = scripted_console(&python, true);
+    let p99 = |r: &serde_json::Value| r["period"]["p99_ms"].as_f64().unwrap();
+    eprintln!("period p99: {:.3} ms alone, {:.3} ms with a client that never reads", p99(&alone), p99(&watched));
+    assert!(p99(&watched) <= p99(&alone) + 1.0, "alone {alone}\nwatched {watched}");
+    assert!(watched["period"]["cycles"].as_u64().unwrap() > 1000, "{watched}");
 }

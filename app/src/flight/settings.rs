@@ -68,7 +68,10 @@ mod tests {
         let changed = with(&base, "safety_distance_m", toml::Value::Float(0.5)).unwrap();
         assert_eq!(changed.safety_distance_m, 0.5);
         // An integer where a number is meant is that number.
-        assert_eq!(with(&base, "safety_distance_m", toml::Value::Integer(1)).unwrap().safety_distance_m, 1.0);
+        assert_eq!(with(&base, "moving_mu", toml::Value::Integer(2)).unwrap().moving_mu, 2.0);
+        // A change another setting forbids is refused with the rule that forbids it.
+        let e = with(&base, "safety_distance_m", toml::Value::Float(1.0)).unwrap_err().to_string();
+        assert!(e.contains("inner_height_m") && e.contains("outer_height_m"), "{e}");
         let e = with(&base, "safety_distance_m", toml::Value::Float(-1.0)).unwrap_err().to_string();
         assert!(e.contains("safety_distance_m") && e.contains("-1"), "{e}");
         let e = with(&base, "no_such_key", toml::Value::Float(1.0)).unwrap_err().to_string();

@@ -8,7 +8,7 @@
 //! The settings start from the log's `/assist/config` (at each change); `KEY=VALUE` overrides
 //! use the `[assist]` keys of a scene file, e.g. `safety_distance_m=0.5` or `mode=sepf`.
 
-use anyhow::{bail, Context as _};
+use anyhow::bail;
 use assist::AssistConfig;
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -60,7 +60,7 @@ pub fn apply(config: &AssistConfig, overrides: &[(String, String)]) -> anyhow::R
             .unwrap_or_else(|| toml::Value::String(value.clone()));
         (key.clone(), parsed)
     });
-    settings::with_all(config, values).context("--what-if")
+    settings::with_all(config, values).map_err(|e| anyhow::anyhow!("--what-if {e:#}"))
 }
 
 /// A flight cycle with the logged settings and the overrides.
