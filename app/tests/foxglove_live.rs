@@ -28,6 +28,14 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
+/// The tests here time flights (pace, latency, the loop's period); they run one at a time so
+/// that one's load is not another's noise.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn tmp(name: &str) -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join(name)
 }
@@ -60,6 +68,7 @@ fn finish(child: Child) -> serde_json::Value {
 
 #[test]
 fn a_python_websockets_client_sees_the_logged_messages_live() {
+    let _serial = one_at_a_time();
     let python = python::python_with_tools();
     let (log, got) = (tmp("live.mcap"), tmp("live.json"));
     // wall-ahead: 20 s of vehicle time, flown at 2x real time.
@@ -91,6 +100,7 @@ fn a_python_websockets_client_sees_the_logged_messages_live() {
 
 #[test]
 fn a_stalled_client_loses_messages_and_the_flight_keeps_its_pace() {
+    let _serial = one_at_a_time();
     let python = python::python_with_tools();
     let (log, got) = (tmp("stalled.mcap"), tmp("stalled.json"));
     let (flight, url) = paced_flight("wall-ahead", "2", &log);
@@ -133,6 +143,7 @@ fn announced_url(child: &mut Child) -> String {
 
 #[test]
 fn foxglove_ws_protocol_sets_parameters_and_flies_the_simulator_by_teleop() {
+    let _serial = one_at_a_time();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let node_modules = root.join("tests/node/node_modules/@foxglove/ws-protocol");
     assert!(
@@ -166,6 +177,7 @@ fn foxglove_ws_protocol_sets_parameters_and_flies_the_simulator_by_teleop() {
 
 #[test]
 fn a_client_drives_the_replay_with_playback_control() {
+    let _serial = one_at_a_time();
     let python = python::python_with_tools();
     let log = tmp("playback.mcap");
     let scene = format!("{}/../assets/scenes/wall-ahead.toml", env!("CARGO_MANIFEST_DIR"));
@@ -228,6 +240,7 @@ fn scripted_console(python: &Path, stalled: bool) -> serde_json::Value {
 
 #[test]
 fn a_client_that_never_reads_leaves_the_control_loop_its_period() {
+    let _serial = one_at_a_time();
     let python = python::python_with_tools();
     let alone = scripted_console(&python, false);
     let watched = scripted_console(&python, true);
