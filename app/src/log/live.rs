@@ -9,7 +9,8 @@
 //! The server runs on a runtime of its own (one worker thread, at background priority), off the
 //! control loop: logging a message only queues it for each subscribed client. A client that
 //! falls behind loses its oldest queued messages (the crate's bounded queue per client), never a
-//! cycle of the vehicle.
+//! cycle of the vehicle. The crate does not tell us of those losses (0.30 discards its lossy
+//! send's result), so what the console counts is what the recorder drops before the stream.
 //!
 //! Beyond watching, as the driver allows ([`LiveHooks`]):
 //! - **Parameters:** every assist setting is a parameter named by its key, as scene files and
@@ -566,5 +567,48 @@ impl Drop for LiveStream {
             }
         }
         runtime.shutdown_background();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn twists_read_from_json_and_bad_ones_say_why() {
+        let t = parse_twist(br#"{"linear":{"x":1.5,"y":-0.5,"z":0.25},"angular":{"x":0,"y":0,"z":0.3}}"#).unwrap();
+        assert_eq!(t, TwistDemand { linear_mps: [1.5, -0.5, 0.25], yaw_rate_rps: 0.3 });
+        // A missing component is zero (the Teleop panel sends only the axes it drives).
+        assert_eq!(parse_twist(br#"{"linear":{"x":1}}"#).unwrap().linear_mps, [1.0, 0.0, 0.0]);
+        assert!(parse_twist(br#"{"linear":{"x":"fast"}}"#).unwrap_err().contains("linear.x"));
+        assert!(parse_twist(b"not json").unwrap_err().contains("not JSON"));
+    }
+
+    #[test]
+    fn only_json_twists_are_pilot_input() {
+        let channel = |schema: &str, encoding: &str| ClientChannel {
+            id: foxglove::websocket::ClientChannelId::new(1),
+            topic: "/cmd_vel".into(),
+            encoding: encoding.into(),
+            schema_name: schema.into(),
+            schema_encoding: None,
+            schema: None,
+        };
+        assert!(is_twist(&channel("geometry_msgs/Twist", "json")));
+        assert!(is_twist(&channel("geometry_msgs/msg/Twist", "json")));
+        assert!(!is_twist(&channel("geometry_msgs/TwistStamped", "json")));
+        assert!(!is_twist(&channel("geometry_msgs/Twist", "cdr")));
+    }
+
+    #[test]
+    fn settings_and_parameters_convert_both_ways() {
+        let p = parameter("safety_distance_m".into(), toml::Value::Float(0.3)).unwrap();
+        assert_eq!(p.value, Some(ParameterValue::Float64(0.3)));
+        assert_eq!(
+            setting_value("mode", &ParameterValue::String("sepf".into())),
+            Ok(toml::Value::String("sepf".into()))
+        );
+        assert_eq!(setting_value("hazard_memory", &ParameterValue::Bool(false)), Ok(toml::Value::Boolean(false)));
+        assert!(setting_value("mode", &ParameterValue::Array(vec![])).unwrap_err().contains("not a list"));
     }
 }
