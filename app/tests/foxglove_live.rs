@@ -60,6 +60,7 @@ fn paced_flight(scene: &str, speed: &str, log: &Path) -> (Child, String) {
     (child, url)
 }
 
+/// Waits for a flight (headless or console) and returns the JSON report it printed.
 fn finish(child: Child) -> serde_json::Value {
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "the flight failed");
@@ -229,13 +230,12 @@ fn scripted_console(python: &Path, stalled: bool) -> serde_json::Value {
         }
         c.stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap()
     });
-    let out = flight.wait_with_output().unwrap();
+    let report = finish(flight);
     if let Some(mut c) = client {
         c.kill().ok();
         c.wait().unwrap();
     }
-    assert!(out.status.success(), "the console failed");
-    serde_json::from_slice(&out.stdout).unwrap()
+    report
 }
 
 #[test]

@@ -374,37 +374,15 @@ impl Log {
 
     /// The newest point cloud logged at or before `t_s`, with its log time.
     pub fn scan_at(&self, t_s: f64) -> anyhow::Result<Option<(f64, Scan)>> {
-        let Some(summary) = &self.summary else {
+        if self.summary.is_none() {
             let i = self.scans_in_memory.partition_point(|(at, _)| *at <= t_s);
             return Ok(i.checked_sub(1).map(|i| self.scans_in_memory[i].clone()));
-        };
-        let options = IndexedReaderOptions::new()
-            .include_topics([topics::POINTS])
-            .ending_at(convert::nanos(t_s) + 1)
-            .with_order(ReadOrder::ReverseLogTime)
-            .with_record_length_limit(MAX_RECORD_BYTES);
-        let mut reader = IndexedReader::new_with_options(summary, options)?;
-        let mut file =
-            File::open(&self.path).with_context(|| format!("{}: cannot open the log", self.path.display()))?;
-        let mut buf = Vec::new();
-        while let Some(event) = reader.next_event() {
-            match event? {
-                IndexedReadEvent::ReadChunkRequest { offset, length } => {
-                    file.seek(SeekFrom::Start(offset))?;
-                    buf.resize(length, 0);
-                    file.read_exact(&mut buf)?;
-                    reader.insert_chunk_record_data(offset, &buf)?;
-                }
-                IndexedReadEvent::Message { header, data } => {
-                    let t = seconds(header.log_time);
-                    let cloud =
-                        PointCloud::decode(data).map_err(|e| anyhow::anyhow!("/sensor/points at {t:.3} s: {e}"))?;
-                    let scan = convert::scan(&cloud).context("/sensor/points: not our point layout")?;
-                    return Ok(Some((t, scan)));
-                }
-            }
         }
-        Ok(None)
+        let Some((ns, data)) = self.latest_raw(topics::POINTS, convert::nanos(t_s))? else { return Ok(None) };
+        let t = seconds(ns);
+        let cloud = PointCloud::decode(&data[..]).map_err(|e| anyhow::anyhow!("/sensor/points at {t:.3} s: {e}"))?;
+        let scan = convert::scan(&cloud).context("/sensor/points: not our point layout")?;
+        Ok(Some((t, scan)))
     }
 
     /// A cursor over every message from `from_ns` on, in log-time order, read through the
@@ -429,7 +407,8 @@ impl Log {
         })
     }
 
-    /// The newest message on `topic` at or before `t_ns`, raw (for a live replay that seeks).
+    /// The newest message on `topic` at or before `t_ns`, raw, through the index (a seek: the
+    /// newest cloud, and a live replay's latched topics); `None` for a log without an index.
     pub fn latest_raw(&self, topic: &'static str, t_ns: u64) -> anyhow::Result<Option<(u64, Vec<u8>)>> {
         let Some(summary) = &self.summary else { return Ok(None) };
         let options = IndexedReaderOptions::new()
