@@ -69,6 +69,15 @@ pub enum LinkError {
         #[source]
         source: Option<Box<dyn std::error::Error + Send + Sync>>,
     },
+    /// Video could not be decoded, encoded or received; `what` says which and of what.
+    #[error("video: {what}")]
+    Video {
+        /// What could not be done.
+        what: String,
+        /// The codec's own error, if it gave one.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     /// An AT command datagram could not be parsed (the emulator's side).
     #[error("AT command: {0}")]
     AtCommand(String),

@@ -4,7 +4,8 @@
 //! range sensor and moving obstacles, all built from a scene file, [`scene`], `spec/scenes.md`)
 //! and the Parrot AR.Drone 2.0 ([`ardrone`]: the client over UDP with virtual obstacles from a
 //! scene, and the emulator its tests fly against) and log replay ([`replay`]), and PX4/ArduPilot vehicles over MAVLink
-//! ([`mavlink`]: the link and our emulator).
+//! ([`mavlink`]: the link and our emulator). Their cameras' video, decoded for the screen and
+//! the log, is [`video`]'s.
 
 pub mod ardrone;
 pub mod background;
@@ -17,6 +18,7 @@ pub mod replay;
 pub mod scene;
 pub mod sim;
 pub mod status;
+pub mod video;
 
 pub use error::LinkError;
 pub use frame::{Scan, ScanPoint, VehicleCommand, VehicleState};

@@ -9,13 +9,16 @@
 //! datagrams are slipped into its stream.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use nalgebra::{Isometry3, Translation3};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 
 use super::drone::EmulatedDrone;
 use super::parse::parse_datagram;
+use super::video::{self, CameraShared, CameraStats, EmulatorCamera, RunningCamera};
 use crate::error::network;
 use crate::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use crate::scene::Scene;
@@ -77,6 +80,7 @@ pub struct Emulator {
     drone: EmulatedDrone,
     faults: FaultHandle,
     dice: FaultDice,
+    camera: Option<Arc<CameraShared>>,
 }
 
 /// An emulator serving on its own thread ([`Emulator::spawn`]).
@@ -87,6 +91,9 @@ pub struct RunningEmulator {
     pub navdata: SocketAddr,
     /// Its live fault settings.
     pub faults: FaultHandle,
+    /// Its video address (PaVE on TCP), when it has a camera.
+    pub video: Option<SocketAddr>,
+    camera: Option<RunningCamera>,
     stop: watch::Sender<bool>,
     thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
 }
@@ -94,8 +101,16 @@ pub struct RunningEmulator {
 impl RunningEmulator {
     /// Stops it; returns the counts and the drone as it ended.
     pub fn stop(self) -> Result<(EmulatorStats, EmulatedDrone), LinkError> {
+        self.stop_with_camera().map(|(stats, drone, _)| (stats, drone))
+    }
+
+    /// Stops it; returns the counts, the drone as it ended, and the camera's counts and times
+    /// when it had one.
+    pub fn stop_with_camera(self) -> Result<(EmulatorStats, EmulatedDrone, Option<CameraStats>), LinkError> {
+        let camera = self.camera.map(RunningCamera::stop);
         self.stop.send_replace(true);
-        self.thread.join().map_err(|_| LinkError::Stopped("the emulator's thread"))
+        let (stats, drone) = self.thread.join().map_err(|_| LinkError::Stopped("the emulator's thread"))?;
+        Ok((stats, drone, camera))
     }
 }
 
@@ -120,6 +135,7 @@ impl Emulator {
             drone: EmulatedDrone::new(scene),
             faults: FaultHandle::new(config.faults),
             dice: FaultDice::new(config.seed),
+            camera: None,
         })
     }
 
@@ -202,6 +218,13 @@ impl Emulator {
                         client = None;
                     }
                     self.drone.step(now_s, STEP.as_secs_f64());
+                    if let Some(camera) = &self.camera {
+                        let state = self.drone.sim().state();
+                        camera.set_pose(
+                            Isometry3::from_parts(Translation3::from(state.position_m.coords), state.attitude),
+                            state.time_s,
+                        );
+                    }
                     steps += 1;
                     if steps.is_multiple_of(NAVDATA_EVERY_STEPS) {
                         if let Some(to) = client {
@@ -216,19 +239,37 @@ impl Emulator {
 
     /// Binds and serves on a thread of its own (with its own tokio runtime) until stopped.
     pub fn spawn(scene: &Scene, config: EmulatorConfig) -> Result<RunningEmulator, LinkError> {
+        Self::spawn_with_camera(scene, config, None)
+    }
+
+    /// [`Emulator::spawn`], with the front camera streaming PaVE when `camera` is given
+    /// (`super::video`).
+    pub fn spawn_with_camera(
+        scene: &Scene,
+        config: EmulatorConfig,
+        camera: Option<EmulatorCamera>,
+    ) -> Result<RunningEmulator, LinkError> {
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
             .map_err(network("starting the emulator's runtime"))?;
-        let emulator = runtime.block_on(Self::bind(scene, config))?;
+        let mut emulator = runtime.block_on(Self::bind(scene, config))?;
         let (at, navdata) = emulator.local_addrs()?;
         let faults = emulator.faults();
+        let camera = match camera {
+            Some(camera) => {
+                let shared = CameraShared::new();
+                emulator.camera = Some(Arc::clone(&shared));
+                Some(video::start(&runtime, config.bind, camera, shared)?)
+            }
+            None => None,
+        };
         let (stop, stopped) = watch::channel(false);
         let thread = std::thread::Builder::new()
             .name("ardrone-emulator".into())
             .spawn(move || runtime.block_on(emulator.run(stopped)))
             .map_err(network("starting the emulator's thread"))?;
-        Ok(RunningEmulator { at, navdata, faults, stop, thread })
+        Ok(RunningEmulator { at, navdata, faults, video: camera.as_ref().map(|c| c.address), camera, stop, thread })
     }
 
     fn count_copies(&self, copies: &[Duration], stats: &mut EmulatorStats) {

@@ -5,8 +5,8 @@
 //! - Client: `session` is its state machine (handshake, configuration, failsafes, dead
 //!   reckoning), `commander` turns our commands into REF and PCMD, `pose` is the external pose
 //!   input, `client` the network task, and [`ArDroneLink`] the [`crate::Link`] around it.
-//! - Emulator: the drone's own behaviour (`drone`), its sockets (`emulator`) and the faults it
-//!   can inject (`faults`).
+//! - Emulator: the drone's own behaviour (`drone`), its sockets (`emulator`), the faults it
+//!   can inject (`faults`) and its front camera's video (`video`).
 
 pub mod at;
 pub mod client;
@@ -20,6 +20,7 @@ pub mod navdata;
 pub mod parse;
 pub mod pose;
 pub mod session;
+pub mod video;
 
 pub use client::{ClientConfig, Counters};
 pub use drone_link::ArDroneLink;
