@@ -133,6 +133,36 @@ pub fn solids(scene: &Scene, world: &World, t_s: f64) -> Vec<Solid> {
         .collect()
 }
 
+/// The scene as a camera on the vehicle sees it (the emulators' video): the obstacles where
+/// they are at `t_s`, opaque, over the ground grid; no vehicle, points or overlays.
+pub fn onboard_view(scene: &Scene, world: &World, t_s: f64) -> SceneFrame {
+    let solids =
+        solids(scene, world, t_s).into_iter().map(|s| Solid { color: [s.color[0], s.color[1], s.color[2], 1.0], ..s });
+    SceneFrame {
+        time_s: t_s as f32,
+        solids: solids.collect(),
+        grid: Some(Grid { half_extent_m: GRID_HALF_EXTENT_M, spacing_m: 1.0 }),
+        // A pale sky, so the horizon reads in the picture.
+        background: [0.62, 0.72, 0.82, 1.0],
+        ..Default::default()
+    }
+}
+
+/// The renderer's camera for a camera on the vehicle (`link::video::camera`) at
+/// `world_from_camera` (x right, y down, z along the optical axis).
+pub fn onboard_camera(model: &link::video::camera::CameraModel, world_from_camera: &Isometry3<f64>) -> Camera {
+    let eye = Point3::from(world_from_camera.translation.vector);
+    let r = world_from_camera.rotation;
+    Camera {
+        eye,
+        target: eye + r * Vector3::z(),
+        up: r * -Vector3::y(),
+        fov_y_rad: model.fov_y_rad(),
+        near_m: 0.05,
+        far_m: 500.0,
+    }
+}
+
 /// How long an arrow is drawn per m/s, metres: long enough that 1 m/s reads at a glance at the
 /// cameras' distances, in the console, the pictures and the log's `/assist/arrows` alike.
 pub const ARROW_M_PER_MPS: f64 = 1.5;

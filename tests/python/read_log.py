@@ -16,9 +16,16 @@ import jsonschema
 
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
-from foxglove_schemas_protobuf import FrameTransforms_pb2, PointCloud_pb2, PoseInFrame_pb2, SceneUpdate_pb2
+from foxglove_schemas_protobuf import (
+    CompressedVideo_pb2,
+    FrameTransforms_pb2,
+    PointCloud_pb2,
+    PoseInFrame_pb2,
+    SceneUpdate_pb2,
+)
 
 WELL_KNOWN = {
+    "foxglove.CompressedVideo": CompressedVideo_pb2.CompressedVideo,
     "foxglove.FrameTransforms": FrameTransforms_pb2.FrameTransforms,
     "foxglove.PointCloud": PointCloud_pb2.PointCloud,
     "foxglove.PoseInFrame": PoseInFrame_pb2.PoseInFrame,

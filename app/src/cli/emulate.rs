@@ -4,8 +4,11 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use anyhow::Context as _;
 use link::ardrone::emulator::{Emulator, EmulatorConfig};
+use link::ardrone::video::EmulatorCamera;
 use link::faults::{FaultHandle, Faults};
+use link::video::camera::CameraModel;
 use link::Scene;
 
 use super::parse;
@@ -28,9 +31,52 @@ pub struct EmulateArgs {
     /// Stop after this many seconds and print what was received.
     #[arg(long, value_name = "SECONDS", value_parser = parse::positive_seconds)]
     pub exit_after: Option<f64>,
+    /// The front camera's video port (PaVE on TCP, the drone's 5555).
+    #[arg(long, default_value_t = 5555)]
+    pub video_port: u16,
+    /// The front camera's pictures a second (rendered with the renderer, off-screen).
+    #[arg(long, default_value_t = 15.0, value_name = "HZ", value_parser = parse::positive_rate)]
+    pub video_rate: f64,
+    /// No camera: serve no video.
+    #[arg(long)]
+    pub no_video: bool,
     /// Fault injection.
     #[command(flatten)]
     pub faults: FaultArgs,
+}
+
+/// The emulated front camera's pictures: the scene drawn by our renderer, off-screen, from the
+/// camera's pose (a stand-in for the drone's lens, not a model of its optics beyond the
+/// pinhole of `link::video::camera`).
+struct RenderedCamera {
+    context: render::RenderContext,
+    renderer: render::Renderer,
+    scene: Scene,
+    world: link::sim::world::World,
+}
+
+impl RenderedCamera {
+    fn new(scene: &Scene) -> anyhow::Result<Self> {
+        let context = render::RenderContext::headless().context("the emulated camera's renderer")?;
+        let renderer = render::Renderer::new(&context);
+        let world = link::sim::world::World::new(&scene.obstacle, scene.world.ground);
+        Ok(Self { context, renderer, scene: scene.clone(), world })
+    }
+}
+
+impl link::video::camera::CameraPictures for RenderedCamera {
+    fn picture(
+        &mut self,
+        model: &link::video::camera::CameraModel,
+        world_from_body: &nalgebra::Isometry3<f64>,
+        time_s: f64,
+    ) -> Result<Vec<u8>, String> {
+        let frame = crate::view::onboard_view(&self.scene, &self.world, time_s);
+        let camera = crate::view::onboard_camera(model, &model.world_from_camera(world_from_body));
+        render::render_to_image(&self.context, &self.renderer, &frame, &camera, model.width, model.height)
+            .map(image::RgbaImage::into_raw)
+            .map_err(|e| e.to_string())
+    }
 }
 
 impl EmulateArgs {
@@ -48,15 +94,42 @@ impl EmulateArgs {
             faults,
             seed: self.faults.seed,
         };
-        let running = Emulator::spawn(&scene, config)?;
+        let camera = match self.no_video {
+            true => None,
+            false => Some(EmulatorCamera {
+                port: self.video_port,
+                rate_hz: self.video_rate,
+                model: CameraModel::ardrone_front(),
+                pictures: Box::new(RenderedCamera::new(&scene)?),
+            }),
+        };
+        let running = Emulator::spawn_with_camera(&scene, config, camera)?;
         writeln!(
             out,
-            "emulating an AR.Drone 2.0: AT commands on udp {}, navdata on udp {}",
-            running.at, running.navdata
+            "emulating an AR.Drone 2.0: AT commands on udp {}, navdata on udp {}{}",
+            running.at,
+            running.navdata,
+            running.video.map_or(String::new(), |v| format!(", video (PaVE) on tcp {v}"))
         )?;
         out.flush()?;
         self.faults.serve(&running.faults, self.exit_after);
-        let (stats, drone) = running.stop()?;
+        let (stats, drone, camera) = running.stop_with_camera()?;
+        if let Some(c) = camera {
+            let p = crate::flight::stats::percentile_of;
+            writeln!(
+                out,
+                "camera: {} frames to {} clients ({} skipped by slow ones); render p50 {:.1} ms p99 {:.1} ms, \
+                 encode p50 {:.1} ms p99 {:.1} ms{}",
+                c.frames,
+                c.clients,
+                c.skipped,
+                p(&c.render_ms, 0.5),
+                p(&c.render_ms, 0.99),
+                p(&c.encode_ms, 0.5),
+                p(&c.encode_ms, 0.99),
+                c.last_problem.map_or(String::new(), |p| format!("; last problem: {p}"))
+            )?;
+        }
         if drone.min_obstacle_clearance_m().is_finite() {
             writeln!(out, "closest approach to an obstacle: {:.3} m", drone.min_obstacle_clearance_m())?;
         }

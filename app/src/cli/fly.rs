@@ -67,6 +67,19 @@ pub struct FlyArgs {
     /// With `--ardrone`: the drone's navdata port.
     #[arg(long, default_value_t = 5554)]
     pub navdata_port: u16,
+    /// With `--ardrone`: the drone's video port (PaVE-framed H.264 on TCP).
+    #[arg(long, default_value_t = 5555)]
+    pub video_port: u16,
+    /// With `--mavlink`: take the camera's RTP/H.264 stream on this UDP address (default
+    /// `0.0.0.0:5600`, where PX4's and ArduPilot's camera companions and QGroundControl meet).
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = "0.0.0.0:5600")]
+    pub video_rtp: Option<std::net::SocketAddr>,
+    /// With `--video-rtp`: take video only from this address (default: the first sender).
+    #[arg(long, value_name = "ADDR", requires = "video_rtp")]
+    pub video_from: Option<std::net::IpAddr>,
+    /// No video: do not connect to the AR.Drone's camera.
+    #[arg(long, conflicts_with = "video_rtp")]
+    pub no_video: bool,
     /// With `--ardrone`: listen for an external pose stream (motion capture) on this UDP port;
     /// see the README for the datagram format. Fresh poses replace dead reckoning.
     #[arg(long, value_name = "PORT")]
@@ -183,6 +196,17 @@ impl FlyArgs {
                  setpoint needs a thrust the console cannot know for PX4)",
             ));
         }
+        if self.mavlink.is_none() && self.video_rtp.is_some() {
+            return Err(usage("--video-rtp goes with --mavlink (the AR.Drone's video comes over its own TCP port)"));
+        }
+        let video = match (&self.mavlink, self.ardrone, self.video_rtp) {
+            _ if self.no_video => None,
+            (Some(_), _, Some(bind)) => Some(link::video::VideoSourceSpec::Rtp { bind, sender: self.video_from }),
+            (None, Some(host), _) if self.sim.is_none() => {
+                Some(link::video::VideoSourceSpec::Pave(std::net::SocketAddr::new(host, self.video_port)))
+            }
+            _ => None,
+        };
         let (scene_path, vehicle) = match (&self.sim, self.ardrone, &self.mavlink) {
             (Some(_), _, _) if self.scene.is_some() || self.pose_port.is_some() => return Err(usage(
                 "--scene and --pose-port go with --ardrone or --mavlink; the simulator takes its scene as --sim SCENE",
@@ -235,6 +259,7 @@ impl FlyArgs {
         };
         let report = crate::console::run(ConsoleOptions {
             record,
+            video,
             live: self.live.options(),
             live_teleop: self.foxglove_teleop,
             vehicle,

@@ -50,7 +50,7 @@ pub enum Commands {
     /// The vehicle starts landed; take-off waits until the link reports itself ready. With the
     /// controller gone or its input older than 200 ms the console hovers and waits for centred
     /// sticks.
-    Fly(fly::FlyArgs),
+    Fly(Box<fly::FlyArgs>),
     /// Fly a scene headless in the internal simulator, faster than real time, and report.
     Sim(sim::SimArgs),
     /// Fly a scene headless and save its occupancy map as OctoMap's `.bt` (or `.ot`).

@@ -37,6 +37,16 @@ pub fn positive_seconds(text: &str) -> Result<f64, String> {
     }
 }
 
+/// A picture rate, Hz: positive and at most 60.
+pub fn positive_rate(text: &str) -> Result<f64, String> {
+    let v = finite(text)?;
+    if v > 0.0 && v <= 60.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a rate above 0 and at most 60 Hz, got {v}"))
+    }
+}
+
 /// The AR.Drone's land deadline: beyond the 0.3 s hover deadline.
 pub fn land_after_s(text: &str) -> Result<f64, String> {
     let v = finite(text)?;

@@ -18,6 +18,7 @@
 //! of bursting to catch up.
 
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use link::sim::operator::ScriptedOperator;
@@ -29,6 +30,7 @@ use super::protocol::{RemoteStick, StickReport, Telemetry, ToControl};
 use crate::flight::stats::{PeriodStats, PeriodSummary};
 use crate::flight::{CommandSource, CycleSink, FlightCycle, Phase, Phases, PilotDemand, Request, CONTROL_PERIOD_S};
 use crate::log::recorder::{Recorder, RecorderSummary};
+use link::video::VideoFeed;
 
 /// Everything the loop owns.
 pub struct ControlLoop {
@@ -38,6 +40,8 @@ pub struct ControlLoop {
     script: Option<ScriptedOperator>,
     epoch: Instant,
     recorder: Option<Recorder>,
+    video: Option<Arc<VideoFeed>>,
+    video_units: Vec<link::video::EncodedFrame>,
 }
 
 /// What the loop hands back when it stops.
@@ -101,7 +105,7 @@ impl ControlLoop {
     /// A loop flying `link` through `cycle`, the vehicle landed in `phases`, on the console's
     /// clock `epoch`.
     pub fn new(link: Box<dyn Link + Send>, cycle: FlightCycle, phases: Phases, epoch: Instant) -> Self {
-        Self { link, cycle, phases, script: None, epoch, recorder: None }
+        Self { link, cycle, phases, script: None, epoch, recorder: None, video: None, video_units: Vec::new() }
     }
 
     /// Flies `script` instead of the pilot: the loop takes off by itself once the link is
@@ -115,6 +119,13 @@ impl ControlLoop {
     pub fn with_recorder(mut self, recorder: Recorder) -> Self {
         recorder.settings(self.link.state().time_s, &self.cycle.settings());
         self.recorder = Some(recorder);
+        self
+    }
+
+    /// Records the camera's access units from `feed` (its tap) into the flight log, each stamped
+    /// on the vehicle's clock at its arrival.
+    pub fn with_video(mut self, feed: Arc<VideoFeed>) -> Self {
+        self.video = Some(feed);
         self
     }
 
@@ -320,6 +331,16 @@ impl ControlLoop {
                 m.refusing = false;
             }
             _ => {}
+        }
+        if let (Some(feed), Some(recorder)) = (&self.video, &self.recorder) {
+            // The units arrived on the console's clock; the log's is the vehicle's: each is
+            // stamped as long before this cycle's state as it arrived before now.
+            feed.take_encoded(&mut self.video_units);
+            let now = Instant::now();
+            for unit in self.video_units.drain(..) {
+                let age_s = now.saturating_duration_since(unit.received).as_secs_f64();
+                recorder.video(flown.state.time_s - age_s, unit.annex_b);
+            }
         }
         if let Some(scan) = &flown.scan {
             m.scan_age.record((flown.state.time_s - scan.capture_time_s).max(0.0));

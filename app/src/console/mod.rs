@@ -86,6 +86,8 @@ pub struct ConsoleOptions {
     pub live: Option<crate::log::live::LiveOptions>,
     /// Let the live view's clients fly the vehicle with a Twist.
     pub live_teleop: bool,
+    /// The vehicle camera's video, shown, recorded to `/camera/front` and drawn over.
+    pub video: Option<link::video::VideoSourceSpec>,
 }
 
 /// Printed as JSON on stdout when the console closes.
@@ -123,6 +125,8 @@ pub struct ExitReport {
     pub log: Option<String>,
     /// Point clouds the recorder dropped.
     pub dropped_clouds: u64,
+    /// The video, when the flight had a camera.
+    pub video: Option<VideoReport>,
     /// The vehicle collided (`null` where the link cannot know: a real vehicle).
     pub collided: Option<bool>,
     /// When it first did (`null` when it did not, or cannot be known).
@@ -134,6 +138,36 @@ pub struct ExitReport {
     /// The smallest true clearance to an obstacle, the ground left out (`null` where the link
     /// cannot know or the scene has no obstacle).
     pub min_obstacle_clearance_m: Option<f64>,
+}
+
+/// The video's part of the exit report.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct VideoReport {
+    /// Where it came from.
+    pub source: String,
+    /// Access units received.
+    pub received: u64,
+    /// Pictures decoded.
+    pub decoded: u64,
+    /// Units refused by the decoder, skipped waiting for an IDR, dropped on a full queue, or
+    /// lost in transit.
+    pub broken: u64,
+    /// See `broken`.
+    pub skipped: u64,
+    /// See `broken`.
+    pub dropped: u64,
+    /// See `broken`.
+    pub lost: u64,
+    /// Connections made again.
+    pub reconnects: u64,
+    /// Decode time per unit, ms (the last 256).
+    pub decode_ms_p50: f64,
+    /// See `decode_ms_p50`.
+    pub decode_ms_p99: f64,
+    /// A picture's age when the window drew it, from its last byte's arrival, ms.
+    pub shown_age_ms: PeriodSummary,
+    /// Frames the recorder dropped.
+    pub recorder_dropped: u64,
 }
 
 /// Where a landed vehicle's centre rests for a scene (on the ground below its start).
@@ -201,6 +235,13 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         (None, None) => None,
         (path, live) => Some(crate::log::recorder::Recorder::start(path.as_deref(), live, link.name(), false)?),
     };
+    let video = match options.video {
+        Some(spec) => {
+            let source = spec.open().with_context(|| format!("opening the video ({spec})"))?;
+            Some(Arc::new(link::video::VideoFeed::start(source, recorder.is_some())?))
+        }
+        None => None,
+    };
     let mut cycle = FlightCycle::new(options.assist.clone(), scene.vehicle.radius_m, angle).context("[assist]")?;
     // The live loop leaves each scan's preparation to a thread of its own (flight::prepare).
     cycle.prepare_off_thread().context("starting the scan preparer")?;
@@ -211,12 +252,16 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
     if let Some(recorder) = recorder {
         control = control.with_recorder(recorder);
     }
+    if let Some(feed) = &video {
+        control = control.with_video(Arc::clone(feed));
+    }
     let (outbox, telemetry) = std::sync::mpsc::sync_channel(8);
     let handle = std::thread::Builder::new()
         .name("control".into())
         .spawn(move || control.run(inbox, outbox))
         .context("starting the control thread")?;
-    let mut app = window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch)?;
+    let mut app =
+        window::ConsoleApp::new(options, Pilot::new(limits), to_control.clone(), telemetry, epoch, video.clone())?;
     let ran = window::run(&mut app);
     // The loop may have stopped already (the window's channel closing ends it too).
     to_control.send(ToControl::Quit).ok();
@@ -226,6 +271,23 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         return Err(e);
     }
     let mut report = app.report.take().unwrap_or_default();
+    if let Some(feed) = &video {
+        let stats = feed.stats();
+        report.video = Some(VideoReport {
+            source: stats.source.clone(),
+            received: stats.counters.frames,
+            decoded: stats.decoded,
+            broken: stats.broken,
+            skipped: stats.skipped,
+            dropped: stats.counters.dropped_full,
+            lost: stats.counters.lost,
+            reconnects: stats.counters.reconnects,
+            decode_ms_p50: crate::flight::stats::percentile_of(&stats.decode_ms, 0.5),
+            decode_ms_p99: crate::flight::stats::percentile_of(&stats.decode_ms, 0.99),
+            shown_age_ms: app.video_age_summary(),
+            recorder_dropped: 0,
+        });
+    }
     let p = |p: Point3<f64>| [p.x, p.y, p.z];
     report.start_m = p(finished.start_m);
     report.final_m = p(finished.state.position_m);
@@ -247,6 +309,9 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         Some(Ok(summary)) => {
             report.log = summary.path.map(|p| p.display().to_string());
             report.dropped_clouds = summary.dropped_clouds;
+            if let Some(v) = &mut report.video {
+                v.recorder_dropped = summary.dropped_video;
+            }
         }
         Some(Err(e)) => return Err(e.context("the flight log")),
         None => {}

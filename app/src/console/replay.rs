@@ -336,10 +336,17 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
         record: None,
         live: None,
         live_teleop: false,
+        video: None,
     };
     let limits = PilotLimits { max_speed_mps: 1.0, max_climb_mps: 1.0, max_yaw_rate_rps: 1.0 };
-    let mut app =
-        super::window::ConsoleApp::new(console, Pilot::new(limits), to_player.clone(), telemetry, Instant::now())?;
+    let mut app = super::window::ConsoleApp::new(
+        console,
+        Pilot::new(limits),
+        to_player.clone(),
+        telemetry,
+        Instant::now(),
+        None,
+    )?;
     let ran = super::window::run(&mut app);
     // The player may have stopped already (the window closing ends it too).
     to_player.send(ToControl::Quit).ok();

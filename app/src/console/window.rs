@@ -76,11 +76,16 @@ impl ConsoleApp {
         to_control: SyncSender<ToControl>,
         telemetry: Receiver<Telemetry>,
         epoch: Instant,
+        video: Option<Arc<link::video::VideoFeed>>,
     ) -> anyhow::Result<Self> {
         let world = World::new(&options.scene.obstacle, options.scene.world.ground);
         let egui_ctx = egui::Context::default();
         super::fonts::install(&egui_ctx);
-        let ui = ConsoleUi::new(options.assist.clone()).context("starting the map thread")?;
+        let mut ui = ConsoleUi::new(options.assist.clone()).context("starting the map thread")?;
+        // The AR.Drone's front camera (its nominal lens); other cameras are drawn with the same
+        // model until their intrinsics are configurable.
+        ui.video = video
+            .map(|feed| super::ui::video::VideoPanel::new(feed, link::video::camera::CameraModel::ardrone_front()));
         let usage = match &options.stats {
             Some((path, every_s)) => Some(super::usage::UsageLog::create(path, *every_s)?),
             None => None,
@@ -115,6 +120,14 @@ impl ConsoleApp {
         if self.ui.map.poll() {
             self.redraw.changed();
         }
+        if self.ui.video.as_ref().is_some_and(super::ui::video::VideoPanel::has_new_picture) {
+            self.redraw.changed();
+        }
+    }
+
+    /// How old the pictures were when drawn, for the exit report.
+    pub fn video_age_summary(&self) -> crate::flight::stats::PeriodSummary {
+        self.ui.video.as_ref().map(super::ui::video::VideoPanel::age_summary).unwrap_or_default()
     }
 
     /// Whether `--exit-after` has passed.
@@ -206,16 +219,46 @@ impl ConsoleApp {
         let view_id = gpu.view.as_ref().map(|v| v.id);
         let mut full = self.egui_ctx.run_ui(raw_input, |ui| {
             messages = self.ui.panels(ui, &mut self.pilot.pilot(), &pilot_frame, now_s);
-            egui::CentralPanel::no_frame().show(ui, |ui| {
+            let video_main = self.ui.video.as_ref().is_some_and(|v| v.main);
+            let returns: Vec<nalgebra::Point3<f64>> =
+                self.ui.history.scans.back().map(|(_, scan)| scan.points.clone()).unwrap_or_default();
+            let draw_view = |ui: &mut egui::Ui, orbit: &mut viewport::Orbit| {
                 let rect = ui.available_rect_before_wrap();
-                view_rect = rect;
                 let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
-                orbit_input(ui, &response, &mut self.ui.orbit);
+                orbit_input(ui, &response, orbit);
                 if let Some(id) = view_id {
                     let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
                     ui.painter().image(id, rect, uv, egui::Color32::WHITE);
                 }
+                rect
+            };
+            egui::CentralPanel::no_frame().show(ui, |ui| {
+                if let (true, Some(video)) = (video_main, self.ui.video.as_mut()) {
+                    let rect = ui.available_rect_before_wrap();
+                    ui.allocate_rect(rect, egui::Sense::hover());
+                    video.paint(ui, rect, self.ui.telemetry.as_ref(), &returns);
+                } else {
+                    view_rect = draw_view(ui, &mut self.ui.orbit);
+                }
             });
+            // The other one in a window of its own, resizable.
+            if let Some(video) = self.ui.video.as_mut() {
+                let title = if video_main { "3-D view" } else { "Front camera" };
+                // Top right of the central view, clear of the legend at its top left.
+                let screen = ui.ctx().content_rect();
+                let at = egui::pos2((screen.max.x - 360.0 - 490.0).max(0.0), screen.min.y + 70.0);
+                let window = egui::Window::new(title).default_size([480.0, 290.0]).default_pos(at).resizable(true);
+                window.show(ui.ctx(), |ui| {
+                    ui.set_min_size(egui::vec2(160.0, 90.0));
+                    if video_main {
+                        view_rect = draw_view(ui, &mut self.ui.orbit);
+                    } else {
+                        let rect = ui.available_rect_before_wrap();
+                        ui.allocate_rect(rect, egui::Sense::hover());
+                        video.paint(ui, rect, self.ui.telemetry.as_ref(), &returns);
+                    }
+                });
+            }
         });
         for m in messages {
             tell(&self.to_control, m)?;

@@ -15,6 +15,18 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[rank(sorted.len(), q) - 1]
 }
 
+/// The `q` quantile of samples in any order (sorted in a copy); 0 when there are none, for
+/// reports that print numbers.
+pub fn percentile_of(samples: &[f64], q: f64) -> f64 {
+    let mut sorted = samples.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    if sorted.is_empty() {
+        0.0
+    } else {
+        percentile(&sorted, q)
+    }
+}
+
 /// Mean and 99th percentile of a set of samples (sorted in place); zeros when empty.
 pub fn mean_and_p99(samples: &mut [f64]) -> (f64, f64) {
     if samples.is_empty() {

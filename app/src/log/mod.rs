@@ -135,6 +135,13 @@ pub mod topics {
     /// A flight controller's report (MAVLink vehicles: mode, armed, GPS, its messages, the
     /// obstacle bins), whenever it changes, at most 10 Hz; no messages for other links.
     pub const VEHICLE: &str = "/link/vehicle";
+    /// The vehicle's front camera: `foxglove.CompressedVideo`, H.264 in Annex B, one access unit
+    /// a message (keyframes with their SPS and PPS), as it came off the link; no messages for
+    /// a flight without video.
+    pub const CAMERA: &str = "/camera/front";
+    /// The camera's frame id in `/camera/front`.
+    pub const CAMERA_FRAME: &str = "camera_front";
     /// Every topic of ours.
-    pub const OURS: [&str; 11] = [TF, POSE, POINTS, MAP, SHELLS, ARROWS, INPUT, REFERENCE, STATUS, CONFIG, VEHICLE];
+    pub const OURS: [&str; 12] =
+        [TF, POSE, POINTS, MAP, SHELLS, ARROWS, INPUT, REFERENCE, STATUS, CONFIG, VEHICLE, CAMERA];
 }

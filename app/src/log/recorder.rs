@@ -38,6 +38,7 @@ enum Entry {
     Scan(Box<ScanRecord>),
     Settings(f64, Box<ConfigJson>),
     Vehicle(f64, Box<VehicleJson>),
+    Video(f64, Vec<u8>),
 }
 
 /// What the writer thread ends with: the log's path (if any) and the messages written.
@@ -54,6 +55,8 @@ pub struct RecorderSummary {
     pub dropped_clouds: u64,
     /// Cycles dropped (the queue was full).
     pub dropped_cycles: u64,
+    /// Video frames dropped because the writer fell behind.
+    pub dropped_video: u64,
 }
 
 #[derive(Default)]
@@ -61,6 +64,7 @@ struct Counters {
     backlog: AtomicUsize,
     dropped_clouds: AtomicU64,
     dropped_cycles: AtomicU64,
+    dropped_video: AtomicU64,
 }
 
 /// The control side of a recording.
@@ -112,6 +116,11 @@ impl Recorder {
     }
 
     fn send(&self, entry: Entry, is_cloud: bool) {
+        let dropped = if matches!(entry, Entry::Video(..)) {
+            &self.counters.dropped_video
+        } else {
+            &self.counters.dropped_clouds
+        };
         let Some(tx) = &self.tx else { return };
         let c = &self.counters;
         if self.blocking {
@@ -121,16 +130,14 @@ impl Recorder {
             return;
         }
         if is_cloud && c.backlog.load(Ordering::Relaxed) >= CLOUD_BACKLOG {
-            note_drop(&c.dropped_clouds, "point cloud");
+            note_drop(dropped, if matches!(entry, Entry::Video(..)) { "video frame" } else { "point cloud" });
             return;
         }
         match tx.try_send(entry) {
             Ok(()) => {
                 c.backlog.fetch_add(1, Ordering::Relaxed);
             }
-            Err(TrySendError::Full(_)) => {
-                note_drop(if is_cloud { &c.dropped_clouds } else { &c.dropped_cycles }, "entry")
-            }
+            Err(TrySendError::Full(_)) => note_drop(if is_cloud { dropped } else { &c.dropped_cycles }, "entry"),
             Err(TrySendError::Disconnected(_)) => {}
         }
     }
@@ -151,6 +158,12 @@ impl Recorder {
         self.send(Entry::Settings(time_s, Box::new(settings.clone())), false);
     }
 
+    /// Records one access unit of the front camera received at `time_s` (vehicle clock). Like a
+    /// cloud, it is dropped (counted) rather than wait when the writer is behind.
+    pub fn video(&self, time_s: f64, annex_b: Vec<u8>) {
+        self.send(Entry::Video(time_s, annex_b), true);
+    }
+
     /// Records a flight controller's report at `time_s`.
     pub fn vehicle(&self, time_s: f64, report: &link::mavlink::report::VehicleReport) {
         self.send(Entry::Vehicle(time_s, Box::new(VehicleJson { report: report.clone() })), false);
@@ -166,6 +179,7 @@ impl Recorder {
             messages,
             dropped_clouds: self.counters.dropped_clouds.load(Ordering::Relaxed),
             dropped_cycles: self.counters.dropped_cycles.load(Ordering::Relaxed),
+            dropped_video: self.counters.dropped_video.load(Ordering::Relaxed),
         })
     }
 }
@@ -227,12 +241,14 @@ fn write_all(mut writer: LogWriter, rx: Receiver<Entry>, counters: &Counters, li
             }
             Entry::Settings(t, settings) => writer.settings(t, &settings)?,
             Entry::Vehicle(t, report) => writer.vehicle(t, &report)?,
+            Entry::Video(t, annex_b) => writer.video(t, &annex_b)?,
         }
     }
     let messages = writer.messages;
     let counts = BTreeMap::from([
         ("dropped_clouds".to_owned(), counters.dropped_clouds.load(Ordering::Relaxed).to_string()),
         ("dropped_cycles".to_owned(), counters.dropped_cycles.load(Ordering::Relaxed).to_string()),
+        ("dropped_video".to_owned(), counters.dropped_video.load(Ordering::Relaxed).to_string()),
         ("messages".to_owned(), messages.to_string()),
         ("link".to_owned(), link.to_owned()),
     ]);

@@ -54,8 +54,8 @@ pub struct ChannelSpec {
 
 /// Every channel the log has, in one table.
 pub fn channel_table() -> anyhow::Result<Vec<ChannelSpec>> {
-    use foxglove::messages::{FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
-    let schemas: [(&'static str, Option<foxglove::Schema>, String); 11] = [
+    use foxglove::messages::{CompressedVideo, FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
+    let schemas: [(&'static str, Option<foxglove::Schema>, String); 12] = [
         (topics::TF, FrameTransforms::get_schema(), FrameTransforms::get_message_encoding()),
         (topics::POSE, PoseInFrame::get_schema(), PoseInFrame::get_message_encoding()),
         (topics::POINTS, PointCloud::get_schema(), PointCloud::get_message_encoding()),
@@ -67,6 +67,7 @@ pub fn channel_table() -> anyhow::Result<Vec<ChannelSpec>> {
         (topics::STATUS, StatusJson::get_schema(), StatusJson::get_message_encoding()),
         (topics::CONFIG, ConfigJson::get_schema(), ConfigJson::get_message_encoding()),
         (topics::VEHICLE, VehicleJson::get_schema(), VehicleJson::get_message_encoding()),
+        (topics::CAMERA, CompressedVideo::get_schema(), CompressedVideo::get_message_encoding()),
     ];
     schemas
         .into_iter()
@@ -220,6 +221,17 @@ impl LogWriter {
     /// The occupied voxels now.
     pub fn map(&mut self, time_s: f64, voxels: &[crate::flight::map::Cube]) -> anyhow::Result<()> {
         self.encoded(topics::MAP, time_s, &convert::occupied(time_s, voxels))
+    }
+
+    /// One access unit of the front camera, received at `time_s` (vehicle clock).
+    pub fn video(&mut self, time_s: f64, annex_b: &[u8]) -> anyhow::Result<()> {
+        let message = foxglove::messages::CompressedVideo {
+            timestamp: Some(convert::timestamp(time_s)),
+            frame_id: topics::CAMERA_FRAME.to_owned(),
+            data: bytes::Bytes::copy_from_slice(annex_b),
+            format: "h264".to_owned(),
+        };
+        self.encoded(topics::CAMERA, time_s, &message)
     }
 
     /// The settings flown.

@@ -9,6 +9,7 @@ pub mod panels;
 pub mod plot;
 pub mod timeline;
 pub mod vehicle;
+pub mod video;
 pub mod viewport;
 
 use assist::AssistConfig;
@@ -45,6 +46,8 @@ pub struct ConsoleUi {
     pub fps: f64,
     /// What draws the window: the graphics adapter's name, or "software" and its name.
     pub renderer: String,
+    /// The vehicle camera's panel, when the flight has video.
+    pub video: Option<video::VideoPanel>,
 }
 
 impl ConsoleUi {
@@ -61,6 +64,7 @@ impl ConsoleUi {
             screen_holds: [false; 2],
             fps: 0.0,
             renderer: String::new(),
+            video: None,
         })
     }
 
@@ -100,7 +104,13 @@ impl ConsoleUi {
             return out;
         };
         egui::Panel::top("status").show(ui, |ui| {
-            panels::status_bar(ui, &t, frame, pilot.scale(), self.fps, &self.renderer, &self.map.latest)
+            let window = panels::WindowLine {
+                fps: self.fps,
+                renderer: &self.renderer,
+                map: &self.map.latest,
+                video: self.video.as_ref().map(video::VideoPanel::status),
+            };
+            panels::status_bar(ui, &t, frame, pilot.scale(), &window)
         });
         egui::Panel::right("side").default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
@@ -125,6 +135,12 @@ impl ConsoleUi {
                         out.push(ToControl::AssistEnabled(self.assist_enabled));
                     }
                 });
+                if let Some(video) = &mut self.video {
+                    egui::CollapsingHeader::new("Video").default_open(true).show(ui, |ui| {
+                        ui.checkbox(&mut video.overlay, "assist over the picture (shells, arrows, nearest returns)");
+                        ui.checkbox(&mut video.main, "picture in the main view (3-D view in the window)");
+                    });
+                }
                 egui::CollapsingHeader::new("View").show(ui, |ui| {
                     if panels::view_panel(ui, &mut self.view) {
                         self.clear_map();

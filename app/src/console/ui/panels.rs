@@ -15,17 +15,30 @@ use crate::flight::map::MapSnapshot;
 use crate::flight::{CommandMode, CommandSource, Phase};
 use crate::view::CameraChoice;
 
+/// The window's own part of the status bar: its frame rate and renderer, the map's size and
+/// the video's state.
+pub struct WindowLine<'a> {
+    /// Frames per second, smoothed.
+    pub fps: f64,
+    /// What draws the window.
+    pub renderer: &'a str,
+    /// The pilot's map.
+    pub map: &'a MapSnapshot,
+    /// The video's line, and whether it is live.
+    pub video: Option<(String, bool)>,
+}
+
 /// The status bar's line.
-pub fn status_bar(
-    ui: &mut Ui,
-    t: &Telemetry,
-    pilot: &PilotFrame,
-    scale: f64,
-    fps: f64,
-    renderer: &str,
-    map: &MapSnapshot,
-) {
+pub fn status_bar(ui: &mut Ui, t: &Telemetry, pilot: &PilotFrame, scale: f64, window: &WindowLine<'_>) {
+    let WindowLine { fps, renderer, map, video } = window;
+    let (fps, map) = (*fps, *map);
     ui.horizontal_wrapped(|ui| {
+        if let Some((line, live)) = video {
+            let (line, live) = (line.as_str(), *live);
+            let text = RichText::new(line);
+            ui.label(if live { text } else { text.color(Color32::from_rgb(240, 170, 30)) });
+            ui.separator();
+        }
         let (link_state, battery) = super::link_line(&t.link_status);
         let link = RichText::new(format!("link: {} ({link_state})", t.link)).strong();
         let trouble = t.link_status.failsafe != link::Failsafe::None && t.phase != Phase::Landed;

@@ -1,0 +1,163 @@
+//! The video end to end, against software no one here wrote:
+//!
+//! - node-ar-drone's own video client (`ar-drone` 0.3.3: `TcpVideoStream` and `PaVEParser`)
+//!   reads our AR.Drone emulator's front camera: the emulator renders the scene from the
+//!   drone's pose with our renderer (off-screen), encodes it with OpenH264 and frames it as the
+//!   drone does.
+//! - The console flies the emulator (`fly --ardrone 127.0.0.1`) under Xvfb: it decodes every
+//!   unit, draws the picture with the overlay, and records `/camera/front`; PyAV (FFmpeg's
+//!   decoder, `tests/python/video_log.py`) decodes every logged frame, and the MCAP readers
+//!   check the whole log.
+//!
+//! The emulator is our stand-in for the drone; ffmpeg's own stream is the other peer of our
+//! receivers (`link/tests/video_peers.rs`).
+
+#![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
+
+#[path = "support/console.rs"]
+mod console;
+#[path = "support/python.rs"]
+mod python;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+use console::console;
+use python::python_with_tools;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join(name)
+}
+
+/// The emulator on free loopback ports, serving for `seconds`; returns it and its AT, navdata
+/// and video ports as it announced them.
+fn emulator(seconds: u32) -> (Child, [u16; 3]) {
+    let scene = root().join("assets/scenes/ardrone-wall.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_groundstation"))
+        .args(["emulate-ardrone", "--at-port", "0", "--navdata-port", "0", "--video-port", "0", "--scene"])
+        .arg(&scene)
+        .args(["--exit-after", &seconds.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
+    let ports: Vec<u16> = line
+        .split("127.0.0.1:")
+        .skip(1)
+        .map(|rest| rest.chars().take_while(char::is_ascii_digit).collect::<String>().parse().unwrap())
+        .collect();
+    assert_eq!(ports.len(), 3, "the emulator's announcement: {line}");
+    (child, [ports[0], ports[1], ports[2]])
+}
+
+#[test]
+fn node_ar_drone_reads_the_emulator_s_video() {
+    let node_modules = root().join("tests/node/node_modules/ar-drone");
+    assert!(
+        node_modules.exists(),
+        "no ar-drone: run `bash .ci/test`, or `npm ci --prefix tests/node --ignore-scripts` (Debian: apt-get install nodejs npm)"
+    );
+    let (emulator, [_, _, video]) = emulator(10);
+    let peer = Command::new("node")
+        .arg(root().join("tests/node/ardrone_video.mjs"))
+        .args([&video.to_string(), "30"])
+        .output()
+        .unwrap();
+    let out = emulator.wait_with_output().unwrap();
+    let emulated = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        peer.status.success(),
+        "node-ar-drone: {}\nemulator: {emulated}{}",
+        String::from_utf8_lossy(&peer.stderr),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&peer.stdout).unwrap();
+    let frames = report["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 30);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f["signature"], "PaVE");
+        assert_eq!(f["codec"], 4, "H.264");
+        assert_eq!(f["header_size"], 64);
+        assert_eq!(f["coded"], serde_json::json!([640, 368]));
+        assert_eq!(f["display"], serde_json::json!([640, 360]));
+        assert_eq!(f["payload_bytes"], f["payload_size"]);
+        let types: Vec<u64> = f["nal_types"].as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+        match f["frame_type"].as_u64().unwrap() {
+            1 => {
+                assert!(types.contains(&5) && types.contains(&7) && types.contains(&8), "an IDR with SPS and PPS: {f}")
+            }
+            3 => assert!(types.contains(&1) && !types.contains(&5), "a P frame: {f}"),
+            other => panic!("frame {i}: type {other}: {f}"),
+        }
+        if i > 0 {
+            let before = &frames[i - 1];
+            assert_eq!(f["number"].as_u64().unwrap(), before["number"].as_u64().unwrap() + 1, "consecutive numbers");
+            assert!(f["timestamp_ms"].as_u64().unwrap() > before["timestamp_ms"].as_u64().unwrap());
+        }
+    }
+    assert_eq!(frames[0]["frame_type"], 1, "a client's first frame is an IDR");
+    println!("node-ar-drone: 30 of 30 frames parsed; emulator: {emulated}");
+    assert!(emulated.contains("camera: "), "{emulated}");
+}
+
+#[test]
+fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_every_frame() {
+    let (mut emulator, [at, navdata, video]) = emulator(60);
+    let log = tmp("video-flight.mcap");
+    let shot = tmp("video-flight.png");
+    std::fs::remove_file(&log).ok();
+    let scene = root().join("assets/scenes/ardrone-wall.toml");
+    let script = root().join("assets/scripts/forward.toml");
+    let out = console()
+        .args(["fly", "--ardrone", "127.0.0.1", "--at-port", &at.to_string(), "--navdata-port", &navdata.to_string()])
+        .args(["--video-port", &video.to_string(), "--scene"])
+        .arg(&scene)
+        .arg("--script")
+        .arg(&script)
+        .args(["--exit-after", "14", "--width", "1280", "--height", "800", "--record"])
+        .arg(&log)
+        .arg("--screenshot")
+        .arg(&shot)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    emulator.kill().ok();
+    emulator.wait().unwrap();
+    assert!(out.status.success(), "the console failed: {}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = &report["video"];
+    println!("video: {v}");
+    let received = v["received"].as_u64().unwrap();
+    assert!(received >= 60, "about 15 pictures a second for 14 s: {v}");
+    assert_eq!(
+        (v["broken"].as_u64(), v["lost"].as_u64(), v["reconnects"].as_u64()),
+        (Some(0), Some(0), Some(0)),
+        "{v}"
+    );
+    assert_eq!(
+        v["decoded"].as_u64().unwrap() + v["skipped"].as_u64().unwrap() + v["dropped"].as_u64().unwrap(),
+        received
+    );
+    assert!(v["decoded"].as_u64().unwrap() * 10 >= received * 9, "nearly every unit decoded: {v}");
+    assert!(v["shown_age_ms"]["cycles"].as_u64().unwrap() > 0, "pictures were drawn: {v}");
+    assert!(shot.exists());
+
+    let python = python_with_tools();
+    let decoded = Command::new(&python).arg(root().join("tests/python/video_log.py")).arg(&log).output().unwrap();
+    assert!(decoded.status.success(), "PyAV: {}", String::from_utf8_lossy(&decoded.stderr));
+    let pyav: serde_json::Value = serde_json::from_slice(&decoded.stdout).unwrap();
+    println!("PyAV: {pyav}");
+    let logged = pyav["frames"].as_u64().unwrap();
+    assert_eq!(logged + v["recorder_dropped"].as_u64().unwrap(), received, "every unit received is in the log");
+    assert_eq!(pyav["sizes"], serde_json::json!([[640, 360]]), "the SPS crops the coded 368 rows to 360");
+    assert!(pyav["keyframes"].as_u64().unwrap() >= received / 20, "an IDR a second: {pyav}");
+    let whole = Command::new(&python).arg(root().join("tests/python/read_log.py")).arg(&log).output().unwrap();
+    assert!(whole.status.success(), "read_log: {}", String::from_utf8_lossy(&whole.stderr));
+}
