@@ -160,7 +160,7 @@ fn map_writes_an_octomap_file_we_and_octomap_can_read() {
 #[test]
 fn the_emulator_binds_loopback_answers_a_handshake_and_stops() {
     let mut child = groundstation()
-        .args(["emulate-ardrone", "--at-port", "0", "--navdata-port", "0", "--exit-after", "1.5"])
+        .args(["emulate-ardrone", "--at-port", "0", "--navdata-port", "0", "--exit-after", "1.5", "--no-video"])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
