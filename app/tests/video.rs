@@ -160,4 +160,25 @@ fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_ev
     assert!(pyav["keyframes"].as_u64().unwrap() >= received / 20, "an IDR a second: {pyav}");
     let whole = Command::new(&python).arg(root().join("tests/python/read_log.py")).arg(&log).output().unwrap();
     assert!(whole.status.success(), "read_log: {}", String::from_utf8_lossy(&whole.stderr));
+
+    // The replay plays the video on the log's timeline, from its first IDR.
+    let replayed = console()
+        .arg("replay")
+        .arg(&log)
+        .args(["--exit-after", "5", "--screenshot"])
+        .arg(tmp("video-replay.png"))
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(replayed.status.success(), "replay: {}", String::from_utf8_lossy(&replayed.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&replayed.stdout).unwrap();
+    let v = &report["video"];
+    println!("replay video: {v}");
+    assert_eq!(
+        (v["broken"].as_u64(), v["skipped"].as_u64(), v["dropped"].as_u64()),
+        (Some(0), Some(0), Some(0)),
+        "{v}"
+    );
+    // About 5 s of a 15 Hz stream, minus the window's start.
+    assert!(v["decoded"].as_u64().unwrap() >= 30, "{v}");
 }

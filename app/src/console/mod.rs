@@ -170,6 +170,27 @@ pub struct VideoReport {
     pub recorder_dropped: u64,
 }
 
+impl VideoReport {
+    /// What `feed` did, and how old its pictures were when `app` drew them.
+    pub fn of(feed: &link::video::VideoFeed, app: &window::ConsoleApp) -> Self {
+        let stats = feed.stats();
+        Self {
+            source: stats.source.clone(),
+            received: stats.counters.frames,
+            decoded: stats.decoded,
+            broken: stats.broken,
+            skipped: stats.skipped,
+            dropped: stats.counters.dropped_full,
+            lost: stats.counters.lost,
+            reconnects: stats.counters.reconnects,
+            decode_ms_p50: crate::flight::stats::percentile_of(&stats.decode_ms, 0.5),
+            decode_ms_p99: crate::flight::stats::percentile_of(&stats.decode_ms, 0.99),
+            shown_age_ms: app.video_age_summary(),
+            recorder_dropped: 0,
+        }
+    }
+}
+
 /// Where a landed vehicle's centre rests for a scene (on the ground below its start).
 fn landed_start(scene: &Scene) -> Scene {
     let mut landed = scene.clone();
@@ -271,23 +292,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
         return Err(e);
     }
     let mut report = app.report.take().unwrap_or_default();
-    if let Some(feed) = &video {
-        let stats = feed.stats();
-        report.video = Some(VideoReport {
-            source: stats.source.clone(),
-            received: stats.counters.frames,
-            decoded: stats.decoded,
-            broken: stats.broken,
-            skipped: stats.skipped,
-            dropped: stats.counters.dropped_full,
-            lost: stats.counters.lost,
-            reconnects: stats.counters.reconnects,
-            decode_ms_p50: crate::flight::stats::percentile_of(&stats.decode_ms, 0.5),
-            decode_ms_p99: crate::flight::stats::percentile_of(&stats.decode_ms, 0.99),
-            shown_age_ms: app.video_age_summary(),
-            recorder_dropped: 0,
-        });
-    }
+    report.video = video.as_deref().map(|feed| VideoReport::of(feed, &app));
     let p = |p: Point3<f64>| [p.x, p.y, p.z];
     report.start_m = p(finished.start_m);
     report.final_m = p(finished.state.position_m);

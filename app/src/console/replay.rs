@@ -102,6 +102,58 @@ impl LiveReplay {
     }
 }
 
+/// The log's video, handed to the console's decoder as the player passes it.
+struct ReplayVideo {
+    pusher: link::video::FramePusher,
+    cursor: Option<MessageCursor>,
+    /// Log time handed out up to, ns.
+    shown_ns: u64,
+    /// The timeline jumped: start again from the IDR at or before the new time.
+    seeked: bool,
+    number: u64,
+}
+
+/// Frames a seek may hand the decoder at once (from the IDR before the seek point to it).
+const VIDEO_QUEUE: usize = 256;
+
+impl ReplayVideo {
+    /// Hands the decoder the log's units up to `t_ns`; after a seek, from the newest IDR at or
+    /// before it, so the picture shown is the one of `t_ns`.
+    fn advance(&mut self, log: &Log, t_ns: u64) -> anyhow::Result<()> {
+        if self.seeked || t_ns < self.shown_ns || self.cursor.is_none() {
+            self.seeked = false;
+            let idr = log.video.iter().rev().find(|(ns, idr)| *idr && *ns <= t_ns).map(|(ns, _)| *ns);
+            let Some(from_ns) = idr else {
+                self.cursor = None;
+                self.shown_ns = t_ns;
+                return Ok(());
+            };
+            self.cursor = Some(log.topic_cursor(crate::log::topics::CAMERA, from_ns)?);
+            self.pusher.mark_loss();
+        }
+        let Some(cursor) = &mut self.cursor else { return Ok(()) };
+        let mut units = Vec::new();
+        cursor.until(t_ns, |_, at, data| units.push((at, data.to_vec())))?;
+        for (at, data) in units {
+            use foxglove::Decode as _;
+            let frame = foxglove::messages::CompressedVideo::decode(data.as_slice())
+                .map_err(|e| anyhow::anyhow!("/camera/front at {:.3} s: {e}", crate::log::convert::seconds(at)))?;
+            self.number += 1;
+            self.pusher.push(link::video::EncodedFrame {
+                keyframe: link::video::h264::holds_idr(&frame.data),
+                after_loss: false,
+                show: None,
+                capture_s: crate::log::convert::seconds(at),
+                received: Instant::now(),
+                number: self.number,
+                annex_b: frame.data.to_vec(),
+            });
+        }
+        self.shown_ns = t_ns;
+        Ok(())
+    }
+}
+
 /// A log as the replay link plays it.
 pub struct LogFlight {
     /// The log.
@@ -149,6 +201,7 @@ struct Player {
     /// The log's flight-controller reports, by time.
     vehicle: Vec<(f64, Arc<link::mavlink::report::VehicleReport>)>,
     live: Option<LiveReplay>,
+    video: Option<ReplayVideo>,
 }
 
 impl Player {
@@ -169,6 +222,7 @@ impl Player {
             cycle,
             config_error: None,
             live: None,
+            video: None,
         })
     }
 
@@ -178,6 +232,9 @@ impl Player {
                 self.link.seek(t);
                 if let Some(live) = &mut self.live {
                     live.seeked = true;
+                }
+                if let Some(video) = &mut self.video {
+                    video.seeked = true;
                 }
             }
             ToControl::Replay(ReplayCommand::Play(on)) => self.link.play(on),
@@ -214,6 +271,12 @@ impl Player {
         let (start_s, end_s) = self.link.span_s();
         let mut notice =
             flown.command_error.map(|e| e.to_string()).or_else(|| self.link.read_error().map(str::to_owned));
+        if let Some(video) = &mut self.video {
+            let t_ns = crate::log::convert::nanos(self.link.time_s());
+            if let Err(e) = video.advance(&self.link.flight().log, t_ns) {
+                notice = Some(format!("video: {e:#}"));
+            }
+        }
         let live = self.live.as_mut().map(|live| {
             let state = PlayerState {
                 playing: self.link.playing(),
@@ -316,6 +379,14 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
         player.live =
             Some(LiveReplay { stream, cursor: None, published_ns: 0, seeked: true, shared, last_state: None });
     }
+    let video = if player.link.flight().log.video.is_empty() {
+        None
+    } else {
+        let (source, pusher) = link::video::pushed(&format!("log {}", crate::log::topics::CAMERA), VIDEO_QUEUE);
+        player.video = Some(ReplayVideo { pusher, cursor: None, shown_ns: 0, seeked: true, number: 0 });
+        Some(Arc::new(link::video::VideoFeed::start(Box::new(source), false)?))
+    };
+    let video_feed = video.clone();
     let (outbox, telemetry) = std::sync::mpsc::sync_channel(8);
     let handle = std::thread::Builder::new()
         .name("replay".into())
@@ -345,7 +416,7 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
         to_player.clone(),
         telemetry,
         Instant::now(),
-        None,
+        video,
     )?;
     let ran = super::window::run(&mut app);
     // The player may have stopped already (the window closing ends it too).
@@ -355,5 +426,63 @@ pub fn run(options: ReplayOptions) -> anyhow::Result<ExitReport> {
     if let Some(e) = app.error.take() {
         return Err(e);
     }
-    Ok(app.report.take().unwrap_or_default())
+    let mut report = app.report.take().unwrap_or_default();
+    report.video = video_feed.as_deref().map(|feed| super::VideoReport::of(feed, &app));
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::writer::LogWriter;
+    use link::video::encode::H264Encoder;
+    use link::video::VideoSource as _;
+
+    /// A log of 30 pictures at 10 Hz with an IDR every 10 (at 0.0, 1.0 and 2.0 s).
+    fn video_log(path: &std::path::Path) -> Log {
+        let mut writer = LogWriter::create(Some(path), None).unwrap();
+        let mut encoder = H264Encoder::new(64, 48, 10.0, 200_000, 10).unwrap();
+        for i in 0..30u8 {
+            let rgba: Vec<u8> = (0..64 * 48).flat_map(|p| [(p as u8).wrapping_add(i * 8), i * 8, 90, 255]).collect();
+            let unit = encoder.encode_rgba(&rgba).unwrap();
+            writer.video(f64::from(i) * 0.1, &unit.annex_b).unwrap();
+        }
+        writer.finish(std::collections::BTreeMap::new()).unwrap();
+        Log::open(path).unwrap()
+    }
+
+    #[test]
+    fn a_seek_hands_the_decoder_the_units_from_the_idr_before_it() {
+        let path = std::env::temp_dir().join(format!("groundstation-replay-video-{}.mcap", std::process::id()));
+        let log = video_log(&path);
+        assert_eq!(log.video.len(), 30);
+        assert_eq!(log.video.iter().filter(|(_, idr)| *idr).count(), 3, "{:?}", log.video);
+        let (mut source, pusher) = link::video::pushed("test", VIDEO_QUEUE);
+        let mut video = ReplayVideo { pusher, cursor: None, shown_ns: 0, seeked: true, number: 0 };
+        let take = |source: &mut link::video::PushedSource| {
+            let mut frames = Vec::new();
+            while let Some(f) = source.next_frame(Duration::from_millis(1)).unwrap() {
+                frames.push(f);
+            }
+            frames
+        };
+        // A seek to 1.45 s: the IDR at 1.0 s and the four after it, 1.1 to 1.4 s.
+        video.advance(&log, crate::log::convert::nanos(1.45)).unwrap();
+        let frames = take(&mut source);
+        let times: Vec<f64> = frames.iter().map(|f| f.capture_s).collect();
+        assert_eq!(frames.len(), 5, "{times:?}");
+        assert!(frames[0].keyframe && frames[0].after_loss, "from the IDR, the decoder told to wait for it");
+        assert!((times[0] - 1.0).abs() < 1e-6 && (times[4] - 1.4).abs() < 1e-6, "{times:?}");
+        // Playing on: only what is new.
+        video.advance(&log, crate::log::convert::nanos(1.65)).unwrap();
+        let frames = take(&mut source);
+        assert_eq!(frames.len(), 2);
+        assert!(!frames[0].after_loss && !frames[0].keyframe);
+        // Back to 0.25 s: from the first IDR again.
+        video.advance(&log, crate::log::convert::nanos(0.25)).unwrap();
+        let frames = take(&mut source);
+        assert_eq!(frames.len(), 3);
+        assert!(frames[0].keyframe && frames[0].after_loss);
+        std::fs::remove_file(&path).ok();
+    }
 }

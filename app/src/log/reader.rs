@@ -17,7 +17,7 @@ use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _};
-use foxglove::messages::{FrameTransforms, PointCloud, SceneUpdate};
+use foxglove::messages::{CompressedVideo, FrameTransforms, PointCloud, SceneUpdate};
 use foxglove::Decode;
 use link::{Scan, VehicleState};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder};
@@ -57,6 +57,8 @@ pub struct Log {
     pub scan_times: Vec<f64>,
     /// `/map/occupied`: voxel centres and edges, in time order.
     pub maps: Vec<(f64, Vec<Cube>)>,
+    /// `/camera/front`: each unit's log time, ns, and whether it holds an IDR, in time order.
+    pub video: Vec<(u64, bool)>,
     /// Messages per topic.
     pub counts: BTreeMap<String, u64>,
     /// The recorder's metadata (absent in a log cut short).
@@ -271,6 +273,7 @@ impl Log {
             configs: Vec::new(),
             scan_times: Vec::new(),
             maps: Vec::new(),
+            video: Vec::new(),
             counts: BTreeMap::new(),
             metadata: BTreeMap::new(),
             lost: None,
@@ -323,6 +326,10 @@ impl Log {
                     .collect();
                 self.maps.push((t, voxels));
             }
+            topics::CAMERA => {
+                let frame = CompressedVideo::decode(m.data).map_err(|e| what(&e))?;
+                self.video.push((m.log_time_ns, link::video::h264::holds_idr(&frame.data)));
+            }
             topics::POINTS => {
                 self.scan_times.push(t);
                 if keep_scans {
@@ -351,6 +358,7 @@ impl Log {
         self.configs.sort_by(|a, b| by_time(&a.0, &b.0));
         self.scan_times.sort_by(by_time);
         self.maps.sort_by(|a, b| by_time(&a.0, &b.0));
+        self.video.sort_by_key(|(ns, _)| *ns);
         self.scans_in_memory.sort_by(|a, b| by_time(&a.0, &b.0));
     }
 
@@ -389,13 +397,28 @@ impl Log {
     /// index (a live replay streams the log's own frames with it); a log cut short has no
     /// index, and is refused naming the file.
     pub fn cursor(&self, from_ns: u64) -> anyhow::Result<MessageCursor> {
+        self.cursor_over(None, from_ns)
+    }
+
+    /// A cursor over one topic's messages from `from_ns` on (the replay's video).
+    pub fn topic_cursor(&self, topic: &'static str, from_ns: u64) -> anyhow::Result<MessageCursor> {
+        self.cursor_over(Some(topic), from_ns)
+    }
+
+    fn cursor_over(&self, topic: Option<&'static str>, from_ns: u64) -> anyhow::Result<MessageCursor> {
         let summary = self.summary.as_ref().with_context(|| {
-            format!("{}: the log has no index (it was cut short), so it cannot be streamed live", self.path.display())
+            format!(
+                "{}: the log has no index (it was cut short), so it cannot be streamed or seeked",
+                self.path.display()
+            )
         })?;
-        let options = IndexedReaderOptions::new()
+        let mut options = IndexedReaderOptions::new()
             .starting_at(from_ns)
             .with_order(ReadOrder::LogTime)
             .with_record_length_limit(MAX_RECORD_BYTES);
+        if let Some(topic) = topic {
+            options = options.include_topics([topic]);
+        }
         let topics = summary.channels.iter().filter_map(|(id, c)| Some((*id, static_topic(&c.topic)?))).collect();
         Ok(MessageCursor {
             reader: IndexedReader::new_with_options(summary, options)?,

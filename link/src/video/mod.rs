@@ -26,7 +26,7 @@ pub mod source;
 use std::time::{Duration, Instant};
 
 pub use feed::{VideoFeed, VideoStats};
-pub use source::{PaveTcpSource, RtpUdpSource, VideoSourceSpec};
+pub use source::{pushed, FramePusher, PaveTcpSource, PushedSource, RtpUdpSource, VideoSourceSpec};
 
 /// One access unit off the wire, in Annex B, with what the receiver knows of it.
 #[derive(Debug, Clone, PartialEq)]

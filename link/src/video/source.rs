@@ -165,6 +165,59 @@ impl Drop for Running {
     }
 }
 
+/// A source the caller feeds (a replay's player hands it a log's frames as it passes them):
+/// the same queue and loss rule as the network sources, without a socket.
+pub struct PushedSource {
+    name: String,
+    frames: Receiver<EncodedFrame>,
+    shared: Arc<Shared>,
+}
+
+/// The feeding end of a [`PushedSource`].
+pub struct FramePusher {
+    outlet: Outlet,
+}
+
+impl FramePusher {
+    /// Queues a frame (dropped, counted, when the queue is full); false when the source is gone.
+    pub fn push(&mut self, frame: EncodedFrame) -> bool {
+        self.outlet.send(frame)
+    }
+
+    /// Says that frames before the next one pushed were left out (a seek): the decoder then
+    /// waits for an IDR.
+    pub fn mark_loss(&mut self) {
+        self.outlet.lost_since_last = true;
+    }
+}
+
+/// A source named `name` that holds up to `capacity` frames pushed into it.
+pub fn pushed(name: &str, capacity: usize) -> (PushedSource, FramePusher) {
+    let (queue, frames) = sync_channel(capacity);
+    let shared =
+        Arc::new(Shared { counters: Mutex::new(SourceCounters { connected: true, ..SourceCounters::default() }) });
+    let outlet = Outlet { queue, shared: Arc::clone(&shared), lost_since_last: false };
+    (PushedSource { name: name.to_owned(), frames, shared }, FramePusher { outlet })
+}
+
+impl VideoSource for PushedSource {
+    fn describe(&self) -> String {
+        self.name.clone()
+    }
+
+    fn next_frame(&mut self, timeout: Duration) -> Result<Option<EncodedFrame>, LinkError> {
+        match self.frames.recv_timeout(timeout) {
+            Ok(frame) => Ok(Some(frame)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => Err(LinkError::Stopped("the pushed video source's feeder")),
+        }
+    }
+
+    fn counters(&self) -> SourceCounters {
+        self.shared.counters.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+}
+
 /// Waits `period`, or less if told to stop; true when told to stop.
 async fn pause(period: Duration, stop: &mut watch::Receiver<bool>) -> bool {
     tokio::select! {

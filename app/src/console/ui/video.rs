@@ -352,8 +352,14 @@ impl VideoPanel {
                     clipped.circle_stroke(c, 7.0, stroke);
                     clipped.line_segment([c - egui::vec2(16.0, 0.0), c - egui::vec2(7.0, 0.0)], stroke);
                     clipped.line_segment([c + egui::vec2(7.0, 0.0), c + egui::vec2(16.0, 0.0)], stroke);
+                    // Each vector's label on its own row: the markers often coincide.
+                    let row = match kind {
+                        OverlayKind::Command => 0.0,
+                        OverlayKind::Velocity => 1.0,
+                        _ => 2.0,
+                    };
                     clipped.text(
-                        c + egui::vec2(0.0, 10.0),
+                        c + egui::vec2(0.0, 10.0 + 12.0 * row),
                         egui::Align2::CENTER_TOP,
                         format!("{} {speed_mps:.1}", kind_name(kind)),
                         egui::FontId::proportional(11.0),
