@@ -155,7 +155,10 @@ fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_ev
     let pyav: serde_json::Value = serde_json::from_slice(&decoded.stdout).unwrap();
     println!("PyAV: {pyav}");
     let logged = pyav["frames"].as_u64().unwrap();
-    assert_eq!(logged + v["recorder_dropped"].as_u64().unwrap(), received, "every unit received is in the log");
+    // Every unit received is in the log, but for those that came after the control loop's last
+    // cycle (it drains the feed's tap each cycle; the feed runs until the window closes).
+    assert_eq!(v["recorder_dropped"].as_u64(), Some(0), "{v}");
+    assert!(logged <= received && received - logged <= 2, "{logged} logged of {received} received");
     assert_eq!(pyav["sizes"], serde_json::json!([[640, 360]]), "the SPS crops the coded 368 rows to 360");
     assert!(pyav["keyframes"].as_u64().unwrap() >= received / 20, "an IDR a second: {pyav}");
     let whole = Command::new(&python).arg(root().join("tests/python/read_log.py")).arg(&log).output().unwrap();
