@@ -164,6 +164,30 @@ fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_ev
     let whole = Command::new(&python).arg(root().join("tests/python/read_log.py")).arg(&log).output().unwrap();
     assert!(whole.status.success(), "read_log: {}", String::from_utf8_lossy(&whole.stderr));
 
+    // `render LOG --at T` sets the camera's picture of T into its corner (decoded from the IDR
+    // before T); `--no-video` leaves it out, and only the corner differs.
+    let render = |extra: &[&str], out: &Path| {
+        let done = Command::new(env!("CARGO_BIN_EXE_groundstation"))
+            .arg("render")
+            .arg(&log)
+            .args(["--at", "8", "--width", "960", "--height", "540", "--out"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(done.status.success(), "render: {}", String::from_utf8_lossy(&done.stderr));
+        String::from_utf8_lossy(&done.stdout).into_owned()
+    };
+    let (with, without) = (tmp("video-render.png"), tmp("video-render-plain.png"));
+    let said = render(&[], &with);
+    assert!(said.contains("with the camera's 640 x 360 picture of 7."), "{said}");
+    render(&["--no-video"], &without);
+    let (a, b) = (image::open(&with).unwrap().to_rgba8(), image::open(&without).unwrap().to_rgba8());
+    let differs =
+        |x0: u32, x1: u32, y0: u32, y1: u32| (y0..y1).any(|y| (x0..x1).any(|x| a.get_pixel(x, y) != b.get_pixel(x, y)));
+    assert!(differs(960 - 320, 960 - 12, 12, 12 + 180), "the corner holds the picture");
+    assert!(!differs(0, 960 - 340, 200, 540), "the rest is the same picture");
+
     // The replay plays the video on the log's timeline, from its first IDR.
     let replayed = console()
         .arg("replay")
@@ -184,4 +208,97 @@ fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_ev
     );
     // About 5 s of a 15 Hz stream, minus the window's start.
     assert!(v["decoded"].as_u64().unwrap() >= 30, "{v}");
+}
+
+/// A free loopback UDP port (bound and let go: the peer that needs it binds it next).
+fn free_udp_port() -> u16 {
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    socket.local_addr().unwrap().port()
+}
+
+/// The MAVLink emulator on loopback with its camera sending RTP to `video`, for `seconds`.
+fn mavlink_emulator(gcs: u16, video: u16, seconds: u32) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_groundstation"))
+        .args(["emulate-mavlink", "--autopilot", "px4", "--bind", "127.0.0.1:0", "--gcs", &format!("127.0.0.1:{gcs}")])
+        .arg("--scene")
+        .arg(root().join("assets/scenes/mavlink-wall.toml"))
+        .args(["--video-to", &format!("127.0.0.1:{video}"), "--exit-after", &seconds.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn ffmpeg_decodes_the_mavlink_emulator_s_rtp_stream() {
+    let port = free_udp_port();
+    let dir = tmp("rtp-from-emulator");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The session description a ground station is given for such a camera (RFC 6184's
+    // packetization mode 1: single NAL units, STAP-A, FU-A).
+    let sdp = dir.join("camera.sdp");
+    std::fs::write(
+        &sdp,
+        format!(
+            "v=0\no=- 0 0 IN IP4 127.0.0.1\ns=groundstation emulator\nc=IN IP4 127.0.0.1\nt=0 0\n\
+             m=video {port} RTP/AVP 96\na=rtpmap:96 H264/90000\na=fmtp:96 packetization-mode=1\n"
+        ),
+    )
+    .unwrap();
+    let raw = dir.join("pictures.yuv");
+    std::fs::remove_file(&raw).ok();
+    let ffmpeg_found = Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
+    assert!(ffmpeg_found, "this test needs Debian's ffmpeg: sudo apt-get install ffmpeg");
+    let receiver = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-protocol_whitelist", "file,udp,rtp", "-i"])
+        .arg(&sdp)
+        .args(["-frames:v", "30", "-f", "rawvideo", "-pix_fmt", "yuv420p"])
+        .arg(&raw)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // ffmpeg binds its port first; the emulator's first IDR is its first picture, and one
+    // follows every second.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let emulator = mavlink_emulator(free_udp_port(), port, 12);
+    let received = receiver.wait_with_output().unwrap();
+    let emulated = emulator.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&emulated.stdout);
+    println!("emulator: {text}");
+    assert!(received.status.success(), "ffmpeg: {}\nemulator: {text}", String::from_utf8_lossy(&received.stderr));
+    let bytes = std::fs::metadata(&raw).unwrap().len();
+    assert_eq!(
+        bytes,
+        30 * 640 * 360 * 3 / 2,
+        "30 pictures of 640 x 360 from ffmpeg's own RTP depacketizer and decoder"
+    );
+    assert!(text.contains("camera: ") && text.contains("video (RTP/H.264) to udp"), "{text}");
+}
+
+#[test]
+fn the_console_shows_a_mavlink_vehicle_s_rtp_camera() {
+    let (gcs, video) = (free_udp_port(), free_udp_port());
+    let emulator = mavlink_emulator(gcs, video, 20);
+    let out = console()
+        .args(["fly", "--mavlink", &format!("udpin:127.0.0.1:{gcs}"), "--video-rtp", &format!("127.0.0.1:{video}")])
+        .args(["--video-from", "127.0.0.1", "--no-record", "--exit-after", "10", "--width", "1000", "--height", "700"])
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("run the console (needs xvfb-run: bash .ci/setup installs it)");
+    let emulated = emulator.wait_with_output().unwrap();
+    println!("emulator: {}", String::from_utf8_lossy(&emulated.stdout));
+    assert!(out.status.success(), "the console failed: {}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = &report["video"];
+    println!("video: {v}");
+    assert!(v["source"].as_str().unwrap().starts_with("RTP udp://127.0.0.1:"), "{v}");
+    let received = v["received"].as_u64().unwrap();
+    assert!(received >= 50, "about 15 pictures a second for 10 s: {v}");
+    assert_eq!((v["broken"].as_u64(), v["lost"].as_u64()), (Some(0), Some(0)), "{v}");
+    // The console joins a stream already running: the units before its first IDR are skipped.
+    assert!(v["skipped"].as_u64().unwrap() <= 15, "at most a second of waiting for the IDR: {v}");
+    assert!(
+        v["decoded"].as_u64().unwrap() + v["skipped"].as_u64().unwrap() + v["dropped"].as_u64().unwrap() == received
+    );
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use link::ardrone::emulator::{Emulator, EmulatorConfig};
-use link::ardrone::video::EmulatorCamera;
+use link::ardrone::video::{EmulatedCamera, EmulatorCamera};
 use link::faults::{FaultHandle, Faults};
 use link::video::camera::CameraModel;
 use link::Scene;
@@ -48,7 +48,7 @@ pub struct EmulateArgs {
 /// The emulated front camera's pictures: the scene drawn by our renderer, off-screen, from the
 /// camera's pose (a stand-in for the drone's lens, not a model of its optics beyond the
 /// pinhole of `link::video::camera`).
-struct RenderedCamera {
+pub(crate) struct RenderedCamera {
     context: render::RenderContext,
     renderer: render::Renderer,
     scene: Scene,
@@ -56,7 +56,8 @@ struct RenderedCamera {
 }
 
 impl RenderedCamera {
-    fn new(scene: &Scene) -> anyhow::Result<Self> {
+    /// A renderer of `scene`'s obstacles for a camera on the vehicle.
+    pub(crate) fn new(scene: &Scene) -> anyhow::Result<Self> {
         let context = render::RenderContext::headless().context("the emulated camera's renderer")?;
         let renderer = render::Renderer::new(&context);
         let world = link::sim::world::World::new(&scene.obstacle, scene.world.ground);
@@ -98,9 +99,11 @@ impl EmulateArgs {
             true => None,
             false => Some(EmulatorCamera {
                 port: self.video_port,
-                rate_hz: self.video_rate,
-                model: CameraModel::ardrone_front(),
-                pictures: Box::new(RenderedCamera::new(&scene)?),
+                camera: EmulatedCamera {
+                    rate_hz: self.video_rate,
+                    model: CameraModel::ardrone_front(),
+                    pictures: Box::new(RenderedCamera::new(&scene)?),
+                },
             }),
         };
         let running = Emulator::spawn_with_camera(&scene, config, camera)?;
@@ -115,20 +118,7 @@ impl EmulateArgs {
         self.faults.serve(&running.faults, self.exit_after);
         let (stats, drone, camera) = running.stop_with_camera()?;
         if let Some(c) = camera {
-            let p = crate::flight::stats::percentile_of;
-            writeln!(
-                out,
-                "camera: {} frames to {} clients ({} skipped by slow ones); render p50 {:.1} ms p99 {:.1} ms, \
-                 encode p50 {:.1} ms p99 {:.1} ms{}",
-                c.frames,
-                c.clients,
-                c.skipped,
-                p(&c.render_ms, 0.5),
-                p(&c.render_ms, 0.99),
-                p(&c.encode_ms, 0.5),
-                p(&c.encode_ms, 0.99),
-                c.last_problem.map_or(String::new(), |p| format!("; last problem: {p}"))
-            )?;
+            writeln!(out, "{}", camera_line(&c))?;
         }
         if drone.min_obstacle_clearance_m().is_finite() {
             writeln!(out, "closest approach to an obstacle: {:.3} m", drone.min_obstacle_clearance_m())?;
@@ -140,6 +130,23 @@ impl EmulateArgs {
         )?;
         Ok(())
     }
+}
+
+/// The emulated camera's line in an emulator's closing report.
+pub(crate) fn camera_line(c: &link::video::emulated::CameraStats) -> String {
+    let p = crate::flight::stats::percentile_of;
+    format!(
+        "camera: {} frames to {} clients ({} skipped by slow ones); render p50 {:.1} ms p99 {:.1} ms, \
+         encode p50 {:.1} ms p99 {:.1} ms{}",
+        c.frames,
+        c.clients,
+        c.skipped,
+        p(&c.render_ms, 0.5),
+        p(&c.render_ms, 0.99),
+        p(&c.encode_ms, 0.5),
+        p(&c.encode_ms, 0.99),
+        c.last_problem.as_ref().map_or(String::new(), |p| format!("; last problem: {p}"))
+    )
 }
 
 /// The fault-injection flags both emulators take.

@@ -44,6 +44,14 @@ pub struct EmulateMavlinkArgs {
     /// and takes only validly signed packets.
     #[arg(long, value_name = "FILE", value_parser = parse::signing_key_file)]
     pub signing_key: Option<[u8; 32]>,
+    /// Stream a camera's video as RTP/H.264 to this address (default `127.0.0.1:5600`, where
+    /// `fly --mavlink --video-rtp` listens): the scene rendered from the vehicle's nose, 640 x
+    /// 360 at `--video-rate`.
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:5600")]
+    pub video_to: Option<SocketAddr>,
+    /// With `--video-to`: pictures a second.
+    #[arg(long, default_value_t = 15.0, value_name = "HZ", value_parser = parse::positive_rate, requires = "video_to")]
+    pub video_rate: f64,
     /// Stop after this many seconds and print what happened.
     #[arg(long, value_name = "SECONDS", value_parser = parse::positive_seconds)]
     pub exit_after: Option<f64>,
@@ -86,15 +94,32 @@ impl EmulateMavlinkArgs {
             seed: self.faults.seed,
             signing_key: self.signing_key,
         };
-        let running = Emulator::spawn(&scene, config)?;
+        let camera = match self.video_to {
+            Some(to) => Some(link::mavlink::video::MavlinkCamera {
+                to,
+                camera: link::video::emulated::EmulatedCamera {
+                    rate_hz: self.video_rate,
+                    model: link::video::camera::CameraModel::ardrone_front(),
+                    pictures: Box::new(super::emulate::RenderedCamera::new(&scene)?),
+                },
+            }),
+            None => None,
+        };
+        let running = Emulator::spawn_with_camera(&scene, config, camera)?;
         writeln!(
             out,
-            "emulating a {autopilot} vehicle (system {}) on udp {}, sending to {} (a stand-in, not SITL)",
-            self.sysid, running.addr, self.gcs
+            "emulating a {autopilot} vehicle (system {}) on udp {}, sending to {} (a stand-in, not SITL){}",
+            self.sysid,
+            running.addr,
+            self.gcs,
+            self.video_to.map_or(String::new(), |to| format!(", video (RTP/H.264) to udp {to}"))
         )?;
         out.flush()?;
         self.faults.serve(&running.faults, self.exit_after);
-        let (stats, vehicle) = running.stop()?;
+        let (stats, vehicle, camera) = running.stop_with_camera()?;
+        if let Some(c) = camera {
+            writeln!(out, "{}", super::emulate::camera_line(&c))?;
+        }
         if vehicle.min_obstacle_clearance_m().is_finite() {
             writeln!(out, "closest approach to an obstacle: {:.3} m", vehicle.min_obstacle_clearance_m())?;
         }

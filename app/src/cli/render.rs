@@ -35,6 +35,10 @@ pub struct RenderArgs {
     /// Also draw the occupancy map of every scan so far, at this resolution, metres.
     #[arg(long, value_name = "METRES", value_parser = parse::voxel_m)]
     pub map: Option<f64>,
+    /// Of a log with video: leave the camera's picture out (by default it is set into the
+    /// picture's top-right corner, decoded from the IDR before `--at`).
+    #[arg(long)]
+    pub no_video: bool,
 }
 
 impl RenderArgs {
@@ -65,16 +69,24 @@ impl RenderArgs {
         let camera = view::camera(self.camera, state.position_m, state.yaw_rad());
         let ctx = render::RenderContext::headless()?;
         let renderer = render::Renderer::new(&ctx);
-        let image = render::render_to_image(&ctx, &renderer, &frame, &camera, self.width, self.height)?;
+        let mut image = render::render_to_image(&ctx, &renderer, &frame, &camera, self.width, self.height)?;
+        let video = if self.no_video { None } else { crate::log::picture::camera_at(&log, self.at)? };
+        if let Some((_, picture)) = &video {
+            crate::log::picture::inset(&mut image, picture)?;
+        }
         image.save(&self.out).with_context(|| format!("{}: writing the picture", self.out.display()))?;
         writeln!(
             out,
-            "{}: {} at {:.2} s, {}x{}",
+            "{}: {} at {:.2} s, {}x{}{}",
             self.out.display(),
             self.scene.display(),
             state.time_s,
             self.width,
-            self.height
+            self.height,
+            video.map_or(String::new(), |(t, p)| format!(
+                ", with the camera's {} x {} picture of {t:.2} s",
+                p.width, p.height
+            ))
         )?;
         Ok(())
     }

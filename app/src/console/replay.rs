@@ -122,31 +122,27 @@ impl ReplayVideo {
     fn advance(&mut self, log: &Log, t_ns: u64) -> anyhow::Result<()> {
         if self.seeked || t_ns < self.shown_ns || self.cursor.is_none() {
             self.seeked = false;
-            let idr = log.video.iter().rev().find(|(ns, idr)| *idr && *ns <= t_ns).map(|(ns, _)| *ns);
-            let Some(from_ns) = idr else {
-                self.cursor = None;
+            self.cursor = log.video_cursor_at(t_ns)?;
+            if self.cursor.is_none() {
                 self.shown_ns = t_ns;
                 return Ok(());
-            };
-            self.cursor = Some(log.topic_cursor(crate::log::topics::CAMERA, from_ns)?);
+            }
             self.pusher.mark_loss();
         }
         let Some(cursor) = &mut self.cursor else { return Ok(()) };
         let mut units = Vec::new();
         cursor.until(t_ns, |_, at, data| units.push((at, data.to_vec())))?;
         for (at, data) in units {
-            use foxglove::Decode as _;
-            let frame = foxglove::messages::CompressedVideo::decode(data.as_slice())
-                .map_err(|e| anyhow::anyhow!("/camera/front at {:.3} s: {e}", crate::log::convert::seconds(at)))?;
+            let annex_b = crate::log::reader::video_unit(at, &data)?;
             self.number += 1;
             self.pusher.push(link::video::EncodedFrame {
-                keyframe: link::video::h264::holds_idr(&frame.data),
+                keyframe: link::video::h264::holds_idr(&annex_b),
                 after_loss: false,
                 show: None,
                 capture_s: crate::log::convert::seconds(at),
                 received: Instant::now(),
                 number: self.number,
-                annex_b: frame.data.to_vec(),
+                annex_b,
             });
         }
         self.shown_ns = t_ns;

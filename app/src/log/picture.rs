@@ -1,7 +1,9 @@
 //! A log's 3-D view at one time, as the renderer draws it (`groundstation render LOG.mcap --at
 //! T`): the newest cloud by then in the world, the occupied map logged by then, the path so far,
 //! the vehicle, the `V_in` / `v_r` / `V_ref` arrows, and the SEPF shells, which come from
-//! deciding that cycle again in a flight cycle with the settings in force (on that cloud).
+//! deciding that cycle again in a flight cycle with the settings in force (on that cloud); and
+//! the camera's picture at that time, decoded from the IDR before it ([`camera_at`]), set into
+//! the picture's corner ([`inset`]).
 
 use render::scene::SceneFrame;
 
@@ -10,6 +12,39 @@ use super::whatif::cycle_for;
 use crate::flight::record::vector;
 use crate::flight::PilotDemand;
 use crate::view;
+
+/// The camera's picture shown at `t_s`: the units from the newest IDR at or before it up to it,
+/// decoded; with the log time of the last. `None` for a log without video by then.
+pub fn camera_at(log: &Log, t_s: f64) -> anyhow::Result<Option<(f64, link::video::Picture)>> {
+    let t_ns = super::convert::nanos(t_s);
+    let Some(mut cursor) = log.video_cursor_at(t_ns)? else { return Ok(None) };
+    let mut units = Vec::new();
+    cursor.until(t_ns, |_, at, data| units.push((at, data.to_vec())))?;
+    let mut decoder = link::video::decode::H264Decoder::new()?;
+    let mut shown = None;
+    for (at, data) in units {
+        let unit = super::reader::video_unit(at, &data)?;
+        if let Some(picture) = decoder.decode(&unit, None)? {
+            shown = Some((super::convert::seconds(at), picture));
+        }
+    }
+    Ok(shown)
+}
+
+/// Sets `picture` into the top-right corner of `image`, a third of its width, framed.
+pub fn inset(image: &mut image::RgbaImage, picture: &link::video::Picture) -> anyhow::Result<()> {
+    let camera = image::RgbaImage::from_raw(picture.width, picture.height, picture.rgba.clone()).ok_or_else(|| {
+        anyhow::anyhow!("a camera picture of {} x {} with {} bytes", picture.width, picture.height, picture.rgba.len())
+    })?;
+    let width = (image.width() / 3).max(1);
+    let height = (u64::from(width) * u64::from(picture.height) / u64::from(picture.width.max(1))).max(1) as u32;
+    let scaled = image::imageops::resize(&camera, width, height, image::imageops::FilterType::Triangle);
+    let (x, y) = (i64::from(image.width() - width) - 12, 12);
+    let border = image::RgbaImage::from_pixel(width + 4, height + 4, image::Rgba([230, 230, 230, 255]));
+    image::imageops::overlay(image, &border, x - 2, y - 2);
+    image::imageops::overlay(image, &scaled, x, y);
+    Ok(())
+}
 
 /// The frame at `t_s`, with a vehicle of `radius_m`.
 pub fn frame_at(log: &Log, t_s: f64, radius_m: f64) -> anyhow::Result<SceneFrame> {

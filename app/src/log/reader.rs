@@ -125,6 +125,13 @@ impl MessageCursor {
     }
 }
 
+/// The access unit (Annex B) of a `/camera/front` message logged at `at_ns`.
+pub fn video_unit(at_ns: u64, data: &[u8]) -> anyhow::Result<Vec<u8>> {
+    let frame = CompressedVideo::decode(data)
+        .map_err(|e| anyhow::anyhow!("{} at {:.3} s: {e}", topics::CAMERA, seconds(at_ns)))?;
+    Ok(frame.data.to_vec())
+}
+
 /// Logs bigger than this show a progress bar while they are read.
 const PROGRESS_OVER_BYTES: u64 = 100_000_000;
 
@@ -400,9 +407,11 @@ impl Log {
         self.cursor_over(None, from_ns)
     }
 
-    /// A cursor over one topic's messages from `from_ns` on (the replay's video).
-    pub fn topic_cursor(&self, topic: &'static str, from_ns: u64) -> anyhow::Result<MessageCursor> {
-        self.cursor_over(Some(topic), from_ns)
+    /// A cursor over `/camera/front` from the newest IDR at or before `t_ns` (what a decoder
+    /// needs to show the picture of `t_ns`), or `None` when the video has no IDR by then.
+    pub fn video_cursor_at(&self, t_ns: u64) -> anyhow::Result<Option<MessageCursor>> {
+        let idr = self.video.iter().rev().find(|(ns, idr)| *idr && *ns <= t_ns).map(|(ns, _)| *ns);
+        idr.map(|from_ns| self.cursor_over(Some(topics::CAMERA), from_ns)).transpose()
     }
 
     fn cursor_over(&self, topic: Option<&'static str>, from_ns: u64) -> anyhow::Result<MessageCursor> {

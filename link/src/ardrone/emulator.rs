@@ -18,10 +18,11 @@ use tokio::sync::watch;
 
 use super::drone::EmulatedDrone;
 use super::parse::parse_datagram;
-use super::video::{self, CameraShared, CameraStats, EmulatorCamera, RunningCamera};
+use super::video::{self, EmulatorCamera, RunningVideo};
 use crate::error::network;
 use crate::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use crate::scene::Scene;
+use crate::video::emulated::{CameraShared, CameraStats};
 use crate::LinkError;
 
 /// Where the emulator listens.
@@ -93,7 +94,7 @@ pub struct RunningEmulator {
     pub faults: FaultHandle,
     /// Its video address (PaVE on TCP), when it has a camera.
     pub video: Option<SocketAddr>,
-    camera: Option<RunningCamera>,
+    camera: Option<RunningVideo>,
     stop: watch::Sender<bool>,
     thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
 }
@@ -107,7 +108,7 @@ impl RunningEmulator {
     /// Stops it; returns the counts, the drone as it ended, and the camera's counts and times
     /// when it had one.
     pub fn stop_with_camera(self) -> Result<(EmulatorStats, EmulatedDrone, Option<CameraStats>), LinkError> {
-        let camera = self.camera.map(RunningCamera::stop);
+        let camera = self.camera.map(RunningVideo::stop);
         self.stop.send_replace(true);
         let (stats, drone) = self.thread.join().map_err(|_| LinkError::Stopped("the emulator's thread"))?;
         Ok((stats, drone, camera))

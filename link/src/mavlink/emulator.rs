@@ -12,6 +12,7 @@
 //! slipped into its stream.
 
 use std::net::SocketAddr;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use tokio::net::UdpSocket;
@@ -84,6 +85,7 @@ pub struct RunningEmulator {
     pub addr: SocketAddr,
     /// Its live fault settings.
     pub faults: FaultHandle,
+    camera: Option<super::video::RunningVideo>,
     stop: watch::Sender<bool>,
     thread: std::thread::JoinHandle<(EmulatorStats, EmulatedAutopilot)>,
 }
@@ -91,8 +93,18 @@ pub struct RunningEmulator {
 impl RunningEmulator {
     /// Stops it; returns the counts and the vehicle as it ended.
     pub fn stop(self) -> Result<(EmulatorStats, EmulatedAutopilot), LinkError> {
+        self.stop_with_camera().map(|(stats, vehicle, _)| (stats, vehicle))
+    }
+
+    /// Stops it; returns the counts, the vehicle as it ended, and the camera's counts and times
+    /// when it had one.
+    pub fn stop_with_camera(
+        self,
+    ) -> Result<(EmulatorStats, EmulatedAutopilot, Option<crate::video::emulated::CameraStats>), LinkError> {
+        let camera = self.camera.map(super::video::RunningVideo::stop);
         self.stop.send_replace(true);
-        self.thread.join().map_err(|_| LinkError::Stopped("the MAVLink emulator's thread"))
+        let (stats, vehicle) = self.thread.join().map_err(|_| LinkError::Stopped("the MAVLink emulator's thread"))?;
+        Ok((stats, vehicle, camera))
     }
 }
 
@@ -106,6 +118,7 @@ pub struct Emulator {
     peers: Vec<SocketAddr>,
     sequence: u8,
     signing: Option<mavlink::SigningData>,
+    camera: Option<Arc<crate::video::emulated::CameraShared>>,
 }
 
 impl Emulator {
@@ -123,6 +136,7 @@ impl Emulator {
             dice: FaultDice::new(config.seed),
             sequence: 0,
             signing: config.signing_key.map(|key| wire::signing(key, 1)),
+            camera: None,
         })
     }
 
@@ -178,6 +192,13 @@ impl Emulator {
                 _ = tick.tick() => {
                     let now_s = started.elapsed().as_secs_f64();
                     self.vehicle.step(now_s, STEP.as_secs_f64());
+                    if let Some(camera) = &self.camera {
+                        let state = self.vehicle.sim().state();
+                        camera.set_pose(
+                            nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(state.position_m.coords), state.attitude),
+                            state.time_s,
+                        );
+                    }
                     for message in self.vehicle.outgoing(now_s) {
                         let packet = wire::encode_signed(
                             Sender { system: self.config.autopilot.system_id, component: 1 },
@@ -195,19 +216,37 @@ impl Emulator {
 
     /// Binds and serves on a thread of its own (with its own tokio runtime) until stopped.
     pub fn spawn(scene: &Scene, config: EmulatorConfig) -> Result<RunningEmulator, LinkError> {
+        Self::spawn_with_camera(scene, config, None)
+    }
+
+    /// [`Emulator::spawn`], with a camera streaming RTP/H.264 when `camera` is given
+    /// (`super::video`).
+    pub fn spawn_with_camera(
+        scene: &Scene,
+        config: EmulatorConfig,
+        camera: Option<super::video::MavlinkCamera>,
+    ) -> Result<RunningEmulator, LinkError> {
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
             .map_err(network("starting the MAVLink emulator's runtime"))?;
-        let emulator = runtime.block_on(Self::bind(scene, config))?;
+        let mut emulator = runtime.block_on(Self::bind(scene, config))?;
         let addr = emulator.local_addr()?;
         let faults = emulator.faults.clone();
+        let camera = match camera {
+            Some(camera) => {
+                let shared = crate::video::emulated::CameraShared::new();
+                emulator.camera = Some(Arc::clone(&shared));
+                Some(super::video::start(&runtime, camera, shared)?)
+            }
+            None => None,
+        };
         let (stop, stopped) = watch::channel(false);
         let thread = std::thread::Builder::new()
             .name("mavlink-emulator".into())
             .spawn(move || runtime.block_on(emulator.run(stopped)))
             .map_err(network("starting the MAVLink emulator's thread"))?;
-        Ok(RunningEmulator { addr, faults, stop, thread })
+        Ok(RunningEmulator { addr, faults, camera, stop, thread })
     }
 
     fn take(&mut self, started: Instant, bytes: &[u8], stats: &mut EmulatorStats) {

@@ -33,6 +33,7 @@ pub mod sequence;
 pub mod session;
 pub mod setpoint;
 mod vehicle_link;
+pub mod video;
 pub mod wire;
 
 pub use client::MavlinkConfig;

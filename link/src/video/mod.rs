@@ -8,7 +8,8 @@
 //!   ([`decode`], OpenH264), keeps the newest picture for the screen and the encoded units for
 //!   the log; a unit that arrives after a loss, or that fails to decode, makes it wait for the
 //!   next IDR, and every such unit is counted;
-//! - [`encode`]: baseline H.264 for our emulators' cameras;
+//! - [`encode`]: baseline H.264 for our emulators' cameras, and [`emulated`]: the camera thread
+//!   both emulators share (render, encode, hand to the framing);
 //! - [`h264`]: the little of the bitstream the receivers read (NAL units, IDR or not).
 //!
 //! Nothing here waits on the control loop or makes it wait: a source's queue and the log's tap
@@ -16,6 +17,7 @@
 
 pub mod camera;
 pub mod decode;
+pub mod emulated;
 pub mod encode;
 pub mod feed;
 pub mod h264;
