@@ -7,7 +7,8 @@
 # - `sim`: the simulator on the playground (moving ball included), the playground tour again
 #   and again (forward, left while turning, back to the start, every 15 s);
 # - `ardrone`: the same tour flown through the AR.Drone link against `emulate-ardrone` on
-#   loopback (our emulator, a stand-in for the drone); the emulator's memory is sampled too;
+#   loopback (our emulator, a stand-in for the drone), its front camera's video shown and
+#   recorded; the emulator's memory is sampled too;
 # - `replay`: the headless runner records MINUTES of the tour, then the replay console plays it.
 #
 # Usage: bash tests/soak.sh [MINUTES] [sim|ardrone|replay]   (GROUNDSTATION=path/to/binary)
@@ -82,4 +83,6 @@ if len(warm) >= 2:
 report = json.load(open(f"{d}/report.json"))
 print(f"report: {report['frames']} frames, path {report.get('path_m', 0):.0f} m, log {report.get('log')}, "
       f"dropped clouds {report.get('dropped_clouds')}, collided {report.get('collided')}")
+if report.get("video"):
+    print(f"video: {json.dumps(report['video'])}")
 PY

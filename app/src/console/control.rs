@@ -42,6 +42,7 @@ pub struct ControlLoop {
     recorder: Option<Recorder>,
     video: Option<Arc<VideoFeed>>,
     video_units: Vec<link::video::EncodedFrame>,
+    video_recorded: u64,
 }
 
 /// What the loop hands back when it stops.
@@ -64,6 +65,8 @@ pub struct Finished {
     pub scan_age: PeriodSummary,
     /// Scans the cycle's preparer dropped.
     pub scans_dropped: u64,
+    /// Video units handed to the recorder (those received after the last cycle are not).
+    pub video_recorded: u64,
     /// Whether the loop ran at a real-time priority ([`link::background::run_in_realtime`]).
     pub realtime: bool,
     /// The simulator's truth at the end; `None` for a real vehicle.
@@ -105,7 +108,17 @@ impl ControlLoop {
     /// A loop flying `link` through `cycle`, the vehicle landed in `phases`, on the console's
     /// clock `epoch`.
     pub fn new(link: Box<dyn Link + Send>, cycle: FlightCycle, phases: Phases, epoch: Instant) -> Self {
-        Self { link, cycle, phases, script: None, epoch, recorder: None, video: None, video_units: Vec::new() }
+        Self {
+            link,
+            cycle,
+            phases,
+            script: None,
+            epoch,
+            recorder: None,
+            video: None,
+            video_units: Vec::new(),
+            video_recorded: 0,
+        }
     }
 
     /// Flies `script` instead of the pilot: the loop takes off by itself once the link is
@@ -199,6 +212,7 @@ impl ControlLoop {
             work: work.summary(),
             scan_age: m.scan_age.summary(),
             scans_dropped: self.cycle.scans_dropped(),
+            video_recorded: self.video_recorded,
             realtime,
             truth: self.link.truth(),
             recording,
@@ -340,6 +354,7 @@ impl ControlLoop {
             for unit in self.video_units.drain(..) {
                 let age_s = now.saturating_duration_since(unit.received).as_secs_f64();
                 recorder.video(flown.state.time_s - age_s, unit.annex_b);
+                self.video_recorded += 1;
             }
         }
         if let Some(scan) = &flown.scan {

@@ -168,6 +168,9 @@ pub struct VideoReport {
     pub shown_age_ms: PeriodSummary,
     /// Frames the recorder dropped.
     pub recorder_dropped: u64,
+    /// Units handed to the recorder: those received by the control loop's last cycle (the feed
+    /// receives until the window closes).
+    pub recorded: u64,
 }
 
 impl VideoReport {
@@ -187,6 +190,7 @@ impl VideoReport {
             decode_ms_p99: crate::flight::stats::percentile_of(&stats.decode_ms, 0.99),
             shown_age_ms: app.video_age_summary(),
             recorder_dropped: 0,
+            recorded: 0,
         }
     }
 }
@@ -316,6 +320,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
             report.dropped_clouds = summary.dropped_clouds;
             if let Some(v) = &mut report.video {
                 v.recorder_dropped = summary.dropped_video;
+                v.recorded = finished.video_recorded;
             }
         }
         Some(Err(e)) => return Err(e.context("the flight log")),

@@ -258,6 +258,7 @@ impl VideoSource for PaveTcpSource {
 async fn pave_task(address: SocketAddr, mut outlet: Outlet, mut stop: watch::Receiver<bool>) {
     let shared = Arc::clone(&outlet.shared);
     let mut first = true;
+    let mut connected_before = false;
     let mut buffer = vec![0u8; 64 * 1024];
     loop {
         if *stop.borrow() {
@@ -279,9 +280,11 @@ async fn pave_task(address: SocketAddr, mut outlet: Outlet, mut stop: watch::Rec
                 continue;
             }
         };
-        if !first {
+        // A reconnect is a connection made after one was lost, not the first that succeeds.
+        if connected_before {
             shared.update(|c| c.reconnects += 1);
         }
+        connected_before = true;
         first = false;
         // Whatever came before this connection is gone.
         outlet.lost_since_last = true;
