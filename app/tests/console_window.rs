@@ -179,12 +179,19 @@ fn the_console_s_memory_stays_flat_after_its_warm_up() {
     let rss = |l: &serde_json::Value| l["rss_mb"].as_f64().unwrap();
     let warm: Vec<&serde_json::Value> = lines.iter().filter(|l| l["t_s"].as_f64().unwrap() >= 180.0).collect();
     assert!(warm.len() >= 5, "{} lines after the warm-up", warm.len());
-    let first = rss(warm[0]);
-    let peak = warm.iter().map(|l| rss(l)).fold(f64::MIN, f64::max);
     eprintln!("resident memory: {:?}", lines.iter().map(rss).map(|m| format!("{m:.0}")).collect::<Vec<_>>());
+    // Growth is the floor rising: the least of the fourth minute's second half against the
+    // least of its first. Resident memory also swings for a moment and back (one CI run swung
+    // between 225 and 259 MB every 30 s or so, the floor staying at 225), which is not growth.
     // The leak this guards against grew 170 MB a minute; over 30 minutes the soak moved within
     // 26 MB after its warm-up.
-    assert!(peak - first < 24.0, "grew {:.1} MB in the fourth minute: {lines:?}", peak - first);
+    let (early, late) = warm.split_at(warm.len() / 2);
+    let floor = |part: &[&serde_json::Value]| part.iter().map(|l| rss(l)).fold(f64::MAX, f64::min);
+    let growth = floor(late) - floor(early);
+    assert!(growth < 24.0, "the floor grew {growth:.1} MB in the fourth minute: {lines:?}");
+    // And no swing so large that a pilot's machine would notice.
+    let (low, high) = (floor(&warm), warm.iter().map(|l| rss(l)).fold(f64::MIN, f64::max));
+    assert!(high - low < 64.0, "swung {:.1} MB in the fourth minute: {lines:?}", high - low);
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(report["path_m"].as_f64().unwrap() > 20.0, "the tour flew: {report}");
 }
