@@ -61,6 +61,11 @@ pub struct VehicleState {
 }
 
 impl VehicleState {
+    /// `world_from_body`: the body frame's pose in the world.
+    pub fn world_from_body(&self) -> nalgebra::Isometry3<f64> {
+        nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(self.position_m.coords), self.attitude)
+    }
+
     /// Heading, radians about world z.
     pub fn yaw_rad(&self) -> f64 {
         self.attitude.euler_angles().2

@@ -130,10 +130,7 @@ impl ReplayVideo {
             self.pusher.mark_loss();
         }
         let Some(cursor) = &mut self.cursor else { return Ok(()) };
-        let mut units = Vec::new();
-        cursor.until(t_ns, |_, at, data| units.push((at, data.to_vec())))?;
-        for (at, data) in units {
-            let annex_b = crate::log::reader::video_unit(at, &data)?;
+        for (at, annex_b) in cursor.video_until(t_ns)? {
             self.number += 1;
             self.pusher.push(link::video::EncodedFrame {
                 keyframe: link::video::h264::holds_idr(&annex_b),

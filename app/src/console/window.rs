@@ -220,8 +220,9 @@ impl ConsoleApp {
         let mut full = self.egui_ctx.run_ui(raw_input, |ui| {
             messages = self.ui.panels(ui, &mut self.pilot.pilot(), &pilot_frame, now_s);
             let video_main = self.ui.video.as_ref().is_some_and(|v| v.main);
-            let returns: Vec<nalgebra::Point3<f64>> =
-                self.ui.history.scans.back().map(|(_, scan)| scan.points.clone()).unwrap_or_default();
+            // The newest scan, shared (not copied) with the panel's overlay.
+            let newest = self.ui.history.scans.back().map(|(_, scan)| Arc::clone(scan));
+            let returns: &[nalgebra::Point3<f64>] = newest.as_ref().map_or(&[], |scan| &scan.points);
             let draw_view = |ui: &mut egui::Ui, orbit: &mut viewport::Orbit| {
                 let rect = ui.available_rect_before_wrap();
                 let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
@@ -236,7 +237,7 @@ impl ConsoleApp {
                 if let (true, Some(video)) = (video_main, self.ui.video.as_mut()) {
                     let rect = ui.available_rect_before_wrap();
                     ui.allocate_rect(rect, egui::Sense::hover());
-                    video.paint(ui, rect, self.ui.telemetry.as_ref(), &returns);
+                    video.paint(ui, rect, self.ui.telemetry.as_ref(), returns);
                 } else {
                     view_rect = draw_view(ui, &mut self.ui.orbit);
                 }
@@ -255,7 +256,7 @@ impl ConsoleApp {
                     } else {
                         let rect = ui.available_rect_before_wrap();
                         ui.allocate_rect(rect, egui::Sense::hover());
-                        video.paint(ui, rect, self.ui.telemetry.as_ref(), &returns);
+                        video.paint(ui, rect, self.ui.telemetry.as_ref(), returns);
                     }
                 });
             }

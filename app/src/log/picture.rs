@@ -18,12 +18,9 @@ use crate::view;
 pub fn camera_at(log: &Log, t_s: f64) -> anyhow::Result<Option<(f64, link::video::Picture)>> {
     let t_ns = super::convert::nanos(t_s);
     let Some(mut cursor) = log.video_cursor_at(t_ns)? else { return Ok(None) };
-    let mut units = Vec::new();
-    cursor.until(t_ns, |_, at, data| units.push((at, data.to_vec())))?;
     let mut decoder = link::video::decode::H264Decoder::new()?;
     let mut shown = None;
-    for (at, data) in units {
-        let unit = super::reader::video_unit(at, &data)?;
+    for (at, unit) in cursor.video_until(t_ns)? {
         if let Some(picture) = decoder.decode(&unit, None)? {
             shown = Some((super::convert::seconds(at), picture));
         }

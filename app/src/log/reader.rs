@@ -94,6 +94,18 @@ pub struct MessageCursor {
 }
 
 impl MessageCursor {
+    /// The `/camera/front` units up to and including `until_ns` not yet handed out, as (log
+    /// time, Annex B access unit); messages of other topics are skipped.
+    pub fn video_until(&mut self, until_ns: u64) -> anyhow::Result<Vec<(u64, Vec<u8>)>> {
+        let mut raw = Vec::new();
+        self.until(until_ns, |topic, at, data| {
+            if topic == topics::CAMERA {
+                raw.push((at, data.to_vec()));
+            }
+        })?;
+        raw.into_iter().map(|(at, data)| Ok((at, video_unit(at, &data)?))).collect()
+    }
+
     /// Hands `visit` every message up to and including `until_ns` not yet handed out.
     pub fn until(&mut self, until_ns: u64, mut visit: impl FnMut(&'static str, u64, &[u8])) -> anyhow::Result<()> {
         if let Some((topic, t, data)) = &self.pending {
@@ -126,7 +138,7 @@ impl MessageCursor {
 }
 
 /// The access unit (Annex B) of a `/camera/front` message logged at `at_ns`.
-pub fn video_unit(at_ns: u64, data: &[u8]) -> anyhow::Result<Vec<u8>> {
+fn video_unit(at_ns: u64, data: &[u8]) -> anyhow::Result<Vec<u8>> {
     let frame = CompressedVideo::decode(data)
         .map_err(|e| anyhow::anyhow!("{} at {:.3} s: {e}", topics::CAMERA, seconds(at_ns)))?;
     Ok(frame.data.to_vec())

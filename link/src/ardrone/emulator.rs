@@ -12,17 +12,16 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use nalgebra::{Isometry3, Translation3};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 
 use super::drone::EmulatedDrone;
 use super::parse::parse_datagram;
-use super::video::{self, EmulatorCamera, RunningVideo};
+use super::video::{self, EmulatorCamera};
 use crate::error::network;
 use crate::faults::{DelayQueue, FaultDice, FaultHandle, Faults};
 use crate::scene::Scene;
-use crate::video::emulated::{CameraShared, CameraStats};
+use crate::video::emulated::{CameraShared, CameraStats, RunningCamera};
 use crate::LinkError;
 
 /// Where the emulator listens.
@@ -94,7 +93,7 @@ pub struct RunningEmulator {
     pub faults: FaultHandle,
     /// Its video address (PaVE on TCP), when it has a camera.
     pub video: Option<SocketAddr>,
-    camera: Option<RunningVideo>,
+    camera: Option<RunningCamera>,
     stop: watch::Sender<bool>,
     thread: std::thread::JoinHandle<(EmulatorStats, EmulatedDrone)>,
 }
@@ -108,7 +107,7 @@ impl RunningEmulator {
     /// Stops it; returns the counts, the drone as it ended, and the camera's counts and times
     /// when it had one.
     pub fn stop_with_camera(self) -> Result<(EmulatorStats, EmulatedDrone, Option<CameraStats>), LinkError> {
-        let camera = self.camera.map(RunningVideo::stop);
+        let camera = self.camera.map(RunningCamera::stop);
         self.stop.send_replace(true);
         let (stats, drone) = self.thread.join().map_err(|_| LinkError::Stopped("the emulator's thread"))?;
         Ok((stats, drone, camera))
@@ -220,11 +219,7 @@ impl Emulator {
                     }
                     self.drone.step(now_s, STEP.as_secs_f64());
                     if let Some(camera) = &self.camera {
-                        let state = self.drone.sim().state();
-                        camera.set_pose(
-                            Isometry3::from_parts(Translation3::from(state.position_m.coords), state.attitude),
-                            state.time_s,
-                        );
+                        camera.set_state(&self.drone.sim().state());
                     }
                     steps += 1;
                     if steps.is_multiple_of(NAVDATA_EVERY_STEPS) {
@@ -257,20 +252,21 @@ impl Emulator {
         let mut emulator = runtime.block_on(Self::bind(scene, config))?;
         let (at, navdata) = emulator.local_addrs()?;
         let faults = emulator.faults();
-        let camera = match camera {
+        let (video, camera) = match camera {
             Some(camera) => {
                 let shared = CameraShared::new();
                 emulator.camera = Some(Arc::clone(&shared));
-                Some(video::start(&runtime, config.bind, camera, shared)?)
+                let (address, camera) = video::start(&runtime, config.bind, camera, shared)?;
+                (Some(address), Some(camera))
             }
-            None => None,
+            None => (None, None),
         };
         let (stop, stopped) = watch::channel(false);
         let thread = std::thread::Builder::new()
             .name("ardrone-emulator".into())
             .spawn(move || runtime.block_on(emulator.run(stopped)))
             .map_err(network("starting the emulator's thread"))?;
-        Ok(RunningEmulator { at, navdata, faults, video: camera.as_ref().map(|c| c.address), camera, stop, thread })
+        Ok(RunningEmulator { at, navdata, faults, video, camera, stop, thread })
     }
 
     fn count_copies(&self, copies: &[Duration], stats: &mut EmulatorStats) {

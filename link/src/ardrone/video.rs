@@ -27,27 +27,14 @@ pub struct EmulatorCamera {
     pub camera: EmulatedCamera,
 }
 
-/// The camera thread and its server, running.
-pub(crate) struct RunningVideo {
-    pub(crate) address: SocketAddr,
-    camera: RunningCamera,
-}
-
-impl RunningVideo {
-    /// Stops the camera thread; returns its counts.
-    pub(crate) fn stop(self) -> CameraStats {
-        self.camera.stop()
-    }
-}
-
 /// Starts the camera: binds its TCP port on `runtime` (the emulator's), spawns the server task
-/// there and the camera thread beside it.
+/// there and the camera thread beside it; returns the port's address and the thread.
 pub(crate) fn start(
     runtime: &tokio::runtime::Runtime,
     bind: std::net::IpAddr,
     video: EmulatorCamera,
     shared: Arc<CameraShared>,
-) -> Result<RunningVideo, crate::LinkError> {
+) -> Result<(SocketAddr, RunningCamera), crate::LinkError> {
     let listener = runtime
         .block_on(tokio::net::TcpListener::bind(SocketAddr::new(bind, video.port)))
         .map_err(crate::error::network(&format!("binding the video port {}", video.port)))?;
@@ -76,8 +63,7 @@ pub(crate) fn start(
         // No receiver means every client left since the thread looked: nothing to do.
         frames.send(Arc::new(bytes)).ok();
     });
-    let camera = RunningCamera::start(video.camera, shared, sink)?;
-    Ok(RunningVideo { address, camera })
+    Ok((address, RunningCamera::start(video.camera, shared, sink)?))
 }
 
 /// Accepts video clients for ever (the runtime's end stops it).

@@ -85,7 +85,7 @@ pub struct RunningEmulator {
     pub addr: SocketAddr,
     /// Its live fault settings.
     pub faults: FaultHandle,
-    camera: Option<super::video::RunningVideo>,
+    camera: Option<crate::video::emulated::RunningCamera>,
     stop: watch::Sender<bool>,
     thread: std::thread::JoinHandle<(EmulatorStats, EmulatedAutopilot)>,
 }
@@ -101,7 +101,7 @@ impl RunningEmulator {
     pub fn stop_with_camera(
         self,
     ) -> Result<(EmulatorStats, EmulatedAutopilot, Option<crate::video::emulated::CameraStats>), LinkError> {
-        let camera = self.camera.map(super::video::RunningVideo::stop);
+        let camera = self.camera.map(crate::video::emulated::RunningCamera::stop);
         self.stop.send_replace(true);
         let (stats, vehicle) = self.thread.join().map_err(|_| LinkError::Stopped("the MAVLink emulator's thread"))?;
         Ok((stats, vehicle, camera))
@@ -193,11 +193,7 @@ impl Emulator {
                     let now_s = started.elapsed().as_secs_f64();
                     self.vehicle.step(now_s, STEP.as_secs_f64());
                     if let Some(camera) = &self.camera {
-                        let state = self.vehicle.sim().state();
-                        camera.set_pose(
-                            nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(state.position_m.coords), state.attitude),
-                            state.time_s,
-                        );
+                        camera.set_state(&self.vehicle.sim().state());
                     }
                     for message in self.vehicle.outgoing(now_s) {
                         let packet = wire::encode_signed(

@@ -31,24 +31,12 @@ pub struct MavlinkCamera {
     pub camera: EmulatedCamera,
 }
 
-/// The camera thread and its sender, running.
-pub(crate) struct RunningVideo {
-    camera: RunningCamera,
-}
-
-impl RunningVideo {
-    /// Stops the camera thread; returns its counts.
-    pub(crate) fn stop(self) -> CameraStats {
-        self.camera.stop()
-    }
-}
-
 /// Starts the sending task on `runtime` (the emulator's) and the camera thread beside it.
 pub(crate) fn start(
     runtime: &tokio::runtime::Runtime,
     video: MavlinkCamera,
     shared: Arc<CameraShared>,
-) -> Result<RunningVideo, crate::LinkError> {
+) -> Result<RunningCamera, crate::LinkError> {
     let local: SocketAddr =
         if video.to.ip().is_loopback() { ([127, 0, 0, 1], 0).into() } else { ([0, 0, 0, 0], 0).into() };
     let socket = runtime
@@ -89,5 +77,5 @@ pub(crate) fn start(
             counter.want_idr.store(true, Ordering::Relaxed);
         }
     });
-    Ok(RunningVideo { camera: RunningCamera::start(video.camera, shared, sink)? })
+    RunningCamera::start(video.camera, shared, sink)
 }

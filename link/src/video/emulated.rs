@@ -76,9 +76,9 @@ impl CameraShared {
         })
     }
 
-    /// The vehicle's pose at the simulation's `time_s` (the emulator's loop, every step).
-    pub fn set_pose(&self, world_from_body: Isometry3<f64>, time_s: f64) {
-        *self.pose.lock().unwrap_or_else(PoisonError::into_inner) = Some((world_from_body, time_s));
+    /// The vehicle's state now (the emulator's loop, every step).
+    pub fn set_state(&self, state: &crate::VehicleState) {
+        *self.pose.lock().unwrap_or_else(PoisonError::into_inner) = Some((state.world_from_body(), state.time_s));
     }
 }
 

@@ -143,7 +143,6 @@ fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, share
         lock(&shared.stats).decode_problem = Some(format!("background priority refused: {e}"));
     }
     let mut waiting_for_idr = true;
-    let mut times_ms: VecDeque<f64> = VecDeque::with_capacity(TIMES_KEPT);
     let mut decoded_at: VecDeque<Instant> = VecDeque::new();
     while !shared.stop.load(Ordering::Relaxed) {
         let frame = match source.next_frame(Duration::from_millis(100)) {
@@ -178,15 +177,13 @@ fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, share
         let start = Instant::now();
         let result = decoder.decode(&frame.annex_b, frame.show);
         let end = Instant::now();
-        if times_ms.len() == TIMES_KEPT {
-            times_ms.pop_front();
-        }
-        times_ms.push_back(end.duration_since(start).as_secs_f64() * 1e3);
         let counters = source.counters();
         let mut stats = lock(&shared.stats);
         stats.counters = counters;
-        stats.decode_ms.clear();
-        stats.decode_ms.extend(times_ms.iter().copied());
+        if stats.decode_ms.len() == TIMES_KEPT {
+            stats.decode_ms.remove(0);
+        }
+        stats.decode_ms.push(end.duration_since(start).as_secs_f64() * 1e3);
         match result {
             Ok(Some(picture)) => {
                 waiting_for_idr = false;

@@ -78,6 +78,24 @@ impl Shared {
     fn update(&self, f: impl FnOnce(&mut SourceCounters)) {
         f(&mut self.counters.lock().unwrap_or_else(PoisonError::into_inner));
     }
+
+    fn snapshot(&self) -> SourceCounters {
+        self.counters.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+}
+
+/// The next frame off a source's queue, waiting at most `timeout`; `what` names the source
+/// when its feeding end has gone.
+fn receive(
+    frames: &Receiver<EncodedFrame>,
+    timeout: Duration,
+    what: &'static str,
+) -> Result<Option<EncodedFrame>, LinkError> {
+    match frames.recv_timeout(timeout) {
+        Ok(frame) => Ok(Some(frame)),
+        Err(RecvTimeoutError::Timeout) => Ok(None),
+        Err(RecvTimeoutError::Disconnected) => Err(LinkError::Stopped(what)),
+    }
 }
 
 /// Hands frames to the queue; remembers a drop so the next frame says so.
@@ -141,15 +159,11 @@ impl Running {
     }
 
     fn next_frame(&mut self, timeout: Duration, what: &'static str) -> Result<Option<EncodedFrame>, LinkError> {
-        match self.frames.recv_timeout(timeout) {
-            Ok(frame) => Ok(Some(frame)),
-            Err(RecvTimeoutError::Timeout) => Ok(None),
-            Err(RecvTimeoutError::Disconnected) => Err(LinkError::Stopped(what)),
-        }
+        receive(&self.frames, timeout, what)
     }
 
     fn counters(&self) -> SourceCounters {
-        self.shared.counters.lock().unwrap_or_else(PoisonError::into_inner).clone()
+        self.shared.snapshot()
     }
 }
 
@@ -206,15 +220,11 @@ impl VideoSource for PushedSource {
     }
 
     fn next_frame(&mut self, timeout: Duration) -> Result<Option<EncodedFrame>, LinkError> {
-        match self.frames.recv_timeout(timeout) {
-            Ok(frame) => Ok(Some(frame)),
-            Err(RecvTimeoutError::Timeout) => Ok(None),
-            Err(RecvTimeoutError::Disconnected) => Err(LinkError::Stopped("the pushed video source's feeder")),
-        }
+        receive(&self.frames, timeout, "the pushed video source's feeder")
     }
 
     fn counters(&self) -> SourceCounters {
-        self.shared.counters.lock().unwrap_or_else(PoisonError::into_inner).clone()
+        self.shared.snapshot()
     }
 }
 
@@ -412,7 +422,7 @@ async fn rtp_task(
     let mut units = Vec::new();
     let mut buffer = vec![0u8; 65_536];
     let mut last_packet: Option<Instant> = None;
-    let mut counted = super::rtp::RtpCounters::default();
+    let mut strays = 0u64;
     let mut number = 0u64;
     loop {
         let received = tokio::select! {
@@ -435,6 +445,7 @@ async fn rtp_task(
         };
         let ours = *sender.get_or_insert(from.ip());
         if from.ip() != ours {
+            strays += 1;
             shared.update(|c| {
                 c.rejected += 1;
                 c.last_problem = Some(format!("a datagram from {from}, not the camera's {ours}"));
@@ -450,15 +461,11 @@ async fn rtp_task(
             shared.update(|c| c.last_problem = Some(rejection.to_string()));
         }
         let now = receiver.counters();
-        if now != counted {
-            shared.update(|c| {
-                c.rejected +=
-                    (now.malformed + now.foreign + now.late) - (counted.malformed + counted.foreign + counted.late);
-                c.lost += (now.lost + now.broken_units) - (counted.lost + counted.broken_units);
-                c.reconnects += now.ssrc_changes - counted.ssrc_changes;
-            });
-            counted = now;
-        }
+        shared.update(|c| {
+            c.rejected = strays + now.malformed + now.foreign + now.late;
+            c.lost = now.lost + now.broken_units;
+            c.reconnects = now.ssrc_changes;
+        });
         for unit in units.drain(..) {
             number += 1;
             let frame = EncodedFrame {

@@ -19,7 +19,7 @@ use egui::{Color32, Pos2, Rect, Stroke, Ui};
 use link::video::camera::CameraModel;
 use link::video::VideoFeed;
 use link::VehicleState;
-use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Point2, Point3, Vector3};
 
 use crate::console::protocol::Telemetry;
 
@@ -126,8 +126,7 @@ fn surface(half: &assist::SuperEllipsoid, u: Vector3<f64>) -> Vector3<f64> {
 
 /// The overlay for a picture taken at `state`: shells, arrows and the nearest returns.
 pub fn overlay(model: &CameraModel, state: &VehicleState, t: &Telemetry, returns: &[Point3<f64>]) -> Vec<OverlayShape> {
-    let body = Isometry3::from_parts(Translation3::from(state.position_m.coords), state.attitude);
-    let world_from_camera = model.world_from_camera(&body);
+    let world_from_camera = model.world_from_camera(&state.world_from_body());
     let mut out = Vec::new();
     let line = |kind, world: &[Point3<f64>], out: &mut Vec<OverlayShape>| {
         for l in project_polyline(model, &world_from_camera, world) {
