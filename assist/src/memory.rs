@@ -271,7 +271,11 @@ struct Group {
 /// control loop): the moving returns set aside, the static ones located (chunk, cell, box within
 /// the cell) and grouped by chunk, so taking them touches each chunk's tables once, and the
 /// rays binned by direction for the clearing. [`HazardMemory::begin_digest`] takes it.
-#[derive(Debug, Clone)]
+///
+/// A digest the memory has finished with ([`HazardMemory::take_finished`]) can be made again
+/// for the next scan ([`ScanDigest::remake`]): its buffers are reused, so a scan costs no
+/// allocation and no fresh pages once they have grown (for a dense scan, megabytes).
+#[derive(Debug, Clone, Default)]
 pub struct ScanDigest {
     voxel_m: f64,
     moving_threshold_mps: f64,
@@ -283,6 +287,27 @@ pub struct ScanDigest {
     groups: Vec<Group>,
     updates: Vec<Update>,
     bins: DirectionBins,
+    scratch: DigestScratch,
+}
+
+/// What making a digest needs between its passes, kept with it so a remade digest allocates
+/// nothing.
+#[derive(Debug, Clone, Default)]
+struct DigestScratch {
+    index: KeyMap,
+    origins: Vec<[f64; 3]>,
+    /// Each located voxel update with its group, in scan order.
+    located: Vec<(u32, Update)>,
+    /// The same, in group order.
+    grouped: Vec<Update>,
+    next: Vec<u32>,
+    slot_of: Vec<u32>,
+    /// The returns whose rays the bins take: every moving one, and of the static ones that
+    /// follow each other into one voxel, the first.
+    rays: Vec<u32>,
+    /// The rays' bins and directions, in scan order, before the bins group them.
+    bin_of: Vec<u32>,
+    relative: Vec<([f32; 3], f32)>,
 }
 
 impl ScanDigest {
@@ -296,16 +321,37 @@ impl ScanDigest {
         positions: &[Point3<f64>],
         motions: &[PointMotion],
     ) -> Self {
+        let mut digest = Self::default();
+        digest.remake(settings, time_s, origin_m, positions, motions);
+        digest
+    }
+
+    /// Makes this digest again for another scan (as [`ScanDigest::new`] makes one), reusing its
+    /// buffers.
+    pub fn remake(
+        &mut self,
+        settings: &MemorySettings,
+        time_s: f64,
+        origin_m: &Point3<f64>,
+        positions: &[Point3<f64>],
+        motions: &[PointMotion],
+    ) {
         let threshold2 = settings.moving_threshold_mps * settings.moving_threshold_mps;
         let mut rejected = 0;
-        let mut moving = Vec::new();
+        self.moving.clear();
+        self.groups.clear();
+        self.updates.clear();
+        let DigestScratch { index, origins, located, grouped, next, slot_of, rays, bin_of, relative } = &mut self.scratch;
+        let groups = &mut self.groups;
+        index.clear();
+        origins.clear();
+        located.clear();
+        rays.clear();
         // Pass 1: locate each static return and number its chunk's group (neighbouring rays
-        // mostly land in the chunk of the one before, which costs no lookup).
-        let mut index = KeyMap::default();
-        let mut groups: Vec<Group> = Vec::new();
-        let mut origins: Vec<[f64; 3]> = Vec::new();
-        let mut located: Vec<(u32, Update)> = Vec::with_capacity(positions.len());
+        // mostly land in the chunk of the one before, which costs no lookup, and often in its
+        // voxel, whose update then grows instead of another being made).
         let mut last: Option<(u64, u32)> = None;
+        let mut last_cell: Option<u16> = None;
         for (i, p) in positions.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
                 rejected += 1;
@@ -313,7 +359,8 @@ impl ScanDigest {
             }
             let motion = motions.get(i).copied().unwrap_or_default();
             if motion.velocity_mps.norm_squared() > threshold2 {
-                moving.push(Moving { position_m: *p, motion });
+                self.moving.push(Moving { position_m: *p, motion });
+                rays.push(i as u32);
                 continue;
             }
             let Some((key, cell, within)) = locate(settings.voxel_m, p) else {
@@ -331,6 +378,7 @@ impl ScanDigest {
                         origins.push(chunk_origin(settings.voxel_m, key));
                     }
                     last = Some((key, g));
+                    last_cell = None;
                     g
                 }
             };
@@ -338,8 +386,6 @@ impl ScanDigest {
             let o = &origins[g as usize];
             let local = [(p.x - o[0]) as f32, (p.y - o[1]) as f32, (p.z - o[2]) as f32];
             grow(&mut group.lo, &mut group.hi, &local);
-            // Counts first; the starts follow from them.
-            group.start += 1;
             // Rounded outward, so the box holds the return.
             let (mut min, mut max) = ([0u8; 3], [0u8; 3]);
             for a in 0..3 {
@@ -348,28 +394,44 @@ impl ScanDigest {
                 min[a] = t;
                 max[a] = if f64::from(t) < f { t.saturating_add(1) } else { t };
             }
+            if last_cell == Some(cell) {
+                if let Some((_, u)) = located.last_mut() {
+                    for a in 0..3 {
+                        u.min[a] = u.min[a].min(min[a]);
+                        u.max[a] = u.max[a].max(max[a]);
+                    }
+                    continue;
+                }
+            }
+            last_cell = Some(cell);
+            rays.push(i as u32);
+            // Counts first; the starts follow from them.
+            group.start += 1;
             located.push((g, Update { cell, min, max }));
         }
         // Pass 2: each group's start, then the updates in group order.
-        let mut next: Vec<u32> = Vec::with_capacity(groups.len());
+        next.clear();
         let mut at = 0u32;
-        for group in &mut groups {
+        for group in groups.iter_mut() {
             let count = group.start;
             group.start = at;
             next.push(at);
             at += count;
         }
         let filler = Update { cell: 0, min: [0; 3], max: [0; 3] };
-        let mut grouped = vec![filler; located.len()];
-        for (g, update) in located {
-            let slot = &mut next[g as usize];
-            grouped[*slot as usize] = update;
+        grouped.clear();
+        grouped.resize(located.len(), filler);
+        for (g, update) in located.iter() {
+            let slot = &mut next[*g as usize];
+            grouped[*slot as usize] = *update;
             *slot += 1;
         }
         // Pass 3: one update per voxel of each chunk (neighbouring rays often hit one voxel),
         // its box the union of its returns' boxes.
-        let mut updates = Vec::with_capacity(grouped.len());
-        let mut slot_of = vec![0u32; CELLS];
+        let updates = &mut self.updates;
+        updates.reserve(grouped.len());
+        slot_of.clear();
+        slot_of.resize(CELLS, 0);
         for g in 0..groups.len() {
             let end = groups.get(g + 1).map_or(grouped.len(), |n| n.start as usize);
             let first = updates.len();
@@ -393,19 +455,13 @@ impl ScanDigest {
             }
             groups[g].start = first as u32;
         }
-        let bins = DirectionBins::of(bins_per_face(positions.len()), origin_m, positions);
-        Self {
-            voxel_m: settings.voxel_m,
-            moving_threshold_mps: settings.moving_threshold_mps,
-            time_s,
-            origin_m: *origin_m,
-            points_in: positions.len(),
-            rejected,
-            moving,
-            groups,
-            updates,
-            bins,
-        }
+        self.bins.fill(bins_per_face(positions.len()), origin_m, positions, rays, bin_of, relative);
+        self.voxel_m = settings.voxel_m;
+        self.moving_threshold_mps = settings.moving_threshold_mps;
+        self.time_s = time_s;
+        self.origin_m = *origin_m;
+        self.points_in = positions.len();
+        self.rejected = rejected;
     }
 
     /// Whether it was made for a memory with `settings` (the voxel size and what counts as
@@ -977,9 +1033,11 @@ const COARSE: usize = 4;
 
 /// One scan's returns binned by direction from the sensor on a cube map, to find the rays that
 /// may pass a voxel.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 struct DirectionBins {
     per_face: usize,
+    /// The bins' next free places while they are filled (kept for the next scan).
+    next: Vec<u32>,
     /// Start of each bin's returns in `hits` (one more than the bins).
     starts: Vec<u32>,
     /// The returns' unit directions from the sensor, grouped by bin, with their range.
@@ -1009,35 +1067,53 @@ impl DirectionBins {
         (((u + 1.0) * 0.5 * n as f32) as usize).min(n - 1)
     }
 
-    /// The returns from `origin_m` binned on a map of `per_face` cells a face edge (non-finite
-    /// ones and returns on the sensor are left out).
-    fn of(per_face: usize, origin_m: &Point3<f64>, positions: &[Point3<f64>]) -> Self {
+    /// Bins the rays to the returns `rays` (indices into `positions`) from `origin_m` on a map
+    /// of `per_face` cells a face edge (returns on the sensor are left out), reusing its
+    /// buffers and the two given.
+    ///
+    /// The rays are a subset of the scan's: of the returns that follow each other into one
+    /// voxel, only the first ray is binned (in a dense scan, several rays end in each near
+    /// voxel, along nearly one path). Every ray binned is a real one, so nothing is seen
+    /// through that the scan did not see through; a voxel may only gather its evidence a
+    /// little more slowly.
+    fn fill(
+        &mut self,
+        per_face: usize,
+        origin_m: &Point3<f64>,
+        positions: &[Point3<f64>],
+        rays: &[u32],
+        bin_of: &mut Vec<u32>,
+        relative: &mut Vec<([f32; 3], f32)>,
+    ) {
         let n = per_face;
         let coarse = n / COARSE;
-        let mut bins =
-            Self { per_face, starts: vec![0; 6 * n * n + 1], hits: Vec::new(), far: vec![0.0; 6 * coarse * coarse] };
+        self.per_face = per_face;
+        self.starts.clear();
+        self.starts.resize(6 * n * n + 1, 0);
+        self.far.clear();
+        self.far.resize(6 * coarse * coarse, 0.0);
         // The returns in scan order and their bins, before they are grouped.
-        let mut bin_of = Vec::with_capacity(positions.len());
-        let mut relative = Vec::with_capacity(positions.len());
-        for p in positions {
+        bin_of.clear();
+        relative.clear();
+        for &r in rays {
+            let p = &positions[r as usize];
             let d = [(p.x - origin_m.x) as f32, (p.y - origin_m.y) as f32, (p.z - origin_m.z) as f32];
             let range = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             if !(range.is_finite() && range > 1e-3) {
                 continue;
             }
             let (face, u, v) = face_of(&d);
-            let (cu, cv) = (bins.cell(u), bins.cell(v));
+            let (cu, cv) = (self.cell(u), self.cell(v));
             let bin = (face * n + cu) * n + cv;
-            bins.starts[bin + 1] += 1;
+            self.starts[bin + 1] += 1;
             bin_of.push(bin as u32);
-            let far = &mut bins.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
+            let far = &mut self.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
             *far = far.max(range);
             // Unit directions: the candidates' tests need no division.
             let inv = 1.0 / range;
             relative.push(([d[0] * inv, d[1] * inv, d[2] * inv], range));
         }
-        bins.group(&relative, &bin_of);
-        bins
+        self.group(relative, bin_of);
     }
 
     /// Puts the returns (with their bins, counted in `starts`) in bin order, farthest first in
@@ -1046,13 +1122,17 @@ impl DirectionBins {
         for b in 1..self.starts.len() {
             self.starts[b] += self.starts[b - 1];
         }
-        self.hits = vec![([0.0; 3], 0.0); relative.len()];
-        let mut next = self.starts.clone();
-        for (hit, &bin) in relative.iter().zip(bin_of) {
-            let at = &mut next[bin as usize];
+        self.hits.clear();
+        self.hits.resize(relative.len(), ([0.0; 3], 0.0));
+        let mut next = std::mem::take(&mut self.next);
+        next.clear();
+        next.extend_from_slice(&self.starts[..self.starts.len() - 1]);
+        for (hit, bin) in relative.iter().zip(bin_of) {
+            let at = &mut next[*bin as usize];
             self.hits[*at as usize] = *hit;
             *at += 1;
         }
+        self.next = next;
         // Farthest first in each bin: a voxel's test stops at the first return that does not
         // reach past it (most voxels lie on the surfaces the rays end at).
         for b in 0..self.starts.len() - 1 {

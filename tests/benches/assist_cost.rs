@@ -5,8 +5,8 @@
 //! points handed to the assist per cycle, ns per raw return (the mean per cycle over the returns
 //! of a scan), whether it collided, and the runner's real-time factor.
 //!
-//! `cargo bench -p e2e --bench assist_cost [-- SCENE ...]` (default: the thesis scenes and the
-//! dense corridor).
+//! `cargo bench -p e2e --bench assist_cost [-- SCENE ...] [--memory-only | --latest-only]`
+//! (default: the thesis scenes and the dense corridor, both ways).
 
 use app::{run_scene, RunOptions};
 use link::Scene;
@@ -24,7 +24,15 @@ const SCENES: [&str; 9] = [
 ];
 
 fn main() {
-    let named: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let named: Vec<String> = args.iter().filter(|a| !a.starts_with("--")).cloned().collect();
+    let ways: &[bool] = if args.iter().any(|a| a == "--memory-only") {
+        &[true]
+    } else if args.iter().any(|a| a == "--latest-only") {
+        &[false]
+    } else {
+        &[false, true]
+    };
     let scenes: Vec<String> = if named.is_empty() { SCENES.iter().map(|s| (*s).to_owned()).collect() } else { named };
     println!(
         "| scene | assist on | per cycle | scan work per scan | cycle work | points per cycle | returns per scan | ns per return | collided | real time |"
@@ -33,7 +41,7 @@ fn main() {
     for name in &scenes {
         let path = e2e::scene_path(name);
         let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
-        for memory in [false, true] {
+        for &memory in ways {
             let mut flown = scene.clone();
             flown.assist.0.insert("hazard_memory".into(), memory.into());
             let r = run_scene(&flown, &path, &RunOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}")).report;

@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use assist::{
     AssistConfig, AssistError, AssistInput, AssistOutput, Avoidance, Command, HazardMemory, MemorySettings,
-    ObstaclePoint,
+    ObstaclePoint, ScanDigest,
 };
 use link::{Link, LinkError, LinkStatus, Scan, Truth, VehicleCommand, VehicleState};
 use nalgebra::Vector3;
@@ -178,6 +178,8 @@ pub struct FlightCycle {
     scan_us: Option<f64>,
     points: Vec<ObstaclePoint>,
     preparer: Option<ScanPreparer>,
+    /// A digest the memory finished with, to make the next scan's in (no thread prepares).
+    spare_digest: Option<ScanDigest>,
 }
 
 impl FlightCycle {
@@ -195,6 +197,7 @@ impl FlightCycle {
             scan_us: None,
             points: Vec::new(),
             preparer: None,
+            spare_digest: None,
         };
         cycle.adopt(config);
         Ok(cycle)
@@ -257,7 +260,8 @@ impl FlightCycle {
 
     /// Takes a new scan, prepared here (see [`FlightCycle::adopt_scan`]).
     pub fn receive(&mut self, scan: &Scan) {
-        let prepared = PreparedScan::new(scan, self.memory.as_ref().map(HazardMemory::settings));
+        let spare = self.spare_digest.take();
+        let prepared = PreparedScan::new(scan, self.memory.as_ref().map(HazardMemory::settings), spare);
         drop(self.adopt_scan(prepared));
     }
 
@@ -272,7 +276,7 @@ impl FlightCycle {
             let t0 = Instant::now();
             let digest = match prepared.digest {
                 Some(d) if d.fits(memory.settings()) => d,
-                _ => self.held.digest(memory.settings()),
+                other => self.held.digest(memory.settings(), other),
             };
             memory.begin_digest(digest);
             *self.scan_us.get_or_insert(0.0) += prepared.digest_us + t0.elapsed().as_secs_f64() * 1e6;
@@ -416,12 +420,13 @@ impl FlightCycle {
         let scan = adopted.pop();
         let pilot = pilot(&state);
         let outcome = self.decide(&state, &pilot);
-        // The memory's spent digests are freed off the loop when there is a thread for it.
+        // The memory's spent digests go back to whoever makes the next ones, to be made again
+        // in their buffers: the preparing thread, or this cycle.
         if let Some(memory) = &mut self.memory {
             for digest in memory.take_finished() {
                 match &self.preparer {
-                    Some(p) => p.discard(Box::new(digest)),
-                    None => drop(digest),
+                    Some(p) => p.recycle(digest),
+                    None => self.spare_digest = Some(digest),
                 }
             }
         }

@@ -81,9 +81,12 @@ impl HeldScan {
     }
 
     /// The hazard memory's digest of the held scan, for a memory with `settings`: its returns in
-    /// the world, their motion, and where and when it was taken.
-    pub fn digest(&self, settings: &MemorySettings) -> ScanDigest {
-        ScanDigest::new(settings, self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion)
+    /// the world, their motion, and where and when it was taken. Made in `spare`'s buffers when
+    /// given (a digest the memory finished with), so a scan allocates nothing.
+    pub fn digest(&self, settings: &MemorySettings, spare: Option<ScanDigest>) -> ScanDigest {
+        let mut digest = spare.unwrap_or_default();
+        digest.remake(settings, self.capture_time_s, &self.world.origin_m, &self.world.points, &self.motion);
+        digest
     }
 
     /// The points relative to the vehicle in `state`, carried forward to its time, into `out`
@@ -110,11 +113,12 @@ pub struct PreparedScan {
 }
 
 impl PreparedScan {
-    /// `scan` made ready for a cycle whose memory has `memory` settings (`None`: no memory).
-    pub fn new(scan: &Scan, memory: Option<&MemorySettings>) -> Self {
+    /// `scan` made ready for a cycle whose memory has `memory` settings (`None`: no memory),
+    /// its digest made in `spare`'s buffers when given.
+    pub fn new(scan: &Scan, memory: Option<&MemorySettings>, spare: Option<ScanDigest>) -> Self {
         let held = HeldScan::of(scan);
         let t0 = Instant::now();
-        let digest = memory.map(|m| held.digest(m));
+        let digest = memory.map(|m| held.digest(m, spare));
         let digest_us = if digest.is_some() { t0.elapsed().as_secs_f64() * 1e6 } else { 0.0 };
         Self { held, digest, digest_us }
     }

@@ -11,15 +11,16 @@
 //!
 //! The queue holds [`MAX_IN_FLIGHT`] scans; a scan that finds it full is dropped and counted (a
 //! real sensor's driver drops frames it cannot process). The thread also frees what the cycle
-//! is done with ([`ScanPreparer::discard`]: the last held scan, the memory's finished digests):
-//! freeing a dense scan's megabytes returns their pages to the system, which cost the control
-//! loop up to 12 ms a scan here. The thread runs in the background ([`super::run_in_background`]),
+//! is done with ([`ScanPreparer::discard`]: the last held scan): freeing a dense scan's
+//! megabytes returns their pages to the system, which cost the control loop up to 12 ms a scan
+//! here. The memory's finished digests come back to it ([`ScanPreparer::recycle`]) and the next
+//! scans' digests are made in their buffers, so a digest costs no allocation and no fresh pages. The thread runs in the background ([`super::run_in_background`]),
 //! so it never takes the control loop's CPU; dropping the preparer ends it.
 
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::sync::Arc;
 
-use assist::MemorySettings;
+use assist::{MemorySettings, ScanDigest};
 use link::Scan;
 
 use super::held::PreparedScan;
@@ -30,11 +31,17 @@ pub const MAX_IN_FLIGHT: usize = 2;
 /// Jobs the thread's queue holds: the scans in flight, and discards (about two a scan).
 const JOB_QUEUE: usize = 16;
 
-/// What the thread is asked: prepare a scan for a memory with these settings, or free something.
+/// What the thread is asked: prepare a scan for a memory with these settings, free something,
+/// or keep a finished digest to make a later one in.
 enum Job {
     Prepare(Arc<Scan>, Option<MemorySettings>),
     Discard(Box<dyn Send>),
+    Recycle(Box<ScanDigest>),
 }
+
+/// Finished digests the thread keeps for the scans to come (more are freed): one per scan in
+/// flight.
+const SPARE_DIGESTS: usize = MAX_IN_FLIGHT;
 
 /// A scan and its preparation.
 type Done = (Arc<Scan>, PreparedScan);
@@ -61,16 +68,20 @@ impl ScanPreparer {
         let (done_tx, done) = sync_channel::<Done>(MAX_IN_FLIGHT);
         std::thread::Builder::new().name("scan preparer".into()).spawn(move || {
             super::run_in_background("the scan preparer");
+            let mut spares: Vec<ScanDigest> = Vec::with_capacity(SPARE_DIGESTS);
             for job in jobs_rx {
                 match job {
                     Job::Prepare(scan, memory) => {
-                        let prepared = PreparedScan::new(&scan, memory.as_ref());
+                        let spare = memory.and(spares.pop());
+                        let prepared = PreparedScan::new(&scan, memory.as_ref(), spare);
                         // The cycle went away: nobody wants it.
                         if done_tx.send((scan, prepared)).is_err() {
                             return;
                         }
                     }
                     Job::Discard(gone) => drop(gone),
+                    Job::Recycle(digest) if spares.len() < SPARE_DIGESTS => spares.push(*digest),
+                    Job::Recycle(gone) => drop(gone),
                 }
             }
         })?;
@@ -97,6 +108,14 @@ impl ScanPreparer {
     pub fn discard(&self, gone: Box<dyn Send>) {
         if self.jobs.try_send(Job::Discard(gone)).is_err() {
             tracing::debug!("the scan preparer's queue is full: freed on the control thread");
+        }
+    }
+
+    /// Hands a digest the memory finished with back to the thread, which makes a later scan's
+    /// digest in its buffers (if the queue is full or the thread gone, it is freed here).
+    pub fn recycle(&self, digest: ScanDigest) {
+        if self.jobs.try_send(Job::Recycle(Box::new(digest))).is_err() {
+            tracing::debug!("the scan preparer's queue is full: a digest freed on the control thread");
         }
     }
 
