@@ -5,9 +5,11 @@
 //! **Scan work** (once per scan), in two parts. [`ScanDigest::new`] is a pure function of the
 //! scan and the settings, so it runs on any thread (the console runs it off the control loop):
 //! it sets the moving returns aside, locates each static one (chunk, cell, its box in the cell)
-//! and groups them by chunk, and bins the rays by direction for the clearing. The memory then
-//! takes the digest ([`HazardMemory::begin_digest`]) and, in slices of a budget a control loop
-//! can spread over its cycles ([`HazardMemory::advance`]), its updates and then the sweep;
+//! and groups them by chunk, and bins the rays by direction for the clearing
+//! ([`ScanDigest::remake`] does the same in the buffers of a digest the memory is done with).
+//! The memory then takes the digest ([`HazardMemory::begin_digest`]) and, in slices of a
+//! budget a control loop can spread over its cycles ([`HazardMemory::advance`]), its updates
+//! and then the sweep;
 //! [`HazardMemory::insert`] does it all at once. Between slices the memory holds what the last
 //! sweep kept plus the updates taken so far (nothing is cleared before the sweep), so a cycle
 //! that reads it mid-scan misses nothing the previous scan left.
@@ -22,10 +24,11 @@
 //!   ray saw through it. A hit resets the count. `memory_clear_scans` (at least 2) misses clear
 //!   the voxel, so one scan that misses a thin pole, or that does not look, never does. To find
 //!   the rays that may pass a voxel, the scan's returns are binned by direction from the sensor
-//!   on a cube map; each candidate is decided by an exact segment-box test. A chunk whose
-//!   directions hold no return beyond it (a coarse map of the farthest return) is skipped, and
-//!   each chunk is looked through on one scan in [`EVIDENCE_EVERY`], so the sweep's cost is
-//!   spread over scans.
+//!   on a cube map (of returns that follow each other into one voxel, the first ray only);
+//!   each candidate is decided by an exact segment-box test. A chunk whose directions hold no
+//!   return beyond it (a coarse map of the farthest return) is skipped, and each chunk is
+//!   looked through on one scan in [`EVIDENCE_EVERY`], so the sweep's cost is spread over
+//!   scans.
 //! - A voxel farther than the sensor's range from the sensor, or not hit for `memory_horizon_s`
 //!   (checked on its chunk's turn), is dropped. Past `memory_max_voxels` the farthest chunks
 //!   are dropped and their voxels counted.

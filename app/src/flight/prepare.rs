@@ -192,5 +192,14 @@ mod tests {
         assert!(done[1].1.digest.is_none(), "no memory, no digest");
         assert!(p.take().is_none());
         assert!(p.submit(scan(0.15), Some(settings)), "room again once taken");
+        // A finished digest comes back and the next one is made in it: the same digest.
+        let mut done = done;
+        let (_, first) = done.remove(0);
+        p.recycle(first.digest.expect("digested"));
+        let again = p.drain();
+        assert_eq!(again[0].1.digest.as_ref().map(assist::ScanDigest::voxel_updates), Some(40));
+        assert!(p.submit(scan(0.2), Some(settings)));
+        let last = p.drain();
+        assert_eq!(last[0].1.digest.as_ref().map(assist::ScanDigest::voxel_updates), Some(40));
     }
 }

@@ -374,6 +374,66 @@ fn a_digest_made_elsewhere_is_the_scan_begun_here() {
 }
 
 #[test]
+fn a_digest_remade_in_a_finished_one_s_buffers_is_the_digest_made_new() {
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let (mut fresh, mut remade) = (HazardMemory::new(settings()), HazardMemory::new(settings()));
+    let mut spare: Option<ScanDigest> = None;
+    // The wall steps back and forth, then back for good (rays through its old place clear
+    // it), with a moving return and a non-finite one and scans of changing length, so every
+    // buffer is filled, emptied and filled again to another length.
+    for k in 0..24u32 {
+        let t = f64::from(k) * 0.05;
+        let back = if k < 4 { 0.2 * f64::from(k % 2) } else { 0.6 };
+        let mut scan = wall_moved(Vector3::new(back, 0.01 * f64::from(k % 5), 0.0));
+        scan.truncate(scan.len() - 40 * (k % 4) as usize);
+        scan.push(Point3::new(f64::NAN, 0.0, 0.0));
+        scan.push(Point3::new(2.0, 0.5, 1.5));
+        let mut motions = still(scan.len());
+        motions[scan.len() - 1].velocity_mps = Vector3::new(-1.0, 0.0, 0.0);
+        let new = ScanDigest::new(&settings(), t, &origin, &scan, &motions);
+        let mut digest = spare.take().unwrap_or_default();
+        digest.remake(&settings(), t, &origin, &scan, &motions);
+        assert_eq!(digest.voxel_updates(), new.voxel_updates(), "scan {k}");
+        fresh.begin_digest(new);
+        fresh.advance(usize::MAX);
+        remade.begin_digest(digest);
+        remade.advance(usize::MAX);
+        drop(fresh.take_finished());
+        spare = remade.take_finished().last();
+        assert!(spare.is_some(), "the memory hands back what it finished");
+    }
+    assert_eq!(boxes(&fresh), boxes(&remade));
+    assert_eq!(fresh.stats(), remade.stats());
+    let stats = fresh.stats();
+    assert!(stats.cleared > 0 && stats.moving == 1 && stats.rejected == 24, "{stats:?}");
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    fresh.points_into(&origin, 0.6, &Region::everything(), &mut a);
+    remade.points_into(&origin, 0.6, &Region::everything(), &mut b);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn returns_that_follow_each_other_into_a_voxel_make_one_update() {
+    // 50 returns along a 2 mm line: all in one voxel.
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let run: Vec<Point3<f64>> = (0..50).map(|i| Point3::new(3.01, 0.01 + f64::from(i) * 4e-5, 1.51)).collect();
+    let digest = ScanDigest::new(&settings(), 0.0, &origin, &run, &[]);
+    assert_eq!(digest.voxel_updates(), 1);
+    let mut m = HazardMemory::new(settings());
+    m.begin_digest(digest);
+    m.advance(usize::MAX);
+    let (lo, hi) = m.boxes().next().expect("one voxel");
+    // The box holds every return of the run, rounded outward by at most a step.
+    let step = settings().voxel_m / 255.0;
+    for p in &run {
+        for a in 0..3 {
+            assert!(lo[a] <= p[a] && p[a] <= hi[a], "{p:?} outside {lo:?}..{hi:?}");
+        }
+    }
+    assert!(hi.y - lo.y < 50.0 * 4e-5 + 2.0 * step, "{}", hi.y - lo.y);
+}
+
+#[test]
 fn a_digest_for_another_voxel_size_takes_no_voxels() {
     let mut m = HazardMemory::new(settings());
     let other = MemorySettings { voxel_m: 0.1, ..settings() };
