@@ -123,15 +123,8 @@ fn run(name: &str, h: usize, v: usize) {
                 scan: ScanView::default(),
             };
             let t3 = Instant::now();
-            let out = step_on_memory(
-                &mut assist,
-                &memory,
-                &input,
-                &position,
-                cycle_time_s,
-                &mut points,
-                &mut last_read,
-            );
+            let out =
+                step_on_memory(&mut assist, &memory, &input, &position, cycle_time_s, &mut points, &mut last_read);
             black_box(out);
             if counted {
                 cycle_s += t3.elapsed().as_secs_f64();

@@ -344,7 +344,8 @@ impl ScanDigest {
         self.moving.clear();
         self.groups.clear();
         self.updates.clear();
-        let DigestScratch { index, origins, located, grouped, next, slot_of, rays, bin_of, relative } = &mut self.scratch;
+        let DigestScratch { index, origins, located, grouped, next, slot_of, rays, bin_of, relative } =
+            &mut self.scratch;
         let groups = &mut self.groups;
         index.clear();
         origins.clear();
