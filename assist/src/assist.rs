@@ -251,10 +251,11 @@ impl Assist {
     ) {
         let lanes = Lanes::new(chunk);
         let (x, y, z) = lanes.xyz();
-        self.lanes.push(x, y, z);
         let mut valid = (1 << chunk.len()) - 1;
         let plainly = lanes.plainly_valid() & valid;
         let mut any_velocity = false;
+        // The points that move, for the guard (`PointLanes`).
+        let mut moving = 0u8;
         for (k, point) in chunk.iter().enumerate() {
             let position_ok =
                 plainly & (1 << k) != 0 || (is_finite(&point.offset_m) && point.offset_m.norm_squared() >= 1e-18);
@@ -262,6 +263,7 @@ impl Assist {
                 None => true,
                 Some(v) => {
                     any_velocity = true;
+                    moving |= u8::from(v.x != 0.0 || v.y != 0.0 || v.z != 0.0) << k;
                     is_finite(&v)
                 }
             };
@@ -269,6 +271,7 @@ impl Assist {
                 valid &= !(1 << k);
             }
         }
+        self.lanes.push(x, y, z, moving);
         out.skipped_points += chunk.len() - valid.count_ones() as usize;
         let mut active = [false; LANES];
         let mut inner = [false; LANES];

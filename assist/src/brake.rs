@@ -230,19 +230,25 @@ impl Paths {
 #[derive(Debug, Clone, Default)]
 pub struct PointLanes {
     xyz: Vec<[f32x4; 3]>,
+    /// Per lane group, a bit for each point that moves ([`moves`]): the guard keeps those
+    /// whatever the lane test says, and skips a group with none and no lane near binding
+    /// without reading its points.
+    moving: Vec<u8>,
 }
 
 impl PointLanes {
     /// Empties the lanes, keeping their memory.
     pub fn clear(&mut self) {
         self.xyz.clear();
+        self.moving.clear();
     }
 
     /// Appends the next four points' coordinates (a short last group padded with anything:
-    /// lanes past the points' end are never read).
+    /// lanes past the points' end are never read) and which of them move.
     #[inline(always)]
-    pub fn push(&mut self, x: f32x4, y: f32x4, z: f32x4) {
+    pub fn push(&mut self, x: f32x4, y: f32x4, z: f32x4, moving: u8) {
         self.xyz.push([x, y, z]);
+        self.moving.push(moving);
     }
 
     /// The lanes of `points`.
@@ -252,7 +258,8 @@ impl PointLanes {
             let lane = |f: fn(&Vector3<f64>) -> f64| {
                 f32x4::new(std::array::from_fn(|k| chunk.get(k).map_or(0.0, |p| f(&p.offset_m) as f32)))
             };
-            self.push(lane(|p| p.x), lane(|p| p.y), lane(|p| p.z));
+            let moving = chunk.iter().enumerate().fold(0, |bits, (k, p)| bits | (u8::from(moves(p)) << k));
+            self.push(lane(|p| p.x), lane(|p| p.y), lane(|p| p.z), moving);
         }
     }
 
@@ -302,10 +309,11 @@ fn near_binding<L: SpeedBound>(
             mask &= paths.mask(x, y, z, distance_squared);
         }
         let base = c * 4;
-        for (k, p) in points[base..points.len().min(base + 4)].iter().enumerate() {
-            if mask & (1 << k) != 0 || moves(p) {
-                out.push(base + k);
-            }
+        // Lanes past the points' end are padding.
+        let mut bits = (mask | i32::from(lanes.moving[c])) & ((1 << points.len().saturating_sub(base).min(4)) - 1);
+        while bits != 0 {
+            out.push(base + bits.trailing_zeros() as usize);
+            bits &= bits - 1;
         }
     }
 }

@@ -393,10 +393,11 @@ impl ScanDigest {
             // Rounded outward, so the box holds the return.
             let (mut min, mut max) = ([0u8; 3], [0u8; 3]);
             for a in 0..3 {
+                // `f` is in [0, 255): through `i32`, whose conversion is one instruction.
                 let f = within[a] * STEPS;
-                let t = f as u8;
-                min[a] = t;
-                max[a] = if f64::from(t) < f { t.saturating_add(1) } else { t };
+                let t = f as i32;
+                min[a] = t as u8;
+                max[a] = (t + i32::from(f64::from(t) < f)).min(255) as u8;
             }
             if last_cell == Some(cell) {
                 if let Some((_, u)) = located.last_mut() {
@@ -497,8 +498,9 @@ fn locate(voxel_m: f64, p: &Point3<f64>) -> Option<(u64, u16, [f64; 3])> {
         if !(0.0..(1u64 << (KEY_BITS + CHUNK_BITS)) as f64).contains(&g) {
             return None;
         }
-        // Truncation is the floor for `g >= 0` (and needs no libm call).
-        let i = g as u64;
+        // Truncation is the floor for `g >= 0` (and needs no libm call); through `i64`, whose
+        // conversion is one instruction (`g` is below 2^24).
+        let i = g as i64 as u64;
         within[a] = g - i as f64;
         key = (key << KEY_BITS) | (i >> CHUNK_BITS);
         cell = (cell << CHUNK_BITS) | (i as u16 & (CHUNK_EDGE as u16 - 1));
@@ -1068,7 +1070,8 @@ fn face_of(d: &[f32; 3]) -> (usize, f32, f32) {
 impl DirectionBins {
     fn cell(&self, u: f32) -> usize {
         let n = self.per_face;
-        (((u + 1.0) * 0.5 * n as f32) as usize).min(n - 1)
+        // Through `i32`, whose conversion is one instruction; `u` is in [-1, 1] give or take.
+        (((u + 1.0) * 0.5 * n as f32) as i32).clamp(0, n as i32 - 1) as usize
     }
 
     /// Bins the rays to the returns `rays` (indices into `positions`) from `origin_m` on a map
