@@ -753,8 +753,9 @@ impl HazardMemory {
     }
 
     /// The digests taken in full since the last call, so their buffers (megabytes for a dense
-    /// scan) are freed where the caller likes: freeing them costs milliseconds a control loop
-    /// need not spend. At most [`MAX_FINISHED`] are kept; older ones are freed here.
+    /// scan) are reused for the next scans ([`ScanDigest::remake`]) or freed where the caller
+    /// likes: freeing them costs milliseconds a control loop need not spend. At most
+    /// [`MAX_FINISHED`] are kept; older ones are freed here.
     pub fn take_finished(&mut self) -> impl Iterator<Item = ScanDigest> + '_ {
         self.finished.drain(..)
     }

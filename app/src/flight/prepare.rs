@@ -14,8 +14,9 @@
 //! is done with ([`ScanPreparer::discard`]: the last held scan): freeing a dense scan's
 //! megabytes returns their pages to the system, which cost the control loop up to 12 ms a scan
 //! here. The memory's finished digests come back to it ([`ScanPreparer::recycle`]) and the next
-//! scans' digests are made in their buffers, so a digest costs no allocation and no fresh pages. The thread runs in the background ([`super::run_in_background`]),
-//! so it never takes the control loop's CPU; dropping the preparer ends it.
+//! scans' digests are made in their buffers, so a digest costs no allocation and no fresh
+//! pages. The thread runs in the background ([`super::run_in_background`]), so it never takes
+//! the control loop's CPU; dropping the preparer ends it.
 
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::sync::Arc;
