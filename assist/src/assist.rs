@@ -263,7 +263,7 @@ impl Assist {
                 None => true,
                 Some(v) => {
                     any_velocity = true;
-                    moving |= u8::from(v.x != 0.0 || v.y != 0.0 || v.z != 0.0) << k;
+                    moving |= u8::from(brake::is_moving(&v)) << k;
                     is_finite(&v)
                 }
             };

@@ -186,7 +186,13 @@ fn constraint<L: SpeedBound>(
 
 /// Whether a point moves (its constraint depends on more than its position).
 fn moves(p: &ObstaclePoint) -> bool {
-    p.velocity_mps.is_some_and(|v| v != Vector3::zeros())
+    p.velocity_mps.is_some_and(|v| is_moving(&v))
+}
+
+/// Whether a point's velocity makes it a moving point for the guard (anything but zero).
+#[inline(always)]
+pub(crate) fn is_moving(v: &Vector3<f64>) -> bool {
+    v.x != 0.0 || v.y != 0.0 || v.z != 0.0
 }
 
 /// The straight paths a point must lie near to count: unit directions of travel and the tube

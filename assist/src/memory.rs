@@ -308,9 +308,6 @@ struct DigestScratch {
     /// The returns whose rays the bins take: every moving one, and of the static ones that
     /// follow each other into one voxel, the first.
     rays: Vec<u32>,
-    /// The rays' bins and directions, in scan order, before the bins group them.
-    bin_of: Vec<u32>,
-    relative: Vec<([f32; 3], f32)>,
 }
 
 impl ScanDigest {
@@ -344,8 +341,7 @@ impl ScanDigest {
         self.moving.clear();
         self.groups.clear();
         self.updates.clear();
-        let DigestScratch { index, origins, located, grouped, next, slot_of, rays, bin_of, relative } =
-            &mut self.scratch;
+        let DigestScratch { index, origins, located, grouped, next, slot_of, rays } = &mut self.scratch;
         let groups = &mut self.groups;
         index.clear();
         origins.clear();
@@ -355,7 +351,6 @@ impl ScanDigest {
         // mostly land in the chunk of the one before, which costs no lookup, and often in its
         // voxel, whose update then grows instead of another being made).
         let mut last: Option<(u64, u32)> = None;
-        let mut last_cell: Option<u16> = None;
         for (i, p) in positions.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
                 rejected += 1;
@@ -382,7 +377,6 @@ impl ScanDigest {
                         origins.push(chunk_origin(settings.voxel_m, key));
                     }
                     last = Some((key, g));
-                    last_cell = None;
                     g
                 }
             };
@@ -399,16 +393,16 @@ impl ScanDigest {
                 min[a] = t as u8;
                 max[a] = (t + i32::from(f64::from(t) < f)).min(255) as u8;
             }
-            if last_cell == Some(cell) {
-                if let Some((_, u)) = located.last_mut() {
+            match located.last_mut() {
+                Some((lg, u)) if *lg == g && u.cell == cell => {
                     for a in 0..3 {
                         u.min[a] = u.min[a].min(min[a]);
                         u.max[a] = u.max[a].max(max[a]);
                     }
                     continue;
                 }
+                _ => {}
             }
-            last_cell = Some(cell);
             rays.push(i as u32);
             // Counts first; the starts follow from them.
             group.start += 1;
@@ -460,7 +454,7 @@ impl ScanDigest {
             }
             groups[g].start = first as u32;
         }
-        self.bins.fill(bins_per_face(positions.len()), origin_m, positions, rays, bin_of, relative);
+        self.bins.fill(bins_per_face(positions.len()), origin_m, positions, rays);
         self.voxel_m = settings.voxel_m;
         self.moving_threshold_mps = settings.moving_threshold_mps;
         self.time_s = time_s;
@@ -1043,14 +1037,17 @@ const COARSE: usize = 4;
 #[derive(Debug, Clone, Default)]
 struct DirectionBins {
     per_face: usize,
-    /// The bins' next free places while they are filled (kept for the next scan).
-    next: Vec<u32>,
     /// Start of each bin's returns in `hits` (one more than the bins).
     starts: Vec<u32>,
     /// The returns' unit directions from the sensor, grouped by bin, with their range.
     hits: Vec<([f32; 3], f32)>,
     /// The farthest return in each coarse cell (`COARSE` fine cells along each edge).
     far: Vec<f32>,
+    /// What filling needs, kept for the next scan: the rays' bins and directions in scan
+    /// order, and each bin's next free place.
+    bin_of: Vec<u32>,
+    relative: Vec<([f32; 3], f32)>,
+    next: Vec<u32>,
 }
 
 /// A direction's cube-map face and its coordinates on it, each in `[-1, 1]`.
@@ -1077,22 +1074,14 @@ impl DirectionBins {
 
     /// Bins the rays to the returns `rays` (indices into `positions`) from `origin_m` on a map
     /// of `per_face` cells a face edge (returns on the sensor are left out), reusing its
-    /// buffers and the two given.
+    /// buffers.
     ///
     /// The rays are a subset of the scan's: of the returns that follow each other into one
     /// voxel, only the first ray is binned (in a dense scan, several rays end in each near
     /// voxel, along nearly one path). Every ray binned is a real one, so nothing is seen
     /// through that the scan did not see through; a voxel may only gather its evidence a
     /// little more slowly.
-    fn fill(
-        &mut self,
-        per_face: usize,
-        origin_m: &Point3<f64>,
-        positions: &[Point3<f64>],
-        rays: &[u32],
-        bin_of: &mut Vec<u32>,
-        relative: &mut Vec<([f32; 3], f32)>,
-    ) {
+    fn fill(&mut self, per_face: usize, origin_m: &Point3<f64>, positions: &[Point3<f64>], rays: &[u32]) {
         let n = per_face;
         let coarse = n / COARSE;
         self.per_face = per_face;
@@ -1101,8 +1090,8 @@ impl DirectionBins {
         self.far.clear();
         self.far.resize(6 * coarse * coarse, 0.0);
         // The returns in scan order and their bins, before they are grouped.
-        bin_of.clear();
-        relative.clear();
+        self.bin_of.clear();
+        self.relative.clear();
         for &r in rays {
             let p = &positions[r as usize];
             let d = [(p.x - origin_m.x) as f32, (p.y - origin_m.y) as f32, (p.z - origin_m.z) as f32];
@@ -1114,33 +1103,32 @@ impl DirectionBins {
             let (cu, cv) = (self.cell(u), self.cell(v));
             let bin = (face * n + cu) * n + cv;
             self.starts[bin + 1] += 1;
-            bin_of.push(bin as u32);
+            self.bin_of.push(bin as u32);
             let far = &mut self.far[(face * coarse + cu / COARSE) * coarse + cv / COARSE];
             *far = far.max(range);
             // Unit directions: the candidates' tests need no division.
             let inv = 1.0 / range;
-            relative.push(([d[0] * inv, d[1] * inv, d[2] * inv], range));
+            self.relative.push(([d[0] * inv, d[1] * inv, d[2] * inv], range));
         }
-        self.group(relative, bin_of);
+        self.group();
     }
 
     /// Puts the returns (with their bins, counted in `starts`) in bin order, farthest first in
     /// each bin.
-    fn group(&mut self, relative: &[([f32; 3], f32)], bin_of: &[u32]) {
+    fn group(&mut self) {
         for b in 1..self.starts.len() {
             self.starts[b] += self.starts[b - 1];
         }
-        self.hits.clear();
-        self.hits.resize(relative.len(), ([0.0; 3], 0.0));
-        let mut next = std::mem::take(&mut self.next);
+        let Self { starts, hits, bin_of, relative, next, .. } = self;
+        hits.clear();
+        hits.resize(relative.len(), ([0.0; 3], 0.0));
         next.clear();
-        next.extend_from_slice(&self.starts[..self.starts.len() - 1]);
-        for (hit, bin) in relative.iter().zip(bin_of) {
+        next.extend_from_slice(&starts[..starts.len() - 1]);
+        for (hit, bin) in relative.iter().zip(bin_of.iter()) {
             let at = &mut next[*bin as usize];
-            self.hits[*at as usize] = *hit;
+            hits[*at as usize] = *hit;
             *at += 1;
         }
-        self.next = next;
         // Farthest first in each bin: a voxel's test stops at the first return that does not
         // reach past it (most voxels lie on the surfaces the rays end at).
         for b in 0..self.starts.len() - 1 {

@@ -73,7 +73,8 @@ impl ScanPreparer {
             for job in jobs_rx {
                 match job {
                     Job::Prepare(scan, memory) => {
-                        let spare = memory.and(spares.pop());
+                        // A spare only for a digest: without a memory it stays for later.
+                        let spare = if memory.is_some() { spares.pop() } else { None };
                         let prepared = PreparedScan::new(&scan, memory.as_ref(), spare);
                         // The cycle went away: nobody wants it.
                         if done_tx.send((scan, prepared)).is_err() {

@@ -97,13 +97,13 @@ impl MessageCursor {
     /// The `/camera/front` units up to and including `until_ns` not yet handed out, as (log
     /// time, Annex B access unit); messages of other topics are skipped.
     pub fn video_until(&mut self, until_ns: u64) -> anyhow::Result<Vec<(u64, Vec<u8>)>> {
-        let mut raw = Vec::new();
+        let mut units = Vec::new();
         self.until(until_ns, |topic, at, data| {
             if topic == topics::CAMERA {
-                raw.push((at, data.to_vec()));
+                units.push(video_unit(at, data).map(|unit| (at, unit)));
             }
         })?;
-        raw.into_iter().map(|(at, data)| Ok((at, video_unit(at, &data)?))).collect()
+        units.into_iter().collect()
     }
 
     /// Hands `visit` every message up to and including `until_ns` not yet handed out.
