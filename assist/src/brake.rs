@@ -465,6 +465,20 @@ mod tests {
         assert!(out.reference.x < -0.5, "must back off at least as fast as it comes: {}", out.reference);
     }
 
+    #[test]
+    fn a_point_closing_from_off_every_path_still_binds() {
+        // 3 m to the side, off the (empty) paths of a vehicle at rest, but closing at 3 m/s:
+        // faster than it can be braked for, so the vehicle must move away from it.
+        let p = ObstaclePoint {
+            offset_m: Vector3::new(0.0, 3.0, 0.0),
+            velocity_mps: Some(Vector3::new(0.0, -3.0, 0.0)),
+            object_id: Some(1),
+        };
+        let still = ObstaclePoint::fixed(Vector3::new(4.0, 0.0, 0.0));
+        let out = guard(&Vector3::zeros(), &Vector3::zeros(), &[still, still, still, still, p], &LIMITS);
+        assert!(out.reference.y < -0.5, "must give way to the closing point: {}", out.reference);
+    }
+
     /// Whether a straight path from the origin along `v` passes within `radius` of `p`.
     fn on_path(p: &Vector3<f64>, v: &Vector3<f64>, radius: f64) -> bool {
         if p.norm() < radius {

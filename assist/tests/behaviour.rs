@@ -387,3 +387,25 @@ fn mode_guard_is_the_guards_alone_from_the_stick() {
     assert!((guard.reference - both.reference).norm() > 1e-6, "the SEPF changes what the guards get");
     assert!(sepf.brake_constraints == 0 && guard.brake_constraints > 0);
 }
+
+#[test]
+fn the_guard_alone_gives_way_to_a_point_closing_from_off_every_path() {
+    // The braking guard reads which points move from the SEPF pass's lanes: a point 3 m to the
+    // side of a vehicle at rest, closing at 3 m/s, lies on no path, so only its motion makes it
+    // count. Mode `guard` starts from `V_in` (zero), so any motion is the guard's.
+    let mut points = vec![ObstaclePoint::fixed(Vector3::new(4.0, 0.0, 0.0)); 5];
+    points.push(ObstaclePoint {
+        offset_m: Vector3::new(0.0, 3.0, 0.0),
+        velocity_mps: Some(Vector3::new(0.0, -3.0, 0.0)),
+        object_id: Some(1),
+    });
+    let mut assist = Assist::new(AssistConfig { mode: AssistMode::Guard, ..AssistConfig::default() }).unwrap();
+    let out = assist.step(&AssistInput {
+        command: Command::Velocity(Vector3::zeros()),
+        vehicle_velocity_mps: Vector3::zeros(),
+        points: &points,
+        scan: assist::ScanView::default(),
+        spread_m: 0.0,
+    });
+    assert!(out.reference.y < -0.5, "must give way to the closing point: {}", out.reference);
+}
