@@ -215,6 +215,9 @@ fn every_bad_argument_exits_2_naming_its_flag() {
         (vec!["map", &wall, "--out", "/tmp/x.bt", "--resolution", "0"], "--resolution"),
         (vec!["map", &wall, "--out", "/tmp/x.png"], "--out"),
         (vec!["bench", "safety", "--flights", "0"], "--flights"),
+        (vec!["bench", "safety", "--flight", "3", "--shard", "1/2", "--out", "/tmp/x.json"], "--flight"),
+        (vec!["bench", "safety", "--export", "/tmp/x", "--shard", "1/2", "--out", "/tmp/x.json"], "--export"),
+        (vec!["bench", "safety", "--flight", "three"], "--flight"),
         (vec!["emulate-ardrone", "--loss", "1.5"], "--loss"),
         (vec!["fly", "--sim", "--exit-after", "0"], "--exit-after"),
         (vec!["fly"], "--sim"),
@@ -225,6 +228,41 @@ fn every_bad_argument_exits_2_naming_its_flag() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains(flag), "{args:?} does not name {flag}: {stderr}");
     }
+}
+
+#[test]
+fn the_safety_benchmark_flies_the_flights_it_is_named_and_exports_them() {
+    // A run's flight is the same whatever the run's length: flights 3 and 5 of seed 1, once
+    // each however often named, their scenes written for `sim`.
+    let dir = std::env::temp_dir().join(format!("gs-flight-{}", std::process::id()));
+    let summary = std::env::temp_dir().join(format!("gs-flight-{}.json", std::process::id()));
+    let out = groundstation()
+        .args(["bench", "safety", "--seed", "1", "--flight", "5,3,5", "--modes", "none", "--sensors", "ring-72"])
+        .args(["--jobs", "1", "--out"])
+        .arg(&summary)
+        .arg("--export")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("2 flights per mode, seed 1"), "{stdout}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(json[0]["flights"], 2);
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with("-ring-72.toml"))
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 2, "{names:?}");
+    assert!(names[0].starts_with("bench-1-3-") && names[1].starts_with("bench-1-5-"), "{names:?}");
+    // The exported scene flies as the benchmark flew it.
+    let exported =
+        groundstation().arg("sim").arg(dir.join(&names[0])).args(["--mode", "none", "--json"]).output().unwrap();
+    assert!(exported.status.success(), "{}", String::from_utf8_lossy(&exported.stderr));
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_file(&summary).unwrap();
 }
 
 #[test]

@@ -140,6 +140,7 @@ impl Assist {
             max_decel_mps2: self.config.max_decel_mps2,
             delay_s: self.config.guard_delay_s,
             spread_m: input.spread_m,
+            max_speed_mps: self.config.max_speed_mps,
         };
         if matches!(input.command, Command::Velocity(_)) {
             let braked = brake::guard_on_lanes(&out.reference, &velocity, input.points, &self.lanes, &limits);

@@ -8,7 +8,10 @@
 //! `c_max(g) = a (sqrt(T^2 + 2 g / a) - T)` (zero once `g <= 0`). A moving point's own velocity
 //! shifts the bound: the constraint is `(V - v_o) . n <= c_max`, a half-space for `V`. The guard
 //! returns the closest velocity to the reference inside all of them (`qp.rs`), so it changes
-//! nothing while nothing binds and never more than it must.
+//! nothing while nothing binds and never more than it must. It never answers faster than the
+//! vehicle's top speed (or the reference, when that is faster): where the half-spaces meet only
+//! beyond it (an obstacle closing faster than the vehicle can flee, or one pinning it against
+//! the ground), the answer is the velocity within the speed that breaks the worst bound least.
 //!
 //! Only points in the way count: those a straight path along the candidate velocity, or along
 //! the vehicle's present velocity, would pass within the stop distance of (a tube of that
@@ -42,6 +45,10 @@ pub struct BrakeLimits {
     /// return by up to `|V| D / |p|`. The bound is lowered by that much, with `|V|` the speed of
     /// the reference being guarded (the answer is never faster), and never below zero.
     pub spread_m: f64,
+    /// The fastest the vehicle flies (`AssistConfig::max_speed_mps`): the guard never answers
+    /// faster than this or the reference, whichever is more, an escape from an approaching
+    /// obstacle included (see `within_speed`).
+    pub max_speed_mps: f64,
 }
 
 /// A cap on the closing speed toward a point as a function of the gap beyond the stop distance
@@ -68,6 +75,10 @@ pub trait SpeedBound {
     fn spread_m(&self) -> f64 {
         0.0
     }
+    /// The fastest answer the guard may give; infinite leaves the speed free.
+    fn max_speed_mps(&self) -> f64 {
+        f64::INFINITY
+    }
 }
 
 /// Tube radius beyond the stop distance: rounding, noise and a path that curves a little.
@@ -88,6 +99,10 @@ impl SpeedBound for BrakeLimits {
 
     fn spread_m(&self) -> f64 {
         self.spread_m
+    }
+
+    fn max_speed_mps(&self) -> f64 {
+        self.max_speed_mps
     }
 
     fn bound_lanes(&self, gap_m: f32x4, _closing_mps: f32x4) -> f32x4 {
@@ -114,8 +129,9 @@ pub struct BrakeOutcome {
     pub reference: Vector3<f64>,
     /// Points whose constraint could bind.
     pub constraints: usize,
-    /// False when no velocity satisfies every constraint (obstacles closing from opposite
-    /// sides faster than the vehicle can brake); the reference is then the best effort.
+    /// False when no velocity within the speed limit satisfies every constraint (obstacles
+    /// closing from opposite sides, or one closing faster than the vehicle can flee); the
+    /// reference is then the velocity within the limit that breaks the worst constraint least.
     pub feasible: bool,
     /// The path directions whose tubes the guard counted points in (the reference, each answer
     /// it checked, and the vehicle's velocity), the first `path_count` of them.
@@ -387,7 +403,10 @@ pub fn guard_on_lanes(
         }
     };
     add(&chosen, &mut normals, &mut bounds);
-    let mut answer = closest_feasible(reference, &normals, &bounds);
+    // A pilot's stick may ask a little more than the top speed (full climb on top of full
+    // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
+    let max_speed_mps = limits.max_speed_mps().max(reference.norm());
+    let mut answer = within_speed(reference, &normals, &bounds, max_speed_mps);
     for _ in 0..MAX_ROUNDS {
         let mut flagged = Vec::new();
         paths_seen[path_count] = answer.v;
@@ -417,10 +436,99 @@ pub fn guard_on_lanes(
         }
         add(&missing, &mut normals, &mut bounds);
         chosen.extend(missing);
-        answer = closest_feasible(reference, &normals, &bounds);
+        answer = within_speed(reference, &normals, &bounds, max_speed_mps);
     }
     let Projection { v, feasible } = answer;
     BrakeOutcome { reference: v, constraints: normals.len(), feasible, paths: paths_seen, path_count }
+}
+
+/// Halvings of the slack in [`within_speed`]'s search for the least violation.
+const SLACK_HALVINGS: usize = 24;
+
+/// The guard's answer to one set of half-spaces `normals[i] . v <= bounds[i]`, no faster than
+/// `max_speed_mps`:
+///
+/// - the closest point to `reference`, when it is within the speed (every call of a vehicle in
+///   the open, so this costs nothing more there);
+/// - otherwise, when the half-spaces share a point within the speed (the slowest of them,
+///   `m`), the point where the segment from `m` to the closest point leaves the speed ball:
+///   inside every half-space (they are convex) and as near the reference's choice as the speed
+///   allows;
+/// - otherwise (no common point at all, or only faster than the vehicle flies: a sphere closing
+///   faster than it can flee), the slowest point of the half-spaces widened by the least
+///   uniform slack `s` that lets them meet within the speed, found by halving: the velocity
+///   within the speed that breaks the worst of them least. Marked infeasible.
+///
+/// Without the speed limit, an approaching obstacle pinning the vehicle against the ground
+/// made the answer the far tip of a thin wedge of half-spaces: tens of metres per second, in
+/// a direction that jumped from cycle to cycle, so the vehicle went nowhere and was hit.
+fn within_speed(reference: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f64], max_speed_mps: f64) -> Projection {
+    let closest = closest_feasible(reference, normals, bounds);
+    // A reference at the limit stays as it is, rounding and all.
+    if closest.feasible && closest.v.norm() <= max_speed_mps * (1.0 + 1e-12) {
+        return closest;
+    }
+    if let Some(v) = within_ball(reference, normals, bounds, max_speed_mps, Some(closest)) {
+        return Projection { v, feasible: true };
+    }
+    // V = 0 meets every half-space widened by the largest bound below zero.
+    let mut high = bounds.iter().fold(0.0f64, |m, &b| m.max(-b)) + 1e-9;
+    let mut low = 0.0;
+    let mut widened = bounds.to_vec();
+    let widen = |s: f64, widened: &mut Vec<f64>| {
+        for (w, b) in widened.iter_mut().zip(bounds) {
+            *w = b + s;
+        }
+    };
+    for _ in 0..SLACK_HALVINGS {
+        let mid = 0.5 * (low + high);
+        widen(mid, &mut widened);
+        let slowest = closest_feasible(&Vector3::zeros(), normals, &widened);
+        if slowest.feasible && slowest.v.norm() <= max_speed_mps {
+            high = mid;
+        } else {
+            low = mid;
+        }
+    }
+    // At the least slack the widened half-spaces meet the ball in a point; their slowest
+    // point is it (the halving's last step leaves a sliver, not a choice).
+    widen(high, &mut widened);
+    let slowest = closest_feasible(&Vector3::zeros(), normals, &widened);
+    let v =
+        if slowest.feasible && slowest.v.norm() <= max_speed_mps * (1.0 + 1e-9) { slowest.v } else { Vector3::zeros() };
+    Projection { v, feasible: false }
+}
+
+/// A point of the half-spaces within the speed ball near `reference`'s closest point (see
+/// [`within_speed`]), or `None` when they share none within it. `closest` is the closest
+/// point, when already solved.
+fn within_ball(
+    reference: &Vector3<f64>,
+    normals: &[Vector3<f64>],
+    bounds: &[f64],
+    max_speed_mps: f64,
+    closest: Option<Projection>,
+) -> Option<Vector3<f64>> {
+    let slowest = closest_feasible(&Vector3::zeros(), normals, bounds);
+    let m = slowest.v;
+    if !slowest.feasible || m.norm() > max_speed_mps * (1.0 + 1e-9) {
+        return None;
+    }
+    let q = closest.unwrap_or_else(|| closest_feasible(reference, normals, bounds));
+    if !q.feasible {
+        return Some(m);
+    }
+    if q.v.norm() <= max_speed_mps {
+        return Some(q.v);
+    }
+    // |m + t (q - m)| = max speed, the root in [0, 1].
+    let d = q.v - m;
+    let (a, b, c) = (d.norm_squared(), m.dot(&d), m.norm_squared() - max_speed_mps * max_speed_mps);
+    if a <= 0.0 {
+        return Some(m);
+    }
+    let t = ((-b + (b * b - a * c).max(0.0).sqrt()) / a).clamp(0.0, 1.0);
+    Some(m + d * t)
 }
 
 #[cfg(test)]
@@ -429,7 +537,7 @@ mod tests {
     use proptest::prelude::*;
 
     const LIMITS: BrakeLimits =
-        BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15, spread_m: 0.0 };
+        BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15, spread_m: 0.0, max_speed_mps: 4.0 };
 
     #[test]
     fn the_bound_stops_exactly_within_the_gap() {
@@ -508,7 +616,90 @@ mod tests {
         assert!((out.reference.z + cap).abs() < 1e-6, "{} vs {cap}", out.reference);
     }
 
+    #[test]
+    fn an_obstacle_closing_faster_than_the_vehicle_flies_gets_the_fastest_escape() {
+        // 0.7 m ahead, inside the stop distance, closing at 5 m/s: fleeing needs V.x <= -5,
+        // beyond the 4 m/s the vehicle flies. The answer is the fastest flight straight away.
+        let p = ObstaclePoint {
+            offset_m: Vector3::new(0.6, 0.0, 0.0),
+            velocity_mps: Some(Vector3::new(-5.0, 0.0, 0.0)),
+            object_id: Some(1),
+        };
+        let out = guard(&Vector3::new(1.0, 0.5, 0.0), &Vector3::zeros(), &[p], &LIMITS);
+        assert!(!out.feasible);
+        assert!((out.reference - Vector3::new(-4.0, 0.0, 0.0)).norm() < 1e-5, "{}", out.reference);
+    }
+
+    #[test]
+    fn a_vehicle_pinned_between_the_ground_and_a_closing_obstacle_gets_a_steady_answer() {
+        // The ground 0.7 m below and a ball above and ahead coming down at 1.2 m/s, the
+        // vehicle too low to flee along its path: the half-spaces meet only far out in a wedge
+        // (5.4 m/s here; in the simulator tens of m/s, swinging from cycle to cycle). Within
+        // the speed, and small changes in the scene make small changes in the answer.
+        let scene = |tilt: f64| {
+            let mut points: Vec<ObstaclePoint> = (-6..=6)
+                .flat_map(|i| {
+                    (-6..=6).map(move |j| ObstaclePoint::fixed(Vector3::new(0.1 * i as f64, 0.1 * j as f64, -0.7)))
+                })
+                .collect();
+            // A ball of radius 0.5 above and behind, its near cap sensed, moving along `towards`.
+            let towards = Vector3::new(-1.0, -tilt, -0.5).normalize();
+            let centre = -towards * 1.1;
+            for i in -3..=3 {
+                for j in -3..=3 {
+                    let dir = (towards + Vector3::new(0.0, 0.15 * i as f64, 0.15 * j as f64)).normalize();
+                    points.push(ObstaclePoint {
+                        offset_m: centre + dir * 0.5,
+                        velocity_mps: Some(towards * 1.2),
+                        object_id: Some(7),
+                    });
+                }
+            }
+            guard(&Vector3::new(-0.5, -0.8, -1.9), &Vector3::new(-0.3, -0.5, 0.1), &points, &LIMITS)
+        };
+        let answers: Vec<Vector3<f64>> = (0..20).map(|k| scene(0.1 + 0.001 * k as f64).reference).collect();
+        for pair in answers.windows(2) {
+            assert!(pair[0].norm() <= 4.0 + 1e-9 && pair[1].norm() <= 4.0 + 1e-9, "{}", pair[0]);
+            assert!((pair[0] - pair[1]).norm() < 0.05, "{} then {}", pair[0], pair[1]);
+        }
+    }
+
+    /// The worst violation of `normals[i] . v <= bounds[i]`, never below zero.
+    fn worst_violation(v: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f64]) -> f64 {
+        normals.iter().zip(bounds).map(|(n, b)| n.dot(v) - b).fold(0.0, f64::max)
+    }
+
     proptest! {
+        #[test]
+        fn within_the_speed_the_answer_breaks_no_half_space_more_than_it_must(
+            reference in prop::array::uniform3(-6.0f64..6.0),
+            raw in prop::collection::vec((prop::array::uniform3(-1.0f64..1.0), -3.0f64..1.0), 1..10),
+            probes in prop::collection::vec(prop::array::uniform3(-1.0f64..1.0), 64),
+        ) {
+            let max_speed = 2.0;
+            let (normals, bounds): (Vec<Vector3<f64>>, Vec<f64>) = raw
+                .into_iter()
+                .map(|(n, b)| (Vector3::from(n), b))
+                .filter(|(n, _)| n.norm() > 0.1)
+                .map(|(n, b)| (n.normalize(), b))
+                .unzip();
+            let answer = within_speed(&Vector3::from(reference), &normals, &bounds, max_speed);
+            prop_assert!(answer.v.norm() <= max_speed * (1.0 + 1e-9), "{} is too fast", answer.v);
+            let worst = worst_violation(&answer.v, &normals, &bounds);
+            if answer.feasible {
+                prop_assert!(worst <= 1e-7, "feasible, yet {worst} over");
+            }
+            // No velocity within the speed does better: probes inside the ball, and on it.
+            for probe in probes.iter().map(|p| Vector3::from(*p) * max_speed) {
+                for candidate in [probe, probe.normalize() * max_speed] {
+                    if candidate.norm() <= max_speed * (1.0 + 1e-9) {
+                        prop_assert!(worst <= worst_violation(&candidate, &normals, &bounds) + 1e-5,
+                            "{} breaks by {worst}, {} by less", answer.v, candidate);
+                    }
+                }
+            }
+        }
+
         #[test]
         fn never_closes_faster_than_the_bound_on_any_point_in_the_way(
             v in prop::array::uniform3(-2.0f64..2.0),

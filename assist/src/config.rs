@@ -148,6 +148,10 @@ pub struct AssistConfig {
     pub safety_distance_m: f64,
     /// `a_max`: braking the stopping distance (3.1.1) assumes. Default 1 m/s².
     pub max_decel_mps2: f64,
+    /// The fastest the vehicle flies (the scene's `vehicle.max_speed_mps`): the braking guard
+    /// never asks for more (or for more than the reference it guards, when that is faster),
+    /// not even to flee an obstacle closing faster than the vehicle can. Default 2 m/s.
+    pub max_speed_mps: f64,
     /// `R_s`: sensor range, the outer front length while the operator commands. Default 5 m.
     pub sensor_range_m: f64,
     /// The sensor's horizontal field of view, centred on the heading, degrees (the scene's
@@ -243,6 +247,7 @@ impl Default for AssistConfig {
             vehicle_radius_m: 0.35,
             safety_distance_m: 0.3,
             max_decel_mps2: 1.0,
+            max_speed_mps: 2.0,
             sensor_range_m: 5.0,
             sensor_fov_deg: 360.0,
             outer_width_m: 1.5,
@@ -324,6 +329,7 @@ impl AssistConfig {
         positive("inner_height_m", self.inner_height())?;
         positive("inner_margin_m", self.inner_margin_m)?;
         positive("moving_mu", self.moving_mu)?;
+        positive("max_speed_mps", self.max_speed_mps)?;
         non_negative("command_threshold", self.command_threshold)?;
         non_negative("motion_threshold_mps", self.motion_threshold_mps)?;
         non_negative("moving_threshold_mps", self.moving_threshold_mps)?;

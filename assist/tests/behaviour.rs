@@ -329,6 +329,7 @@ fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
         spread_m: 0.0,
+        max_speed_mps: config.max_speed_mps,
     };
     let mut a = Assist::new(config).unwrap();
     let command = Vector3::new(2.0, 0.3, 0.0);
@@ -378,6 +379,7 @@ fn mode_guard_is_the_guards_alone_from_the_stick() {
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
         spread_m: 0.0,
+        max_speed_mps: config.max_speed_mps,
     };
     for p in &points {
         let d = p.offset_m.norm();

@@ -232,9 +232,10 @@ pub struct Obstacle {
 pub const MAX_RAYS_PER_SCAN: u64 = 4_000_000;
 
 /// Keys of [`AssistConfig`] that the scene sets from elsewhere.
-const DERIVED_ASSIST_KEYS: [(&str, &str); 4] = [
+const DERIVED_ASSIST_KEYS: [(&str, &str); 5] = [
     ("vehicle_radius_m", "vehicle.radius_m"),
     ("max_decel_mps2", "vehicle.max_decel_mps2"),
+    ("max_speed_mps", "vehicle.max_speed_mps"),
     ("sensor_range_m", "sensor.range_m"),
     ("sensor_fov_deg", "sensor.horizontal_fov_deg"),
 ];
@@ -298,6 +299,7 @@ impl Scene {
         })?;
         config.vehicle_radius_m = self.vehicle.radius_m;
         config.max_decel_mps2 = self.vehicle.max_decel_mps2;
+        config.max_speed_mps = self.vehicle.max_speed_mps;
         config.sensor_range_m = self.sensor.range_m;
         config.sensor_fov_deg = self.sensor.horizontal_fov_deg;
         config.validate().map_err(|e| match e {
@@ -499,6 +501,18 @@ mod tests {
             if let Err(e) = Scene::parse(&text, Path::new("fuzz.toml")) {
                 proptest::prop_assert!(e.to_string().contains("fuzz.toml"), "{e}");
             }
+        }
+    }
+
+    #[test]
+    fn the_vehicle_sets_the_assist_numbers_it_owns_and_the_assist_table_may_not() {
+        let text = "name = \"v\"\n[vehicle]\nradius_m = 0.3\nmax_decel_mps2 = 2.0\nmax_speed_mps = 3.5\n";
+        let config = Scene::parse(text, Path::new("v.toml")).unwrap().assist_config(Path::new("v.toml")).unwrap();
+        assert_eq!((config.vehicle_radius_m, config.max_decel_mps2, config.max_speed_mps), (0.3, 2.0, 3.5));
+        for (key, source) in DERIVED_ASSIST_KEYS {
+            let text = format!("name = \"v\"\n[assist]\n{key} = 1.0\n");
+            let e = Scene::parse(&text, Path::new("v.toml")).unwrap_err().to_string();
+            assert!(e.contains("v.toml") && e.contains(&format!("assist.{key}")) && e.contains(source), "{e}");
         }
     }
 

@@ -241,8 +241,24 @@ pub fn summarise(part: &Part) -> anyhow::Result<Vec<ModeSummary>> {
 
 /// Flies this shard's flights of a run of `flights` per setting.
 pub fn fly_part(flights: u64, seed: u64, settings: &[Setting], jobs: usize, shard: Shard) -> anyhow::Result<Part> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build()?;
     let indices: Vec<u64> = (0..flights).filter(|&i| shard.contains(i)).collect();
+    Ok(Part { seed, flights, shard, settings: fly_indices(seed, &indices, settings, jobs)? })
+}
+
+/// Flies the flights of seed `seed` with these indices (a run's flight `i` is the same flight
+/// whatever the run's length) under each setting and summarises each: to fly every mode on a
+/// flight a run reported, without flying the run again.
+pub fn run_flights(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) -> anyhow::Result<Vec<ModeSummary>> {
+    let mut indices = indices.to_vec();
+    indices.sort_unstable();
+    indices.dedup();
+    let flown = fly_indices(seed, &indices, settings, jobs)?;
+    Ok(flown.iter().map(|s| summarise_setting(&s.setting, &s.flights)).collect())
+}
+
+/// Flies the flights `indices` of seed `seed` under each setting, in index order.
+fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) -> anyhow::Result<Vec<SettingFlights>> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build()?;
     let progress = ProgressBar::new(indices.len() as u64 * settings.len() as u64);
     progress.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} flights {elapsed} (eta {eta})")
@@ -275,7 +291,7 @@ pub fn fly_part(flights: u64, seed: u64, settings: &[Setting], jobs: usize, shar
         out.push(SettingFlights { setting: setting.clone(), flights: results? });
     }
     progress.finish_and_clear();
-    Ok(Part { seed, flights, shard, settings: out })
+    Ok(out)
 }
 
 /// Flies `flights` generated flights under each setting and summarises each.

@@ -79,11 +79,15 @@ pub struct SafetyArgs {
     #[arg(long, value_name = "FILE.json")]
     pub out: Option<PathBuf>,
     /// Also write each mode's worst flights as scene files into this folder.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", conflicts_with = "shard")]
     pub export: Option<PathBuf>,
     /// Fly only the K-th of N disjoint slices of the flights, for `bench merge` (needs `--out`).
     #[arg(long, value_name = "K/N", value_parser = parse::shard, requires = "out")]
     pub shard: Option<safety::Shard>,
+    /// Fly only these flights of the run (their indices, comma-separated: `bench-SEED-INDEX-...`
+    /// names them), as a run of any length flies them; `--flights` is then not used.
+    #[arg(long = "flight", value_name = "INDEX", value_delimiter = ',', conflicts_with = "shard")]
+    pub only: Vec<u64>,
     /// Set an `[assist]` number on every flight of every mode (repeatable), as `KEY=VALUE`.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse::assist_number)]
     pub overrides: Vec<(String, f64)>,
@@ -179,7 +183,11 @@ impl SafetyArgs {
             )?;
             return Ok(());
         }
-        let summaries = safety::run(self.flights, self.seed, &settings, jobs)?;
+        let summaries = if self.only.is_empty() {
+            safety::run(self.flights, self.seed, &settings, jobs)?
+        } else {
+            safety::run_flights(self.seed, &self.only, &settings, jobs)?
+        };
         if let Some(path) = &self.out {
             write_json(path, &summaries)?;
         }
@@ -192,7 +200,7 @@ impl SafetyArgs {
         writeln!(
             out,
             "\n{} flights per mode, seed {}, {} threads, {:.1} s",
-            self.flights,
+            summaries.first().map_or(0, |s| s.flights),
             self.seed,
             jobs,
             started.elapsed().as_secs_f64()
