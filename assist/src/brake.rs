@@ -468,7 +468,7 @@ fn within_speed(reference: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f6
     if closest.feasible && closest.v.norm() <= max_speed_mps * (1.0 + 1e-12) {
         return closest;
     }
-    if let Some(v) = within_ball(reference, normals, bounds, max_speed_mps, Some(closest)) {
+    if let Some(v) = within_ball(normals, bounds, max_speed_mps, closest) {
         return Projection { v, feasible: true };
     }
     // V = 0 meets every half-space widened by the largest bound below zero.
@@ -499,22 +499,14 @@ fn within_speed(reference: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f6
     Projection { v, feasible: false }
 }
 
-/// A point of the half-spaces within the speed ball near `reference`'s closest point (see
-/// [`within_speed`]), or `None` when they share none within it. `closest` is the closest
-/// point, when already solved.
-fn within_ball(
-    reference: &Vector3<f64>,
-    normals: &[Vector3<f64>],
-    bounds: &[f64],
-    max_speed_mps: f64,
-    closest: Option<Projection>,
-) -> Option<Vector3<f64>> {
+/// A point of the half-spaces within the speed ball near `q`, the reference's closest point of
+/// them (see [`within_speed`]), or `None` when they share none within it.
+fn within_ball(normals: &[Vector3<f64>], bounds: &[f64], max_speed_mps: f64, q: Projection) -> Option<Vector3<f64>> {
     let slowest = closest_feasible(&Vector3::zeros(), normals, bounds);
     let m = slowest.v;
     if !slowest.feasible || m.norm() > max_speed_mps * (1.0 + 1e-9) {
         return None;
     }
-    let q = closest.unwrap_or_else(|| closest_feasible(reference, normals, bounds));
     if !q.feasible {
         return Some(m);
     }
