@@ -12,6 +12,13 @@
 //! vehicle's top speed (or the reference, when that is faster): where the half-spaces meet only
 //! beyond it (an obstacle closing faster than the vehicle can flee, or one pinning it against
 //! the ground), the answer is the velocity within the speed that breaks the worst bound least.
+//! A static point of the hazard memory stands for a box of raw returns, and its bound is
+//! lowered in proportion to the speed (see [`spread_allowance_mps`]), always taken at a speed
+//! the answer does not exceed. So where the bounds do not meet within the top speed they may
+//! meet below it, with less allowance: the guard then solves again capped at its
+//! least-violating answer's speed until that settles, and if the bounds still do not meet,
+//! tries caps of 71, 50, 35 and 25 % of the top speed and takes the first at which they do
+//! (a cycle in such a trap costs up to nine solves; every other cycle, one).
 //!
 //! Only points in the way count: those a straight path along the candidate velocity, or along
 //! the vehicle's present velocity, would pass within the stop distance of (a tube of that
@@ -374,12 +381,81 @@ pub fn guard_on_lanes(
     if !lanes.holds(points.len()) {
         return guard(reference, vehicle_mps, points, limits);
     }
+    // A pilot's stick may ask a little more than the top speed (full climb on top of full
+    // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
+    let cap = limits.max_speed_mps().max(reference.norm());
+    let at = |spread_speed_mps: f64, cap_mps: f64, least_violation: bool| {
+        solve_at(reference, vehicle_mps, points, lanes, limits, Speeds { spread_speed_mps, cap_mps, least_violation })
+    };
+    let mut out = at(reference.norm(), cap, true);
+    if limits.spread_m() <= 0.0 {
+        return out;
+    }
+    // The spread's allowance was taken at the reference's speed; an escape faster than the
+    // reference needs it at the answer's cap.
+    if out.reference.norm() > reference.norm() * (1.0 + 1e-9) {
+        out = at(cap, cap, true);
+    }
+    // A slower answer takes less allowance, so where the bounds meet only beyond the speed they
+    // may meet below it (the ground below and a sphere closing from above left no velocity at
+    // 2.25 m/s, by 3 mm/s, and room at 1.1 m/s): solve again at the least-violating answer's
+    // speed until it settles, then try slower caps from the top, the fastest first; those
+    // tries skip the search for the least violation.
+    if !out.feasible {
+        for _ in 0..SPEED_RETRIES {
+            let slower = out.reference.norm();
+            let retry = at(slower, slower, true);
+            let settled = retry.feasible || retry.reference.norm() >= slower * 0.99;
+            out = retry;
+            if settled {
+                break;
+            }
+        }
+    }
+    if !out.feasible {
+        for k in 1..=SPEED_RETRIES {
+            let slower = cap * RETRY_FRACTION.powi(k as i32);
+            let retry = at(slower, slower, false);
+            if retry.feasible {
+                return retry;
+            }
+        }
+    }
+    out
+}
+
+/// Most solves of each of [`guard_on_lanes`]'s two ways to a slower answer (the settling
+/// one, and the caps each [`RETRY_FRACTION`] of the one before).
+const SPEED_RETRIES: usize = 4;
+const RETRY_FRACTION: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// The speeds of one guard solve.
+#[derive(Clone, Copy)]
+struct Speeds {
+    /// The speed the spread's allowance is taken at: the answer is sound when it is no faster.
+    spread_speed_mps: f64,
+    /// The fastest answer.
+    cap_mps: f64,
+    /// Whether an infeasible solve searches for the least violation (otherwise it stops).
+    least_violation: bool,
+}
+
+/// One guard solve at `speeds`.
+fn solve_at(
+    reference: &Vector3<f64>,
+    vehicle_mps: &Vector3<f64>,
+    points: &[ObstaclePoint],
+    lanes: &PointLanes,
+    limits: &impl SpeedBound,
+    speeds: Speeds,
+) -> BrakeOutcome {
+    let Speeds { spread_speed_mps, cap_mps, least_violation } = speeds;
     let mut paths_seen = [Vector3::zeros(); MAX_PATHS];
     paths_seen[0] = *vehicle_mps;
     paths_seen[1] = *reference;
     let mut path_count = 2;
     let mut chosen: Vec<usize> = Vec::new();
-    let spread = Spread { speed_mps: reference.norm(), spread_m: limits.spread_m() };
+    let spread = Spread { speed_mps: spread_speed_mps, spread_m: limits.spread_m() };
     let paths = Paths::new(reference, vehicle_mps, limits);
     near_binding(
         reference,
@@ -403,11 +479,12 @@ pub fn guard_on_lanes(
         }
     };
     add(&chosen, &mut normals, &mut bounds);
-    // A pilot's stick may ask a little more than the top speed (full climb on top of full
-    // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
-    let max_speed_mps = limits.max_speed_mps().max(reference.norm());
-    let mut answer = within_speed(reference, &normals, &bounds, max_speed_mps);
+    let mut answer = within_speed(reference, &normals, &bounds, cap_mps, least_violation);
     for _ in 0..MAX_ROUNDS {
+        if !answer.feasible && !least_violation {
+            // More bounds cannot make it feasible.
+            break;
+        }
         let mut flagged = Vec::new();
         paths_seen[path_count] = answer.v;
         path_count += 1;
@@ -436,7 +513,7 @@ pub fn guard_on_lanes(
         }
         add(&missing, &mut normals, &mut bounds);
         chosen.extend(missing);
-        answer = within_speed(reference, &normals, &bounds, max_speed_mps);
+        answer = within_speed(reference, &normals, &bounds, cap_mps, least_violation);
     }
     let Projection { v, feasible } = answer;
     BrakeOutcome { reference: v, constraints: normals.len(), feasible, paths: paths_seen, path_count }
@@ -462,7 +539,13 @@ const SLACK_HALVINGS: usize = 24;
 /// Without the speed limit, an approaching obstacle pinning the vehicle against the ground
 /// made the answer the far tip of a thin wedge of half-spaces: tens of metres per second, in
 /// a direction that jumped from cycle to cycle, so the vehicle went nowhere and was hit.
-fn within_speed(reference: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f64], max_speed_mps: f64) -> Projection {
+fn within_speed(
+    reference: &Vector3<f64>,
+    normals: &[Vector3<f64>],
+    bounds: &[f64],
+    max_speed_mps: f64,
+    least_violation: bool,
+) -> Projection {
     let closest = closest_feasible(reference, normals, bounds);
     // A reference at the limit stays as it is, rounding and all.
     if closest.feasible && closest.v.norm() <= max_speed_mps * (1.0 + 1e-12) {
@@ -470,6 +553,9 @@ fn within_speed(reference: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f6
     }
     if let Some(v) = within_ball(normals, bounds, max_speed_mps, closest) {
         return Projection { v, feasible: true };
+    }
+    if !least_violation {
+        return Projection { v: closest.v, feasible: false };
     }
     // V = 0 meets every half-space widened by the largest bound below zero.
     let mut high = bounds.iter().fold(0.0f64, |m, &b| m.max(-b)) + 1e-9;
@@ -593,6 +679,38 @@ mod tests {
     }
 
     #[test]
+    fn where_the_bounds_meet_only_below_the_top_speed_a_slower_answer_is_found() {
+        // A point of the memory 1.0 m below (its bound lowered for the box it stands for, in
+        // proportion to the speed) and a point 0.83 m above closing at 1 m/s: at 2.25 m/s the
+        // allowance leaves no velocity that meets both, at 0.8 m/s it does.
+        let limits = BrakeLimits { spread_m: 0.05 * 3f64.sqrt(), max_speed_mps: 2.25, delay_s: 0.2, ..LIMITS };
+        let below = ObstaclePoint::fixed(Vector3::new(0.0, 0.0, -1.0));
+        let above = ObstaclePoint {
+            offset_m: Vector3::new(0.0, 0.0, 0.83),
+            velocity_mps: Some(Vector3::new(0.0, 0.0, -1.0)),
+            object_id: Some(1),
+        };
+        let flee = -(max_closing_speed_mps(0.83 - limits.stop_distance_m, &limits) - 1.0);
+        let room = |speed: f64| {
+            max_closing_speed_mps(1.0 - limits.stop_distance_m, &limits)
+                - spread_allowance_mps(speed, limits.spread_m, 1.0)
+        };
+        assert!(room(2.25) < flee && room(0.8) > flee, "the scene must need the slower cap");
+        let reference = Vector3::new(0.0, 0.0, -2.25);
+        let mut points = vec![below; 4];
+        points.push(above);
+        let out = guard(&reference, &Vector3::zeros(), &points, &limits);
+        assert!(out.feasible, "{}", out.reference);
+        let (down, speed) = (-out.reference.z, out.reference.norm());
+        assert!(
+            down >= flee - 1e-9 && down <= room(speed) + 1e-9,
+            "{} flees {down} of {flee}..{}",
+            out.reference,
+            room(speed)
+        );
+    }
+
+    #[test]
     fn level_flight_over_the_ground_is_untouched_and_a_descent_is_capped() {
         // The ground 1.5 m below, sampled out to 5 m.
         let ground: Vec<ObstaclePoint> = (-20..=20)
@@ -675,7 +793,7 @@ mod tests {
                 .filter(|(n, _)| n.norm() > 0.1)
                 .map(|(n, b)| (n.normalize(), b))
                 .unzip();
-            let answer = within_speed(&Vector3::from(reference), &normals, &bounds, max_speed);
+            let answer = within_speed(&Vector3::from(reference), &normals, &bounds, max_speed, true);
             prop_assert!(answer.v.norm() <= max_speed * (1.0 + 1e-9), "{} is too fast", answer.v);
             let worst = worst_violation(&answer.v, &normals, &bounds);
             if answer.feasible {
