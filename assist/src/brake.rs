@@ -679,6 +679,32 @@ mod tests {
     }
 
     #[test]
+    fn an_escape_faster_than_the_reference_takes_the_allowance_at_its_own_speed() {
+        // At rest (reference zero), a point 0.8 m ahead closes at 1.548 m/s, so the vehicle
+        // must back off at 1.13 m/s toward a point of the memory 1.5 m behind. Taken at the
+        // reference's speed the allowance is nothing and the escape looks safe; at the
+        // escape's own speed it is not, and no slower escape gets away.
+        let limits = BrakeLimits { spread_m: 0.05 * 3f64.sqrt(), max_speed_mps: 2.0, ..LIMITS };
+        let behind = ObstaclePoint::fixed(Vector3::new(-1.5, 0.0, 0.0));
+        let ahead = ObstaclePoint {
+            offset_m: Vector3::new(0.8, 0.0, 0.0),
+            velocity_mps: Some(Vector3::new(-1.548, 0.0, 0.0)),
+            object_id: Some(1),
+        };
+        let flee = 1.548 - max_closing_speed_mps(0.8 - limits.stop_distance_m, &limits);
+        let room = |speed: f64| {
+            max_closing_speed_mps(1.5 - limits.stop_distance_m, &limits)
+                - spread_allowance_mps(speed, limits.spread_m, 1.5)
+        };
+        assert!(room(0.0) > flee && room(flee) < flee, "the scene must turn on the allowance's speed");
+        let mut points = vec![behind; 4];
+        points.push(ahead);
+        let out = guard(&Vector3::zeros(), &Vector3::zeros(), &points, &limits);
+        assert!(!out.feasible, "{} was called safe", out.reference);
+        assert!(out.reference.norm() <= limits.max_speed_mps + 1e-9);
+    }
+
+    #[test]
     fn where_the_bounds_meet_only_below_the_top_speed_a_slower_answer_is_found() {
         // A point of the memory 1.0 m below (its bound lowered for the box it stands for, in
         // proportion to the speed) and a point 0.83 m above closing at 1 m/s: at 2.25 m/s the
