@@ -18,7 +18,8 @@
 //! meet below it, with less allowance: the guard then solves again capped at its
 //! least-violating answer's speed until that settles, and if the bounds still do not meet,
 //! tries caps of 71, 50, 35 and 25 % of the top speed and takes the first at which they do
-//! (a cycle in such a trap costs up to nine solves; every other cycle, one).
+//! (a cycle in such a trap costs up to ten solves; a cycle whose bounds meet, one, or two when
+//! it escapes faster than the reference).
 //!
 //! Only points in the way count: those a straight path along the candidate velocity, or along
 //! the vehicle's present velocity, would pass within the stop distance of (a tube of that
