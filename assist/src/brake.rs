@@ -615,6 +615,11 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// A point of object 1 at `offset_m` moving at `velocity_mps`.
+    fn closing(offset_m: Vector3<f64>, velocity_mps: Vector3<f64>) -> ObstaclePoint {
+        ObstaclePoint { offset_m, velocity_mps: Some(velocity_mps), object_id: Some(1) }
+    }
+
     const LIMITS: BrakeLimits =
         BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15, spread_m: 0.0, max_speed_mps: 4.0 };
 
@@ -643,11 +648,7 @@ mod tests {
 
     #[test]
     fn an_approaching_obstacle_pushes_the_vehicle_back() {
-        let p = ObstaclePoint {
-            offset_m: Vector3::new(0.7, 0.0, 0.0),
-            velocity_mps: Some(Vector3::new(-1.0, 0.0, 0.0)),
-            object_id: Some(1),
-        };
+        let p = closing(Vector3::new(0.7, 0.0, 0.0), Vector3::new(-1.0, 0.0, 0.0));
         let out = guard(&Vector3::zeros(), &Vector3::zeros(), &[p], &LIMITS);
         assert!(out.reference.x < -0.5, "must back off at least as fast as it comes: {}", out.reference);
     }
@@ -656,11 +657,7 @@ mod tests {
     fn a_point_closing_from_off_every_path_still_binds() {
         // 3 m to the side, off the (empty) paths of a vehicle at rest, but closing at 3 m/s:
         // faster than it can be braked for, so the vehicle must move away from it.
-        let p = ObstaclePoint {
-            offset_m: Vector3::new(0.0, 3.0, 0.0),
-            velocity_mps: Some(Vector3::new(0.0, -3.0, 0.0)),
-            object_id: Some(1),
-        };
+        let p = closing(Vector3::new(0.0, 3.0, 0.0), Vector3::new(0.0, -3.0, 0.0));
         let still = ObstaclePoint::fixed(Vector3::new(4.0, 0.0, 0.0));
         let out = guard(&Vector3::zeros(), &Vector3::zeros(), &[still, still, still, still, p], &LIMITS);
         assert!(out.reference.y < -0.5, "must give way to the closing point: {}", out.reference);
@@ -687,11 +684,7 @@ mod tests {
         // escape's own speed it is not, and no slower escape gets away.
         let limits = BrakeLimits { spread_m: 0.05 * 3f64.sqrt(), max_speed_mps: 2.0, ..LIMITS };
         let behind = ObstaclePoint::fixed(Vector3::new(-1.5, 0.0, 0.0));
-        let ahead = ObstaclePoint {
-            offset_m: Vector3::new(0.8, 0.0, 0.0),
-            velocity_mps: Some(Vector3::new(-1.548, 0.0, 0.0)),
-            object_id: Some(1),
-        };
+        let ahead = closing(Vector3::new(0.8, 0.0, 0.0), Vector3::new(-1.548, 0.0, 0.0));
         let flee = 1.548 - max_closing_speed_mps(0.8 - limits.stop_distance_m, &limits);
         let room = |speed: f64| {
             max_closing_speed_mps(1.5 - limits.stop_distance_m, &limits)
@@ -712,11 +705,7 @@ mod tests {
         // allowance leaves no velocity that meets both, at 0.8 m/s it does.
         let limits = BrakeLimits { spread_m: 0.05 * 3f64.sqrt(), max_speed_mps: 2.25, delay_s: 0.2, ..LIMITS };
         let below = ObstaclePoint::fixed(Vector3::new(0.0, 0.0, -1.0));
-        let above = ObstaclePoint {
-            offset_m: Vector3::new(0.0, 0.0, 0.83),
-            velocity_mps: Some(Vector3::new(0.0, 0.0, -1.0)),
-            object_id: Some(1),
-        };
+        let above = closing(Vector3::new(0.0, 0.0, 0.83), Vector3::new(0.0, 0.0, -1.0));
         let flee = -(max_closing_speed_mps(0.83 - limits.stop_distance_m, &limits) - 1.0);
         let room = |speed: f64| {
             max_closing_speed_mps(1.0 - limits.stop_distance_m, &limits)
@@ -755,13 +744,9 @@ mod tests {
 
     #[test]
     fn an_obstacle_closing_faster_than_the_vehicle_flies_gets_the_fastest_escape() {
-        // 0.7 m ahead, inside the stop distance, closing at 5 m/s: fleeing needs V.x <= -5,
+        // 0.6 m ahead, inside the stop distance, closing at 5 m/s: fleeing needs V.x <= -5,
         // beyond the 4 m/s the vehicle flies. The answer is the fastest flight straight away.
-        let p = ObstaclePoint {
-            offset_m: Vector3::new(0.6, 0.0, 0.0),
-            velocity_mps: Some(Vector3::new(-5.0, 0.0, 0.0)),
-            object_id: Some(1),
-        };
+        let p = closing(Vector3::new(0.6, 0.0, 0.0), Vector3::new(-5.0, 0.0, 0.0));
         let out = guard(&Vector3::new(1.0, 0.5, 0.0), &Vector3::zeros(), &[p], &LIMITS);
         assert!(!out.feasible);
         assert!((out.reference - Vector3::new(-4.0, 0.0, 0.0)).norm() < 1e-5, "{}", out.reference);
