@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::headless::Flight;
+use crate::headless::{Flight, SeenSurfaces};
 
 /// Clearance above which a cycle counts as open space for the tracking error.
 const OPEN_SPACE_M: f64 = 2.0;
@@ -14,6 +14,31 @@ const STICK_STEP_MPS: f64 = 0.05;
 /// The vehicle's own response to a stick step, left out of the peak jerk: what the metric
 /// measures is the jerk the assist adds, not the pilot's.
 const STEP_RESPONSE_S: f64 = 1.0;
+
+/// How near the point a collision touched a return must have fallen, on the surface touched,
+/// for the surface to count as seen there.
+pub const SEEN_WITHIN_M: f64 = 0.5;
+
+/// What a collision first touched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Surface {
+    /// The ground plane.
+    Ground,
+    /// One of the scene's obstacles.
+    Obstacle,
+}
+
+/// A flight's first collision: what it touched, and whether the sensor had returned that
+/// surface within [`SEEN_WITHIN_M`] of the point touched before it did. A collision with what was
+/// never seen is the sensor's field of view or spacing; one with what was seen is the assist's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FirstContact {
+    /// The ground or an obstacle.
+    pub surface: Surface,
+    /// Seen there before the contact.
+    pub seen: bool,
+}
 
 /// One flight's numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -41,10 +66,15 @@ pub struct FlightMetrics {
     pub free_cycles: u64,
     /// Mean assist step, microseconds.
     pub assist_mean_us: f64,
+    /// The first collision's surface and whether it had been seen (none without a collision;
+    /// parts written before it was kept read as none).
+    #[serde(default)]
+    pub first_contact: Option<FirstContact>,
 }
 
-/// Measures a finished flight; `safety_m` is `d_s`, `radius_m` is `R_U`, `range_m` the sensor's.
-pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> FlightMetrics {
+/// Measures a finished flight; `seen` is what its sensor returned, `safety_m` is `d_s`,
+/// `radius_m` is `R_U`, `range_m` the sensor's.
+pub fn measure(flight: &Flight, seen: &SeenSurfaces, radius_m: f64, safety_m: f64, range_m: f64) -> FlightMetrics {
     let trace = &flight.run.trace;
     let world = flight.sim.world();
     let dt = crate::flight::CONTROL_PERIOD_S;
@@ -77,6 +107,10 @@ pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> F
         stuck += usize::from(stick > STUCK_STICK_MPS && s.velocity_mps.norm() < STUCK_SPEED_MPS);
     }
     let report = &flight.run.report;
+    let first_contact = flight.sim.contacts().first_contact.map(|c| FirstContact {
+        surface: if c.obstacle.is_some() { Surface::Obstacle } else { Surface::Ground },
+        seen: seen.seen_near(&c, world, SEEN_WITHIN_M),
+    });
     FlightMetrics {
         collided: report.collided,
         min_clearance_m: min_clearance.min(report.min_clearance_m),
@@ -89,6 +123,7 @@ pub fn measure(flight: &Flight, radius_m: f64, safety_m: f64, range_m: f64) -> F
         free_reference_changed: free_changed,
         free_cycles: free_total,
         assist_mean_us: report.assist_mean_us,
+        first_contact,
     }
 }
 
@@ -123,6 +158,41 @@ mod tests {
             command_mps: Vector3::new(command, 0.0, 0.0),
             reference_mps: Vector3::new(command, 0.0, 0.0),
         }
+    }
+
+    /// A 4 s flight, the assist off, with a forward depth camera (or a horizontal ring), the
+    /// stick at `velocity`, and a wall at `wall_x`; its first contact.
+    fn first_contact(sensor: &str, velocity: [f64; 3], wall_x: f64) -> Option<FirstContact> {
+        let text = format!(
+            "name = \"t\"\nseed = 1\n[vehicle]\nstart = [0.0, 0.0, 1.5]\n[sensor]\n{sensor}\n\
+             [[operator]]\nt = 0.0\nvelocity = {velocity:?}\n\
+             [[obstacle]]\nshape = \"box\"\ncenter = [{wall_x}, 0.0, 2.0]\nsize = [0.2, 8.0, 4.0]\n"
+        );
+        let path = std::path::Path::new("t.toml");
+        let scene = link::Scene::parse(&text, path).unwrap();
+        let options = crate::headless::RunOptions { assist: Some(false), track_seen: true, ..Default::default() };
+        let flight = crate::headless::fly(&scene, path, &options, 4.0).unwrap();
+        let seen = flight.seen.as_ref().unwrap();
+        assert!(seen.cells() > 0 || sensor.contains("vertical_rays = 1"), "the sensor saw nothing");
+        measure(&flight, seen, 0.35, 0.3, 10.0).first_contact
+    }
+
+    #[test]
+    fn a_collision_is_told_apart_by_what_the_sensor_had_seen_where_it_touched() {
+        let camera = "horizontal_fov_deg = 90.0\nvertical_fov_deg = 60.0\nhorizontal_rays = 45\nvertical_rays = 30";
+        let ring = "vertical_fov_deg = 2.0\nhorizontal_rays = 72\nvertical_rays = 1";
+        // Flown into a wall the camera faces: seen.
+        let ahead = first_contact(camera, [1.5, 0.0, 0.0], 3.0);
+        assert_eq!(ahead, Some(FirstContact { surface: Surface::Obstacle, seen: true }));
+        // Backward into a wall behind it: never seen.
+        let behind = first_contact(camera, [-1.5, 0.0, 0.0], -3.0);
+        assert_eq!(behind, Some(FirstContact { surface: Surface::Obstacle, seen: false }));
+        // Down into the ground, which a horizontal ring never sees (the wall is far).
+        let down = first_contact(ring, [0.0, 0.5, -2.0], 9.0);
+        assert_eq!(down, Some(FirstContact { surface: Surface::Ground, seen: false }));
+        // The same with the camera, which sees the ground ahead of it but not below.
+        let camera_down = first_contact(camera, [0.0, 0.5, -2.0], 9.0);
+        assert_eq!(camera_down, Some(FirstContact { surface: Surface::Ground, seen: false }));
     }
 
     #[test]

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::bench::generate::{flight, SensorClass, FLIGHT_S};
-use crate::bench::metrics::{measure, FlightMetrics};
+use crate::bench::metrics::{measure, FirstContact, FlightMetrics, Surface};
 use crate::flight::stats::percentile;
 use crate::headless::{fly, RunOptions};
 
@@ -149,6 +149,14 @@ pub struct ModeSummary {
     pub collisions: usize,
     /// Their share, percent.
     pub collision_percent: f64,
+    /// Collisions with a surface the sensor had returned near the point touched
+    /// ([`crate::bench::metrics::SEEN_WITHIN_M`]) before the contact: the assist's to prevent.
+    pub collisions_seen: usize,
+    /// Collisions with a surface the sensor had not returned there: outside its field of
+    /// view, or between its rays.
+    pub collisions_unseen: usize,
+    /// Collisions whose first contact was the ground (seen or not).
+    pub collisions_ground: usize,
     /// 1st percentile of the flights' smallest clearance.
     pub clearance_p1_m: f64,
     /// Median of the flights' smallest clearance.
@@ -190,6 +198,7 @@ fn summarise_setting(setting: &Setting, results: &[FlightResult]) -> ModeSummary
     jerks.sort_by(f64::total_cmp);
     let free: Vec<f64> = flights.iter().filter_map(|(_, m)| m.free_tracking_error_mps).collect();
     let collisions = flights.iter().filter(|(_, m)| m.collided).count();
+    let contacts: Vec<FirstContact> = flights.iter().filter_map(|(_, m)| m.first_contact).collect();
     let mut worst: Vec<(String, f64)> =
         flights.iter().map(|(name, m)| ((*name).to_owned(), m.min_clearance_m)).collect();
     worst.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -206,6 +215,9 @@ fn summarise_setting(setting: &Setting, results: &[FlightResult]) -> ModeSummary
         flights: flights.len(),
         collisions,
         collision_percent: 100.0 * collisions as f64 / n,
+        collisions_seen: contacts.iter().filter(|c| c.seen).count(),
+        collisions_unseen: contacts.iter().filter(|c| !c.seen).count(),
+        collisions_ground: contacts.iter().filter(|c| c.surface == Surface::Ground).count(),
         clearance_p1_m: percentile(&clearances, 0.01),
         clearance_p50_m: percentile(&clearances, 0.5),
         cycles_inside_safety: flights.iter().map(|(_, m)| m.cycles_inside_safety).sum(),
@@ -278,12 +290,13 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                         scene.assist.0.insert("hazard_memory".into(), toml::Value::Boolean(false));
                     }
                     let path = Path::new(&scene.name);
-                    let options = RunOptions { mode: Some(setting.mode), ..Default::default() };
+                    let options = RunOptions { mode: Some(setting.mode), track_seen: true, ..Default::default() };
                     let flown = fly(&scene, path, &options, FLIGHT_S)
                         .with_context(|| format!("flight {index} in {}", setting.label()))?;
                     progress.inc(1);
                     let safety_m = scene.assist_config(path)?.safety_distance_m;
-                    let metrics = measure(&flown, scene.vehicle.radius_m, safety_m, scene.sensor.range_m);
+                    let seen = flown.seen.as_ref().context("the flight kept no record of what its sensor returned")?;
+                    let metrics = measure(&flown, seen, scene.vehicle.radius_m, safety_m, scene.sensor.range_m);
                     Ok(FlightResult { index, name: scene.name.clone(), metrics })
                 })
                 .collect()
@@ -373,16 +386,19 @@ pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow:
 /// The summaries as markdown: the main table, then each mode's collisions by geometry kind.
 pub fn markdown(summaries: &[ModeSummary]) -> String {
     let mut out = String::from(
-        "| sensor | mode | flights | collisions | % | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| sensor | mode | flights | collisions | % | seen / never seen / ground | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for s in summaries {
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
+            "| {} | {} | {} | {} | {:.2} | {} / {} / {} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
             s.setting.sensor,
             s.setting.label(),
             s.flights,
             s.collisions,
             s.collision_percent,
+            s.collisions_seen,
+            s.collisions_unseen,
+            s.collisions_ground,
             s.clearance_p1_m,
             s.clearance_p50_m,
             s.cycles_inside_safety,
@@ -422,6 +438,8 @@ mod tests {
         let b = run(12, 3, &modes, 1).unwrap();
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(x.collisions, y.collisions);
+            assert_eq!(x.collisions_seen + x.collisions_unseen, x.collisions, "every collision is classed once");
+            assert_eq!(x.collisions_seen, y.collisions_seen);
             assert_eq!(x.clearance_p50_m, y.clearance_p50_m);
             assert_eq!(x.worst, y.worst);
         }

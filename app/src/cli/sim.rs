@@ -101,6 +101,7 @@ impl SimArgs {
             mode: self.mode.map(Into::into),
             map_voxel_m: None,
             pace: self.speed.or(self.live.foxglove.map(|_| 1.0)),
+            track_seen: false,
         }
     }
 

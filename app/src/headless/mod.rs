@@ -4,6 +4,7 @@
 //! keeps the tallies and builds the [`Report`] of `spec/scenes.md`.
 
 pub mod report;
+pub mod seen;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -21,6 +22,7 @@ use crate::flight::{CommandSource, CycleOutcome, FlightCycle, PilotDemand, CONTR
 use crate::log::recorder::Recorder;
 use crate::view::FlightPicture;
 pub use report::Report;
+pub use seen::SeenSurfaces;
 
 /// Command-line overrides of the scene.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -37,6 +39,9 @@ pub struct RunOptions {
     pub map_voxel_m: Option<f64>,
     /// Fly at this many times real time (a live view watches it) instead of as fast as it goes.
     pub pace: Option<f64>,
+    /// Keep what the sensor returned, surface by surface ([`SeenSurfaces`]), for telling a
+    /// collision with something seen from one with something never seen.
+    pub track_seen: bool,
 }
 
 /// One control cycle, for tests and plots.
@@ -118,6 +123,8 @@ pub struct Flight {
     pub last: Option<(VehicleState, CycleOutcome)>,
     /// The occupancy map of every scan at `map_voxel_m`, when asked for.
     map: Option<OccupancyOctree>,
+    /// What the sensor returned, when asked for (`track_seen`).
+    pub seen: Option<SeenSurfaces>,
 }
 
 impl Flight {
@@ -169,6 +176,7 @@ pub fn fly_recorded(
     if let Some(r) = recorder {
         r.settings(0.0, &cycle.settings());
     }
+    let mut seen = options.track_seen.then(SeenSurfaces::default);
     let mut extra_map = options.map_voxel_m.filter(|s| *s > 0.0).map(|s| OccupancyOctree::new(OccupancyParams::new(s)));
     let operator = ScriptedOperator::new(&scene.operator, scene.vehicle.max_speed_mps);
     let mut sim = Simulator::new(scene);
@@ -199,6 +207,9 @@ pub fn fly_recorded(
         }
         if let (Some(scan), Some(extra)) = (&flown.scan, &mut extra_map) {
             map::insert_scan(extra, scan);
+        }
+        if let (Some(scan), Some(seen)) = (&flown.scan, &mut seen) {
+            seen.take(scan, sim.world());
         }
         let (state, out) = (flown.state, &flown.outcome);
         let v_in = out.command_mps;
@@ -276,5 +287,5 @@ pub fn fly_recorded(
         realtime_factor: if wall_s > 0.0 { end.time_s / wall_s } else { f64::INFINITY },
         paced_from_unix_s: options.pace.map(|_| paced_from_unix_s),
     };
-    Ok(Flight { run: Run { report, trace }, sim, cycle, last, map: extra_map })
+    Ok(Flight { run: Run { report, trace }, sim, cycle, last, map: extra_map, seen })
 }

@@ -76,6 +76,19 @@ pub struct ContactLog {
     /// The smallest clearance to an obstacle so far: a take-off or a landing touches the
     /// ground, which is no near miss.
     pub min_obstacle_clearance_m: Option<f64>,
+    /// What the first collision touched, and where.
+    pub first_contact: Option<Contact>,
+}
+
+/// Where a collision touched: the surface and its point nearest the vehicle's centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// When.
+    pub time_s: f64,
+    /// Obstacle index, or `None` for the ground.
+    pub obstacle: Option<usize>,
+    /// The surface's point nearest the vehicle's centre then, world frame.
+    pub point_m: Point3<f64>,
 }
 
 /// The simulated vehicle and world.
@@ -238,14 +251,16 @@ impl Simulator {
         self.quad.position_m.z = floor_m;
         v.z = v.z.max(0.0);
         if impact > TOUCHDOWN_MPS || skid > TOUCHDOWN_MPS {
-            self.record_collision();
+            let p = self.quad.position_m;
+            self.record_collision(None, Point3::new(p.x, p.y, 0.0));
         }
         self.on_ground = true;
     }
 
-    fn record_collision(&mut self) {
+    fn record_collision(&mut self, obstacle: Option<usize>, point_m: Point3<f64>) {
         self.contacts.colliding_steps += 1;
         self.contacts.first_collision_s.get_or_insert(self.time_s);
+        self.contacts.first_contact.get_or_insert(Contact { time_s: self.time_s, obstacle, point_m });
         if self.on_collision == OnCollision::Crash && !self.crashed {
             // Stopped dead by what it hit; the motors cut and it drops from there.
             self.crashed = true;
@@ -272,7 +287,12 @@ impl Simulator {
         };
         self.contacts.clearance_m = Some(c.distance_m);
         if c.distance_m < 0.0 {
-            self.record_collision();
+            let p = self.quad.position_m;
+            let point_m = match c.obstacle {
+                Some(i) => at.nearest_point(i, &p),
+                None => Point3::new(p.x, p.y, 0.0),
+            };
+            self.record_collision(c.obstacle, point_m);
         }
         if self.contacts.min_clearance.is_none_or(|m| c.distance_m < m.distance_m) {
             self.contacts.min_clearance = Some(c);

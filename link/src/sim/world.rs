@@ -340,6 +340,17 @@ impl WorldAt<'_> {
         RaysFrom { at: self, origin: *origin, max_m, seen, last: None }
     }
 
+    /// The point of obstacle `index` nearest `point` (itself when inside), world frame.
+    pub fn nearest_point(&self, index: usize, point: &Point3<f64>) -> Point3<f64> {
+        self.world.obstacles[index].shape.project_point(&self.poses[index], point, true).point
+    }
+
+    /// Where `point` (world frame) lies in obstacle `index`'s own frame at this instant: a
+    /// moving obstacle's surface keeps its coordinates there.
+    pub fn in_obstacle_frame(&self, index: usize, point: &Point3<f64>) -> Point3<f64> {
+        self.poses[index].inverse_transform_point(point)
+    }
+
     /// Distance from a sphere to the nearest surface (0 when touching, negative when
     /// overlapping); the ground counts only when `with_ground`.
     pub fn clearance(&self, center: &Point3<f64>, radius_m: f64, with_ground: bool) -> Option<Clearance> {

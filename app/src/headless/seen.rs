@@ -1,0 +1,153 @@
+//! What the sensor has returned, surface by surface, so that a benchmark can tell a collision
+//! with a surface the sensor had seen near the point touched from one with a surface it never
+//! saw there (outside its field of view, or between its rays).
+//!
+//! Each return is kept as a cell of [`CELL_M`] in its surface's own frame, so a moving sphere's
+//! returns stay on the sphere as it moves; the ground's cells are in the world frame. A cell
+//! keeps the earliest capture time that hit it. Returns that follow each other into one cell
+//! cost one comparison, not a lookup. It grows with the surface area seen, so it is for
+//! bounded flights (the benchmark's 8 s), not for a console running for hours.
+
+use std::collections::HashMap;
+
+use link::sim::world::World;
+use link::sim::Contact;
+use link::Scan;
+use nalgebra::Point3;
+
+/// Edge of a cell, metres.
+pub const CELL_M: f64 = 0.1;
+
+/// The surface key of the ground (obstacles are keyed by their index).
+const GROUND: u32 = u32::MAX;
+
+/// The cells each surface's returns fell in, with the earliest capture that hit each.
+#[derive(Debug, Clone, Default)]
+pub struct SeenSurfaces {
+    cells: HashMap<(u32, [i32; 3]), f64>,
+}
+
+fn cell_of(p: &Point3<f64>) -> [i32; 3] {
+    [p.x, p.y, p.z].map(|c| (c / CELL_M).floor() as i32)
+}
+
+impl SeenSurfaces {
+    /// Takes one scan's returns; `world` gives each obstacle's pose at the capture.
+    pub fn take(&mut self, scan: &Scan, world: &World) {
+        let at = world.at(scan.capture_time_s);
+        let mut last = None;
+        for point in &scan.points {
+            let p = scan.world_point(point);
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                continue;
+            }
+            let key = match point.object_id {
+                Some(i) if (i as usize) < world.obstacles.len() => (i, cell_of(&at.in_obstacle_frame(i as usize, &p))),
+                // A source that names no surface: the ground's, as the simulator names it.
+                _ => (GROUND, cell_of(&p)),
+            };
+            if last == Some(key) {
+                continue;
+            }
+            last = Some(key);
+            let first = self.cells.entry(key).or_insert(scan.capture_time_s);
+            *first = first.min(scan.capture_time_s);
+        }
+    }
+
+    /// Cells kept.
+    pub fn cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Whether a return captured before the contact fell within `within_m` of the point it
+    /// touched, on the surface it touched (a cell counts when any part of it is that near).
+    pub fn seen_near(&self, contact: &Contact, world: &World, within_m: f64) -> bool {
+        let (surface, local) = match contact.obstacle {
+            Some(i) => (i as u32, world.at(contact.time_s).in_obstacle_frame(i, &contact.point_m)),
+            None => (GROUND, contact.point_m),
+        };
+        let centre = cell_of(&local);
+        let reach = (within_m / CELL_M).ceil() as i32 + 1;
+        for dx in -reach..=reach {
+            for dy in -reach..=reach {
+                for dz in -reach..=reach {
+                    let cell = [centre[0] + dx, centre[1] + dy, centre[2] + dz];
+                    let Some(&first_s) = self.cells.get(&(surface, cell)) else { continue };
+                    if first_s >= contact.time_s {
+                        continue;
+                    }
+                    // The cell's nearest point to the contact.
+                    let gap2: f64 = (0..3)
+                        .map(|a| {
+                            let lo = f64::from(cell[a]) * CELL_M;
+                            let d = (lo - local[a]).max(local[a] - lo - CELL_M).max(0.0);
+                            d * d
+                        })
+                        .sum();
+                    if gap2 <= within_m * within_m {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use link::scene::{Motion, Obstacle, ShapeKind};
+    use link::ScanPoint;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    fn sphere_moving_along_x() -> World {
+        let sphere = Obstacle {
+            shape: ShapeKind::Sphere,
+            center: [3.0, 0.0, 1.5],
+            size: [0.5, 0.0, 0.0],
+            rotation_deg: [0.0; 3],
+            motion: Motion::Linear { velocity: [1.0, 0.0, 0.0] },
+        };
+        World::new(&[sphere], true)
+    }
+
+    fn scan_at(t_s: f64, points: &[([f64; 3], Option<u32>)]) -> Scan {
+        Scan {
+            capture_time_s: t_s,
+            world_from_body_position_m: Point3::origin(),
+            world_from_body_rotation: UnitQuaternion::identity(),
+            points: points
+                .iter()
+                .map(|(p, id)| ScanPoint {
+                    position_body_m: Vector3::from(*p),
+                    velocity_world_mps: Vector3::zeros(),
+                    object_id: *id,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn a_moving_surface_is_seen_where_its_returns_fell_on_it_and_only_before_the_contact() {
+        let world = sphere_moving_along_x();
+        let mut seen = SeenSurfaces::default();
+        // At t = 0 the sphere's near side is at x = 2.5; one return there, and one on the ground.
+        seen.take(&scan_at(0.0, &[([2.5, 0.0, 1.5], Some(0)), ([1.0, 1.0, 0.0], None)]), &world);
+        assert_eq!(seen.cells(), 2);
+        // At t = 2 the sphere has moved 2 m: the same spot of it is at x = 4.5.
+        let touch = |point: [f64; 3], time_s: f64, obstacle| Contact { time_s, obstacle, point_m: Point3::from(point) };
+        assert!(seen.seen_near(&touch([4.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3));
+        // Where the world point of the old return lies now is not on the sphere's near side.
+        assert!(!seen.seen_near(&touch([2.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3));
+        // Its far side was never seen.
+        assert!(!seen.seen_near(&touch([5.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3));
+        // Nothing is seen before it was captured.
+        assert!(!seen.seen_near(&touch([2.5, 0.0, 1.5], 0.0, Some(0)), &world, 0.3));
+        // The ground's return counts for the ground only, within the distance asked.
+        assert!(seen.seen_near(&touch([1.2, 1.0, 0.0], 1.0, None), &world, 0.3));
+        assert!(!seen.seen_near(&touch([1.6, 1.0, 0.0], 1.0, None), &world, 0.3));
+        assert!(!seen.seen_near(&touch([1.0, 1.0, 0.0], 1.0, Some(0)), &world, 0.3));
+    }
+}
