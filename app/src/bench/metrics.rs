@@ -15,10 +15,6 @@ const STICK_STEP_MPS: f64 = 0.05;
 /// measures is the jerk the assist adds, not the pilot's.
 const STEP_RESPONSE_S: f64 = 1.0;
 
-/// How near the point a collision touched a return must have fallen, on the surface touched,
-/// for the surface to count as seen there.
-pub const SEEN_WITHIN_M: f64 = 0.5;
-
 /// What a collision first touched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -29,15 +25,20 @@ pub enum Surface {
     Obstacle,
 }
 
-/// A flight's first collision: what it touched, and whether the sensor had returned that
-/// surface within [`SEEN_WITHIN_M`] of the point touched before it did. A collision with what was
-/// never seen is the sensor's field of view or spacing; one with what was seen is the assist's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// A flight's first collision: what it touched, and how near the point touched the sensor had
+/// returned that surface before. It counts as seen when that was nearer than the safety distance
+/// `d_s`: keeping `d_s` from every point seen would then have kept the vehicle off it, so the
+/// collision is the assist's. Otherwise the vehicle could have touched it while keeping `d_s`
+/// from all it had seen: the sensor's field of view or ray spacing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FirstContact {
     /// The ground or an obstacle.
     pub surface: Surface,
-    /// Seen there before the contact.
+    /// Seen nearer the point touched than `d_s` before the contact.
     pub seen: bool,
+    /// Distance from the point touched to the nearest earlier return on that surface, metres
+    /// (none when the sensor never returned it).
+    pub nearest_seen_m: Option<f64>,
 }
 
 /// One flight's numbers.
@@ -107,9 +108,13 @@ pub fn measure(flight: &Flight, seen: &SeenSurfaces, radius_m: f64, safety_m: f6
         stuck += usize::from(stick > STUCK_STICK_MPS && s.velocity_mps.norm() < STUCK_SPEED_MPS);
     }
     let report = &flight.run.report;
-    let first_contact = flight.sim.contacts().first_contact.map(|c| FirstContact {
-        surface: if c.obstacle.is_some() { Surface::Obstacle } else { Surface::Ground },
-        seen: seen.seen_near(&c, world, SEEN_WITHIN_M),
+    let first_contact = flight.sim.contacts().first_contact.map(|c| {
+        let nearest_seen_m = seen.nearest_seen_m(&c, world);
+        FirstContact {
+            surface: if c.obstacle.is_some() { Surface::Obstacle } else { Surface::Ground },
+            seen: nearest_seen_m.is_some_and(|d| d < safety_m),
+            nearest_seen_m,
+        }
     });
     FlightMetrics {
         collided: report.collided,
@@ -182,17 +187,20 @@ mod tests {
         let camera = "horizontal_fov_deg = 90.0\nvertical_fov_deg = 60.0\nhorizontal_rays = 45\nvertical_rays = 30";
         let ring = "vertical_fov_deg = 2.0\nhorizontal_rays = 72\nvertical_rays = 1";
         // Flown into a wall the camera faces: seen.
+        let class = |c: Option<FirstContact>| c.map(|c| (c.surface, c.seen));
         let ahead = first_contact(camera, [1.5, 0.0, 0.0], 3.0);
-        assert_eq!(ahead, Some(FirstContact { surface: Surface::Obstacle, seen: true }));
-        // Backward into a wall behind it: never seen.
+        assert_eq!(class(ahead), Some((Surface::Obstacle, true)));
+        assert!(ahead.and_then(|c| c.nearest_seen_m).is_some_and(|d| d < 0.1), "{ahead:?}");
+        // Backward into a wall behind it: never returned at all.
         let behind = first_contact(camera, [-1.5, 0.0, 0.0], -3.0);
-        assert_eq!(behind, Some(FirstContact { surface: Surface::Obstacle, seen: false }));
+        assert_eq!(behind, Some(FirstContact { surface: Surface::Obstacle, seen: false, nearest_seen_m: None }));
         // Down into the ground, which a horizontal ring never sees (the wall is far).
         let down = first_contact(ring, [0.0, 0.5, -2.0], 9.0);
-        assert_eq!(down, Some(FirstContact { surface: Surface::Ground, seen: false }));
-        // The same with the camera, which sees the ground ahead of it but not below.
+        assert_eq!(down, Some(FirstContact { surface: Surface::Ground, seen: false, nearest_seen_m: None }));
+        // The camera sees the ground ahead of it, but not within d_s of where it lands.
         let camera_down = first_contact(camera, [0.0, 0.5, -2.0], 9.0);
-        assert_eq!(camera_down, Some(FirstContact { surface: Surface::Ground, seen: false }));
+        assert_eq!(class(camera_down), Some((Surface::Ground, false)));
+        assert!(camera_down.and_then(|c| c.nearest_seen_m).is_some_and(|d| d > 0.3), "{camera_down:?}");
     }
 
     #[test]

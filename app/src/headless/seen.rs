@@ -60,38 +60,27 @@ impl SeenSurfaces {
         self.cells.len()
     }
 
-    /// Whether a return captured before the contact fell within `within_m` of the point it
-    /// touched, on the surface it touched (a cell counts when any part of it is that near).
-    pub fn seen_near(&self, contact: &Contact, world: &World, within_m: f64) -> bool {
+    /// How near the point a contact touched the nearest return captured before it fell, on the
+    /// surface it touched (to the nearest part of its cell); `None` when none did.
+    pub fn nearest_seen_m(&self, contact: &Contact, world: &World) -> Option<f64> {
         let (surface, local) = match contact.obstacle {
             Some(i) => (i as u32, world.at(contact.time_s).in_obstacle_frame(i, &contact.point_m)),
             None => (GROUND, contact.point_m),
         };
-        let centre = cell_of(&local);
-        let reach = (within_m / CELL_M).ceil() as i32 + 1;
-        for dx in -reach..=reach {
-            for dy in -reach..=reach {
-                for dz in -reach..=reach {
-                    let cell = [centre[0] + dx, centre[1] + dy, centre[2] + dz];
-                    let Some(&first_s) = self.cells.get(&(surface, cell)) else { continue };
-                    if first_s >= contact.time_s {
-                        continue;
-                    }
-                    // The cell's nearest point to the contact.
-                    let gap2: f64 = (0..3)
-                        .map(|a| {
-                            let lo = f64::from(cell[a]) * CELL_M;
-                            let d = (lo - local[a]).max(local[a] - lo - CELL_M).max(0.0);
-                            d * d
-                        })
-                        .sum();
-                    if gap2 <= within_m * within_m {
-                        return true;
-                    }
-                }
-            }
-        }
-        false
+        self.cells
+            .iter()
+            .filter(|((s, _), &first_s)| *s == surface && first_s < contact.time_s)
+            .map(|((_, cell), _)| {
+                (0..3)
+                    .map(|a| {
+                        let lo = f64::from(cell[a]) * CELL_M;
+                        let d = (lo - local[a]).max(local[a] - lo - CELL_M).max(0.0);
+                        d * d
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .min_by(f64::total_cmp)
     }
 }
 
@@ -138,16 +127,21 @@ mod tests {
         assert_eq!(seen.cells(), 2);
         // At t = 2 the sphere has moved 2 m: the same spot of it is at x = 4.5.
         let touch = |point: [f64; 3], time_s: f64, obstacle| Contact { time_s, obstacle, point_m: Point3::from(point) };
-        assert!(seen.seen_near(&touch([4.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3));
-        // Where the world point of the old return lies now is not on the sphere's near side.
-        assert!(!seen.seen_near(&touch([2.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3));
-        // Its far side was never seen.
-        assert!(!seen.seen_near(&touch([5.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3));
+        let near = |contact: Contact| seen.nearest_seen_m(&contact, &world);
+        assert_eq!(near(touch([4.5, 0.0, 1.5], 2.0, Some(0))), Some(0.0));
+        // Where the world point of the old return lies now is 2 m from it on the sphere's frame
+        // (less the cell).
+        let moved = near(touch([2.5, 0.0, 1.5], 2.0, Some(0))).unwrap();
+        assert!((1.9..=2.05).contains(&moved), "{moved}");
+        // Its far side, 1 m from the return.
+        let far = near(touch([5.5, 0.0, 1.5], 2.0, Some(0))).unwrap();
+        assert!((0.85..=1.0).contains(&far), "{far}");
         // Nothing is seen before it was captured.
-        assert!(!seen.seen_near(&touch([2.5, 0.0, 1.5], 0.0, Some(0)), &world, 0.3));
-        // The ground's return counts for the ground only, within the distance asked.
-        assert!(seen.seen_near(&touch([1.2, 1.0, 0.0], 1.0, None), &world, 0.3));
-        assert!(!seen.seen_near(&touch([1.6, 1.0, 0.0], 1.0, None), &world, 0.3));
-        assert!(!seen.seen_near(&touch([1.0, 1.0, 0.0], 1.0, Some(0)), &world, 0.3));
+        assert_eq!(near(touch([2.5, 0.0, 1.5], 0.0, Some(0))), None);
+        // The ground's return counts for the ground only.
+        let ground = near(touch([1.25, 1.05, 0.0], 1.0, None)).unwrap();
+        assert!((ground - 0.15).abs() < 1e-9, "{ground}");
+        let other = near(touch([1.0, 1.0, 0.0], 1.0, Some(0))).unwrap();
+        assert!(other > 1.0, "{other}");
     }
 }
