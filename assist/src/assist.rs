@@ -139,6 +139,7 @@ impl Assist {
             stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
             max_decel_mps2: self.config.max_decel_mps2,
             delay_s: self.config.guard_delay_s,
+            lag_s: self.config.velocity_lag_s,
             spread_m: input.spread_m,
             max_speed_mps: self.config.max_speed_mps,
         };

@@ -6,7 +6,9 @@
 //! For a point at gap `g = |p| - R_U - d_s`, reacting for `T` seconds and then braking at `a`
 //! covers `c T + c^2 / (2 a)`, so the largest safe closing speed is
 //! `c_max(g) = a (sqrt(T^2 + 2 g / a) - T)` (zero once `g <= 0`). A moving point's own velocity
-//! shifts the bound: the constraint is `(V - v_o) . n <= c_max`, a half-space for `V`. The guard
+//! shifts the bound: the constraint is `(V - v_o) . n <= c_max`, a half-space for `V`. A vehicle
+//! follows its reference only with the lag of its velocity loop, so while it closes on a point
+//! the cap is lowered for that lag (see [`BrakeLimits::lag_s`]). The guard
 //! returns the closest velocity to the reference inside all of them (`qp.rs`), so it changes
 //! nothing while nothing binds and never more than it must. It never answers faster than the
 //! vehicle's top speed (or the reference, when that is faster): where the half-spaces meet only
@@ -46,6 +48,16 @@ pub struct BrakeLimits {
     /// Time from a point being sensed to the vehicle braking: sensor latency, control period
     /// and the vehicle's response.
     pub delay_s: f64,
+    /// Time constant `tau` of the vehicle's velocity loop (0: it follows at once). The cap
+    /// `c_max(g)` falls as the gap closes, at `c dc_max/dg` for a closing speed `c`, and a vehicle
+    /// that follows its reference with lag `tau` runs `tau` times that rate above a falling
+    /// reference: unchecked, it overruns the cap and the stop distance (in the safety benchmark,
+    /// up to 8 cm inside `d_s` at a static box). So while closing the cap is lowered by
+    /// `tau c dc_max/dg`, which keeps `c_max(g) - c` from falling faster than `1/tau` lets it
+    /// recover (a second-order barrier on the velocity loop, as `hocbf` is on its own bound).
+    /// Near the stop distance that asks to back off, which is how a lagging loop brakes at full
+    /// rate; never faster than the vehicle closes.
+    pub lag_s: f64,
     /// The extent of the box a static point stands for (the hazard memory's voxel diagonal
     /// `D`; zero for raw points). A representative is the box's point nearest the vehicle, so no
     /// raw return is nearer, but a return's direction may differ from it by up to `D / |p|`;
@@ -93,12 +105,21 @@ pub trait SpeedBound {
 pub const TUBE_MARGIN_M: f64 = 0.1;
 
 impl SpeedBound for BrakeLimits {
+    const USES_CLOSING: bool = true;
+
     fn stop_distance_m(&self) -> f64 {
         self.stop_distance_m
     }
 
-    fn bound_mps(&self, gap_m: f64, _closing_mps: f64) -> f64 {
-        max_closing_speed_mps(gap_m, self)
+    fn bound_mps(&self, gap_m: f64, closing_mps: f64) -> f64 {
+        let cap = max_closing_speed_mps(gap_m, self);
+        if self.lag_s <= 0.0 || closing_mps.is_nan() || closing_mps <= 0.0 || gap_m.is_nan() {
+            return cap;
+        }
+        let (a, t) = (self.max_decel_mps2, self.delay_s);
+        // dc_max/dg = 1 / sqrt(T^2 + 2 g / a).
+        let root = (t * t + 2.0 * gap_m.max(0.0) / a).sqrt().max(1e-6);
+        (cap - self.lag_s * closing_mps / root).max(-closing_mps)
     }
 
     fn tube_radius_m(&self) -> Option<f64> {
@@ -113,11 +134,19 @@ impl SpeedBound for BrakeLimits {
         self.max_speed_mps
     }
 
-    fn bound_lanes(&self, gap_m: f32x4, _closing_mps: f32x4) -> f32x4 {
+    fn bound_lanes(&self, gap_m: f32x4, closing_mps: f32x4) -> f32x4 {
         let a = f32x4::splat(self.max_decel_mps2 as f32);
         let t = f32x4::splat(self.delay_s as f32);
         let two_over_a = f32x4::splat((2.0 / self.max_decel_mps2) as f32);
-        a * ((t * t + two_over_a * gap_m.max(f32x4::ZERO)).sqrt() - t)
+        let root = (t * t + two_over_a * gap_m.max(f32x4::ZERO)).sqrt();
+        let cap = a * (root - t);
+        if self.lag_s <= 0.0 {
+            return cap;
+        }
+        // As `bound_mps`: lowered while closing, never to backing off faster than it closes.
+        let lag = f32x4::splat(self.lag_s as f32);
+        let closing = closing_mps.max(f32x4::ZERO);
+        (cap - lag * closing / root.max(f32x4::splat(1e-6))).max(-closing)
     }
 }
 
@@ -620,8 +649,14 @@ mod tests {
         ObstaclePoint { offset_m, velocity_mps: Some(velocity_mps), object_id: Some(1) }
     }
 
-    const LIMITS: BrakeLimits =
-        BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.15, spread_m: 0.0, max_speed_mps: 4.0 };
+    const LIMITS: BrakeLimits = BrakeLimits {
+        stop_distance_m: 0.65,
+        max_decel_mps2: 1.0,
+        delay_s: 0.15,
+        lag_s: 0.0,
+        spread_m: 0.0,
+        max_speed_mps: 4.0,
+    };
 
     #[test]
     fn the_bound_stops_exactly_within_the_gap() {
@@ -633,6 +668,56 @@ mod tests {
         assert_eq!(max_closing_speed_mps(0.0, &LIMITS), 0.0);
         assert_eq!(max_closing_speed_mps(-1.0, &LIMITS), 0.0);
         assert_eq!(max_closing_speed_mps(f64::NAN, &LIMITS), 0.0);
+    }
+
+    #[test]
+    fn the_lag_lowers_the_cap_only_while_closing_and_never_below_backing_off_as_fast() {
+        let limits = BrakeLimits { lag_s: 0.4, ..LIMITS };
+        for gap in [0.05, 0.5, 2.0] {
+            let cap = max_closing_speed_mps(gap, &LIMITS);
+            assert_eq!(limits.bound_mps(gap, 0.0), cap);
+            assert_eq!(limits.bound_mps(gap, -1.0), cap, "moving away: no lowering");
+            let slope = 1.0 / (LIMITS.delay_s * LIMITS.delay_s + 2.0 * gap / LIMITS.max_decel_mps2).sqrt();
+            let lowered = (cap - 0.4 * 1.5 * slope).max(-1.5);
+            assert!((limits.bound_mps(gap, 1.5) - lowered).abs() < 1e-12, "{gap}");
+            let lanes = limits.bound_lanes(f32x4::splat(gap as f32), f32x4::splat(1.5)).to_array();
+            assert!(lanes.iter().all(|&l| (f64::from(l) - lowered).abs() < 1e-5), "{gap}: {lanes:?} vs {lowered}");
+        }
+        // Close and closing fast: it asks to back off, but no faster than it closes.
+        assert!(limits.bound_mps(0.2, 1.5) < 0.0);
+        assert_eq!(limits.bound_mps(0.05, 3.0), -3.0);
+        assert_eq!(limits.bound_mps(-0.1, 1.0), -1.0);
+        assert_eq!(limits.bound_mps(-0.1, 0.0), 0.0);
+    }
+
+    /// The nearest a vehicle gets to a wall point 4 m ahead, flying full stick at it under the
+    /// guard with `lag_s`: its velocity follows the guarded reference with a 0.4 s lag (at most
+    /// 1 m/s² of change), and the guard sees the wall 50 ms late, each 10 ms cycle.
+    fn nearest_to_the_wall_m(lag_s: f64) -> f64 {
+        let limits = BrakeLimits { lag_s, delay_s: 0.2, ..LIMITS };
+        let (wall, mut x, mut v) = (4.0, 0.0f64, 1.5f64);
+        let mut seen_at = std::collections::VecDeque::from(vec![x; 5]);
+        let mut nearest = f64::INFINITY;
+        for _ in 0..800 {
+            let p = [ObstaclePoint::fixed(Vector3::new(wall - seen_at[0], 0.0, 0.0))];
+            let u = guard(&Vector3::new(2.0, 0.0, 0.0), &Vector3::new(v, 0.0, 0.0), &p, &limits).reference.x;
+            for _ in 0..5 {
+                v += ((u - v) / 0.4).clamp(-1.0, 1.0) * 0.002;
+                x += v * 0.002;
+            }
+            seen_at.pop_front();
+            seen_at.push_back(x);
+            nearest = nearest.min(wall - x);
+        }
+        nearest
+    }
+
+    #[test]
+    fn allowing_for_the_velocity_loop_keeps_a_lagging_vehicle_out_of_the_stop_distance() {
+        let stop = LIMITS.stop_distance_m;
+        let (without, with) = (nearest_to_the_wall_m(0.0), nearest_to_the_wall_m(0.4));
+        assert!(without < stop - 0.03, "a lagging vehicle overruns the cap it was not allowed for: {without}");
+        assert!(with >= stop - 0.01, "allowed for, it stops at the stop distance: {with}");
     }
 
     #[test]

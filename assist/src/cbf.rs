@@ -10,7 +10,7 @@
 //!   above and `c` the speed at which the vehicle closes on the point now, so `h >= 0` means the
 //!   vehicle can still brake before the gap closes. The command reaches `h` through the
 //!   vehicle's velocity loop, modelled as first order with time constant `tau`
-//!   (`cbf_lag_s`): `dc/dt = (u - c) / tau` for the commanded closing speed `u`. Then
+//!   (`velocity_lag_s`): `dc/dt = (u - c) / tau` for the commanded closing speed `u`. Then
 //!   `dh/dt = -c - (c / a_max) (u - c) / tau`, and `dh/dt >= -gamma h` is, for `c > 0`, the
 //!   half-space `u <= c + (a_max tau / c) (gamma h - c)`. Closing speeds below 0.1 m/s are
 //!   taken as 0.1 m/s, which keeps the bound finite at rest and still backs the vehicle off
@@ -109,14 +109,14 @@ impl Cbf<BarrierBound> {
 
 impl Cbf<BrakingBarrier> {
     /// The braking-aware filter, with `config`'s radius, safety distance, `a_max`,
-    /// `hocbf_gamma_per_s` and `cbf_lag_s`.
+    /// `hocbf_gamma_per_s` and `velocity_lag_s`.
     pub fn braking(config: &AssistConfig) -> Result<Self, AssistError> {
         config.validate()?;
         Ok(Self {
             bound: BrakingBarrier {
                 stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
                 max_decel_mps2: config.max_decel_mps2,
-                lag_s: config.cbf_lag_s,
+                lag_s: config.velocity_lag_s,
                 gamma_per_s: config.hocbf_gamma_per_s,
             },
         })
@@ -203,7 +203,7 @@ mod tests {
             scan: Default::default(),
             spread_m: 0.0,
         });
-        let expected = 2.0 - config.max_decel_mps2 * config.cbf_lag_s;
+        let expected = 2.0 - config.max_decel_mps2 * config.velocity_lag_s;
         assert!((fast.reference.x - expected).abs() < 1e-9, "{} vs {expected}", fast.reference);
         // The lane bound agrees with the scalar one.
         let b = cbf.bound;

@@ -198,9 +198,12 @@ pub struct AssistConfig {
     /// `hocbf`: the braking-aware barrier's rate `gamma`, 1/s. Default 0.5, chosen by
     /// `bench tune` (0.25 to 4).
     pub hocbf_gamma_per_s: f64,
-    /// `hocbf`: time constant of the vehicle's velocity loop the barrier acts through. Default
-    /// 0.4 s, the simulator's (velocity gain 2.5/s).
-    pub cbf_lag_s: f64,
+    /// Time constant of the vehicle's velocity loop: how slowly it follows a change of the
+    /// reference. Default 0.4 s, the simulator's (velocity gain 2.5/s). The braking guard lowers
+    /// its cap for it while closing (`brake.rs`, `BrakeLimits::lag_s`), and `hocbf`'s barrier
+    /// acts through it. Was `cbf_lag_s` (still read).
+    #[serde(alias = "cbf_lag_s")]
+    pub velocity_lag_s: f64,
     /// `px4-cp`: `CP_DELAY`, the delay PX4 adds to the stopping distance. Default 0.3 s, chosen
     /// by `bench tune` (0.2 to 0.6 s, with `CP_GUIDE_ANG` 0 and 30°; PX4's default is 0.4 s).
     pub px4_delay_s: f64,
@@ -267,7 +270,7 @@ impl Default for AssistConfig {
             guard_delay_s: 0.2,
             cbf_gamma_per_s: 0.5,
             hocbf_gamma_per_s: 0.5,
-            cbf_lag_s: 0.4,
+            velocity_lag_s: 0.4,
             px4_delay_s: 0.3,
             px4_guide_deg: 30.0,
             px4_go_no_data: false,
@@ -337,7 +340,7 @@ impl AssistConfig {
         non_negative("guard_delay_s", self.guard_delay_s)?;
         positive("cbf_gamma_per_s", self.cbf_gamma_per_s)?;
         positive("hocbf_gamma_per_s", self.hocbf_gamma_per_s)?;
-        positive("cbf_lag_s", self.cbf_lag_s)?;
+        positive("velocity_lag_s", self.velocity_lag_s)?;
         if !(self.memory_voxel_m.is_finite() && (0.01..=1.0).contains(&self.memory_voxel_m)) {
             return Err(invalid("memory_voxel_m", format!("must lie in [0.01, 1], got {}", self.memory_voxel_m)));
         }

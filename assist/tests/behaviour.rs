@@ -328,6 +328,7 @@ fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
         stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
+        lag_s: config.velocity_lag_s,
         spread_m: 0.0,
         max_speed_mps: config.max_speed_mps,
     };
@@ -378,6 +379,7 @@ fn mode_guard_is_the_guards_alone_from_the_stick() {
         stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
+        lag_s: config.velocity_lag_s,
         spread_m: 0.0,
         max_speed_mps: config.max_speed_mps,
     };

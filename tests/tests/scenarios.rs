@@ -211,15 +211,26 @@ fn v_dca_alone_moves_a_hovering_vehicle_out_of_a_ball_s_way() {
 }
 
 #[test]
-fn mode_guard_alone_is_safe_in_the_thesis_scenes_but_stops_inside_the_safety_distance() {
-    // The ablation: our guards without the SEPF. Observed: no collision in any thesis scene,
-    // but the stops end well inside d_s, where the SEPF (mode sepf+guard) holds it.
+fn mode_guard_alone_keeps_the_safety_distance_in_the_thesis_scenes_once_it_allows_for_the_velocity_loop() {
+    // The ablation: our guards without the SEPF. Allowing for the vehicle's velocity loop
+    // (`velocity_lag_s`, 0.4 s, the simulator's), its stops end at d_s. Observed without that
+    // allowance (the lag made negligible): no collision, but every stop ends well inside d_s,
+    // 5-18 cm from the obstacle, because the vehicle follows the falling cap only with its lag.
     for name in ["wall-ahead", "corner", "slope-yz", "moving-two", "moving-approach"] {
         let r = fly_mode(name, AssistMode::Guard).report;
         no_collision(&r);
-        assert!(r.min_clearance_m < SAFETY_M - 0.05, "{name}: guard alone kept {:.3} m", r.min_clearance_m);
-        let ours = fly(name).report;
-        assert!(ours.min_clearance_m > r.min_clearance_m + 0.05, "{name}: the SEPF adds clearance");
+        assert!(r.min_clearance_m > SAFETY_M - 0.01, "{name}: guard alone kept {:.3} m", r.min_clearance_m);
+        let path = e2e::scene_path(name);
+        let mut scene = link::Scene::load(&path).unwrap();
+        scene.assist.0.insert("velocity_lag_s".into(), 1e-6.into());
+        let options = RunOptions { mode: Some(AssistMode::Guard), ..Default::default() };
+        let unallowed = app::run_scene(&scene, &path, &options).unwrap().report;
+        no_collision(&unallowed);
+        assert!(
+            unallowed.min_clearance_m < SAFETY_M - 0.1,
+            "{name}: without the allowance the guard kept {:.3} m",
+            unallowed.min_clearance_m
+        );
     }
 }
 

@@ -211,7 +211,7 @@ proptest! {
         scan(&mut m, 0.0, Point3::origin(), &raw);
         let mut reps = Vec::new();
         m.points_into(&Point3::origin(), 0.0, &Region::everything(), &mut reps);
-        let limits = BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.2, spread_m: s.spread_m(), max_speed_mps: 2.0 };
+        let limits = BrakeLimits { stop_distance_m: 0.65, max_decel_mps2: 1.0, delay_s: 0.2, lag_s: 0.0, spread_m: s.spread_m(), max_speed_mps: 2.0 };
         let (v0, vehicle) = (Vector3::from(v), Vector3::from(vehicle));
         let out = brake::guard(&v0, &vehicle, &reps, &limits);
         let radius = limits.stop_distance_m + TUBE_MARGIN_M - 1e-3 - s.spread_m();
