@@ -157,6 +157,7 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     changed |= slider(ui, "command threshold", &mut config.command_threshold, 0.0..=0.5, "");
     changed |= slider(ui, "motion threshold", &mut config.motion_threshold_mps, 0.0..=0.5, " m/s");
     changed |= slider(ui, "guard reaction time", &mut config.guard_delay_s, 0.0..=1.0, " s");
+    changed |= slider(ui, "velocity loop lag", &mut config.velocity_lag_s, 0.01..=1.0, " s");
     egui::ComboBox::from_label("combination").selected_text(config.combine.name()).show_ui(ui, |ui| {
         for c in Combine::ALL {
             changed |= ui.selectable_value(&mut config.combine, c, c.name()).changed();
