@@ -39,6 +39,12 @@ pub struct FirstContact {
     /// Distance from the point touched to the nearest earlier return on that surface, metres
     /// (none when the sensor never returned it).
     pub nearest_seen_m: Option<f64>,
+    /// How long before the contact the sensor first returned that surface nearer the point
+    /// touched than `d_s` (none when it never did): a surface seen too late to brake for (a
+    /// thin pole between rays until close, the ground below a forward camera until the vehicle
+    /// tilts) has a short lead.
+    #[serde(default)]
+    pub seen_lead_s: Option<f64>,
 }
 
 /// One flight's numbers.
@@ -114,6 +120,7 @@ pub fn measure(flight: &Flight, seen: &SeenSurfaces, radius_m: f64, safety_m: f6
             surface: if c.obstacle.is_some() { Surface::Obstacle } else { Surface::Ground },
             seen: nearest_seen_m.is_some_and(|d| d < safety_m),
             nearest_seen_m,
+            seen_lead_s: seen.first_seen_within_s(&c, world, safety_m).map(|t| c.time_s - t),
         }
     });
     FlightMetrics {
@@ -191,12 +198,20 @@ mod tests {
         let ahead = first_contact(camera, [1.5, 0.0, 0.0], 3.0);
         assert_eq!(class(ahead), Some((Surface::Obstacle, true)));
         assert!(ahead.and_then(|c| c.nearest_seen_m).is_some_and(|d| d < 0.1), "{ahead:?}");
+        // From the start, 3 m away: seen about 1.5 s before (flown at 1.5 m/s with no assist).
+        assert!(ahead.and_then(|c| c.seen_lead_s).is_some_and(|t| t > 1.0), "{ahead:?}");
         // Backward into a wall behind it: never returned at all.
         let behind = first_contact(camera, [-1.5, 0.0, 0.0], -3.0);
-        assert_eq!(behind, Some(FirstContact { surface: Surface::Obstacle, seen: false, nearest_seen_m: None }));
+        assert_eq!(
+            behind,
+            Some(FirstContact { surface: Surface::Obstacle, seen: false, nearest_seen_m: None, seen_lead_s: None })
+        );
         // Down into the ground, which a horizontal ring never sees (the wall is far).
         let down = first_contact(ring, [0.0, 0.5, -2.0], 9.0);
-        assert_eq!(down, Some(FirstContact { surface: Surface::Ground, seen: false, nearest_seen_m: None }));
+        assert_eq!(
+            down,
+            Some(FirstContact { surface: Surface::Ground, seen: false, nearest_seen_m: None, seen_lead_s: None })
+        );
         // The camera sees the ground ahead of it, but not within d_s of where it lands.
         let camera_down = first_contact(camera, [0.0, 0.5, -2.0], 9.0);
         assert_eq!(class(camera_down), Some((Surface::Ground, false)));

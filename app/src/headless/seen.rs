@@ -60,27 +60,39 @@ impl SeenSurfaces {
         self.cells.len()
     }
 
-    /// How near the point a contact touched the nearest return captured before it fell, on the
-    /// surface it touched (to the nearest part of its cell); `None` when none did.
-    pub fn nearest_seen_m(&self, contact: &Contact, world: &World) -> Option<f64> {
+    /// Each cell of the surface a contact touched that a return captured before it fell in:
+    /// its distance from the point touched (to the nearest part of the cell) and when it was
+    /// first hit.
+    fn cells_before<'a>(&'a self, contact: &Contact, world: &World) -> impl Iterator<Item = (f64, f64)> + 'a {
         let (surface, local) = match contact.obstacle {
             Some(i) => (i as u32, world.at(contact.time_s).in_obstacle_frame(i, &contact.point_m)),
             None => (GROUND, contact.point_m),
         };
-        self.cells
-            .iter()
-            .filter(|((s, _), &first_s)| *s == surface && first_s < contact.time_s)
-            .map(|((_, cell), _)| {
-                (0..3)
+        let time_s = contact.time_s;
+        self.cells.iter().filter(move |((s, _), &first_s)| *s == surface && first_s < time_s).map(
+            move |((_, cell), &first_s)| {
+                let gap2: f64 = (0..3)
                     .map(|a| {
                         let lo = f64::from(cell[a]) * CELL_M;
                         let d = (lo - local[a]).max(local[a] - lo - CELL_M).max(0.0);
                         d * d
                     })
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .min_by(f64::total_cmp)
+                    .sum();
+                (gap2.sqrt(), first_s)
+            },
+        )
+    }
+
+    /// How near the point a contact touched the nearest return captured before it fell, on the
+    /// surface it touched; `None` when none did.
+    pub fn nearest_seen_m(&self, contact: &Contact, world: &World) -> Option<f64> {
+        self.cells_before(contact, world).map(|(d, _)| d).min_by(f64::total_cmp)
+    }
+
+    /// When the sensor first returned the surface a contact touched within `within_m` of the
+    /// point touched (before the contact); `None` when it never did.
+    pub fn first_seen_within_s(&self, contact: &Contact, world: &World, within_m: f64) -> Option<f64> {
+        self.cells_before(contact, world).filter(|(d, _)| *d < within_m).map(|(_, t)| t).min_by(f64::total_cmp)
     }
 }
 
@@ -138,6 +150,9 @@ mod tests {
         assert!((0.85..=1.0).contains(&far), "{far}");
         // Nothing is seen before it was captured.
         assert_eq!(near(touch([2.5, 0.0, 1.5], 0.0, Some(0))), None);
+        // When it was first seen near the point.
+        assert_eq!(seen.first_seen_within_s(&touch([4.45, 0.0, 1.5], 2.0, Some(0)), &world, 0.3), Some(0.0));
+        assert_eq!(seen.first_seen_within_s(&touch([5.5, 0.0, 1.5], 2.0, Some(0)), &world, 0.3), None);
         // The ground's return counts for the ground only.
         let ground = near(touch([1.25, 1.05, 0.0], 1.0, None)).unwrap();
         assert!((ground - 0.15).abs() < 1e-9, "{ground}");
