@@ -45,6 +45,33 @@ pub struct FirstContact {
     /// tilts) has a short lead.
     #[serde(default)]
     pub seen_lead_s: Option<f64>,
+    /// Seen early enough to stop for: the lead is at least the guard's reaction time plus the
+    /// time to brake from the speed the vehicle had then (`T + |v| / a_max`), so braking at
+    /// first sight would have had the vehicle at rest before the contact. A collision with a
+    /// static surface seen in time is the assist's to prevent; one seen late or never, the
+    /// sensor's.
+    #[serde(default)]
+    pub in_time: bool,
+}
+
+/// What a flight's sensor saw and how its vehicle brakes, for classing its first collision.
+#[derive(Debug, Clone, Copy)]
+pub struct Braking {
+    /// `d_s`.
+    pub safety_m: f64,
+    /// The guard's reaction time `T`.
+    pub delay_s: f64,
+    /// `a_max`.
+    pub max_decel_mps2: f64,
+}
+
+impl Braking {
+    /// Whether a surface first seen `lead_s` before the contact, with the vehicle at
+    /// `speed_mps` then, was seen in time: braking at first sight (after `T`) would have had
+    /// the vehicle at rest by the contact.
+    pub fn in_time(&self, lead_s: f64, speed_mps: f64) -> bool {
+        lead_s >= self.delay_s + speed_mps / self.max_decel_mps2
+    }
 }
 
 /// One flight's numbers.
@@ -79,9 +106,10 @@ pub struct FlightMetrics {
     pub first_contact: Option<FirstContact>,
 }
 
-/// Measures a finished flight; `seen` is what its sensor returned, `safety_m` is `d_s`,
-/// `radius_m` is `R_U`, `range_m` the sensor's.
-pub fn measure(flight: &Flight, seen: &SeenSurfaces, radius_m: f64, safety_m: f64, range_m: f64) -> FlightMetrics {
+/// Measures a finished flight; `seen` is what its sensor returned, `braking` gives `d_s` and how
+/// the vehicle brakes, `radius_m` is `R_U`, `range_m` the sensor's.
+pub fn measure(flight: &Flight, seen: &SeenSurfaces, braking: &Braking, radius_m: f64, range_m: f64) -> FlightMetrics {
+    let safety_m = braking.safety_m;
     let trace = &flight.run.trace;
     let world = flight.sim.world();
     let dt = crate::flight::CONTROL_PERIOD_S;
@@ -116,11 +144,18 @@ pub fn measure(flight: &Flight, seen: &SeenSurfaces, radius_m: f64, safety_m: f6
     let report = &flight.run.report;
     let first_contact = flight.sim.contacts().first_contact.map(|c| {
         let nearest_seen_m = seen.nearest_seen_m(&c, world);
+        let first_s = seen.first_seen_within_s(&c, world, safety_m);
+        // The vehicle's speed at first sight: the last cycle at or before it.
+        let speed_then =
+            first_s.map(|t| trace.iter().take_while(|s| s.time_s <= t).last().map_or(0.0, |s| s.velocity_mps.norm()));
         FirstContact {
             surface: if c.obstacle.is_some() { Surface::Obstacle } else { Surface::Ground },
             seen: nearest_seen_m.is_some_and(|d| d < safety_m),
             nearest_seen_m,
-            seen_lead_s: seen.first_seen_within_s(&c, world, safety_m).map(|t| c.time_s - t),
+            seen_lead_s: first_s.map(|t| c.time_s - t),
+            in_time: first_s
+                .zip(speed_then)
+                .is_some_and(|(t, v)| c.time_s - t >= braking.delay_s + v / braking.max_decel_mps2),
         }
     });
     FlightMetrics {
@@ -186,7 +221,8 @@ mod tests {
         let flight = crate::headless::fly(&scene, path, &options, 4.0).unwrap();
         let seen = flight.seen.as_ref().unwrap();
         assert!(seen.cells() > 0 || sensor.contains("vertical_rays = 1"), "the sensor saw nothing");
-        measure(&flight, seen, 0.35, 0.3, 10.0).first_contact
+        let braking = Braking { safety_m: 0.3, delay_s: 0.2, max_decel_mps2: 1.0 };
+        measure(&flight, seen, &braking, 0.35, 10.0).first_contact
     }
 
     #[test]
@@ -194,9 +230,9 @@ mod tests {
         let camera = "horizontal_fov_deg = 90.0\nvertical_fov_deg = 60.0\nhorizontal_rays = 45\nvertical_rays = 30";
         let ring = "vertical_fov_deg = 2.0\nhorizontal_rays = 72\nvertical_rays = 1";
         // Flown into a wall the camera faces: seen.
-        let class = |c: Option<FirstContact>| c.map(|c| (c.surface, c.seen));
+        let class = |c: Option<FirstContact>| c.map(|c| (c.surface, c.seen, c.in_time));
         let ahead = first_contact(camera, [1.5, 0.0, 0.0], 3.0);
-        assert_eq!(class(ahead), Some((Surface::Obstacle, true)));
+        assert_eq!(class(ahead), Some((Surface::Obstacle, true, true)));
         assert!(ahead.and_then(|c| c.nearest_seen_m).is_some_and(|d| d < 0.1), "{ahead:?}");
         // From the start, 3 m away: seen about 1.5 s before (flown at 1.5 m/s with no assist).
         assert!(ahead.and_then(|c| c.seen_lead_s).is_some_and(|t| t > 1.0), "{ahead:?}");
@@ -204,17 +240,34 @@ mod tests {
         let behind = first_contact(camera, [-1.5, 0.0, 0.0], -3.0);
         assert_eq!(
             behind,
-            Some(FirstContact { surface: Surface::Obstacle, seen: false, nearest_seen_m: None, seen_lead_s: None })
+            Some(FirstContact {
+                surface: Surface::Obstacle,
+                seen: false,
+                nearest_seen_m: None,
+                seen_lead_s: None,
+                in_time: false
+            })
         );
         // Down into the ground, which a horizontal ring never sees (the wall is far).
         let down = first_contact(ring, [0.0, 0.5, -2.0], 9.0);
         assert_eq!(
             down,
-            Some(FirstContact { surface: Surface::Ground, seen: false, nearest_seen_m: None, seen_lead_s: None })
+            Some(FirstContact {
+                surface: Surface::Ground,
+                seen: false,
+                nearest_seen_m: None,
+                seen_lead_s: None,
+                in_time: false
+            })
         );
         // The camera sees the ground ahead of it, but not within d_s of where it lands.
         let camera_down = first_contact(camera, [0.0, 0.5, -2.0], 9.0);
-        assert_eq!(class(camera_down), Some((Surface::Ground, false)));
+        assert_eq!(class(camera_down), Some((Surface::Ground, false, false)));
+        // A surface first seen 1 s before the contact at 2 m/s was seen late (braking takes
+        // 0.2 s + 2 s); at rest, or 2.5 s before, in time.
+        let braking = Braking { safety_m: 0.3, delay_s: 0.2, max_decel_mps2: 1.0 };
+        assert!(!braking.in_time(1.0, 2.0));
+        assert!(braking.in_time(1.0, 0.0) && braking.in_time(2.5, 2.0));
         assert!(camera_down.and_then(|c| c.nearest_seen_m).is_some_and(|d| d > 0.3), "{camera_down:?}");
     }
 

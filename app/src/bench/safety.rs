@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::bench::generate::{flight, SensorClass, FLIGHT_S};
-use crate::bench::metrics::{measure, FirstContact, FlightMetrics, Surface};
+use crate::bench::metrics::{measure, Braking, FirstContact, FlightMetrics, Surface};
 use crate::flight::stats::percentile;
 use crate::headless::{fly, RunOptions};
 
@@ -149,9 +149,12 @@ pub struct ModeSummary {
     pub collisions: usize,
     /// Their share, percent.
     pub collision_percent: f64,
-    /// Collisions with a surface the sensor had returned near the point touched
-    /// ([`crate::bench::metrics::SEEN_WITHIN_M`]) before the contact: the assist's to prevent.
-    pub collisions_seen: usize,
+    /// Collisions with a surface the sensor had returned nearer the point touched than `d_s`
+    /// early enough to stop for ([`FirstContact::in_time`]): the assist's to prevent.
+    pub collisions_seen_in_time: usize,
+    /// Collisions with a surface the sensor returned there too late to stop for (a thin pole
+    /// between rays until close).
+    pub collisions_seen_late: usize,
     /// Collisions with a surface the sensor had not returned there: outside its field of
     /// view, or between its rays.
     pub collisions_unseen: usize,
@@ -215,7 +218,8 @@ fn summarise_setting(setting: &Setting, results: &[FlightResult]) -> ModeSummary
         flights: flights.len(),
         collisions,
         collision_percent: 100.0 * collisions as f64 / n,
-        collisions_seen: contacts.iter().filter(|c| c.seen).count(),
+        collisions_seen_in_time: contacts.iter().filter(|c| c.seen && c.in_time).count(),
+        collisions_seen_late: contacts.iter().filter(|c| c.seen && !c.in_time).count(),
         collisions_unseen: contacts.iter().filter(|c| !c.seen).count(),
         collisions_ground: contacts.iter().filter(|c| c.surface == Surface::Ground).count(),
         clearance_p1_m: percentile(&clearances, 0.01),
@@ -294,9 +298,14 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                     let flown = fly(&scene, path, &options, FLIGHT_S)
                         .with_context(|| format!("flight {index} in {}", setting.label()))?;
                     progress.inc(1);
-                    let safety_m = scene.assist_config(path)?.safety_distance_m;
+                    let config = scene.assist_config(path)?;
+                    let braking = Braking {
+                        safety_m: config.safety_distance_m,
+                        delay_s: config.guard_delay_s,
+                        max_decel_mps2: config.max_decel_mps2,
+                    };
                     let seen = flown.seen.as_ref().context("the flight kept no record of what its sensor returned")?;
-                    let metrics = measure(&flown, seen, scene.vehicle.radius_m, safety_m, scene.sensor.range_m);
+                    let metrics = measure(&flown, seen, &braking, scene.vehicle.radius_m, scene.sensor.range_m);
                     Ok(FlightResult { index, name: scene.name.clone(), metrics })
                 })
                 .collect()
@@ -386,17 +395,18 @@ pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow:
 /// The summaries as markdown: the main table, then each mode's collisions by geometry kind.
 pub fn markdown(summaries: &[ModeSummary]) -> String {
     let mut out = String::from(
-        "| sensor | mode | flights | collisions | % | seen / never seen / ground | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| sensor | mode | flights | collisions | % | seen in time / late / never / ground | clearance p1 | p50 | cycles inside d_s | >5 cm inside | progress | progress, no collision | open-space error | free cycles with V_ref != V_in | stuck | peak jerk p50 | step |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for s in summaries {
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {} / {} / {} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
+            "| {} | {} | {} | {} | {:.2} | {} / {} / {} / {} | {:.3} m | {:.3} m | {} | {} | {:.2} | {} | {} | {} / {} | {:.2} s | {:.1} m/s³ | {:.0} us |\n",
             s.setting.sensor,
             s.setting.label(),
             s.flights,
             s.collisions,
             s.collision_percent,
-            s.collisions_seen,
+            s.collisions_seen_in_time,
+            s.collisions_seen_late,
             s.collisions_unseen,
             s.collisions_ground,
             s.clearance_p1_m,
@@ -438,8 +448,9 @@ mod tests {
         let b = run(12, 3, &modes, 1).unwrap();
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(x.collisions, y.collisions);
-            assert_eq!(x.collisions_seen + x.collisions_unseen, x.collisions, "every collision is classed once");
-            assert_eq!(x.collisions_seen, y.collisions_seen);
+            let classed = x.collisions_seen_in_time + x.collisions_seen_late + x.collisions_unseen;
+            assert_eq!(classed, x.collisions, "every collision is classed once");
+            assert_eq!(x.collisions_seen_in_time, y.collisions_seen_in_time);
             assert_eq!(x.clearance_p50_m, y.clearance_p50_m);
             assert_eq!(x.worst, y.worst);
         }
