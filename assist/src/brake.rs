@@ -937,6 +937,32 @@ mod tests {
         }
 
         #[test]
+        fn allowing_for_the_lag_the_answer_keeps_every_lowered_bound_in_the_way(
+            v in prop::array::uniform3(-2.0f64..2.0),
+            vehicle in prop::array::uniform3(-2.0f64..2.0),
+            raw in prop::collection::vec(prop::array::uniform3(-3.0f64..3.0), 1..40),
+        ) {
+            let limits = BrakeLimits { lag_s: 0.4, ..LIMITS };
+            let (v0, vehicle) = (Vector3::from(v), Vector3::from(vehicle));
+            let points: Vec<ObstaclePoint> = raw.into_iter().map(|p| ObstaclePoint::fixed(Vector3::from(p))).collect();
+            let out = guard(&v0, &vehicle, &points, &limits);
+            prop_assert!(out.reference.norm() <= v0.norm().max(limits.max_speed_mps) + 1e-9);
+            if out.feasible {
+                let radius = limits.stop_distance_m + TUBE_MARGIN_M;
+                for p in &points {
+                    let d = p.offset_m.norm();
+                    if d < 1e-9 { continue; }
+                    let n = p.offset_m / d;
+                    let bound = limits.bound_mps(d - limits.stop_distance_m, vehicle.dot(&n));
+                    prop_assert!(bound <= max_closing_speed_mps(d - limits.stop_distance_m, &limits) + 1e-12);
+                    if on_path(&p.offset_m, &out.reference, radius - 1e-3) || on_path(&p.offset_m, &vehicle, radius - 1e-3) {
+                        prop_assert!(out.reference.dot(&n) <= bound + 1e-6, "{} > {bound} at {}", out.reference.dot(&n), p.offset_m);
+                    }
+                }
+            }
+        }
+
+        #[test]
         fn leaves_the_reference_alone_when_nothing_in_the_way_binds(
             v in prop::array::uniform3(-2.0f64..2.0),
             raw in prop::collection::vec(prop::array::uniform3(-5.0f64..5.0), 1..40),
