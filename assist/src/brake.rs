@@ -222,8 +222,13 @@ fn constraint<L: SpeedBound>(
     if !(distance.is_finite() && distance > 1e-9) {
         return None;
     }
+    // A point with a velocity that is not finite is skipped, as the SEPF skips it (taking it
+    // as static would let a garbage velocity bind, now that the bound reads the closing speed).
+    if p.velocity_mps.is_some_and(|v| !v.iter().all(|c| c.is_finite())) {
+        return None;
+    }
     let n = p.offset_m / distance;
-    let own = p.velocity_mps.filter(|v| v.iter().all(|c| c.is_finite())).map_or(0.0, |v| v.dot(&n));
+    let own = p.velocity_mps.map_or(0.0, |v| v.dot(&n));
     let closing = if L::USES_CLOSING { vehicle_mps.dot(&n) - own } else { 0.0 };
     let bound = limits.bound_mps(distance - limits.stop_distance_m(), closing);
     if moves(p) {
