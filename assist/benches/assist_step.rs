@@ -67,6 +67,7 @@ fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
         points,
         scan: Default::default(),
         spread_m: 0.0,
+        ground_m: None,
     });
     debug_assert_eq!(out.shells.len(), 2);
     out.reference
@@ -150,6 +151,7 @@ fn summary() {
                     points: &points,
                     scan: Default::default(),
                     spread_m: 0.0,
+                    ground_m: None,
                 });
                 for baseline in [scalar(&config, &points), naive(&config, &points)] {
                     assert!(

@@ -121,6 +121,7 @@ fn run(name: &str, h: usize, v: usize) {
                 points: &[],
                 spread_m: 0.0,
                 scan: ScanView::default(),
+                ground_m: None,
             };
             let t3 = Instant::now();
             let out =

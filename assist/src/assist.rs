@@ -143,14 +143,15 @@ impl Assist {
             spread_m: input.spread_m,
             max_speed_mps: self.config.max_speed_mps,
         };
+        let ground_m = input.ground_m.filter(|_| self.config.ground_floor);
         if matches!(input.command, Command::Velocity(_)) {
-            let braked = brake::guard_on_lanes(&out.reference, &velocity, input.points, &self.lanes, &limits);
+            let braked = brake::guard_on_lanes(&out.reference, &velocity, input.points, &self.lanes, ground_m, &limits);
             out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
         } else {
-            Self::brake_angle(&velocity, units, input.points, &self.lanes, &limits, &mut out);
+            Self::brake_angle(&velocity, units, input.points, &self.lanes, ground_m, &limits, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
@@ -210,12 +211,13 @@ impl Assist {
         units: f64,
         points: &[ObstaclePoint],
         lanes: &PointLanes,
+        ground_m: Option<f64>,
         limits: &BrakeLimits,
         out: &mut AssistOutput,
     ) {
         let asked = out.reference / units;
-        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, limits);
-        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, limits);
+        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, ground_m, limits);
+        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, ground_m, limits);
         out.guard_paths.extend_from_slice(braked.paths());
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);

@@ -242,6 +242,21 @@ fn constraint<L: SpeedBound>(
     Some((n, (bound - allowance).max(bound.min(0.0))))
 }
 
+/// The floor's half-space `n . V <= b` for a surface `ground_m` straight below the vehicle's
+/// centre (`None` for a reading that is not a positive finite distance).
+fn floor_constraint<L: SpeedBound>(
+    ground_m: f64,
+    vehicle_mps: &Vector3<f64>,
+    limits: &L,
+) -> Option<(Vector3<f64>, f64)> {
+    if !(ground_m.is_finite() && ground_m > 0.0) {
+        return None;
+    }
+    let down = -Vector3::z();
+    let closing = if L::USES_CLOSING { vehicle_mps.dot(&down) } else { 0.0 };
+    Some((down, limits.bound_mps(ground_m - limits.stop_distance_m(), closing)))
+}
+
 /// Whether a point moves (its constraint depends on more than its position).
 fn moves(p: &ObstaclePoint) -> bool {
     p.velocity_mps.is_some_and(|v| is_moving(&v))
@@ -401,26 +416,37 @@ pub fn guard(
 ) -> BrakeOutcome {
     let mut lanes = PointLanes::default();
     lanes.fill(points);
-    guard_on_lanes(reference, vehicle_mps, points, &lanes, limits)
+    guard_on_lanes(reference, vehicle_mps, points, &lanes, None, limits)
 }
 
 /// [`guard`] on lanes already made from `points` (by the assist's SEPF pass, or
-/// [`PointLanes::fill`]); lanes of another length are remade.
+/// [`PointLanes::fill`]; lanes of another length are remade), and with `ground_m` (the
+/// distance straight down to the surface a downward rangefinder reads) that surface as a floor:
+/// one more half-space, `-V_z <= c_max(ground_m - R_U - d_s)` at the vertical closing speed.
+/// A rangefinder reads a plane, not a point, so the floor needs no path test: a diagonal
+/// descent meets it wherever it goes (a point below the vehicle would leave the path tube
+/// before the descent is braked). The reading is the sensor's own, so the memory's spread
+/// allowance does not apply.
 pub fn guard_on_lanes(
     reference: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
+    ground_m: Option<f64>,
     limits: &impl SpeedBound,
 ) -> BrakeOutcome {
     if !lanes.holds(points.len()) {
-        return guard(reference, vehicle_mps, points, limits);
+        let mut lanes = PointLanes::default();
+        lanes.fill(points);
+        return guard_on_lanes(reference, vehicle_mps, points, &lanes, ground_m, limits);
     }
+    let floor = ground_m.and_then(|h| floor_constraint(h, vehicle_mps, limits));
     // A pilot's stick may ask a little more than the top speed (full climb on top of full
     // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
     let cap = limits.max_speed_mps().max(reference.norm());
     let at = |spread_speed_mps: f64, cap_mps: f64, least_violation: bool| {
-        solve_at(reference, vehicle_mps, points, lanes, limits, Speeds { spread_speed_mps, cap_mps, least_violation })
+        let speeds = Speeds { spread_speed_mps, cap_mps, least_violation };
+        solve_at(reference, vehicle_mps, points, lanes, floor, limits, speeds)
     };
     let mut out = at(reference.norm(), cap, true);
     if limits.spread_m() <= 0.0 {
@@ -481,6 +507,7 @@ fn solve_at(
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
+    floor: Option<(Vector3<f64>, f64)>,
     limits: &impl SpeedBound,
     speeds: Speeds,
 ) -> BrakeOutcome {
@@ -505,6 +532,10 @@ fn solve_at(
     );
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
+    if let Some((n, b)) = floor {
+        normals.push(n);
+        bounds.push(b);
+    }
     let add = |indices: &[usize], normals: &mut Vec<Vector3<f64>>, bounds: &mut Vec<f64>| {
         for &i in indices {
             if let Some((n, b)) = constraint(&points[i], vehicle_mps, limits, spread) {
@@ -723,6 +754,74 @@ mod tests {
         let (without, with) = (nearest_to_the_wall_m(0.0), nearest_to_the_wall_m(0.4));
         assert!(without < stop - 0.03, "a lagging vehicle overruns the cap it was not allowed for: {without}");
         assert!(with >= stop - 0.01, "allowed for, it stops at the stop distance: {with}");
+    }
+
+    /// Guards `reference` for a vehicle at `vehicle` over no points, with the floor `ground_m`.
+    fn floored(
+        reference: Vector3<f64>,
+        vehicle: Vector3<f64>,
+        ground_m: Option<f64>,
+        limits: &BrakeLimits,
+    ) -> Vector3<f64> {
+        let lanes = PointLanes::default();
+        guard_on_lanes(&reference, &vehicle, &[], &lanes, ground_m, limits).reference
+    }
+
+    #[test]
+    fn the_floor_caps_the_descent_alone_and_leaves_the_rest_of_the_stick() {
+        let limits = BrakeLimits { lag_s: 0.4, ..LIMITS };
+        let diagonal = Vector3::new(1.5, -0.5, -1.5);
+        // High up, or without a reading (or a nonsense one), nothing changes.
+        for ground in [None, Some(40.0), Some(f64::NAN), Some(-1.0), Some(0.0)] {
+            assert_eq!(floored(diagonal, Vector3::zeros(), ground, &limits), diagonal, "{ground:?}");
+        }
+        for (h, vz) in [(1.5, 0.0), (1.0, -0.5), (0.8, -1.0)] {
+            let vehicle = Vector3::new(1.5, -0.5, vz);
+            let out = floored(diagonal, vehicle, Some(h), &limits);
+            let cap = limits.bound_mps(h - limits.stop_distance_m, -vz);
+            assert!((-out.z - cap.max(-1.5)).abs() < 1e-9, "{h}: descends at {} against the cap {cap}", -out.z);
+            assert!(-out.z < 1.5, "{h}: the descent is slowed");
+            assert_eq!((out.x, out.y), (1.5, -0.5), "{h}: the horizontal stick is kept");
+        }
+        // Climbing away from the floor is never limited, even below the stop distance.
+        let up = Vector3::new(0.0, 0.0, 1.0);
+        assert_eq!(floored(up, Vector3::zeros(), Some(0.4), &limits), up);
+        // Below the stop distance at rest it allows no descent.
+        assert!(floored(-up, Vector3::zeros(), Some(0.5), &limits).z >= -1e-12);
+    }
+
+    /// The lowest a lagging vehicle (as in `nearest_to_the_wall_m`) gets, descending full stick
+    /// diagonally from 3 m with the floor read each cycle, or with `ground` false, from a point
+    /// of the ground straight below it (what a scan returns of a floor under the vehicle).
+    fn lowest_over_the_ground_m(floor: bool) -> f64 {
+        let limits = BrakeLimits { lag_s: 0.4, delay_s: 0.2, ..LIMITS };
+        let stick = Vector3::new(1.5, 0.0, -1.5);
+        let (mut z, mut v) = (3.0f64, Vector3::zeros());
+        let mut lowest = f64::INFINITY;
+        for _ in 0..1000 {
+            let below = [ObstaclePoint::fixed(Vector3::new(0.0, 0.0, -z))];
+            let u =
+                if floor { floored(stick, v, Some(z), &limits) } else { guard(&stick, &v, &below, &limits).reference };
+            for _ in 0..5 {
+                v += ((u - v) / 0.4).map(|c| c.clamp(-1.0, 1.0)) * 0.002;
+                z += v.z * 0.002;
+            }
+            lowest = lowest.min(z);
+            if z <= 0.0 {
+                break; // On the ground.
+            }
+        }
+        lowest
+    }
+
+    #[test]
+    fn the_floor_holds_a_diagonal_descent_that_a_point_below_does_not() {
+        let stop = LIMITS.stop_distance_m;
+        let (point, floor) = (lowest_over_the_ground_m(false), lowest_over_the_ground_m(true));
+        // The point below enters the descent's path tube only 1.06 m up (0.75 m from a path at
+        // 45 degrees), too late to brake from 1.5 m/s down: the vehicle reaches the ground.
+        assert!(point <= 0.0, "the point below leaves the descent's path tube: {point}");
+        assert!(floor >= stop - 0.01, "the floor stops it at the stop distance: {floor}");
     }
 
     #[test]

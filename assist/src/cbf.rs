@@ -18,7 +18,7 @@
 
 use wide::f32x4;
 
-use crate::brake::{self, SpeedBound};
+use crate::brake::{self, PointLanes, SpeedBound};
 use crate::{AssistConfig, AssistError, AssistInput, AssistOutput};
 
 /// The barrier's cap: `gamma` times the gap.
@@ -92,6 +92,9 @@ impl SpeedBound for BrakingBarrier {
 #[derive(Debug, Clone)]
 pub struct Cbf<B = BarrierBound> {
     bound: B,
+    /// `ground_floor`: the rangefinder's surface is one more barrier.
+    ground_floor: bool,
+    lanes: PointLanes,
 }
 
 impl Cbf<BarrierBound> {
@@ -103,6 +106,8 @@ impl Cbf<BarrierBound> {
                 stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
                 gamma_per_s: config.cbf_gamma_per_s,
             },
+            ground_floor: config.ground_floor,
+            lanes: PointLanes::default(),
         })
     }
 }
@@ -119,6 +124,8 @@ impl Cbf<BrakingBarrier> {
                 lag_s: config.velocity_lag_s,
                 gamma_per_s: config.hocbf_gamma_per_s,
             },
+            ground_floor: config.ground_floor,
+            lanes: PointLanes::default(),
         })
     }
 }
@@ -130,7 +137,16 @@ impl<B: SpeedBound> Cbf<B> {
         let command = input.command.vector();
         let mut out = AssistOutput { reference: command, ..Default::default() };
         if let crate::Command::Velocity(v) = input.command {
-            let guarded = brake::guard(&v, &input.vehicle_velocity_mps, input.points, &self.bound);
+            let ground_m = input.ground_m.filter(|_| self.ground_floor);
+            self.lanes.fill(input.points);
+            let guarded = brake::guard_on_lanes(
+                &v,
+                &input.vehicle_velocity_mps,
+                input.points,
+                &self.lanes,
+                ground_m,
+                &self.bound,
+            );
             out.reference = guarded.reference;
             out.brake_constraints = guarded.constraints;
             out.brake_infeasible = !guarded.feasible;
@@ -156,6 +172,7 @@ mod tests {
             points: &[],
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         assert_eq!(free.reference, command);
         let wall = [ObstaclePoint::fixed(Vector3::new(1.65, 0.0, 0.0))];
@@ -165,6 +182,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         let gamma = AssistConfig::default().cbf_gamma_per_s;
         assert!((near.reference.x - gamma).abs() < 1e-9, "gamma h = gamma x 1.0 m: {}", near.reference);
@@ -175,6 +193,7 @@ mod tests {
             points: &inside,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         assert!(back.reference.x < 0.0, "too close: the barrier backs off: {}", back.reference);
     }
@@ -192,6 +211,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         assert_eq!(rest.reference, command);
         // Closing at 2 m/s with 2 m left: c^2 / 2a = 2 m, so h = 0 and the barrier asks for
@@ -202,6 +222,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         let expected = 2.0 - config.max_decel_mps2 * config.velocity_lag_s;
         assert!((fast.reference.x - expected).abs() < 1e-9, "{} vs {expected}", fast.reference);

@@ -242,6 +242,12 @@ pub struct AssistConfig {
     /// Moving points are carried forward by their velocity and forgotten this long after their
     /// capture. Default 0.5 s.
     pub memory_moving_s: f64,
+    /// Keep the stop distance from the surface a downward rangefinder reads
+    /// ([`crate::AssistInput::ground_m`]), as from a floor, in the modes that guard
+    /// (`sepf+guard`, `guard`, `cbf`, `hocbf`). Default on; the take-off and landing go around
+    /// the assist, so a vehicle still lands. Off leaves the ground to what the obstacle sensor
+    /// sees of it.
+    pub ground_floor: bool,
 }
 
 impl Default for AssistConfig {
@@ -285,6 +291,7 @@ impl Default for AssistConfig {
             memory_hit_margin_m: 0.1,
             memory_max_voxels: 200_000,
             memory_moving_s: 0.5,
+            ground_floor: true,
         }
     }
 }

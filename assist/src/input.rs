@@ -74,4 +74,11 @@ pub struct AssistInput<'a> {
     /// How far each static point may stand for raw returns around it: the hazard memory's voxel
     /// diagonal, zero for a raw scan. The braking guard allows for the direction it hides.
     pub spread_m: f64,
+    /// The distance from the vehicle's centre straight down to the surface below, from a
+    /// downward rangefinder (the AR.Drone's ultrasound, a MAVLink `DISTANCE_SENSOR` facing
+    /// down, the simulator's); `None` without one or with nothing in its range. The braking
+    /// guard keeps the stop distance from that surface as from a floor (`ground_floor`), so a
+    /// sensor that does not look down (a horizontal ring, a forward camera) still keeps the
+    /// vehicle off the ground.
+    pub ground_m: Option<f64>,
 }

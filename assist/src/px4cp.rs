@@ -198,6 +198,7 @@ mod tests {
             points: &[],
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         assert_eq!(free.reference, command);
         let wall: Vec<ObstaclePoint> =
@@ -208,6 +209,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         assert!(out.reference.xy().norm() < 1e-9, "at the keep distance the setpoint stops: {}", out.reference);
         assert_eq!(out.reference.z, 0.3, "vertical motion is not limited, as in PX4");
@@ -218,6 +220,7 @@ mod tests {
             points: &behind,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
         assert_eq!(away.reference, command, "obstacles behind the setpoint do not limit it");
     }
@@ -228,7 +231,14 @@ mod tests {
         points: &'a [ObstaclePoint],
         scan: ScanView,
     ) -> AssistInput<'a> {
-        AssistInput { command: Command::Velocity(command), vehicle_velocity_mps: velocity, points, scan, spread_m: 0.0 }
+        AssistInput {
+            command: Command::Velocity(command),
+            vehicle_velocity_mps: velocity,
+            points,
+            scan,
+            spread_m: 0.0,
+            ground_m: None,
+        }
     }
 
     use crate::ScanView;

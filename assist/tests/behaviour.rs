@@ -22,6 +22,7 @@ fn step(
         points,
         scan: Default::default(),
         spread_m: 0.0,
+        ground_m: None,
     })
 }
 
@@ -216,6 +217,7 @@ fn angle_mode_uses_the_command_magnitude() {
         points: &points,
         scan: Default::default(),
         spread_m: 0.0,
+        ground_m: None,
     });
     // A point inside the inner shell cancels the tilt toward it exactly: A_ref = A_in - A_Sca.
     assert!((out.static_avoidance.x - 0.4).abs() < 1e-12);
@@ -228,6 +230,7 @@ fn angle_mode_uses_the_command_magnitude() {
         points: &points,
         scan: Default::default(),
         spread_m: 0.0,
+        ground_m: None,
     });
     assert!((out.static_avoidance.x - config.angle_per_mps).abs() < 1e-12);
 }
@@ -244,6 +247,7 @@ fn angle_mode_under_the_guard_hands_braking_to_the_velocity_loop() {
             points,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         })
     };
     // Open space, or a wall far ahead at a walking pace: the tilt flies as asked.
@@ -305,6 +309,7 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
             points: &points,
             scan: Default::default(),
             spread_m: 0.0,
+            ground_m: None,
         });
     assert!(literal.inner_intrusion());
     assert!(literal.reference.x > 0.05, "as printed, the side wall cancels the push: {}", literal.reference);
@@ -314,6 +319,7 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
         points: &points,
         scan: Default::default(),
         spread_m: 0.0,
+        ground_m: None,
     });
     assert!(guarded.reference.x <= 1e-9, "no motion toward the wall ahead: {}", guarded.reference);
     assert!(guarded.reference.z.abs() < 1e-9, "and no spurious climb: {}", guarded.reference);
@@ -410,6 +416,7 @@ fn the_guard_alone_gives_way_to_a_point_closing_from_off_every_path() {
         points: &points,
         scan: assist::ScanView::default(),
         spread_m: 0.0,
+        ground_m: None,
     });
     assert!(out.reference.y < -0.5, "must give way to the closing point: {}", out.reference);
 }

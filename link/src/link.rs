@@ -24,6 +24,13 @@ pub trait Link {
     /// How the connection stands. Never waits on the network.
     fn status(&self) -> LinkStatus;
 
+    /// The distance from the vehicle's centre straight down to the surface below, from its
+    /// downward rangefinder; `None` without one, with nothing in its range, or with no fresh
+    /// reading. The assist keeps the stop distance from it (`assist::AssistInput::ground_m`).
+    fn ground_m(&self) -> Option<f64> {
+        None
+    }
+
     /// The simulator's truth about clearance and collisions; `None` where the link cannot know.
     fn truth(&self) -> Option<Truth> {
         None
@@ -61,6 +68,10 @@ impl Link for crate::Simulator {
 
     fn status(&self) -> LinkStatus {
         LinkStatus { not_ready: self.crashed().then_some(NotReady::Crashed), ..LinkStatus::simulated() }
+    }
+
+    fn ground_m(&self) -> Option<f64> {
+        crate::Simulator::ground_m(self)
     }
 
     fn truth(&self) -> Option<Truth> {

@@ -79,6 +79,10 @@ pub struct Vehicle {
     pub attitude_time_constant_s: f64,
     /// Linear drag per unit mass (extension, default 0.35 1/s).
     pub drag_per_s: f64,
+    /// Range of the simulated vehicle's downward rangefinder, which reads the distance from its
+    /// centre straight down to the surface below (extension, default 6 m, about the AR.Drone's
+    /// ultrasound; 0: none).
+    pub rangefinder_m: f64,
 }
 
 impl Default for Vehicle {
@@ -92,6 +96,7 @@ impl Default for Vehicle {
             max_tilt_deg: 25.0,
             attitude_time_constant_s: 0.12,
             drag_per_s: 0.35,
+            rangefinder_m: 6.0,
         }
     }
 }
@@ -337,6 +342,7 @@ impl Scene {
         c.positive("vehicle.max_decel_mps2", v.max_decel_mps2)?;
         c.positive("vehicle.attitude_time_constant_s", v.attitude_time_constant_s)?;
         c.non_negative("vehicle.drag_per_s", v.drag_per_s)?;
+        c.non_negative("vehicle.rangefinder_m", v.rangefinder_m)?;
         if !(v.max_tilt_deg.is_finite() && v.max_tilt_deg > 0.0 && v.max_tilt_deg < 80.0) {
             return Err(invalid(
                 file,

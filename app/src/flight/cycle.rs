@@ -119,6 +119,8 @@ pub struct CycleOutcome {
     pub step_us: f64,
     /// The nearest point fed to the assist.
     pub nearest: Option<Nearest>,
+    /// The downward rangefinder's reading fed to the assist ([`Link::ground_m`]).
+    pub ground_m: Option<f64>,
     /// How much the assist overrides the stick, 0 to 1.
     pub intervention: f64,
 }
@@ -299,8 +301,9 @@ impl FlightCycle {
         &self.points
     }
 
-    /// Decides one cycle for the vehicle in `state` and the pilot's demand.
-    pub fn decide(&mut self, state: &VehicleState, pilot: &PilotDemand) -> CycleOutcome {
+    /// Decides one cycle for the vehicle in `state`, its downward rangefinder reading
+    /// `ground_m`, and the pilot's demand.
+    pub fn decide(&mut self, state: &VehicleState, ground_m: Option<f64>, pilot: &PilotDemand) -> CycleOutcome {
         if let Some(memory) = &mut self.memory {
             let t = Instant::now();
             if memory.advance(MEMORY_SLICE_UNITS) {
@@ -319,6 +322,7 @@ impl FlightCycle {
             points: &[],
             scan: self.held.view(state),
             spread_m: 0.0,
+            ground_m,
         };
         let (mut output, nearest_point) = match &self.memory {
             Some(memory) => {
@@ -372,6 +376,7 @@ impl FlightCycle {
             assist_in,
             reference_mps,
             nearest: nearest_point.map(|p| nearest(&p, &state.velocity_mps, self.radius_m)),
+            ground_m,
             intervention: intervention(pilot.assist_enabled, &command_mps, &reference_mps),
             output,
             step_us,
@@ -389,6 +394,7 @@ impl FlightCycle {
         sink: Option<&dyn CycleSink>,
     ) -> Flown {
         let state = link.state();
+        let ground_m = link.ground_m();
         let taken = link.take_scan().map(Arc::new);
         let mut adopted = Vec::new();
         match &mut self.preparer {
@@ -419,7 +425,7 @@ impl FlightCycle {
         }
         let scan = adopted.pop();
         let pilot = pilot(&state);
-        let outcome = self.decide(&state, &pilot);
+        let outcome = self.decide(&state, ground_m, &pilot);
         // The memory's spent digests go back to whoever makes the next ones, to be made again
         // in their buffers: the preparing thread, or this cycle.
         if let Some(memory) = &mut self.memory {
@@ -470,16 +476,16 @@ mod tests {
     fn the_demand_picks_the_reference() {
         let mut c = FlightCycle::new(AssistConfig::default(), 0.35, None).unwrap();
         let v = Vector3::new(1.0, 0.0, 0.0);
-        let flying = c.decide(&state(), &PilotDemand::flying(v, 0.2, CommandSource::Stick, true));
+        let flying = c.decide(&state(), None, &PilotDemand::flying(v, 0.2, CommandSource::Stick, true));
         assert_eq!(flying.command, VehicleCommand::Velocity { velocity_mps: flying.reference_mps, yaw_rate_rps: 0.2 });
         assert!((flying.reference_mps - v).norm() < 1e-9, "nothing sensed: the stick flies");
         let direct = PilotDemand { demand: Demand::Direct(Vector3::z()), phase: Phase::TakingOff, ..flying_demand() };
-        let out = c.decide(&state(), &direct);
+        let out = c.decide(&state(), None, &direct);
         assert_eq!(out.command, VehicleCommand::Velocity { velocity_mps: Vector3::z(), yaw_rate_rps: 0.0 });
         let stop = PilotDemand { demand: Demand::Emergency, phase: Phase::Emergency, ..flying_demand() };
-        assert_eq!(c.decide(&state(), &stop).command, VehicleCommand::Emergency);
+        assert_eq!(c.decide(&state(), None, &stop).command, VehicleCommand::Emergency);
         let off = PilotDemand { demand: Demand::MotorsOff, phase: Phase::Landed, ..flying_demand() };
-        assert_eq!(c.decide(&state(), &off).command, VehicleCommand::MotorsOff);
+        assert_eq!(c.decide(&state(), None, &off).command, VehicleCommand::MotorsOff);
     }
 
     fn flying_demand() -> PilotDemand {

@@ -138,6 +138,10 @@ pub struct ReferenceJson {
     pub v_ref: [f64; 3],
     /// The vehicle's velocity `v_r`, world frame.
     pub v_r: [f64; 3],
+    /// The downward rangefinder's distance from the vehicle's centre to the surface below, as
+    /// the assist read it (absent: none, and in logs written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_m: Option<f64>,
     /// `V_Sca + sum V_Dca`, in the input's units.
     pub avoidance: [f64; 3],
     /// Angle mode: the velocity the braking guard handed over instead of the tilt.
@@ -209,6 +213,7 @@ impl CycleRecord {
                 assist_out: array(&out.reference),
                 v_ref: array(&outcome.reference_mps),
                 v_r: array(&state.velocity_mps),
+                ground_m: outcome.ground_m,
                 avoidance: array(&(out.static_avoidance + out.moving_avoidance())),
                 velocity_override: out.velocity_override.as_ref().map(array),
                 assist_enabled: pilot.assist_enabled,

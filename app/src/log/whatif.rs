@@ -111,7 +111,8 @@ impl Rerun {
                 self.cycle.reconfigure(apply(&settings.config, overrides)?)?;
                 self.next_config += 1;
             }
-            let decided = self.cycle.decide(&c.state, &PilotDemand::logged(&c.input, &c.reference));
+            let decided =
+                self.cycle.decide(&c.state, c.reference.ground_m, &PilotDemand::logged(&c.input, &c.reference));
             out.push(WhatIfCycle {
                 time_s: t,
                 logged: vector(&c.reference.assist_out),

@@ -40,7 +40,13 @@ pub struct ArDroneLink {
     pose_local: Option<SocketAddr>,
     /// The virtual sensor over the scene's obstacles, casting on its own thread.
     virtual_sensor: RangeSensor,
+    /// The height of the drone's centre when it stands on the ground: the altimeter reads from
+    /// its underside.
+    rest_height_m: f64,
 }
+
+/// An altimeter reading older than this is not believed (the navdata come at 15 Hz or more).
+const ALTIMETER_FRESH_S: f64 = 0.5;
 
 impl ArDroneLink {
     /// Binds the client's sockets and starts talking to the drone in `config`, which stands at
@@ -91,6 +97,7 @@ impl ArDroneLink {
             navdata_local,
             pose_local,
             virtual_sensor,
+            rest_height_m: origin.position_m.z,
         })
     }
 
@@ -144,6 +151,14 @@ impl Link for ArDroneLink {
         }
         self.commands.send_replace(Outgoing { command: *command, at: Instant::now() });
         Ok(())
+    }
+
+    /// The altimeter (the ultrasound below the drone, `navdata_demo`'s altitude) plus the
+    /// centre's height at rest, while the navdata are fresh.
+    fn ground_m(&self) -> Option<f64> {
+        let s = self.shared();
+        let fresh = s.navdata_at.is_some_and(|t| t.elapsed().as_secs_f64() <= ALTIMETER_FRESH_S);
+        fresh.then_some(s.pose.altitude_m + self.rest_height_m)
     }
 
     fn status(&self) -> LinkStatus {

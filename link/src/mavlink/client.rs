@@ -87,6 +87,8 @@ pub(crate) struct Shared {
     pub(crate) status: LinkStatus,
     pub(crate) report: VehicleReport,
     pub(crate) scan: Option<Scan>,
+    /// The downward rangefinder's reading at the last publication.
+    pub(crate) ground_m: Option<f64>,
     pub(crate) counts: Counts,
     pub(crate) error: Option<String>,
 }
@@ -354,6 +356,7 @@ impl Client {
             self.session.report(now_s)
         });
         let (state, mut status) = (self.session.state(now_s), self.session.status(now_s));
+        let ground_m = self.session.ground_m(now_s);
         let mut counts = self.session.counts();
         counts.refused += self.stray;
         status.refused_packets = counts.refused;
@@ -361,6 +364,7 @@ impl Client {
         if let Ok(mut s) = self.shared.lock() {
             s.state = state;
             s.status = status;
+            s.ground_m = ground_m;
             s.counts = counts;
             if let Some(mut r) = report {
                 r.counts = counts;

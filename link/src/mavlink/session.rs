@@ -62,6 +62,8 @@ const NOTICES_KEPT: usize = 8;
 const HISTORY_S: f64 = 2.0;
 /// A `DISTANCE_SENSOR` reading older than this is dropped from the scan.
 const RANGE_FRESH_S: f64 = 0.5;
+/// A `DISTANCE_SENSOR` whose direction is within 30 degrees of straight down reads the ground.
+const DOWNWARD_COS: f64 = 0.866;
 /// Below this height above the local frame's ground, and reported nowhere else, the vehicle
 /// counts as on the ground.
 const ON_GROUND_M: f64 = 0.15;
@@ -213,6 +215,8 @@ pub struct Session {
     sectors: Vec<Sector>,
     sector_points_world: Vec<Point3<f64>>,
     ranges_world: Vec<(u8, Point3<f64>, f64)>,
+    /// The latest downward `DISTANCE_SENSOR`'s vertical distance and when it came.
+    ground: Option<(f64, f64)>,
     scan_due: bool,
     failsafe: Failsafe,
     failsafe_age_s: Option<f64>,
@@ -264,6 +268,7 @@ impl Session {
             sectors: Vec::new(),
             sector_points_world: Vec::new(),
             ranges_world: Vec::new(),
+            ground: None,
             scan_due: false,
             failsafe: Failsafe::Land,
             failsafe_age_s: None,
@@ -718,12 +723,26 @@ impl Session {
         let Some(pose) = self.pose_at(m.time_boot_ms) else { return };
         self.ranges_world.retain(|(id, _, _)| *id != m.id);
         let d = m.current_distance;
-        if d > m.min_distance && d < m.max_distance {
-            let direction_frd = sensor_direction_frd(m.orientation, m.quaternion);
+        let direction_frd = sensor_direction_frd(m.orientation, m.quaternion);
+        let world = pose.attitude * flip(&direction_frd);
+        let valid = d > m.min_distance && d < m.max_distance;
+        if valid {
             let body = flip(&direction_frd) * (f64::from(d) / 100.0);
             self.ranges_world.push((m.id, pose.position_m + pose.attitude * body, now_s));
         }
+        // A sensor looking down (within 30 degrees of the vertical, after the vehicle's tilt)
+        // reads the ground: its vertical part is the height the assist keeps a floor at. A
+        // reading outside its limits means nothing within them.
+        if world.z <= -DOWNWARD_COS {
+            self.ground = valid.then_some((f64::from(d) / 100.0 * -world.z, now_s));
+        }
         self.scan_due = true;
+    }
+
+    /// The vertical distance to the ground from the latest downward `DISTANCE_SENSOR`, while it
+    /// is fresh (as the scan keeps its readings).
+    pub fn ground_m(&self, now_s: f64) -> Option<f64> {
+        self.ground.filter(|(_, at)| now_s - at <= RANGE_FRESH_S).map(|(h, _)| h)
     }
 
     /// The obstacle data since the last call as one scan, in the newest pose's body frame.

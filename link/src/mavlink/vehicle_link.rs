@@ -66,6 +66,7 @@ impl MavlinkLink {
             status: session.status(0.0),
             report: session.report(0.0),
             scan: None,
+            ground_m: None,
             counts: Counts::default(),
             error: None,
         }));
@@ -190,6 +191,12 @@ impl Link for MavlinkLink {
             *age += (now_s - published_s).max(0.0);
         }
         status
+    }
+
+    /// A `DISTANCE_SENSOR` facing down (`MAV_SENSOR_ROTATION_PITCH_270`, or any within 30
+    /// degrees of the vertical), tilt-corrected.
+    fn ground_m(&self) -> Option<f64> {
+        self.with_shared(|s| s.ground_m)
     }
 
     fn vehicle_report(&self) -> Option<VehicleReport> {

@@ -17,7 +17,7 @@ pub mod world;
 
 use std::sync::Arc;
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 use crate::frame::{Scan, VehicleCommand, VehicleState};
 use crate::scene::Scene;
@@ -106,6 +106,9 @@ pub struct Simulator {
     on_collision: OnCollision,
     crashed: bool,
     start: Quadrotor,
+    /// The downward rangefinder's range (0: none) and its reading after the last step.
+    rangefinder_m: f64,
+    ground_m: Option<f64>,
 }
 
 impl Simulator {
@@ -138,6 +141,8 @@ impl Simulator {
             on_ground: false,
             on_collision: OnCollision::Pass,
             crashed: false,
+            rangefinder_m: v.rangefinder_m,
+            ground_m: None,
         };
         sim.ground_contact();
         sim.check_contacts();
@@ -225,8 +230,20 @@ impl Simulator {
         self.sensor.as_mut().and_then(|s| s.deliver(t_s))
     }
 
+    /// What the downward rangefinder reads after the last step: the distance from the
+    /// vehicle's centre straight down (world vertical, so a tilt needs no correction, as an
+    /// autopilot's tilt-corrected reading) to the ground or an obstacle's top, noise-free;
+    /// `None` without a rangefinder or with nothing within its range.
+    pub fn ground_m(&self) -> Option<f64> {
+        self.ground_m
+    }
+
     fn capture(&mut self) {
         let (t, p, q) = (self.time_s, self.quad.position_m, self.quad.attitude());
+        self.ground_m = (self.rangefinder_m > 0.0)
+            .then(|| self.world.at(t).cast(&p, &-Vector3::z(), self.rangefinder_m))
+            .flatten()
+            .map(|hit| hit.distance_m);
         if let Some(sensor) = &mut self.sensor {
             sensor.capture_if_due(t, &p, &q);
         }
