@@ -182,6 +182,28 @@ fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
 }
 
 #[test]
+fn the_rangefinder_reading_is_logged_and_what_if_flies_on_it() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/ring-descent.toml");
+    let scene = Scene::load(&path).unwrap();
+    let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ring-descent.mcap");
+    let recorder = app::Recorder::start(Some(&log), None, "simulator", true).unwrap();
+    let flight = app::fly_recorded(&scene, &path, &app::RunOptions::default(), 8.0, Some(&recorder)).unwrap();
+    recorder.finish().unwrap();
+    assert!(!flight.run.report.collided);
+    let log = app::Log::open(&log).unwrap();
+    // Over open ground the reading is the centre's height.
+    for c in &log.cycles {
+        let ground_m = c.reference.ground_m.expect("every cycle logs the reading");
+        assert!((ground_m - c.state.position_m.z).abs() < 0.05, "{ground_m} at z {}", c.state.position_m.z);
+    }
+    let (_, same) = app::whatif::run(&log, &[]).unwrap();
+    assert_eq!(same.differing_cycles, 0, "{same:?}");
+    // Without the floor the same stick descends further.
+    let (_, changed) = app::whatif::run(&log, &[("ground_floor".into(), "false".into())]).unwrap();
+    assert!(changed.differing_cycles > 0, "{changed:?}");
+}
+
+#[test]
 fn the_stick_reaches_the_loop_while_no_window_draws() {
     use app::console::input::pilot::PilotLimits;
     use app::console::input::{Pilot, PilotReader};

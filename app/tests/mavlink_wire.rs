@@ -1,7 +1,8 @@
 //! The MAVLink wire format against pymavlink (`tests/python/mavlink_peer.py`), a MAVLink
 //! implementation no one here wrote: it decodes what our encoder sends (HEARTBEAT, a velocity
 //! setpoint, commands) field by field, and our decoder reads what it sends as an autopilot
-//! (a PX4 HEARTBEAT and OBSTACLE_DISTANCE).
+//! (a PX4 HEARTBEAT and OBSTACLE_DISTANCE), and our session takes its downward
+//! DISTANCE_SENSOR as the ground.
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
@@ -10,6 +11,7 @@ mod python;
 
 use link::mavlink::obstacle::Reading;
 use link::mavlink::sequence::Sender;
+use link::mavlink::session::{Incoming, Session, SessionConfig};
 use link::mavlink::setpoint::Autopilot;
 use link::mavlink::wire;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
@@ -57,7 +59,7 @@ fn pymavlink_reads_what_we_send_and_we_read_what_it_sends() {
     assert_eq!((decoded[3]["param1"].as_f64(), decoded[3]["param2"].as_f64()), (Some(330.0), Some(50_000.0)));
 
     let packets = wire::decode_all(&std::fs::read(&theirs).unwrap()).unwrap();
-    assert_eq!(packets.len(), 2);
+    assert_eq!(packets.len(), 4);
     let MavMessage::HEARTBEAT(hb) = &packets[0].1 else { panic!("{:?}", packets[0]) };
     assert_eq!(wire::autopilot(hb), Some(Autopilot::Px4));
     assert_eq!(
@@ -71,4 +73,11 @@ fn pymavlink_reads_what_we_send_and_we_read_what_it_sends() {
     assert_eq!(sectors[18].reading, Reading::Free(10.0));
     assert_eq!(sectors[1].reading, Reading::Unknown);
     assert_eq!(packets[1].0.system_id, 1);
+    // pymavlink's downward DISTANCE_SENSOR is the session's ground, 1.3 m below the centre.
+    let mut session = Session::new(SessionConfig::default());
+    let from: std::net::SocketAddr = "127.0.0.1:14580".parse().unwrap();
+    for (header, message) in &packets {
+        session.receive(0.1, &Incoming { from, header: *header, message: message.clone() });
+    }
+    assert_eq!(session.ground_m(0.1), Some(1.3));
 }

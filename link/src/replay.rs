@@ -21,6 +21,11 @@ pub trait RecordedFlight: Send {
     fn scan_at(&self, t_s: f64) -> Result<Option<(f64, Scan)>, LinkError>;
     /// The link's status recorded at `t_s`.
     fn status_at(&self, t_s: f64) -> LinkStatus;
+    /// The downward rangefinder's reading recorded with state `index` ([`Link::ground_m`]);
+    /// none by default, for recordings that keep none.
+    fn ground_at(&self, _index: usize) -> Option<f64> {
+        None
+    }
 }
 
 /// The replaying link.
@@ -172,6 +177,11 @@ impl<F: RecordedFlight> Link for ReplayLink<F> {
     fn status(&self) -> LinkStatus {
         self.flight.status_at(self.time_s)
     }
+
+    /// The reading recorded with the state shown.
+    fn ground_m(&self) -> Option<f64> {
+        self.flight.ground_at(self.index())
+    }
 }
 
 #[cfg(test)]
@@ -198,6 +208,10 @@ mod tests {
         }
         fn status_at(&self, _t_s: f64) -> LinkStatus {
             LinkStatus::simulated()
+        }
+        /// Each state's recorded height, its index in centimetres (none for the first).
+        fn ground_at(&self, index: usize) -> Option<f64> {
+            (index > 0).then(|| index as f64 / 100.0)
         }
     }
 
@@ -235,8 +249,10 @@ mod tests {
         link.command(&VehicleCommand::MotorsOff, 0.01).unwrap();
         assert!((link.state().time_s - 0.5).abs() < 1e-9, "{}", link.state().time_s);
         assert_eq!(link.take_scan().map(|s| s.capture_time_s), Some(0.5));
+        assert_eq!(link.ground_m(), Some(0.5), "the reading recorded with the state shown");
         link.seek(0.1);
         assert!((link.state().position_m.x - 0.1).abs() < 1e-9);
+        assert_eq!(link.ground_m(), Some(0.1));
         assert_eq!(link.take_scan().map(|s| s.capture_time_s), Some(0.0), "after a seek: the newest by then");
         link.seek(5.0);
         assert!((link.time_s() - 0.99).abs() < 1e-9, "clamped");

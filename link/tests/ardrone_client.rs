@@ -69,6 +69,10 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     drive(&mut link, &CLIMB, 4.0);
     assert_eq!(link.status().state, LinkState::Flying);
     assert!(link.state().position_m.z > 1.0, "took off: {}", link.state().position_m);
+    // The altimeter is the downward rangefinder: from the drone's underside, so the centre's
+    // height at rest is added (the emulated drone's truth is the simulator's centre height).
+    let flying_m = link.ground_m().expect("fresh navdata give the altimeter");
+    assert!(flying_m > 1.0, "the altimeter reads the climb: {flying_m} m");
     // The loop stops: hover after 0.3 s of silence, land after 2 s.
     let hover = wait_for(&link, 1.0, |l| l.status().failsafe == Failsafe::Hover).unwrap();
     let land = wait_for(&link, 3.0, |l| l.status().failsafe == Failsafe::Land).unwrap() + hover;
@@ -79,9 +83,15 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     assert!(wait_for(&link, 6.0, |l| l.status().state == LinkState::Ready).is_some(), "down: {:?}", link.status());
     let counters = link.counters();
     assert!(counters.hovers >= 1 && counters.lands >= 1, "{counters:?}");
+    let landed_m = link.ground_m().expect("a landed drone's navdata still come");
     drop(link);
     let drone = emulated.stop();
     assert_eq!(drone.phase(), DronePhase::Landed);
+    let truth_z = drone.sim().state().position_m.z;
+    assert!(
+        (landed_m - truth_z).abs() < 0.02,
+        "landed, the altimeter gives {landed_m} m to the centre, truly {truth_z} m"
+    );
     assert!(drone.sim().contacts().first_collision_s.is_none());
     eprintln!("stale commands: hover after {hover:.3} s, land after {land:.3} s (client: {measured:.4} s)");
 }

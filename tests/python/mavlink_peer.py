@@ -4,8 +4,9 @@
 
 Decodes every packet in OURS.bin (written by the ground station's encoder) and prints them as
 JSON, one object per packet with its header and fields; then writes THEIRS.bin: packets an
-autopilot would send (a PX4 HEARTBEAT and an OBSTACLE_DISTANCE), encoded by pymavlink, for the
-ground station's decoder.
+autopilot would send (a PX4 HEARTBEAT, an OBSTACLE_DISTANCE, a LOCAL_POSITION_NED 1.3 m up and a
+downward DISTANCE_SENSOR reading 1.3 m), encoded by pymavlink, for the ground station's decoder
+and session.
 """
 
 import json
@@ -46,6 +47,9 @@ def main():
     distances[18] = 1001
     px4.obstacle_distance_send(123456, mavlink.MAV_DISTANCE_SENSOR_LASER, distances, 5, 20, 1000,
                                increment_f=0.0, angle_offset=0.0, frame=mavlink.MAV_FRAME_BODY_FRD)
+    px4.local_position_ned_send(1000, 0.0, 0.0, -1.3, 0.0, 0.0, 0.0)
+    px4.distance_sensor_send(1000, 10, 800, 130, mavlink.MAV_DISTANCE_SENSOR_LASER, 7,
+                             mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0)
     with open(theirs, "wb") as f:
         f.write(sink.data)
 

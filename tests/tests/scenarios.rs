@@ -288,3 +288,23 @@ fn beyond_the_thesis_the_memory_protects_a_narrow_sensor_moving_sideways() {
     let without = app::run_scene(&latest_only, &path, &RunOptions::default()).unwrap().report;
     assert!(without.collided, "observed: the latest scan never shows the wall beside the vehicle");
 }
+
+#[test]
+fn beyond_the_thesis_the_rangefinder_floor_keeps_a_ring_sensor_off_the_ground() {
+    let path = e2e::scene_path("ring-descent");
+    let scene = link::Scene::load(&path).unwrap();
+    let floored = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    no_collision(&floored);
+    // The stop distance is R_U + d_s from the centre: the sphere keeps d_s from the ground,
+    // give or take the rangefinder's 10 ms step.
+    assert!(floored.min_clearance_m > SAFETY_M - 0.02, "the floor is kept: {}", floored.min_clearance_m);
+    assert!(floored.final_position[0] > 4.0, "the forward stick is followed: x = {}", floored.final_position[0]);
+    let mut without = scene.clone();
+    without.assist.0.insert("ground_floor".into(), false.into());
+    let unfloored = app::run_scene(&without, &path, &RunOptions::default()).unwrap().report;
+    assert!(unfloored.collided, "observed: the ring never sees the ground ({})", unfloored.min_clearance_m);
+    let mut blind = scene.clone();
+    blind.vehicle.rangefinder_m = 0.0;
+    let blind = app::run_scene(&blind, &path, &RunOptions::default()).unwrap().report;
+    assert!(blind.collided, "without a rangefinder there is nothing to keep a floor at ({})", blind.min_clearance_m);
+}

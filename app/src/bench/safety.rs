@@ -37,18 +37,23 @@ pub struct Setting {
     #[serde(default)]
     pub sensor: SensorClass,
     /// Fly on the hazard memory (off: the latest scan only, the thesis's way).
-    #[serde(default = "memory_on")]
+    #[serde(default = "switched_on")]
     pub memory: bool,
+    /// Keep a floor at the downward rangefinder's reading (`ground_floor`; off: the ground is
+    /// only what the obstacle sensor sees of it). Part files written before the floor existed
+    /// flew without it, so its absence reads as off.
+    #[serde(default)]
+    pub ground_floor: bool,
 }
 
-fn memory_on() -> bool {
+fn switched_on() -> bool {
     true
 }
 
 impl Setting {
     /// A mode with the defaults: the interleaved lidar, the memory on.
     pub fn of(mode: AssistMode) -> Self {
-        Self { mode, overrides: BTreeMap::new(), sensor: SensorClass::default(), memory: true }
+        Self { mode, overrides: BTreeMap::new(), sensor: SensorClass::default(), memory: true, ground_floor: true }
     }
 
     /// `mode` or `mode key=value ...`, then ` latest-scan` without the memory, as tables show it.
@@ -59,6 +64,9 @@ impl Setting {
         }
         if !self.memory {
             label.push_str(" latest-scan");
+        }
+        if !self.ground_floor {
+            label.push_str(" no-floor");
         }
         label
     }
@@ -292,6 +300,9 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                     }
                     if !setting.memory {
                         scene.assist.0.insert("hazard_memory".into(), toml::Value::Boolean(false));
+                    }
+                    if !setting.ground_floor {
+                        scene.assist.0.insert("ground_floor".into(), toml::Value::Boolean(false));
                     }
                     let path = Path::new(&scene.name);
                     let options = RunOptions { mode: Some(setting.mode), track_seen: true, ..Default::default() };

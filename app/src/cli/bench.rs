@@ -96,15 +96,19 @@ pub struct SafetyArgs {
     pub sensors: Vec<crate::bench::generate::SensorClass>,
     /// Fly with the hazard memory, on the latest scan only, or both (comma-separated).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "on")]
-    pub memory: Vec<MemoryArg>,
+    pub memory: Vec<Switch>,
+    /// Keep a floor at the downward rangefinder's reading (`[assist] ground_floor`), without,
+    /// or both (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "on")]
+    pub ground_floor: Vec<Switch>,
 }
 
-/// `--memory`: the hazard memory on, or the latest scan only.
+/// `--memory` and `--ground-floor`: on or off.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum MemoryArg {
-    /// The hazard memory (the default).
+pub enum Switch {
+    /// On (the default).
     On,
-    /// The latest scan only.
+    /// Off.
     Off,
 }
 
@@ -156,13 +160,16 @@ impl SafetyArgs {
         let mut settings = Vec::new();
         for &sensor in &sensors {
             for &memory in &self.memory {
-                for &mode in &modes {
-                    settings.push(safety::Setting {
-                        mode,
-                        overrides: self.overrides.iter().cloned().collect(),
-                        sensor,
-                        memory: memory == MemoryArg::On,
-                    });
+                for &floor in &self.ground_floor {
+                    for &mode in &modes {
+                        settings.push(safety::Setting {
+                            mode,
+                            overrides: self.overrides.iter().cloned().collect(),
+                            sensor,
+                            memory: memory == Switch::On,
+                            ground_floor: floor == Switch::On,
+                        });
+                    }
                 }
             }
         }

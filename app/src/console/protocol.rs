@@ -117,6 +117,8 @@ pub struct Telemetry {
     pub intervention: f64,
     /// The nearest point.
     pub nearest: Option<Nearest>,
+    /// The downward rangefinder's reading, centre to the surface below.
+    pub ground_m: Option<f64>,
     /// A new scan in the world frame, when one arrived this cycle.
     pub scan: Option<Arc<WorldScan>>,
     /// Loop timing so far.
@@ -166,6 +168,7 @@ impl Telemetry {
             assist_enabled: true,
             intervention: 0.0,
             nearest: None,
+            ground_m: None,
             scan: None,
             period: PeriodSummary::default(),
             stick_age: PeriodSummary::default(),

@@ -182,6 +182,10 @@ impl RecordedFlight for LogFlight {
         let s = self.log.statuses.iter().rev().find(|(t, _)| *t <= t_s).map(|(_, s)| s);
         s.map_or(LinkStatus::simulated(), |s| s.status)
     }
+
+    fn ground_at(&self, index: usize) -> Option<f64> {
+        self.log.cycles.get(index).and_then(|c| c.reference.ground_m)
+    }
 }
 
 /// The player.
@@ -297,6 +301,7 @@ impl Player {
                 .reference
                 .nearest_m
                 .map(|distance_m| Nearest { distance_m, time_to_contact_s: c.reference.time_to_contact_s }),
+            ground_m: c.reference.ground_m,
             // The cycle holds the new scan's points in the world already.
             scan: flown.scan.is_some().then(|| self.cycle.held().world_scan()),
             period: PeriodSummary::default(),

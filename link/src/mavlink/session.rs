@@ -1027,6 +1027,43 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_downward_distance_sensor_gives_the_ground_while_fresh_and_in_its_limits() {
+        let (mut s, from) = adopted();
+        let mut sequence = 2;
+        let mut send = |s: &mut Session, at_s: f64, cm: u16, orientation: MavSensorOrientation| {
+            let ds = Message::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+                current_distance: cm,
+                min_distance: 10,
+                max_distance: 600,
+                orientation,
+                id: orientation as u8,
+                ..Default::default()
+            });
+            s.receive(
+                at_s,
+                &Incoming { from, header: MavHeader { system_id: 1, component_id: 1, sequence }, message: ds },
+            );
+            sequence += 1;
+        };
+        assert_eq!(s.ground_m(0.1), None, "nothing read yet");
+        send(&mut s, 0.1, 120, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270);
+        assert_eq!(s.ground_m(0.1), Some(1.2));
+        // A forward sensor is an obstacle point, not the ground.
+        send(&mut s, 0.2, 300, MavSensorOrientation::MAV_SENSOR_ROTATION_NONE);
+        assert_eq!(s.ground_m(0.2), Some(1.2));
+        let scan = s.take_scan(0.2).unwrap();
+        assert_eq!(
+            scan.points.iter().filter(|p| p.position_body_m.z < -1.0).count(),
+            1,
+            "the ground return is in the scan too"
+        );
+        assert_eq!(s.ground_m(0.1 + RANGE_FRESH_S + 0.01), None, "stale");
+        // Beyond its limits it reads nothing there, which clears the floor.
+        send(&mut s, 0.3, 700, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270);
+        assert_eq!(s.ground_m(0.3), None);
+    }
+
     /// Orientations by their wire value (0..=100), the unknown ones as the custom rotation.
     fn num_orientation(v: u32) -> MavSensorOrientation {
         match v {

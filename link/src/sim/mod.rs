@@ -336,6 +336,42 @@ mod tests {
     }
 
     #[test]
+    fn the_rangefinder_reads_the_ground_or_a_box_top_below_within_its_range() {
+        let scene = |extra: &str| {
+            let text = format!(
+                "name = \"r\"\n[vehicle]\nstart = [0.0, 0.0, 2.0]\n{extra}\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
+                 [[obstacle]]\nshape = \"box\"\ncenter = [3.0, 0.0, 0.4]\nsize = [1.0, 1.0, 0.8]\n"
+            );
+            Simulator::new(&Scene::parse(&text, Path::new("r.toml")).unwrap())
+        };
+        let mut s = scene("");
+        let z = s.state().position_m.z;
+        assert!((s.ground_m().unwrap() - z).abs() < 1e-9, "over open ground: {:?} at z {z}", s.ground_m());
+        // Tilted by a forward push, it still reads the vertical distance.
+        fly(&mut s, Vector3::new(2.0, 0.0, 0.0), 0.5);
+        let tilt = s.state().attitude.angle();
+        assert!(tilt > 0.05, "tilted: {tilt}");
+        assert!((s.ground_m().unwrap() - s.state().position_m.z).abs() < 1e-9);
+        // Over the box its top is 0.8 m nearer.
+        for _ in 0..100 {
+            if s.state().position_m.x > 2.8 {
+                break;
+            }
+            fly(&mut s, Vector3::new(1.0, 0.0, 0.0), 0.1);
+        }
+        let (x, z) = (s.state().position_m.x, s.state().position_m.z);
+        assert!((2.6..3.4).contains(&x), "over the box: x {x}");
+        assert!((s.ground_m().unwrap() - (z - 0.8)).abs() < 1e-9, "{:?} at z {z}", s.ground_m());
+        // Out of range, or without a rangefinder, it reads nothing.
+        assert_eq!(scene("rangefinder_m = 1.5").ground_m(), None);
+        assert_eq!(scene("rangefinder_m = 0.0").ground_m(), None);
+        assert!(Scene::parse("name = \"r\"\n[vehicle]\nrangefinder_m = -1.0\n", Path::new("r.toml"))
+            .unwrap_err()
+            .to_string()
+            .contains("vehicle.rangefinder_m"));
+    }
+
+    #[test]
     fn resting_on_the_ground_is_not_a_collision_and_takeoff_works() {
         let mut s = sim(0.0);
         assert!(s.on_ground());

@@ -169,6 +169,7 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
         }
     });
     changed |= ui.checkbox(&mut config.hazard_memory, "remember what the sensor saw (hazard memory)").changed();
+    changed |= ui.checkbox(&mut config.ground_floor, "keep off the ground the rangefinder reads (floor)").changed();
     if let Some(e) = &t.config_error {
         ui.colored_label(Color32::RED, e);
     }
@@ -185,6 +186,10 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
             ui.label("nearest obstacle: nothing sensed");
         }
     }
+    ui.label(match t.ground_m {
+        Some(h) => format!("rangefinder: {h:.2} m below"),
+        None => "rangefinder: no reading".to_owned(),
+    });
     ui.label(format!(
         "points: {} active, {} inside, {} skipped; guard constraints {}",
         t.output.active_points, t.output.inner_points, t.output.skipped_points, t.output.brake_constraints
