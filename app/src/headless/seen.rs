@@ -10,7 +10,7 @@
 
 use std::collections::HashMap;
 
-use link::sim::world::World;
+use link::sim::world::{World, WorldAt};
 use link::sim::Contact;
 use link::Scan;
 use nalgebra::Point3;
@@ -31,6 +31,15 @@ fn cell_of(p: &Point3<f64>) -> [i32; 3] {
     [p.x, p.y, p.z].map(|c| (c / CELL_M).floor() as i32)
 }
 
+/// The surface a world point lies on (obstacle `obstacle`, or the ground) and the point in that
+/// surface's own frame: the one key both the returns and the contacts are looked up by.
+fn on_surface(at: &WorldAt<'_>, obstacle: Option<usize>, p: &Point3<f64>) -> (u32, Point3<f64>) {
+    match obstacle {
+        Some(i) => (i as u32, at.in_obstacle_frame(i, p)),
+        None => (GROUND, *p),
+    }
+}
+
 impl SeenSurfaces {
     /// Takes one scan's returns; `world` gives each obstacle's pose at the capture.
     pub fn take(&mut self, scan: &Scan, world: &World) {
@@ -41,11 +50,11 @@ impl SeenSurfaces {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
                 continue;
             }
-            let key = match point.object_id {
-                Some(i) if (i as usize) < world.obstacles.len() => (i, cell_of(&at.in_obstacle_frame(i as usize, &p))),
-                // A source that names no surface: the ground's, as the simulator names it.
-                _ => (GROUND, cell_of(&p)),
-            };
+            // A source that names no surface (or one the world lacks): the ground's, as the
+            // simulator names it.
+            let obstacle = point.object_id.map(|i| i as usize).filter(|&i| i < world.obstacles.len());
+            let (surface, local) = on_surface(&at, obstacle, &p);
+            let key = (surface, cell_of(&local));
             if last == Some(key) {
                 continue;
             }
@@ -64,10 +73,7 @@ impl SeenSurfaces {
     /// its distance from the point touched (to the nearest part of the cell) and when it was
     /// first hit.
     fn cells_before<'a>(&'a self, contact: &Contact, world: &World) -> impl Iterator<Item = (f64, f64)> + 'a {
-        let (surface, local) = match contact.obstacle {
-            Some(i) => (i as u32, world.at(contact.time_s).in_obstacle_frame(i, &contact.point_m)),
-            None => (GROUND, contact.point_m),
-        };
+        let (surface, local) = on_surface(&world.at(contact.time_s), contact.obstacle, &contact.point_m);
         let time_s = contact.time_s;
         self.cells.iter().filter(move |((s, _), &first_s)| *s == surface && first_s < time_s).map(
             move |((_, cell), &first_s)| {
