@@ -487,3 +487,25 @@ fn the_direction_map_is_sized_to_the_scan() {
         assert!(6 * edge * edge >= returns.min(6 * BINS_PER_FACE * BINS_PER_FACE), "{returns} returns: {edge}");
     }
 }
+
+proptest! {
+    /// The nearest remembered point is the nearest point of every voxel's box, whichever chunk
+    /// holds it and from wherever it is asked.
+    #[test]
+    fn the_nearest_is_the_nearest_of_every_box(
+        points in proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0, 0.0f64..3.0), 1..300),
+        from in (-4.0f64..4.0, -4.0f64..4.0, -1.0f64..4.0),
+    ) {
+        let mut m = HazardMemory::new(settings());
+        let targets: Vec<Point3<f64>> = points.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect();
+        scan(&mut m, 0.0, Point3::new(0.0, 0.0, 1.0), &targets);
+        let at = Point3::new(from.0, from.1, from.2);
+        let brute = m
+            .boxes()
+            .map(|(lo, hi)| (at.coords.zip_zip_map(&lo.coords, &hi.coords, |a, l, h| a.clamp(l, h)) - at.coords).norm())
+            .fold(f64::INFINITY, f64::min);
+        let nearest = m.nearest(&at, 0.0).map(|p| p.offset_m.norm());
+        prop_assert!(nearest.is_some());
+        prop_assert!((nearest.unwrap_or(f64::NAN) - brute).abs() < 1e-5, "{:?} against {brute}", nearest);
+    }
+}
