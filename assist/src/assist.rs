@@ -144,14 +144,17 @@ impl Assist {
             max_speed_mps: self.config.max_speed_mps,
         };
         let ground_m = input.ground_m.filter(|_| self.config.ground_floor);
+        let cap = brake::resolve_cap_mps(self.config.resolve_width_m, self.config.sensor_spacing_deg, &limits);
+        out.resolve_cap_mps = cap;
         if matches!(input.command, Command::Velocity(_)) {
-            let braked = brake::guard_on_lanes(&out.reference, &velocity, input.points, &self.lanes, ground_m, &limits);
+            let asked = cap.map_or(out.reference, |c| brake::cap_horizontal(&out.reference, c));
+            let braked = brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, ground_m, &limits);
             out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
         } else {
-            Self::brake_angle(&velocity, units, input.points, &self.lanes, ground_m, &limits, &mut out);
+            Self::brake_angle(&velocity, units, input.points, &self.lanes, ground_m, cap, &limits, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
@@ -205,24 +208,29 @@ impl Assist {
     /// The braking guard in angle mode. `A_ref / angle_per_mps` is the velocity the tilt asks
     /// for (the scale of 3.3.4); when the guard would change it, or the vehicle's own velocity
     /// already breaks the bound, the vehicle is to track the guarded velocity instead of the
-    /// tilt, and `A_ref` becomes that velocity in angle units.
+    /// tilt, and `A_ref` becomes that velocity in angle units. A cap for the sensor's resolution
+    /// (`cap_mps`) applies to the tilt's velocity the same way.
+    #[allow(clippy::too_many_arguments)]
     fn brake_angle(
         velocity: &Vector3<f64>,
         units: f64,
         points: &[ObstaclePoint],
         lanes: &PointLanes,
         ground_m: Option<f64>,
+        cap_mps: Option<f64>,
         limits: &BrakeLimits,
         out: &mut AssistOutput,
     ) {
-        let asked = out.reference / units;
+        let tilt = out.reference / units;
+        let asked = cap_mps.map_or(tilt, |c| brake::cap_horizontal(&tilt, c));
         let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, ground_m, limits);
         let now = brake::guard_on_lanes(velocity, velocity, points, lanes, ground_m, limits);
         out.guard_paths.extend_from_slice(braked.paths());
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);
         out.brake_infeasible = !braked.feasible;
-        if (braked.reference - asked).norm() > 1e-9 || (now.reference - velocity).norm() > 1e-9 {
+        // Against the tilt's velocity: a cap for the sensor's resolution is a change too.
+        if (braked.reference - tilt).norm() > 1e-9 || (now.reference - velocity).norm() > 1e-9 {
             out.velocity_override = Some(braked.reference);
             out.reference = braked.reference * units;
         }

@@ -159,6 +159,42 @@ pub fn max_closing_speed_mps(gap_m: f64, limits: &BrakeLimits) -> f64 {
     a * ((t * t + 2.0 * gap_m / a).sqrt() - t)
 }
 
+/// The horizontal speed cap for `resolve_width_m` (see `AssistConfig::resolve_width_m`):
+/// rays `spacing_deg` apart are sure to return an upright post `width_m` wide only once its
+/// axis is within `(w/2) / sin(spacing/2)`, and from there the vehicle must still stop short of
+/// the stop distance. The cap is the fastest closing speed the guard's own bound keeps at that
+/// gap, lag allowance included (the largest `v` with `v <= bound(gap, v)`), so a vehicle at the
+/// cap that first sees the post is already within the bound. `None` when the width is zero.
+pub fn resolve_cap_mps(width_m: f64, spacing_deg: f64, limits: &impl SpeedBound) -> Option<f64> {
+    if !(width_m.is_finite() && width_m > 0.0) {
+        return None;
+    }
+    let half = (spacing_deg.to_radians() / 2.0).sin();
+    let seen_m = width_m / 2.0 / half.max(1e-9);
+    let gap = seen_m - width_m / 2.0 - limits.stop_distance_m();
+    // The bound falls as the closing speed rises (the lag allowance), so halve on `v`.
+    let (mut low, mut high) = (0.0, limits.bound_mps(gap, 0.0).max(0.0));
+    for _ in 0..48 {
+        let mid = 0.5 * (low + high);
+        if mid <= limits.bound_mps(gap, mid) {
+            low = mid;
+        } else {
+            high = mid;
+        }
+    }
+    Some(low)
+}
+
+/// `v` with its horizontal part no faster than `cap_mps`.
+pub fn cap_horizontal(v: &Vector3<f64>, cap_mps: f64) -> Vector3<f64> {
+    let h = v.xy().norm();
+    if h <= cap_mps || h <= 0.0 {
+        return *v;
+    }
+    let k = cap_mps / h;
+    Vector3::new(v.x * k, v.y * k, v.z)
+}
+
 /// What the guard did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BrakeOutcome {
@@ -754,6 +790,56 @@ mod tests {
         let (without, with) = (nearest_to_the_wall_m(0.0), nearest_to_the_wall_m(0.4));
         assert!(without < stop - 0.03, "a lagging vehicle overruns the cap it was not allowed for: {without}");
         assert!(with >= stop - 0.01, "allowed for, it stops at the stop distance: {with}");
+    }
+
+    #[test]
+    fn the_resolution_cap_lets_a_vehicle_that_first_sees_a_post_stop_in_time() {
+        let limits = BrakeLimits { lag_s: 0.4, delay_s: 0.2, ..LIMITS };
+        assert_eq!(resolve_cap_mps(0.0, 2.0, &limits), None);
+        let cap = resolve_cap_mps(0.1, 2.0, &limits).unwrap();
+        assert!((1.5..1.7).contains(&cap), "a 10 cm post, 2-degree rays: {cap}");
+        let coarse = resolve_cap_mps(0.1, 5.0, &limits).unwrap();
+        let thin = resolve_cap_mps(0.06, 2.0, &limits).unwrap();
+        assert!(coarse < thin && thin < cap, "coarser rays or a thinner post cap lower: {coarse} {thin} {cap}");
+        // Rays 2 degrees apart are sure to return a 10 cm post within 2.86 m of its axis.
+        let seen_m = 0.05 / (1f64.to_radians()).sin();
+        assert!((seen_m - 2.865).abs() < 1e-3);
+        let gap = seen_m - 0.05 - limits.stop_distance_m;
+        assert!(cap <= limits.bound_mps(gap, cap) + 1e-9, "at the cap the bound holds where the post is seen");
+        assert!(cap + 0.01 > limits.bound_mps(gap, cap + 0.01), "and the cap is the fastest that holds");
+        // A lagging vehicle (as in `nearest_to_the_wall_m`) at the cap, told of the post 0.1 s
+        // late (a scan period and the sensor's latency) and only once the rays are sure to
+        // return it, still stops short; from the top speed the same post is overrun.
+        let post = seen_m - 0.05;
+        let nearest_from = |speed: f64| {
+            let (mut x, mut v, mut nearest) = (0.0f64, speed, f64::INFINITY);
+            let mut seen_at = std::collections::VecDeque::from(vec![x; 10]);
+            for _ in 0..1000 {
+                let p = [ObstaclePoint::fixed(Vector3::new(post - seen_at[0], 0.0, 0.0))];
+                let p: &[ObstaclePoint] = if seen_at[0] > 0.0 { &p } else { &[] };
+                let u = guard(&Vector3::new(speed, 0.0, 0.0), &Vector3::new(v, 0.0, 0.0), p, &limits).reference.x;
+                for _ in 0..5 {
+                    v += ((u - v) / 0.4).clamp(-1.0, 1.0) * 0.002;
+                    x += v * 0.002;
+                }
+                seen_at.pop_front();
+                seen_at.push_back(x);
+                nearest = nearest.min(post - x);
+            }
+            nearest
+        };
+        let (capped, full) = (nearest_from(cap), nearest_from(2.0));
+        let stop = limits.stop_distance_m;
+        // (2 cm inside: the guard reads the post 0.1 s late, half its 0.2 s reaction time, and
+        // a vehicle at the cap is at its bound from the first sight.)
+        assert!(capped >= stop - 0.03, "at the cap it stops at {capped} against {stop}");
+        // This toy loop brakes at its limit at once; the simulator's vehicle, with its attitude
+        // and thrust lags, overruns far more from 2 m/s (the e2e test `pole-ahead-fixed-grid`).
+        assert!(full < capped - 0.02, "from 2 m/s it gets to {full}, nearer than {capped}");
+        // The cap limits the horizontal speed only.
+        let v = cap_horizontal(&Vector3::new(3.0, 4.0, -1.0), 1.0);
+        assert!((v.xy().norm() - 1.0).abs() < 1e-12 && v.z == -1.0, "{v}");
+        assert_eq!(cap_horizontal(&Vector3::new(0.3, 0.0, 2.0), 1.0), Vector3::new(0.3, 0.0, 2.0));
     }
 
     /// Guards `reference` for a vehicle at `vehicle` over no points, with the floor `ground_m`.

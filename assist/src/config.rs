@@ -158,6 +158,20 @@ pub struct AssistConfig {
     /// `sensor.horizontal_fov_deg`). Baselines that track which directions were seen read it
     /// (`px4-cp`'s unseen bins). Default 360.
     pub sensor_fov_deg: f64,
+    /// The sensor's horizontal spacing between rays (or bins), degrees: the scene's
+    /// `sensor.horizontal_fov_deg / sensor.horizontal_rays` unless `[assist]` sets it (set it
+    /// for a vehicle's own sensor: 5 for MAVLink's 72 bins). Read by `resolve_width_m`.
+    /// Default 2.
+    pub sensor_spacing_deg: f64,
+    /// The thinnest upright obstacle (a post, a pole) the assist must be sure to see in time,
+    /// metres; 0 (the default) leaves the speed free. Rays `sensor_spacing_deg` apart are sure
+    /// to return a post of this width only within `(w/2) / sin(spacing/2)` of it, so in the
+    /// modes that guard (`sepf+guard`, `guard`) the horizontal speed is capped at the braking
+    /// guard's bound for that distance: a vehicle at the cap that first sees such a post can
+    /// still stop short of the safety distance. A 10 cm post with 2-degree rays: seen within
+    /// 2.86 m, the cap 1.59 m/s; 5-degree bins: 1.15 m, 0.58 m/s. It covers upright obstacles
+    /// only (the vertical spacing, often coarser, decides for horizontal bars and cables).
+    pub resolve_width_m: f64,
     /// `b_fo = b_bo = a_bo`: outer semi-width, and the outer length with no command. Default 1.5 m.
     pub outer_width_m: f64,
     /// `c_fo = c_bo`: outer semi-height. Default 1.0 m.
@@ -259,6 +273,8 @@ impl Default for AssistConfig {
             max_speed_mps: 2.0,
             sensor_range_m: 5.0,
             sensor_fov_deg: 360.0,
+            sensor_spacing_deg: 2.0,
+            resolve_width_m: 0.0,
             outer_width_m: 1.5,
             outer_height_m: 1.0,
             inner_width_m: None,
@@ -348,6 +364,13 @@ impl AssistConfig {
         positive("cbf_gamma_per_s", self.cbf_gamma_per_s)?;
         positive("hocbf_gamma_per_s", self.hocbf_gamma_per_s)?;
         positive("velocity_lag_s", self.velocity_lag_s)?;
+        non_negative("resolve_width_m", self.resolve_width_m)?;
+        if !(self.sensor_spacing_deg.is_finite() && self.sensor_spacing_deg > 0.0 && self.sensor_spacing_deg < 180.0) {
+            return Err(invalid(
+                "sensor_spacing_deg",
+                format!("must lie in (0, 180), got {}", self.sensor_spacing_deg),
+            ));
+        }
         if !(self.memory_voxel_m.is_finite() && (0.01..=1.0).contains(&self.memory_voxel_m)) {
             return Err(invalid("memory_voxel_m", format!("must lie in [0.01, 1], got {}", self.memory_voxel_m)));
         }

@@ -78,6 +78,9 @@ pub struct AssistOutput {
     /// Angle mode under `sepf+guard`: when braking binds, the velocity to track instead of the
     /// tilt (a tilt is an acceleration, so no tilt alone keeps the braking bound).
     pub velocity_override: Option<Vector3<f64>>,
+    /// The horizontal speed cap for the thinnest post the sensor must see (`resolve_width_m`),
+    /// when one is set.
+    pub resolve_cap_mps: Option<f64>,
     /// The braking guard's path directions (m/s): the tubes it counted points in.
     pub guard_paths: Vec<Vector3<f64>>,
     /// Steps [`crate::step_on_memory`] took for this cycle (1 when its first region sufficed;

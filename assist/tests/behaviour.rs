@@ -420,3 +420,35 @@ fn the_guard_alone_gives_way_to_a_point_closing_from_off_every_path() {
     });
     assert!(out.reference.y < -0.5, "must give way to the closing point: {}", out.reference);
 }
+
+#[test]
+fn the_resolution_cap_slows_the_stick_in_both_command_modes_and_only_when_set() {
+    let free = Vector3::new(2.0, 0.0, -0.5);
+    let mut plain = assist();
+    let out = step(&mut plain, free, Vector3::zeros(), &[]);
+    assert_eq!((out.reference, out.resolve_cap_mps), (free, None), "off by default");
+    let config = AssistConfig { resolve_width_m: 0.1, sensor_spacing_deg: 2.0, ..Default::default() };
+    let per_mps = config.angle_per_mps;
+    let mut capped = Assist::new(config).unwrap();
+    let out = step(&mut capped, free, Vector3::zeros(), &[]);
+    let cap = out.resolve_cap_mps.expect("a cap for a 10 cm post");
+    assert!((1.5..1.7).contains(&cap), "{cap}");
+    assert!((out.reference.xy().norm() - cap).abs() < 1e-9, "{}", out.reference);
+    assert_eq!(out.reference.z, -0.5, "the climb is left as asked");
+    assert!((out.guard_removed.x - (2.0 - cap)).abs() < 1e-9, "the cut shows as the guard's");
+    // A slower stick is untouched.
+    let slow = Vector3::new(1.0, 0.5, 0.0);
+    assert_eq!(step(&mut capped, slow, Vector3::zeros(), &[]).reference, slow);
+    // In angle mode a full tilt asks for 2 m/s: the vehicle is handed the capped velocity.
+    let out = capped.step(&AssistInput {
+        command: Command::Angle(Vector3::new(2.0 * per_mps, 0.0, 0.0)),
+        vehicle_velocity_mps: Vector3::new(1.0, 0.0, 0.0),
+        points: &[],
+        scan: Default::default(),
+        spread_m: 0.0,
+        ground_m: None,
+    });
+    let v = out.velocity_override.expect("capped through the velocity loop");
+    assert!((v.x - cap).abs() < 1e-9, "{v}");
+    assert!((out.reference - v * per_mps).norm() < 1e-12);
+}

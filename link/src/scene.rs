@@ -307,6 +307,10 @@ impl Scene {
         config.max_speed_mps = self.vehicle.max_speed_mps;
         config.sensor_range_m = self.sensor.range_m;
         config.sensor_fov_deg = self.sensor.horizontal_fov_deg;
+        // The sensor's spacing unless `[assist]` names a vehicle's own sensor's.
+        if !self.assist.0.contains_key("sensor_spacing_deg") {
+            config.sensor_spacing_deg = self.sensor.horizontal_fov_deg / f64::from(self.sensor.horizontal_rays.max(1));
+        }
         config.validate().map_err(|e| match e {
             assist::AssistError::InvalidConfig { key, reason } => invalid(file, format!("assist.{key}"), reason),
             other => invalid(file, "assist".into(), other.to_string()),
@@ -520,6 +524,18 @@ mod tests {
             let e = Scene::parse(&text, Path::new("v.toml")).unwrap_err().to_string();
             assert!(e.contains("v.toml") && e.contains(&format!("assist.{key}")) && e.contains(source), "{e}");
         }
+    }
+
+    #[test]
+    fn the_ray_spacing_comes_from_the_sensor_unless_the_assist_names_another() {
+        let config = |extra: &str| {
+            let text = format!("name = \"s\"\n[sensor]\nhorizontal_fov_deg = 90.0\nhorizontal_rays = 60\n{extra}");
+            Scene::parse(&text, Path::new("s.toml")).and_then(|s| s.assist_config(Path::new("s.toml")))
+        };
+        assert_eq!(config("").unwrap().sensor_spacing_deg, 1.5);
+        assert_eq!(config("[assist]\nsensor_spacing_deg = 5.0\n").unwrap().sensor_spacing_deg, 5.0, "a vehicle's own bins");
+        let e = config("[assist]\nsensor_spacing_deg = 0.0\n").unwrap_err().to_string();
+        assert!(e.contains("s.toml") && e.contains("assist.sensor_spacing_deg"), "{e}");
     }
 
     #[test]

@@ -90,3 +90,29 @@ fn thin_poles_head_on_need_an_interleaved_scan() {
         assert!(interleaved.min_clearance_m > 0.25, "{name}: clearance {}", interleaved.min_clearance_m);
     }
 }
+
+#[test]
+fn a_fixed_grid_keeps_the_safety_distance_from_posts_as_thin_as_its_speed_is_capped_for() {
+    // The known limits above, with `resolve_width_m` set to each scene's thinnest pole: the
+    // horizontal speed is capped so that a vehicle first seeing such a pole, where the rays are
+    // sure to return it, can still stop short of d_s. Every pole is then kept off, on the fixed
+    // grids that collide or come within millimetres without the cap.
+    let safety_m = 0.3;
+    for (name, width_m) in [
+        ("pole-ahead-fixed-grid", 0.1),
+        ("thin-pole-at-nearest", 0.06),
+        ("thin-poles-at-nearest", 0.06),
+        ("thin-pole-head-on", 0.12),
+    ] {
+        let path = scene_path(&format!("regressions/{name}"));
+        let mut scene = Scene::load(&path).unwrap();
+        scene.sensor.interleave = false;
+        let poles = scene.obstacle.iter().filter(|o| o.shape == link::scene::ShapeKind::Cylinder);
+        let thinnest_m = poles.map(|o| 2.0 * o.size[0]).fold(f64::INFINITY, f64::min);
+        assert!(thinnest_m >= width_m, "{name}: the cap is for {width_m} m, the thinnest pole is {thinnest_m} m");
+        scene.assist.0.insert("resolve_width_m".into(), width_m.into());
+        let r = run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+        assert!(!r.collided, "{name}: collided at {:?}", r.first_collision_s);
+        assert!(r.min_clearance_m > safety_m - 0.05, "{name}: clearance {}", r.min_clearance_m);
+    }
+}

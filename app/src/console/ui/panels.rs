@@ -158,6 +158,8 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     changed |= slider(ui, "motion threshold", &mut config.motion_threshold_mps, 0.0..=0.5, " m/s");
     changed |= slider(ui, "guard reaction time", &mut config.guard_delay_s, 0.0..=1.0, " s");
     changed |= slider(ui, "velocity loop lag", &mut config.velocity_lag_s, 0.01..=1.0, " s");
+    changed |= slider(ui, "thinnest post to see in time (0: off)", &mut config.resolve_width_m, 0.0..=0.3, " m");
+    changed |= slider(ui, "sensor ray spacing", &mut config.sensor_spacing_deg, 0.1..=10.0, "°");
     egui::ComboBox::from_label("combination").selected_text(config.combine.name()).show_ui(ui, |ui| {
         for c in Combine::ALL {
             changed |= ui.selectable_value(&mut config.combine, c, c.name()).changed();
@@ -185,6 +187,9 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
         None => {
             ui.label("nearest obstacle: nothing sensed");
         }
+    }
+    if let Some(cap) = t.output.resolve_cap_mps {
+        ui.label(format!("speed capped for the sensor's spacing: {cap:.2} m/s"));
     }
     ui.label(match t.ground_m {
         Some(h) => format!("rangefinder: {h:.2} m below"),
