@@ -169,7 +169,7 @@ pub struct AssistConfig {
     /// modes that guard (`sepf+guard`, `guard`) the horizontal speed is capped at the braking
     /// guard's bound for that distance: a vehicle at the cap that first sees such a post can
     /// still stop short of the safety distance. A 10 cm post with 2-degree rays: seen within
-    /// 2.86 m, the cap 1.59 m/s; 5-degree bins: 1.15 m, 0.58 m/s. It covers upright obstacles
+    /// 2.86 m, the cap 1.59 m/s; 5-degree bins: 1.15 m, 0.54 m/s. It covers upright obstacles
     /// only (the vertical spacing, often coarser, decides for horizontal bars and cables).
     pub resolve_width_m: f64,
     /// `b_fo = b_bo = a_bo`: outer semi-width, and the outer length with no command. Default 1.5 m.

@@ -64,8 +64,10 @@ fn remembering(name: &str, memory: bool) -> app::Report {
 fn known_limit_a_pole_between_fixed_rays_is_not_seen_in_time_memory_or_not() {
     // Issue 16's pole: 10 cm, dead ahead, 2-degree fixed grid, full stick. The rays at +-1 degree
     // first touch it at 2.9 m, and the vehicle needs about 3 m to stop from 2 m/s: it stops
-    // millimetres from the pole with or without the memory (observed 3.6 mm and 4.0 mm), 30 cm
-    // inside d_s. When this starts failing, the sensor or the guard got better.
+    // centimetres from the pole with or without the memory (observed 34 mm both ways since the
+    // guard allows for the velocity loop's lag, 3.6 and 4.0 mm before), 27 cm inside d_s. When
+    // this starts failing, the sensor or the guard got better. With `resolve_width_m` the speed
+    // is capped for it instead (the next test).
     let safety_m = 0.3;
     for memory in [true, false] {
         let r = remembering("pole-ahead-fixed-grid", memory);
