@@ -909,21 +909,20 @@ impl HazardMemory {
     /// `time_s`.
     pub fn nearest(&self, position_m: &Point3<f64>, time_s: f64) -> Option<ObstaclePoint> {
         let mut best: Option<(f64, ObstaclePoint)> = None;
-        // Every point of a chunk lies within its ball: the chunk whose ball's near side is
-        // nearest is looked through first, so its nearest voxel bounds the answer and the
-        // others are passed over unless their near side is closer still (a few chunks a cycle,
-        // where visiting them in storage order looked through many).
-        let near_of = |c: &Chunk| {
-            let (centre, radius) = c.ball(position_m);
-            centre.norm() - radius
-        };
-        let first =
-            (0..self.chunks.len()).min_by(|&a, &b| near_of(&self.chunks[a]).total_cmp(&near_of(&self.chunks[b])));
-        let order = first.into_iter().chain((0..self.chunks.len()).filter(|&c| Some(c) != first));
-        for c in order {
-            let chunk = &self.chunks[c];
-            let near = near_of(chunk);
-            if best.is_some_and(|(d, _)| d <= near) {
+        // Every point of a chunk lies within its ball: the nearest ball's far side bounds the
+        // answer, and only chunks whose near side is closer need a look.
+        let bound = self
+            .chunks
+            .iter()
+            .map(|c| {
+                let (centre, radius) = c.ball(position_m);
+                centre.norm() + radius
+            })
+            .fold(f64::INFINITY, f64::min);
+        for chunk in &self.chunks {
+            let (centre, radius) = chunk.ball(position_m);
+            let near = centre.norm() - radius;
+            if near > bound || best.is_some_and(|(d, _)| d <= near) {
                 continue;
             }
             let at = chunk.local(position_m);
