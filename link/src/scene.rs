@@ -533,7 +533,11 @@ mod tests {
             Scene::parse(&text, Path::new("s.toml")).and_then(|s| s.assist_config(Path::new("s.toml")))
         };
         assert_eq!(config("").unwrap().sensor_spacing_deg, 1.5);
-        assert_eq!(config("[assist]\nsensor_spacing_deg = 5.0\n").unwrap().sensor_spacing_deg, 5.0, "a vehicle's own bins");
+        assert_eq!(
+            config("[assist]\nsensor_spacing_deg = 5.0\n").unwrap().sensor_spacing_deg,
+            5.0,
+            "a vehicle's own bins"
+        );
         let e = config("[assist]\nsensor_spacing_deg = 0.0\n").unwrap_err().to_string();
         assert!(e.contains("s.toml") && e.contains("assist.sensor_spacing_deg"), "{e}");
     }

@@ -21,7 +21,9 @@
 //! - `OBSTACLE_DISTANCE`: 72 bins of 5 degrees, body-aligned (`MAV_FRAME_BODY_FRD`), cast
 //!   horizontally against the scene from the vehicle's centre, 0.2 m to [`OBSTACLE_RANGE_M`];
 //!   bins behind the vehicle can be reported unknown ([`AutopilotConfig::rear_unknown`]) as a
-//!   forward-looking sensor would. `DISTANCE_SENSOR`: one forward rangefinder.
+//!   forward-looking sensor would. `DISTANCE_SENSOR`: one forward rangefinder and one looking
+//!   down (`MAV_SENSOR_ROTATION_PITCH_270`, along the body's down axis, as a vehicle's terrain
+//!   rangefinder), each on the stream's every turn.
 
 use mavlink::dialects::ardupilotmega::{
     GpsFixType, MavAutopilot, MavCmd, MavDistanceSensor, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult,
@@ -405,6 +407,9 @@ impl EmulatedAutopilot {
             .collect();
         for id in due {
             out.extend(self.telemetry(id, now_s));
+            if id == 132 {
+                out.push(self.downward_range(now_s));
+            }
         }
         out
     }
@@ -508,6 +513,23 @@ impl EmulatedAutopilot {
             }
             330 => MavMessage::OBSTACLE_DISTANCE(self.obstacle_distance(now_s)),
             _ => return None,
+        })
+    }
+
+    /// The downward rangefinder's `DISTANCE_SENSOR`: the range along the body's down axis.
+    fn downward_range(&self, now_s: f64) -> Message {
+        let s = self.sim.state();
+        let down = s.attitude * -Vector3::z();
+        let cm = self.range_cm(&s.position_m, &down);
+        MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+            time_boot_ms: self.boot_ms(now_s),
+            min_distance: MIN_RANGE_CM,
+            max_distance: (OBSTACLE_RANGE_M * 100.0) as u16,
+            current_distance: cm.min((OBSTACLE_RANGE_M * 100.0) as u16),
+            mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
+            id: 1,
+            orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+            ..Default::default()
         })
     }
 

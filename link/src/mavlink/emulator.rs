@@ -343,6 +343,8 @@ mod tests {
             let start = std::time::Instant::now();
             let mut flew_x = 0.0;
             let mut cycle = 0u64;
+            // The downward rangefinder's reading less the height the pose gives, while up.
+            let mut below = Vec::new();
             while start.elapsed() < Duration::from_secs(14) {
                 let t = start.elapsed().as_secs_f64();
                 let s = link.state();
@@ -355,6 +357,11 @@ mod tests {
                 };
                 if t < 9.0 {
                     flew_x = s.position_m.x;
+                }
+                if t < 9.0 && s.position_m.z > 1.0 {
+                    if let Some(g) = link.ground_m() {
+                        below.push(g - s.position_m.z);
+                    }
                 }
                 link.command(&command, 0.01).unwrap();
                 cycle += 1;
@@ -370,6 +377,9 @@ mod tests {
             drop(link);
             let (stats, vehicle) = emulator.stop().unwrap();
             assert!(flew_x > 1.0, "{autopilot}: flew forward {flew_x} m; {:?}", report.notices);
+            let (low, high) = below.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &d| (l.min(d), h.max(d)));
+            assert!(below.len() > 100, "{autopilot}: the downward DISTANCE_SENSOR read {} times", below.len());
+            assert!(high - low < 0.05, "{autopilot}: it follows the height, tilt-corrected: {low}..{high}");
             assert!(
                 !vehicle.armed(),
                 "{autopilot}: landed and disarmed; mode {:?}; {:?}",
