@@ -153,9 +153,7 @@ pub fn measure(flight: &Flight, seen: &SeenSurfaces, braking: &Braking, radius_m
             seen: nearest_seen_m.is_some_and(|d| d < safety_m),
             nearest_seen_m,
             seen_lead_s: first_s.map(|t| c.time_s - t),
-            in_time: first_s
-                .zip(speed_then)
-                .is_some_and(|(t, v)| c.time_s - t >= braking.delay_s + v / braking.max_decel_mps2),
+            in_time: first_s.zip(speed_then).is_some_and(|(t, v)| braking.in_time(c.time_s - t, v)),
         }
     });
     FlightMetrics {
