@@ -762,26 +762,46 @@ mod tests {
         assert_eq!(limits.bound_mps(-0.1, 0.0), 0.0);
     }
 
-    /// The nearest a vehicle gets to a wall point 4 m ahead, flying full stick at it under the
-    /// guard with `lag_s`: its velocity follows the guarded reference with a 0.4 s lag (at most
-    /// 1 m/s² of change), and the guard sees the wall 50 ms late, each 10 ms cycle.
-    fn nearest_to_the_wall_m(lag_s: f64) -> f64 {
-        let limits = BrakeLimits { lag_s, delay_s: 0.2, ..LIMITS };
-        let (wall, mut x, mut v) = (4.0, 0.0f64, 1.5f64);
-        let mut seen_at = std::collections::VecDeque::from(vec![x; 5]);
-        let mut nearest = f64::INFINITY;
-        for _ in 0..800 {
-            let p = [ObstaclePoint::fixed(Vector3::new(wall - seen_at[0], 0.0, 0.0))];
-            let u = guard(&Vector3::new(2.0, 0.0, 0.0), &Vector3::new(v, 0.0, 0.0), &p, &limits).reference.x;
+    /// A lagging vehicle flown for `cycles` control cycles of 10 ms from `x`, `v`: each cycle's
+    /// command comes from `command(seen, v)`, with `seen` the position `delay` cycles ago (the
+    /// start until then; the present one for no delay), and the velocity follows it as a
+    /// first-order loop of 0.4 s with at most 1 m/s² of change on each axis, in 2 ms steps.
+    /// Returns the position after each cycle.
+    fn fly_lagging(
+        mut x: Vector3<f64>,
+        mut v: Vector3<f64>,
+        delay: usize,
+        cycles: usize,
+        mut command: impl FnMut(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>,
+    ) -> Vec<Vector3<f64>> {
+        let mut seen_at = std::collections::VecDeque::from(vec![x; delay]);
+        let mut path = Vec::with_capacity(cycles);
+        for _ in 0..cycles {
+            let u = command(seen_at.front().unwrap_or(&x), &v);
             for _ in 0..5 {
-                v += ((u - v) / 0.4).clamp(-1.0, 1.0) * 0.002;
+                v += ((u - v) / 0.4).map(|c| c.clamp(-1.0, 1.0)) * 0.002;
                 x += v * 0.002;
             }
-            seen_at.pop_front();
-            seen_at.push_back(x);
-            nearest = nearest.min(wall - x);
+            if delay > 0 {
+                seen_at.pop_front();
+                seen_at.push_back(x);
+            }
+            path.push(x);
         }
-        nearest
+        path
+    }
+
+    /// The nearest a vehicle gets to a wall point 4 m ahead, flying full stick at it under the
+    /// guard with `lag_s`: a lagging vehicle ([`fly_lagging`]) from 1.5 m/s, the guard seeing
+    /// the wall 50 ms late.
+    fn nearest_to_the_wall_m(lag_s: f64) -> f64 {
+        let limits = BrakeLimits { lag_s, delay_s: 0.2, ..LIMITS };
+        let wall = 4.0;
+        let path = fly_lagging(Vector3::zeros(), Vector3::new(1.5, 0.0, 0.0), 5, 800, |seen, v| {
+            let p = [ObstaclePoint::fixed(Vector3::new(wall - seen.x, 0.0, 0.0))];
+            Vector3::new(guard(&Vector3::new(2.0, 0.0, 0.0), v, &p, &limits).reference.x, 0.0, 0.0)
+        });
+        path.iter().map(|x| wall - x.x).fold(f64::INFINITY, f64::min)
     }
 
     #[test]
@@ -812,21 +832,12 @@ mod tests {
         // return it, still stops short; from the top speed the same post is overrun.
         let post = seen_m - 0.05;
         let nearest_from = |speed: f64| {
-            let (mut x, mut v, mut nearest) = (0.0f64, speed, f64::INFINITY);
-            let mut seen_at = std::collections::VecDeque::from(vec![x; 10]);
-            for _ in 0..1000 {
-                let p = [ObstaclePoint::fixed(Vector3::new(post - seen_at[0], 0.0, 0.0))];
-                let p: &[ObstaclePoint] = if seen_at[0] > 0.0 { &p } else { &[] };
-                let u = guard(&Vector3::new(speed, 0.0, 0.0), &Vector3::new(v, 0.0, 0.0), p, &limits).reference.x;
-                for _ in 0..5 {
-                    v += ((u - v) / 0.4).clamp(-1.0, 1.0) * 0.002;
-                    x += v * 0.002;
-                }
-                seen_at.pop_front();
-                seen_at.push_back(x);
-                nearest = nearest.min(post - x);
-            }
-            nearest
+            let path = fly_lagging(Vector3::zeros(), Vector3::new(speed, 0.0, 0.0), 10, 1000, |seen, v| {
+                let p = [ObstaclePoint::fixed(Vector3::new(post - seen.x, 0.0, 0.0))];
+                let p: &[ObstaclePoint] = if seen.x > 0.0 { &p } else { &[] };
+                Vector3::new(guard(&Vector3::new(speed, 0.0, 0.0), v, p, &limits).reference.x, 0.0, 0.0)
+            });
+            path.iter().map(|x| post - x.x).fold(f64::INFINITY, f64::min)
         };
         let (capped, full) = (nearest_from(cap), nearest_from(2.0));
         let stop = limits.stop_distance_m;
@@ -876,28 +887,24 @@ mod tests {
         assert!(floored(-up, Vector3::zeros(), Some(0.5), &limits).z >= -1e-12);
     }
 
-    /// The lowest a lagging vehicle (as in `nearest_to_the_wall_m`) gets, descending full stick
-    /// diagonally from 3 m with the floor read each cycle, or with `ground` false, from a point
-    /// of the ground straight below it (what a scan returns of a floor under the vehicle).
+    /// The lowest a lagging vehicle ([`fly_lagging`]) gets, descending full stick diagonally
+    /// from 3 m with the floor read each cycle, or with `floor` false, from a point of the ground
+    /// straight below it (what a scan returns of a floor under the vehicle), until it reaches
+    /// the ground.
     fn lowest_over_the_ground_m(floor: bool) -> f64 {
         let limits = BrakeLimits { lag_s: 0.4, delay_s: 0.2, ..LIMITS };
         let stick = Vector3::new(1.5, 0.0, -1.5);
-        let (mut z, mut v) = (3.0f64, Vector3::zeros());
-        let mut lowest = f64::INFINITY;
-        for _ in 0..1000 {
-            let below = [ObstaclePoint::fixed(Vector3::new(0.0, 0.0, -z))];
-            let u =
-                if floor { floored(stick, v, Some(z), &limits) } else { guard(&stick, &v, &below, &limits).reference };
-            for _ in 0..5 {
-                v += ((u - v) / 0.4).map(|c| c.clamp(-1.0, 1.0)) * 0.002;
-                z += v.z * 0.002;
+        let path = fly_lagging(Vector3::new(0.0, 0.0, 3.0), Vector3::zeros(), 0, 1000, |at, v| {
+            let below = [ObstaclePoint::fixed(Vector3::new(0.0, 0.0, -at.z))];
+            if floor {
+                floored(stick, *v, Some(at.z), &limits)
+            } else {
+                guard(&stick, v, &below, &limits).reference
             }
-            lowest = lowest.min(z);
-            if z <= 0.0 {
-                break; // On the ground.
-            }
-        }
-        lowest
+        });
+        // Up to and including the first position on the ground.
+        let landed = path.iter().position(|x| x.z <= 0.0).map_or(path.len(), |i| i + 1);
+        path[..landed].iter().map(|x| x.z).fold(f64::INFINITY, f64::min)
     }
 
     #[test]
