@@ -499,17 +499,7 @@ impl EmulatedAutopilot {
             132 => {
                 let forward = s.attitude * Vector3::x();
                 let level = Vector3::new(forward.x, forward.y, 0.0).try_normalize(1e-9)?;
-                let cm = self.range_cm(&s.position_m, &level);
-                MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
-                    time_boot_ms: boot,
-                    min_distance: MIN_RANGE_CM,
-                    max_distance: (OBSTACLE_RANGE_M * 100.0) as u16,
-                    current_distance: cm.min((OBSTACLE_RANGE_M * 100.0) as u16),
-                    mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
-                    id: 0,
-                    orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_NONE,
-                    ..Default::default()
-                })
+                self.distance_sensor(boot, &level, 0, MavSensorOrientation::MAV_SENSOR_ROTATION_NONE)
             }
             330 => MavMessage::OBSTACLE_DISTANCE(self.obstacle_distance(now_s)),
             _ => return None,
@@ -518,17 +508,28 @@ impl EmulatedAutopilot {
 
     /// The downward rangefinder's `DISTANCE_SENSOR`: the range along the body's down axis.
     fn downward_range(&self, now_s: f64) -> Message {
-        let s = self.sim.state();
-        let down = s.attitude * -Vector3::z();
-        let cm = self.range_cm(&s.position_m, &down);
+        let down = self.sim.state().attitude * -Vector3::z();
+        self.distance_sensor(self.boot_ms(now_s), &down, 1, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270)
+    }
+
+    /// A laser `DISTANCE_SENSOR` with `id` and `orientation`: the range from the vehicle's
+    /// centre along `direction` (world frame), within 0.2 m to [`OBSTACLE_RANGE_M`].
+    fn distance_sensor(
+        &self,
+        boot_ms: u32,
+        direction: &Vector3<f64>,
+        id: u8,
+        orientation: MavSensorOrientation,
+    ) -> Message {
+        let cm = self.range_cm(&self.sim.state().position_m, direction);
         MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
-            time_boot_ms: self.boot_ms(now_s),
+            time_boot_ms: boot_ms,
             min_distance: MIN_RANGE_CM,
             max_distance: (OBSTACLE_RANGE_M * 100.0) as u16,
             current_distance: cm.min((OBSTACLE_RANGE_M * 100.0) as u16),
             mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
-            id: 1,
-            orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+            id,
+            orientation,
             ..Default::default()
         })
     }

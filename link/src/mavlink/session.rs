@@ -723,12 +723,11 @@ impl Session {
         let Some(pose) = self.pose_at(m.time_boot_ms) else { return };
         self.ranges_world.retain(|(id, _, _)| *id != m.id);
         let d = m.current_distance;
-        let direction_frd = sensor_direction_frd(m.orientation, m.quaternion);
-        let world = pose.attitude * flip(&direction_frd);
+        let body = flip(&sensor_direction_frd(m.orientation, m.quaternion));
+        let world = pose.attitude * body;
         let valid = d > m.min_distance && d < m.max_distance;
         if valid {
-            let body = flip(&direction_frd) * (f64::from(d) / 100.0);
-            self.ranges_world.push((m.id, pose.position_m + pose.attitude * body, now_s));
+            self.ranges_world.push((m.id, pose.position_m + pose.attitude * (body * (f64::from(d) / 100.0)), now_s));
         }
         // A sensor looking down (within 30 degrees of the vertical, after the vehicle's tilt)
         // reads the ground: its vertical part is the height the assist keeps a floor at. A
