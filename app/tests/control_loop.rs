@@ -161,15 +161,21 @@ fn the_console_keeps_off_the_side_wall_with_the_memory_and_hits_it_without() {
     }
 }
 
+/// Flies the scene `name` (under `assets/scenes`) headless for `seconds`, recording it to
+/// `log_name` in the tests' scratch folder: the flight and its log, read back.
+fn recorded(name: &str, log_name: &str, seconds: f64) -> (app::Flight, app::Log) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../assets/scenes/{name}.toml"));
+    let scene = Scene::load(&path).unwrap();
+    let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join(log_name);
+    let recorder = app::Recorder::start(Some(&log), None, "simulator", true).unwrap();
+    let flight = app::fly_recorded(&scene, &path, &app::RunOptions::default(), seconds, Some(&recorder)).unwrap();
+    recorder.finish().unwrap();
+    (flight, app::Log::open(&log).unwrap())
+}
+
 #[test]
 fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/narrow-fov-side-wall.toml");
-    let scene = Scene::load(&path).unwrap();
-    let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join("side-wall-headless.mcap");
-    let recorder = app::Recorder::start(Some(&log), None, "simulator", true).unwrap();
-    let flight = app::fly_recorded(&scene, &path, &app::RunOptions::default(), 10.0, Some(&recorder)).unwrap();
-    recorder.finish().unwrap();
-    let log = app::Log::open(&log).unwrap();
+    let (flight, log) = recorded("narrow-fov-side-wall", "side-wall-headless.mcap", 10.0);
     assert_eq!(log.cycles.len(), flight.run.trace.len());
     let (cycles, report) = app::whatif::run(&log, &[]).unwrap();
     assert_eq!(report.differing_cycles, 0, "{report:?}");
@@ -183,14 +189,8 @@ fn the_runner_and_what_if_give_the_same_reference_for_the_same_input() {
 
 #[test]
 fn the_rangefinder_reading_is_logged_and_what_if_flies_on_it() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/ring-descent.toml");
-    let scene = Scene::load(&path).unwrap();
-    let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ring-descent.mcap");
-    let recorder = app::Recorder::start(Some(&log), None, "simulator", true).unwrap();
-    let flight = app::fly_recorded(&scene, &path, &app::RunOptions::default(), 8.0, Some(&recorder)).unwrap();
-    recorder.finish().unwrap();
+    let (flight, log) = recorded("ring-descent", "ring-descent.mcap", 8.0);
     assert!(!flight.run.report.collided);
-    let log = app::Log::open(&log).unwrap();
     // Over open ground the reading is the centre's height.
     for c in &log.cycles {
         let ground_m = c.reference.ground_m.expect("every cycle logs the reading");

@@ -15,6 +15,11 @@ use e2e::{fly, fly_with};
 /// The method as printed and ours: the thesis's behaviour must hold in both.
 const BOTH: [AssistMode; 2] = [AssistMode::Sepf, AssistMode::SepfGuard];
 
+/// `scene` (from the file at `path`) flown headless with the default options.
+fn report_of(scene: &link::Scene, path: &std::path::Path) -> Report {
+    app::run_scene(scene, path, &RunOptions::default()).unwrap().report
+}
+
 fn fly_mode(name: &str, mode: AssistMode) -> Run {
     let run = fly_with(name, RunOptions { mode: Some(mode), ..Default::default() });
     assert_eq!(run.report.mode, mode.to_string());
@@ -269,7 +274,7 @@ fn stops_hold_with_a_noisy_late_coarse_sensor() {
         scene.sensor.latency_s = 0.1;
         scene.sensor.horizontal_rays = 120;
         scene.sensor.vertical_rays = 60;
-        let r = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+        let r = report_of(&scene, &path);
         no_collision(&r);
         stopped(&r);
         assert!(r.min_clearance_m > 0.2, "{name}: clearance {}", r.min_clearance_m);
@@ -280,12 +285,12 @@ fn stops_hold_with_a_noisy_late_coarse_sensor() {
 fn beyond_the_thesis_the_memory_protects_a_narrow_sensor_moving_sideways() {
     let path = e2e::scene_path("narrow-fov-side-wall");
     let scene = link::Scene::load(&path).unwrap();
-    let remembered = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    let remembered = report_of(&scene, &path);
     no_collision(&remembered);
     assert!(remembered.min_clearance_m > 0.2, "the remembered wall is kept off: {}", remembered.min_clearance_m);
     let mut latest_only = scene.clone();
     latest_only.assist.0.insert("hazard_memory".into(), false.into());
-    let without = app::run_scene(&latest_only, &path, &RunOptions::default()).unwrap().report;
+    let without = report_of(&latest_only, &path);
     assert!(without.collided, "observed: the latest scan never shows the wall beside the vehicle");
 }
 
@@ -293,7 +298,7 @@ fn beyond_the_thesis_the_memory_protects_a_narrow_sensor_moving_sideways() {
 fn beyond_the_thesis_the_rangefinder_floor_keeps_a_ring_sensor_off_the_ground() {
     let path = e2e::scene_path("ring-descent");
     let scene = link::Scene::load(&path).unwrap();
-    let floored = app::run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    let floored = report_of(&scene, &path);
     no_collision(&floored);
     // The stop distance is R_U + d_s from the centre: the sphere keeps d_s from the ground,
     // give or take the rangefinder's 10 ms step.
@@ -301,10 +306,10 @@ fn beyond_the_thesis_the_rangefinder_floor_keeps_a_ring_sensor_off_the_ground() 
     assert!(floored.final_position[0] > 4.0, "the forward stick is followed: x = {}", floored.final_position[0]);
     let mut without = scene.clone();
     without.assist.0.insert("ground_floor".into(), false.into());
-    let unfloored = app::run_scene(&without, &path, &RunOptions::default()).unwrap().report;
+    let unfloored = report_of(&without, &path);
     assert!(unfloored.collided, "observed: the ring never sees the ground ({})", unfloored.min_clearance_m);
     let mut blind = scene.clone();
     blind.vehicle.rangefinder_m = 0.0;
-    let blind = app::run_scene(&blind, &path, &RunOptions::default()).unwrap().report;
+    let blind = report_of(&blind, &path);
     assert!(blind.collided, "without a rangefinder there is nothing to keep a floor at ({})", blind.min_clearance_m);
 }
