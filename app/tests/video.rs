@@ -180,7 +180,15 @@ fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_ev
     };
     let (with, without) = (tmp("video-render.png"), tmp("video-render-plain.png"));
     let said = render(&[], &with);
-    assert!(said.contains("with the camera's 640 x 360 picture of 7."), "{said}");
+    // The picture is the last one at or before 8 s: printed to 10 ms, a frame within 5 ms of 8 s
+    // reads "8.00", so the test reads the time rather than its digits.
+    let shown_s: f64 = said
+        .split("with the camera's 640 x 360 picture of ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no picture time in {said:?}"));
+    assert!((7.0..=8.0).contains(&shown_s), "the picture of {shown_s} s is not the last one before 8 s: {said}");
     render(&["--no-video"], &without);
     let (a, b) = (image::open(&with).unwrap().to_rgba8(), image::open(&without).unwrap().to_rgba8());
     let differs =

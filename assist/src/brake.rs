@@ -23,6 +23,15 @@
 //! (a cycle in such a trap costs up to ten solves; a cycle whose bounds meet, one, or two when
 //! it escapes faster than the reference).
 //!
+//! Braking comes first. A velocity loop's acceleration is limited as a whole (tilt, thrust),
+//! so a reference that also changes the velocity along the way leaves less for braking: a
+//! vehicle braking at full rate toward the ground while its stick reverses the horizontal
+//! velocity brakes at a fraction of `a_max` and overruns the stop distance (an 8 cm overrun
+//! flown from the keyboard; 20 cm turning at a wall in `guard`). While the vehicle closes on
+//! a point faster than that point's bound allows, the guard therefore holds back the part of
+//! the change across the point's direction, just enough that the braking still gets the rate
+//! of the one-axis loop the bounds are made for (see [`VelocityLoop`]).
+//!
 //! Only points in the way count: those a straight path along the candidate velocity, or along
 //! the vehicle's present velocity, would pass within the stop distance of (a tube of that
 //! radius, plus a margin, ahead of the vehicle), and any point already inside the stop
@@ -99,6 +108,27 @@ pub trait SpeedBound {
     fn max_speed_mps(&self) -> f64 {
         f64::INFINITY
     }
+    /// The velocity loop the bound is made for, for braking first (see [`VelocityLoop`]);
+    /// `None` takes the velocity as flown and never holds a change back.
+    fn velocity_loop(&self) -> Option<VelocityLoop> {
+        None
+    }
+}
+
+/// The vehicle's velocity loop as the guard models it: first order with time constant `lag_s`
+/// (`1 / K` for the loop `a = K (V - v)`), its acceleration at most `max_accel_mps2` in all
+/// directions together. Along a point's direction `n` the bounds assume the one-axis loop,
+/// `min(K e_n, a)` of braking for a velocity error `e_n` along `n`. A saturated loop
+/// (`K |e| > a`) accelerates along `e`, so along `n` only `a e_n / |e|`: less. The guard
+/// restores the one-axis rate by shrinking the error across `n`, `e_t`, to
+/// `|e_t|^2 <= (a / K)^2 - e_n^2` (none once `K e_n >= a`): the loop is then either not
+/// saturated, or all of it brakes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityLoop {
+    /// `tau`, the loop's time constant.
+    pub lag_s: f64,
+    /// The most acceleration the loop gives, in any direction.
+    pub max_accel_mps2: f64,
 }
 
 /// Tube radius beyond the stop distance: rounding, noise and a path that curves a little.
@@ -132,6 +162,10 @@ impl SpeedBound for BrakeLimits {
 
     fn max_speed_mps(&self) -> f64 {
         self.max_speed_mps
+    }
+
+    fn velocity_loop(&self) -> Option<VelocityLoop> {
+        (self.lag_s > 0.0).then_some(VelocityLoop { lag_s: self.lag_s, max_accel_mps2: self.max_decel_mps2 })
     }
 
     fn bound_lanes(&self, gap_m: f32x4, closing_mps: f32x4) -> f32x4 {
@@ -211,11 +245,18 @@ pub struct BrakeOutcome {
     pub paths: [Vector3<f64>; MAX_PATHS],
     /// How many of `paths` are set.
     pub path_count: usize,
+    /// Whether braking came first: part of the change across a point the vehicle closes on
+    /// too fast was held back (see [`VelocityLoop`]).
+    pub braking_first: bool,
 }
 
-/// Most path directions one guard call looks along: the reference, the first answer and one
-/// per round, and the vehicle's velocity.
-pub const MAX_PATHS: usize = MAX_ROUNDS + 3;
+/// Most path directions one guard call looks along: the reference, the vehicle's velocity, the
+/// answer of each round, and each try of braking first.
+pub const MAX_PATHS: usize = 2 + MAX_ROUNDS + BRAKING_ROUNDS;
+
+/// Most tries of holding the answer back for braking first, each checked against the points in
+/// its way; when the last still breaks a bound it had not met, the answer stays as it was.
+const BRAKING_ROUNDS: usize = 3;
 
 impl BrakeOutcome {
     /// The path directions the guard looked along.
@@ -387,7 +428,9 @@ impl PointLanes {
 /// Indices of the points whose constraint `v` comes within `slack_mps` of, or violates, among
 /// the points in the way (see [`Paths`]). Static points are tested four at a time in single
 /// precision (`n . v > c_max - slack`) on their lanes; moving points are always included,
-/// since their bounds move with them.
+/// since their bounds move with them. With `overrun`, also the points in the way whose bound
+/// the vehicle's own velocity breaks (candidates: the caller checks them exactly), and every
+/// moving point.
 #[allow(clippy::too_many_arguments)]
 fn near_binding<L: SpeedBound>(
     v: &Vector3<f64>,
@@ -399,6 +442,7 @@ fn near_binding<L: SpeedBound>(
     slack_mps: f32,
     spread: Spread,
     out: &mut Vec<usize>,
+    mut overrun: Option<&mut Vec<usize>>,
 ) {
     let spread_speed = f32x4::splat((spread.speed_mps * spread.spread_m) as f32);
     let spread_m = f32x4::splat(spread.spread_m as f32);
@@ -406,6 +450,7 @@ fn near_binding<L: SpeedBound>(
     let vehicle = [vehicle_mps.x, vehicle_mps.y, vehicle_mps.z].map(|c| f32x4::splat(c as f32));
     let stop = f32x4::splat(limits.stop_distance_m() as f32);
     let slack = f32x4::splat(slack_mps);
+    let rounding = f32x4::splat(CHECK_SLACK_MPS);
     for (c, &[x, y, z]) in lanes.xyz.iter().enumerate() {
         let distance_squared = x * x + y * y + z * z;
         let distance = distance_squared.sqrt();
@@ -420,16 +465,27 @@ fn near_binding<L: SpeedBound>(
             limits.bound_lanes(distance - stop, closing) - spread_speed / (distance - spread_m).max(f32x4::splat(1e-6));
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
         let mut mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
-        if let Some(paths) = paths {
-            mask &= paths.mask(x, y, z, distance_squared);
-        }
+        let in_way = paths.map_or(!0, |paths| paths.mask(x, y, z, distance_squared));
+        mask &= in_way;
         let base = c * 4;
         // Lanes past the points' end are padding.
-        let mut bits = (mask | i32::from(lanes.moving[c])) & ((1 << points.len().saturating_sub(base).min(4)) - 1);
-        while bits != 0 {
-            out.push(base + bits.trailing_zeros() as usize);
-            bits &= bits - 1;
+        let real = (1 << points.len().saturating_sub(base).min(4)) - 1;
+        let moving = i32::from(lanes.moving[c]);
+        push_bits(base, (mask | moving) & real, out);
+        if let Some(overrun) = overrun.as_deref_mut() {
+            // Single precision's rounding: a vehicle at its bound is not braking late.
+            let over = closing.cmp_gt(c_max + rounding).move_mask() & in_way;
+            push_bits(base, (over | moving) & real, overrun);
         }
+    }
+}
+
+/// Pushes `base + k` for each bit `k` set in `bits`.
+#[inline(always)]
+fn push_bits(base: usize, mut bits: i32, out: &mut Vec<usize>) {
+    while bits != 0 {
+        out.push(base + bits.trailing_zeros() as usize);
+        bits &= bits - 1;
     }
 }
 
@@ -438,7 +494,7 @@ const CANDIDATE_SLACK_MPS: f32 = 0.5;
 /// Slack of the check pass: single precision's rounding, so no violated constraint is missed.
 const CHECK_SLACK_MPS: f32 = 1e-3;
 /// Rounds of adding constraints the answer violates.
-const MAX_ROUNDS: usize = 4;
+const MAX_ROUNDS: usize = 8;
 
 /// Guards `reference` against `points` (offsets from the vehicle, world axes; non-finite ones
 /// are ignored), the vehicle moving at `vehicle_mps`. Only constraints near binding enter the
@@ -553,6 +609,8 @@ fn solve_at(
     paths_seen[1] = *reference;
     let mut path_count = 2;
     let mut chosen: Vec<usize> = Vec::new();
+    let mut overrun: Vec<usize> = Vec::new();
+    let velocity_loop = limits.velocity_loop();
     let spread = Spread { speed_mps: spread_speed_mps, spread_m: limits.spread_m() };
     let paths = Paths::new(reference, vehicle_mps, limits);
     near_binding(
@@ -565,6 +623,7 @@ fn solve_at(
         CANDIDATE_SLACK_MPS,
         spread,
         &mut chosen,
+        velocity_loop.is_some().then_some(&mut overrun),
     );
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
@@ -601,6 +660,7 @@ fn solve_at(
             CHECK_SLACK_MPS,
             spread,
             &mut flagged,
+            None,
         );
         chosen.sort_unstable();
         let missing: Vec<usize> = flagged
@@ -617,8 +677,98 @@ fn solve_at(
         chosen.extend(missing);
         answer = within_speed(reference, &normals, &bounds, cap_mps, least_violation);
     }
-    let Projection { v, feasible } = answer;
-    BrakeOutcome { reference: v, constraints: normals.len(), feasible, paths: paths_seen, path_count }
+    let Projection { mut v, feasible } = answer;
+    let mut braking_first = false;
+    if let (Some(model), true) = (velocity_loop, feasible) {
+        let overrun: Vec<(Vector3<f64>, f64)> = floor
+            .into_iter()
+            .chain(overrun.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)))
+            .filter(|(n, b)| vehicle_mps.dot(n) > b + 1e-9)
+            .collect();
+        if let Some(held) = braking_first_answer(&v, vehicle_mps, model, &overrun) {
+            // Held back toward the vehicle's velocity, the answer may come nearer other bounds:
+            // it goes no further than the first of them allows (the answer met them all), and
+            // each try is checked against the points in its own way, as the answer was.
+            let step = held - v;
+            let mut known: Vec<(Vector3<f64>, f64)> =
+                normals.iter().copied().zip(bounds.iter().copied()).chain(overrun.iter().copied()).collect();
+            // Nor faster than the answer's cap (|v + t step| = cap at the root in [0, 1]).
+            let (a, b, c) = (step.norm_squared(), v.dot(&step), v.norm_squared() - cap_mps * cap_mps);
+            let within_cap = if a > 0.0 { ((-b + (b * b - a * c).max(0.0).sqrt()) / a).clamp(0.0, 1.0) } else { 1.0 };
+            for _ in 0..BRAKING_ROUNDS {
+                let fraction = known.iter().fold(within_cap, |f, (n, b)| {
+                    let rate = n.dot(&step);
+                    if rate > 1e-12 {
+                        f.min(((b - n.dot(&v)) / rate).max(0.0))
+                    } else {
+                        f
+                    }
+                });
+                if fraction <= 1e-9 {
+                    break;
+                }
+                let candidate = v + step * fraction;
+                paths_seen[path_count] = candidate;
+                path_count += 1;
+                let mut flagged = Vec::new();
+                let paths = Paths::new(&candidate, vehicle_mps, limits);
+                let check = CHECK_SLACK_MPS;
+                near_binding(
+                    &candidate,
+                    vehicle_mps,
+                    paths.as_ref(),
+                    points,
+                    lanes,
+                    limits,
+                    check,
+                    spread,
+                    &mut flagged,
+                    None,
+                );
+                let before = known.len();
+                known.extend(
+                    flagged
+                        .iter()
+                        .filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread))
+                        .filter(|(n, b)| candidate.dot(n) > b + 1e-9),
+                );
+                if known.len() == before {
+                    v = candidate;
+                    braking_first = true;
+                    break;
+                }
+            }
+        }
+    }
+    BrakeOutcome { reference: v, constraints: normals.len(), feasible, paths: paths_seen, path_count, braking_first }
+}
+
+/// The answer with braking first (see [`VelocityLoop`]), or `None` when it changes nothing:
+/// the loop's error `answer - vehicle` split along the direction of the point the vehicle
+/// overruns most (`overrun`: half-spaces `n . V <= b` with `n . vehicle > b`) and across it,
+/// the part across shrunk so the loop either stays out of saturation or brakes with all of it.
+fn braking_first_answer(
+    answer: &Vector3<f64>,
+    vehicle_mps: &Vector3<f64>,
+    model: VelocityLoop,
+    overrun: &[(Vector3<f64>, f64)],
+) -> Option<Vector3<f64>> {
+    let unsaturated = model.max_accel_mps2 * model.lag_s;
+    let error = answer - vehicle_mps;
+    if error.norm() <= unsaturated {
+        return None;
+    }
+    let (n, _) =
+        overrun.iter().max_by(|(n, b), (m, c)| (vehicle_mps.dot(n) - b).total_cmp(&(vehicle_mps.dot(m) - c)))?;
+    let along = n.dot(&error);
+    // Only a loop that brakes along `n` (its error lowering the closing speed) is starved.
+    if along >= 0.0 {
+        return None;
+    }
+    let across = error - n * along;
+    let room = (unsaturated * unsaturated - along * along).max(0.0).sqrt();
+    let size = across.norm();
+    (size > room + 1e-9).then(|| answer - across * (1.0 - room / size))
 }
 
 /// Halvings of the slack in [`within_speed`]'s search for the least violation.
@@ -768,10 +918,31 @@ mod tests {
     /// first-order loop of 0.4 s with at most 1 m/s² of change on each axis, in 2 ms steps.
     /// Returns the position after each cycle.
     fn fly_lagging(
+        x: Vector3<f64>,
+        v: Vector3<f64>,
+        delay: usize,
+        cycles: usize,
+        command: impl FnMut(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>,
+    ) -> Vec<Vector3<f64>> {
+        fly_loop(x, v, delay, cycles, Accel::PerAxis, command)
+    }
+
+    /// How a lagging vehicle's acceleration is limited to 1 m/s².
+    #[derive(Clone, Copy)]
+    enum Accel {
+        /// Each axis alone: braking never shares the limit.
+        PerAxis,
+        /// All axes together, as a tilting vehicle's (and the simulator's) loop.
+        Whole,
+    }
+
+    /// [`fly_lagging`] with the acceleration limited as `accel` says.
+    fn fly_loop(
         mut x: Vector3<f64>,
         mut v: Vector3<f64>,
         delay: usize,
         cycles: usize,
+        accel: Accel,
         mut command: impl FnMut(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>,
     ) -> Vec<Vector3<f64>> {
         let mut seen_at = std::collections::VecDeque::from(vec![x; delay]);
@@ -779,7 +950,12 @@ mod tests {
         for _ in 0..cycles {
             let u = command(seen_at.front().unwrap_or(&x), &v);
             for _ in 0..5 {
-                v += ((u - v) / 0.4).map(|c| c.clamp(-1.0, 1.0)) * 0.002;
+                let a = (u - v) / 0.4;
+                let a = match accel {
+                    Accel::PerAxis => a.map(|c| c.clamp(-1.0, 1.0)),
+                    Accel::Whole => a * (1.0 / a.norm().max(1.0)),
+                };
+                v += a * 0.002;
                 x += v * 0.002;
             }
             if delay > 0 {
@@ -858,7 +1034,7 @@ mod tests {
         reference: Vector3<f64>,
         vehicle: Vector3<f64>,
         ground_m: Option<f64>,
-        limits: &BrakeLimits,
+        limits: &impl SpeedBound,
     ) -> Vector3<f64> {
         let lanes = PointLanes::default();
         guard_on_lanes(&reference, &vehicle, &[], &lanes, ground_m, limits).reference
@@ -915,6 +1091,118 @@ mod tests {
         // 45 degrees), too late to brake from 1.5 m/s down: the vehicle reaches the ground.
         assert!(point <= 0.0, "the point below leaves the descent's path tube: {point}");
         assert!(floor >= stop - 0.01, "the floor stops it at the stop distance: {floor}");
+    }
+
+    /// The guard's limits without the velocity loop's model for braking first (the bounds the
+    /// same): what the guard did before it braked first.
+    struct WithoutBrakingFirst(BrakeLimits);
+
+    impl SpeedBound for WithoutBrakingFirst {
+        const USES_CLOSING: bool = true;
+        fn stop_distance_m(&self) -> f64 {
+            self.0.stop_distance_m()
+        }
+        fn bound_mps(&self, gap_m: f64, closing_mps: f64) -> f64 {
+            self.0.bound_mps(gap_m, closing_mps)
+        }
+        fn bound_lanes(&self, gap_m: f32x4, closing_mps: f32x4) -> f32x4 {
+            self.0.bound_lanes(gap_m, closing_mps)
+        }
+        fn tube_radius_m(&self) -> Option<f64> {
+            self.0.tube_radius_m()
+        }
+        fn max_speed_mps(&self) -> f64 {
+            self.0.max_speed_mps()
+        }
+    }
+
+    const LAGGING: BrakeLimits = BrakeLimits { lag_s: 0.4, delay_s: 0.2, ..LIMITS };
+
+    /// The lowest a vehicle whose loop limits its acceleration as a whole ([`fly_loop`]) gets,
+    /// flying backwards at 2 m/s 1.87 m up when the stick swings to forward and down (2, 0, -1)
+    /// over the floor.
+    fn lowest_reversing_onto_the_floor_m(limits: &impl SpeedBound) -> f64 {
+        let stick = Vector3::new(2.0, 0.0, -1.0);
+        let start = Vector3::new(0.0, 0.0, 1.87);
+        let path = fly_loop(start, Vector3::new(-2.0, 0.0, 0.0), 0, 1200, Accel::Whole, |at, v| {
+            floored(stick, *v, Some(at.z), limits)
+        });
+        path.iter().map(|x| x.z).fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn braking_comes_first_when_the_stick_reverses_the_flight_during_a_descent_onto_the_floor() {
+        let stop = LAGGING.stop_distance_m;
+        let first = lowest_reversing_onto_the_floor_m(&LAGGING);
+        let shared = lowest_reversing_onto_the_floor_m(&WithoutBrakingFirst(LAGGING));
+        // Reversing the horizontal velocity takes most of the loop's acceleration, so the
+        // descent, sped up and then braked with what is left, overruns the floor's bound.
+        assert!(shared < stop - 0.03, "sharing the acceleration overruns the stop distance: {shared}");
+        assert!(first >= stop - 0.01, "braking first stops at the stop distance: {first}");
+        // The per-axis loop the bounds are made for needs no priority.
+        let per_axis = fly_lagging(Vector3::new(0.0, 0.0, 1.87), Vector3::new(-2.0, 0.0, 0.0), 0, 1200, |at, v| {
+            floored(Vector3::new(2.0, 0.0, -1.0), *v, Some(at.z), &WithoutBrakingFirst(LAGGING))
+        });
+        let lowest = per_axis.iter().map(|x| x.z).fold(f64::INFINITY, f64::min);
+        assert!(lowest >= stop - 0.01, "{lowest}");
+    }
+
+    /// The nearest a vehicle whose loop limits its acceleration as a whole gets to a wall 4.85 m
+    /// ahead (a row of points 5 cm apart), flying full stick (2, -2) at it, the sideways half
+    /// reversing after `swerve_s`.
+    fn nearest_swerving_at_a_wall_m(limits: &impl SpeedBound, swerve_s: f64) -> f64 {
+        let wall_x = 4.85;
+        let mut cycle = 0;
+        let path = fly_loop(Vector3::zeros(), Vector3::zeros(), 0, 1000, Accel::Whole, |at, v| {
+            cycle += 1;
+            let sideways = if f64::from(cycle) * 0.01 < swerve_s { -2.0 } else { 2.0 };
+            let points: Vec<ObstaclePoint> = (-60..=60)
+                .map(|k| ObstaclePoint::fixed(Vector3::new(wall_x - at.x, f64::from(k) * 0.05, 0.0)))
+                .collect();
+            guard(&Vector3::new(2.0, sideways, 0.0), v, &points, limits).reference
+        });
+        path.iter().map(|x| wall_x - x.x).fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn braking_comes_first_when_the_stick_swerves_along_a_wall() {
+        let stop = LAGGING.stop_distance_m;
+        let (mut first_nearest, mut shared_nearest) = (f64::INFINITY, f64::INFINITY);
+        for swerve_s in [1.5, 2.0, 2.5, 3.0] {
+            first_nearest = first_nearest.min(nearest_swerving_at_a_wall_m(&LAGGING, swerve_s));
+            shared_nearest = shared_nearest.min(nearest_swerving_at_a_wall_m(&WithoutBrakingFirst(LAGGING), swerve_s));
+        }
+        assert!(shared_nearest < stop - 0.03, "sharing the acceleration overruns: {shared_nearest}");
+        assert!(first_nearest >= stop - 0.01, "braking first keeps the stop distance: {first_nearest}");
+    }
+
+    #[test]
+    fn braking_first_shrinks_only_the_change_across_the_point_and_only_as_far_as_it_must() {
+        let model = VelocityLoop { lag_s: 0.4, max_accel_mps2: 1.0 };
+        let unsaturated = 0.4;
+        let down = -Vector3::z();
+        // The vehicle descends at 1 m/s where the floor allows 0.8: it overruns the bound.
+        let vehicle = Vector3::new(-1.0, 0.0, -1.0);
+        let overrun = [(down, 0.8)];
+        // Braking by 0.3 m/s (under a/K = 0.4) while reversing 3 m/s sideways: the change across
+        // shrinks to sqrt(0.4^2 - 0.3^2), the braking stays.
+        let answer = Vector3::new(2.0, 0.0, -0.7);
+        let held = braking_first_answer(&answer, &vehicle, model, &overrun).unwrap();
+        let error = held - vehicle;
+        assert!((error.z - 0.3).abs() < 1e-12, "{error}");
+        assert!((error.x - (unsaturated * unsaturated - 0.09f64).sqrt()).abs() < 1e-12, "{error}");
+        assert!(error.norm() <= unsaturated + 1e-12, "the loop stays out of saturation: {error}");
+        // Braking by more than a/K: all of the loop brakes, nothing else changes.
+        let hard = braking_first_answer(&Vector3::new(2.0, 0.0, 0.2), &vehicle, model, &overrun).unwrap();
+        assert!((hard - Vector3::new(-1.0, 0.0, 0.2)).norm() < 1e-12, "{hard}");
+        // A loop out of saturation, a change that does not brake, and no overrun: untouched.
+        assert_eq!(braking_first_answer(&Vector3::new(-0.8, 0.0, -0.8), &vehicle, model, &overrun), None);
+        assert_eq!(braking_first_answer(&Vector3::new(2.0, 0.0, -1.5), &vehicle, model, &overrun), None);
+        assert_eq!(braking_first_answer(&answer, &vehicle, model, &[]), None);
+        // Of several overrun points, the one overrun most sets the direction.
+        let wall = (Vector3::x(), 0.5);
+        let mostly_down = braking_first_answer(&answer, &vehicle, model, &[wall, (down, 0.1)]).unwrap();
+        assert!((mostly_down.z - answer.z).abs() < 1e-12 && mostly_down.x < answer.x, "{mostly_down}");
     }
 
     #[test]

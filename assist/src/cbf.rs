@@ -86,6 +86,11 @@ impl SpeedBound for BrakingBarrier {
         let a_tau = f32x4::splat((self.max_decel_mps2 * self.lag_s) as f32);
         c + a_tau / c * (f32x4::splat(self.gamma_per_s as f32) * h - c)
     }
+
+    /// It is made for the same loop as the braking guard, so it brakes first as the guard does.
+    fn velocity_loop(&self) -> Option<brake::VelocityLoop> {
+        (self.lag_s > 0.0).then_some(brake::VelocityLoop { lag_s: self.lag_s, max_accel_mps2: self.max_decel_mps2 })
+    }
 }
 
 /// A barrier filter: `cbf` with [`BarrierBound`], `hocbf` with [`BrakingBarrier`].

@@ -313,3 +313,23 @@ fn beyond_the_thesis_the_rangefinder_floor_keeps_a_ring_sensor_off_the_ground() 
     let blind = report_of(&blind, &path);
     assert!(blind.collided, "without a rangefinder there is nothing to keep a floor at ({})", blind.min_clearance_m);
 }
+
+#[test]
+fn beyond_the_thesis_braking_comes_first_when_the_stick_reverses_during_a_brake() {
+    // The velocity loop limits its acceleration as a whole: reversing the horizontal velocity
+    // while the guard brakes leaves the braking a fraction of `a_max` unless the guard holds
+    // the reversal back (before it did: 0.262 m from the floor, 0.102 m from the wall in
+    // `guard`).
+    for mode in [AssistMode::SepfGuard, AssistMode::Guard] {
+        let descent = fly_mode("ring-reverse-descent", mode);
+        no_collision(&descent.report);
+        let r = &descent.report;
+        assert!(r.min_clearance_m > SAFETY_M - 0.02, "{mode}: the floor is kept: {}", r.min_clearance_m);
+        assert!(r.final_position[0] > 3.0, "{mode}: the forward stick is followed: x = {}", r.final_position[0]);
+        let swerve = fly_mode("swerve-at-wall", mode);
+        no_collision(&swerve.report);
+        let r = &swerve.report;
+        assert!(r.min_clearance_m > SAFETY_M - 0.02, "{mode}: the wall is kept off: {}", r.min_clearance_m);
+        assert!(r.final_position[1] > 0.0, "{mode}: the swerve is followed: y = {}", r.final_position[1]);
+    }
+}
