@@ -153,6 +153,7 @@ impl Assist {
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
+            out.braking_first = braked.braking_first;
         } else {
             Self::brake_angle(&velocity, units, input.points, &self.lanes, ground_m, cap, &limits, &mut out);
         }
@@ -229,6 +230,7 @@ impl Assist {
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);
         out.brake_infeasible = !braked.feasible;
+        out.braking_first = braked.braking_first;
         // Against the tilt's velocity: a cap for the sensor's resolution is a change too.
         if (braked.reference - tilt).norm() > 1e-9 || (now.reference - velocity).norm() > 1e-9 {
             out.velocity_override = Some(braked.reference);

@@ -155,6 +155,7 @@ impl<B: SpeedBound> Cbf<B> {
             out.reference = guarded.reference;
             out.brake_constraints = guarded.constraints;
             out.brake_infeasible = !guarded.feasible;
+            out.braking_first = guarded.braking_first;
             out.guard_removed = v - guarded.reference;
         }
         out

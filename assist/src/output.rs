@@ -73,6 +73,9 @@ pub struct AssistOutput {
     /// False when the braking guard found no velocity that satisfies every point (only with
     /// moving obstacles closing from opposite sides).
     pub brake_infeasible: bool,
+    /// True when the braking guard held back the change across a point the vehicle closes on
+    /// too fast, so its velocity loop brakes at the full rate (`brake::VelocityLoop`).
+    pub braking_first: bool,
     /// True when some SEPF's inner front length had to be clamped below its outer front.
     pub inner_clamped: bool,
     /// Angle mode under `sepf+guard`: when braking binds, the velocity to track instead of the

@@ -452,3 +452,48 @@ fn the_resolution_cap_slows_the_stick_in_both_command_modes_and_only_when_set() 
     assert!((v.x - cap).abs() < 1e-9, "{v}");
     assert!((out.reference - v * per_mps).norm() < 1e-12);
 }
+
+#[test]
+fn modes_that_guard_brake_first_when_the_stick_swerves_while_the_vehicle_overruns_a_wall() {
+    // 1.5 m from a wall, closing at 2 m/s: faster than the wall's bound allows. The stick
+    // reverses sideways: the guard holds that change back, so the velocity loop's acceleration
+    // goes to braking (see `brake::VelocityLoop`), and says so.
+    let vehicle = Vector3::new(2.0, -2.0, 0.0);
+    let swerve = Vector3::new(2.0, 2.0, 0.0);
+    for mode in [AssistMode::Guard, AssistMode::SepfGuard, AssistMode::Hocbf] {
+        let mut a = assist::build_avoidance(AssistConfig { mode, ..Default::default() }).unwrap();
+        let out = a.step(&AssistInput {
+            command: Command::Velocity(swerve),
+            vehicle_velocity_mps: vehicle,
+            points: &wall(1.5),
+            scan: Default::default(),
+            spread_m: 0.0,
+            ground_m: None,
+        });
+        assert!(out.braking_first, "{mode}: {}", out.reference);
+        // Held back toward the vehicle's sideways velocity (-2), as far as the wall's other
+        // points allow (moving toward -y closes on the wall's far side): far from the stick's 2.
+        assert!(out.reference.y < 0.5, "{mode}: {}", out.reference);
+        // Far from the wall the same swerve is the pilot's.
+        let free = a.step(&AssistInput {
+            command: Command::Velocity(swerve),
+            vehicle_velocity_mps: vehicle,
+            points: &wall(30.0),
+            scan: Default::default(),
+            spread_m: 0.0,
+            ground_m: None,
+        });
+        assert!(!free.braking_first, "{mode}");
+    }
+    // `cbf` takes the command as the velocity flown: it never brakes first.
+    let mut cbf = assist::build_avoidance(AssistConfig { mode: AssistMode::Cbf, ..Default::default() }).unwrap();
+    let out = cbf.step(&AssistInput {
+        command: Command::Velocity(swerve),
+        vehicle_velocity_mps: vehicle,
+        points: &wall(1.5),
+        scan: Default::default(),
+        spread_m: 0.0,
+        ground_m: None,
+    });
+    assert!(!out.braking_first);
+}

@@ -188,6 +188,9 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
             ui.label("nearest obstacle: nothing sensed");
         }
     }
+    if t.output.braking_first {
+        ui.label("braking first: the stick's change across the obstacle held back");
+    }
     if let Some(cap) = t.output.resolve_cap_mps {
         ui.label(format!("speed capped for the sensor's spacing: {cap:.2} m/s"));
     }
