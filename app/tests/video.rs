@@ -141,10 +141,7 @@ fn the_console_shows_and_records_the_emulated_drone_s_camera_and_pyav_decodes_ev
         (Some(0), Some(0), Some(0)),
         "{v}"
     );
-    assert_eq!(
-        v["decoded"].as_u64().unwrap() + v["skipped"].as_u64().unwrap() + v["dropped"].as_u64().unwrap(),
-        received
-    );
+    every_unit_taken_is_counted_once(v);
     assert!(v["decoded"].as_u64().unwrap() * 10 >= received * 9, "nearly every unit decoded: {v}");
     assert!(v["shown_age_ms"]["cycles"].as_u64().unwrap() > 0, "pictures were drawn: {v}");
     assert!(shot.exists());
@@ -306,7 +303,14 @@ fn the_console_shows_a_mavlink_vehicle_s_rtp_camera() {
     assert_eq!((v["broken"].as_u64(), v["lost"].as_u64()), (Some(0), Some(0)), "{v}");
     // The console joins a stream already running: the units before its first IDR are skipped.
     assert!(v["skipped"].as_u64().unwrap() <= 15, "at most a second of waiting for the IDR: {v}");
-    assert!(
-        v["decoded"].as_u64().unwrap() + v["skipped"].as_u64().unwrap() + v["dropped"].as_u64().unwrap() == received
-    );
+    every_unit_taken_is_counted_once(v);
+}
+
+/// Each unit the decoder took is decoded, broken, skipped or gave no picture, exactly once; and
+/// none is taken that the source did not count (the source keeps sending while the report is
+/// read, so a few received units may still be queued, never more than a second's worth).
+fn every_unit_taken_is_counted_once(v: &serde_json::Value) {
+    let count = |key: &str| v[key].as_u64().unwrap_or_else(|| panic!("no {key} in {v}"));
+    assert_eq!(count("decoded") + count("broken") + count("skipped") + count("no_picture"), count("taken"), "{v}");
+    assert!(count("taken") <= count("received") && count("received") - count("taken") <= 15, "{v}");
 }

@@ -145,8 +145,13 @@ pub struct ExitReport {
 pub struct VideoReport {
     /// Where it came from.
     pub source: String,
-    /// Access units received.
+    /// Access units received (queued for the decoder by the source).
     pub received: u64,
+    /// Access units the decoder took: `decoded + broken + skipped + no_picture`, always (the
+    /// rest of `received` were still queued when the report was read).
+    pub taken: u64,
+    /// Units that gave no picture of their own (parameter sets alone).
+    pub no_picture: u64,
     /// Pictures decoded.
     pub decoded: u64,
     /// Units refused by the decoder, skipped waiting for an IDR, dropped on a full queue, or
@@ -180,6 +185,8 @@ impl VideoReport {
         Self {
             source: stats.source.clone(),
             received: stats.counters.frames,
+            taken: stats.taken,
+            no_picture: stats.no_picture,
             decoded: stats.decoded,
             broken: stats.broken,
             skipped: stats.skipped,

@@ -51,6 +51,13 @@ pub struct VideoStats {
     pub broken: u64,
     /// Units skipped while waiting for an IDR after a loss.
     pub skipped: u64,
+    /// Units the decoder took that gave no picture of their own (parameter sets alone, or a
+    /// picture still to come).
+    pub no_picture: u64,
+    /// Units the decoder took from the source: each is decoded, broken, skipped or
+    /// `no_picture`, counted under one lock, so the four always add up to it. `counters` is
+    /// read from the source after each is taken, so its `frames` is never fewer.
+    pub taken: u64,
     /// Units the log's tap dropped because it was not taken in time.
     pub tap_dropped: u64,
     /// Decode time per unit, ms, of the last 256 units, oldest first (the app's statistics take
@@ -171,7 +178,11 @@ fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, share
         }
         waiting_for_idr |= frame.after_loss;
         if waiting_for_idr && !frame.keyframe {
-            lock(&shared.stats).skipped += 1;
+            let counters = source.counters();
+            let mut stats = lock(&shared.stats);
+            stats.counters = counters;
+            stats.taken += 1;
+            stats.skipped += 1;
             continue;
         }
         let start = Instant::now();
@@ -180,6 +191,7 @@ fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, share
         let counters = source.counters();
         let mut stats = lock(&shared.stats);
         stats.counters = counters;
+        stats.taken += 1;
         if stats.decode_ms.len() == TIMES_KEPT {
             stats.decode_ms.remove(0);
         }
@@ -203,6 +215,7 @@ fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, share
             }
             Ok(None) => {
                 // A parameter-set-only unit, or a picture still to come.
+                stats.no_picture += 1;
                 waiting_for_idr &= !frame.keyframe;
             }
             Err(e) => {

@@ -109,14 +109,21 @@ impl Outlet {
     /// False when the handle is gone (the task should end).
     fn send(&mut self, mut frame: EncodedFrame) -> bool {
         frame.after_loss |= std::mem::replace(&mut self.lost_since_last, false);
-        match self.queue.try_send(frame) {
-            Ok(()) => {
-                self.shared.update(|c| c.frames += 1);
-                true
+        // Counted under the counters' lock, held across the send: the decoder reads the
+        // counters after taking a frame, so it never sees a frame it was not yet told of.
+        let mut sent = Ok(());
+        self.shared.update(|c| {
+            sent = self.queue.try_send(frame);
+            match sent {
+                Ok(()) => c.frames += 1,
+                Err(TrySendError::Full(_)) => c.dropped_full += 1,
+                Err(TrySendError::Disconnected(_)) => {}
             }
+        });
+        match sent {
+            Ok(()) => true,
             Err(TrySendError::Full(_)) => {
                 self.lost_since_last = true;
-                self.shared.update(|c| c.dropped_full += 1);
                 true
             }
             Err(TrySendError::Disconnected(_)) => false,
