@@ -646,30 +646,11 @@ fn solve_at(
             // More bounds cannot make it feasible.
             break;
         }
-        let mut flagged = Vec::new();
         paths_seen[path_count] = answer.v;
         path_count += 1;
-        let paths = Paths::new(&answer.v, vehicle_mps, limits);
-        near_binding(
-            &answer.v,
-            vehicle_mps,
-            paths.as_ref(),
-            points,
-            lanes,
-            limits,
-            CHECK_SLACK_MPS,
-            spread,
-            &mut flagged,
-            None,
-        );
+        let mut missing = broken_in_way(&answer.v, vehicle_mps, points, lanes, limits, spread);
         chosen.sort_unstable();
-        let missing: Vec<usize> = flagged
-            .into_iter()
-            .filter(|i| chosen.binary_search(i).is_err())
-            .filter(|&i| {
-                constraint(&points[i], vehicle_mps, limits, spread).is_some_and(|(n, b)| answer.v.dot(&n) > b + 1e-9)
-            })
-            .collect();
+        missing.retain(|i| chosen.binary_search(i).is_err());
         if missing.is_empty() {
             break;
         }
@@ -680,21 +661,20 @@ fn solve_at(
     let Projection { mut v, feasible } = answer;
     let mut braking_first = false;
     if let (Some(model), true) = (velocity_loop, feasible) {
-        let overrun: Vec<(Vector3<f64>, f64)> = floor
+        let overrun_bounds: Vec<(Vector3<f64>, f64)> = floor
             .into_iter()
             .chain(overrun.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)))
             .filter(|(n, b)| vehicle_mps.dot(n) > b + 1e-9)
             .collect();
-        if let Some(held) = braking_first_answer(&v, vehicle_mps, model, &overrun) {
+        if let Some(held) = braking_first_answer(&v, vehicle_mps, model, &overrun_bounds) {
             // Held back toward the vehicle's velocity, the answer may come nearer other bounds:
             // it goes no further than the first of them allows (the answer met them all), and
             // each try is checked against the points in its own way, as the answer was.
             let step = held - v;
             let mut known: Vec<(Vector3<f64>, f64)> =
-                normals.iter().copied().zip(bounds.iter().copied()).chain(overrun.iter().copied()).collect();
-            // Nor faster than the answer's cap (|v + t step| = cap at the root in [0, 1]).
-            let (a, b, c) = (step.norm_squared(), v.dot(&step), v.norm_squared() - cap_mps * cap_mps);
-            let within_cap = if a > 0.0 { ((-b + (b * b - a * c).max(0.0).sqrt()) / a).clamp(0.0, 1.0) } else { 1.0 };
+                normals.iter().copied().zip(bounds.iter().copied()).chain(overrun_bounds.iter().copied()).collect();
+            // Nor faster than the answer's cap.
+            let within_cap = ball_exit(&v, &step, cap_mps).unwrap_or(1.0);
             for _ in 0..BRAKING_ROUNDS {
                 let fraction = known.iter().fold(within_cap, |f, (n, b)| {
                     let rate = n.dot(&step);
@@ -710,37 +690,41 @@ fn solve_at(
                 let candidate = v + step * fraction;
                 paths_seen[path_count] = candidate;
                 path_count += 1;
-                let mut flagged = Vec::new();
-                let paths = Paths::new(&candidate, vehicle_mps, limits);
-                let check = CHECK_SLACK_MPS;
-                near_binding(
-                    &candidate,
-                    vehicle_mps,
-                    paths.as_ref(),
-                    points,
-                    lanes,
-                    limits,
-                    check,
-                    spread,
-                    &mut flagged,
-                    None,
-                );
-                let before = known.len();
-                known.extend(
-                    flagged
-                        .iter()
-                        .filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread))
-                        .filter(|(n, b)| candidate.dot(n) > b + 1e-9),
-                );
-                if known.len() == before {
+                let broken = broken_in_way(&candidate, vehicle_mps, points, lanes, limits, spread);
+                if broken.is_empty() {
                     v = candidate;
                     braking_first = true;
                     break;
                 }
+                known.extend(broken.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)));
             }
         }
     }
     BrakeOutcome { reference: v, constraints: normals.len(), feasible, paths: paths_seen, path_count, braking_first }
+}
+
+/// The points in `v`'s way (found as [`near_binding`] finds them, at the check pass's slack)
+/// whose constraint `v` breaks.
+fn broken_in_way<L: SpeedBound>(
+    v: &Vector3<f64>,
+    vehicle_mps: &Vector3<f64>,
+    points: &[ObstaclePoint],
+    lanes: &PointLanes,
+    limits: &L,
+    spread: Spread,
+) -> Vec<usize> {
+    let mut flagged = Vec::new();
+    let paths = Paths::new(v, vehicle_mps, limits);
+    near_binding(v, vehicle_mps, paths.as_ref(), points, lanes, limits, CHECK_SLACK_MPS, spread, &mut flagged, None);
+    flagged.retain(|&i| constraint(&points[i], vehicle_mps, limits, spread).is_some_and(|(n, b)| v.dot(&n) > b + 1e-9));
+    flagged
+}
+
+/// The largest `t` in `[0, 1]` with `|from + t step| <= radius_mps`, for a `from` within the
+/// radius (`None` for no step).
+fn ball_exit(from: &Vector3<f64>, step: &Vector3<f64>, radius_mps: f64) -> Option<f64> {
+    let (a, b, c) = (step.norm_squared(), from.dot(step), from.norm_squared() - radius_mps * radius_mps);
+    (a > 0.0).then(|| ((-b + (b * b - a * c).max(0.0).sqrt()) / a).clamp(0.0, 1.0))
 }
 
 /// The answer with braking first (see [`VelocityLoop`]), or `None` when it changes nothing:
@@ -853,12 +837,7 @@ fn within_ball(normals: &[Vector3<f64>], bounds: &[f64], max_speed_mps: f64, q: 
     }
     // |m + t (q - m)| = max speed, the root in [0, 1].
     let d = q.v - m;
-    let (a, b, c) = (d.norm_squared(), m.dot(&d), m.norm_squared() - max_speed_mps * max_speed_mps);
-    if a <= 0.0 {
-        return Some(m);
-    }
-    let t = ((-b + (b * b - a * c).max(0.0).sqrt()) / a).clamp(0.0, 1.0);
-    Some(m + d * t)
+    Some(ball_exit(&m, &d, max_speed_mps).map_or(m, |t| m + d * t))
 }
 
 #[cfg(test)]
