@@ -2,7 +2,9 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
-use assist::{Assist, AssistConfig, AssistInput, AssistMode, Combine, Command, Directions, ObstaclePoint, ShellRole};
+use assist::{
+    Assist, AssistConfig, AssistInput, AssistMode, Avoidance, Combine, Command, Directions, ObstaclePoint, ShellRole,
+};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 
@@ -11,7 +13,7 @@ fn assist() -> Assist {
 }
 
 fn step(
-    assist: &mut Assist,
+    assist: &mut dyn Avoidance,
     command: Vector3<f64>,
     velocity: Vector3<f64>,
     points: &[ObstaclePoint],
@@ -462,38 +464,16 @@ fn modes_that_guard_brake_first_when_the_stick_swerves_while_the_vehicle_overrun
     let swerve = Vector3::new(2.0, 2.0, 0.0);
     for mode in [AssistMode::Guard, AssistMode::SepfGuard, AssistMode::Hocbf] {
         let mut a = assist::build_avoidance(AssistConfig { mode, ..Default::default() }).unwrap();
-        let out = a.step(&AssistInput {
-            command: Command::Velocity(swerve),
-            vehicle_velocity_mps: vehicle,
-            points: &wall(1.5),
-            scan: Default::default(),
-            spread_m: 0.0,
-            ground_m: None,
-        });
+        let out = step(a.as_mut(), swerve, vehicle, &wall(1.5));
         assert!(out.braking_first, "{mode}: {}", out.reference);
         // Held back toward the vehicle's sideways velocity (-2), as far as the wall's other
         // points allow (moving toward -y closes on the wall's far side): far from the stick's 2.
         assert!(out.reference.y < 0.5, "{mode}: {}", out.reference);
         // Far from the wall the same swerve is the pilot's.
-        let free = a.step(&AssistInput {
-            command: Command::Velocity(swerve),
-            vehicle_velocity_mps: vehicle,
-            points: &wall(30.0),
-            scan: Default::default(),
-            spread_m: 0.0,
-            ground_m: None,
-        });
+        let free = step(a.as_mut(), swerve, vehicle, &wall(30.0));
         assert!(!free.braking_first, "{mode}");
     }
     // `cbf` takes the command as the velocity flown: it never brakes first.
     let mut cbf = assist::build_avoidance(AssistConfig { mode: AssistMode::Cbf, ..Default::default() }).unwrap();
-    let out = cbf.step(&AssistInput {
-        command: Command::Velocity(swerve),
-        vehicle_velocity_mps: vehicle,
-        points: &wall(1.5),
-        scan: Default::default(),
-        spread_m: 0.0,
-        ground_m: None,
-    });
-    assert!(!out.braking_first);
+    assert!(!step(cbf.as_mut(), swerve, vehicle, &wall(1.5)).braking_first);
 }
