@@ -145,6 +145,16 @@ impl Drop for VideoFeed {
     }
 }
 
+/// Counts a unit the decoder took, with the source's counters read after it was taken (so they
+/// count it too); the caller counts its outcome under the same lock.
+fn took<'a>(source: &dyn VideoSource, shared: &'a Shared) -> std::sync::MutexGuard<'a, VideoStats> {
+    let counters = source.counters();
+    let mut stats = lock(&shared.stats);
+    stats.counters = counters;
+    stats.taken += 1;
+    stats
+}
+
 fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, shared: &Shared) {
     if let Err(e) = crate::background::run_in_background() {
         lock(&shared.stats).decode_problem = Some(format!("background priority refused: {e}"));
@@ -178,20 +188,13 @@ fn decode_loop(mut source: Box<dyn VideoSource>, mut decoder: H264Decoder, share
         }
         waiting_for_idr |= frame.after_loss;
         if waiting_for_idr && !frame.keyframe {
-            let counters = source.counters();
-            let mut stats = lock(&shared.stats);
-            stats.counters = counters;
-            stats.taken += 1;
-            stats.skipped += 1;
+            took(source.as_ref(), shared).skipped += 1;
             continue;
         }
         let start = Instant::now();
         let result = decoder.decode(&frame.annex_b, frame.show);
         let end = Instant::now();
-        let counters = source.counters();
-        let mut stats = lock(&shared.stats);
-        stats.counters = counters;
-        stats.taken += 1;
+        let mut stats = took(source.as_ref(), shared);
         if stats.decode_ms.len() == TIMES_KEPT {
             stats.decode_ms.remove(0);
         }
