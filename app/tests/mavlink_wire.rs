@@ -2,7 +2,7 @@
 //! implementation no one here wrote: it decodes what our encoder sends (HEARTBEAT, a velocity
 //! setpoint, commands) field by field, and our decoder reads what it sends as an autopilot
 //! (a PX4 HEARTBEAT and OBSTACLE_DISTANCE), and our session takes its downward
-//! DISTANCE_SENSOR as the ground.
+//! DISTANCE_SENSOR as the ground and its upward one as the ceiling.
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
@@ -59,7 +59,7 @@ fn pymavlink_reads_what_we_send_and_we_read_what_it_sends() {
     assert_eq!((decoded[3]["param1"].as_f64(), decoded[3]["param2"].as_f64()), (Some(330.0), Some(50_000.0)));
 
     let packets = wire::decode_all(&std::fs::read(&theirs).unwrap()).unwrap();
-    assert_eq!(packets.len(), 4);
+    assert_eq!(packets.len(), 5);
     let MavMessage::HEARTBEAT(hb) = &packets[0].1 else { panic!("{:?}", packets[0]) };
     assert_eq!(wire::autopilot(hb), Some(Autopilot::Px4));
     assert_eq!(
@@ -73,11 +73,12 @@ fn pymavlink_reads_what_we_send_and_we_read_what_it_sends() {
     assert_eq!(sectors[18].reading, Reading::Free(10.0));
     assert_eq!(sectors[1].reading, Reading::Unknown);
     assert_eq!(packets[1].0.system_id, 1);
-    // pymavlink's downward DISTANCE_SENSOR is the session's ground, 1.3 m below the centre.
+    // pymavlink's downward DISTANCE_SENSOR is the session's ground, 1.3 m below the centre, and
+    // its upward one the ceiling, 0.9 m above.
     let mut session = Session::new(SessionConfig::default());
     let from: std::net::SocketAddr = "127.0.0.1:14580".parse().unwrap();
     for (header, message) in &packets {
         session.receive(0.1, &Incoming { from, header: *header, message: message.clone() });
     }
-    assert_eq!(session.ground_m(0.1), Some(1.3));
+    assert_eq!(session.ranges(0.1), assist::VerticalRanges { ground_m: Some(1.3), ceiling_m: Some(0.9) });
 }

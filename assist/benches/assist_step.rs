@@ -67,7 +67,7 @@ fn fast(assist: &mut Assist, points: &[ObstaclePoint]) -> Vector3<f64> {
         points,
         scan: Default::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     });
     debug_assert_eq!(out.shells.len(), 2);
     out.reference
@@ -151,7 +151,7 @@ fn summary() {
                     points: &points,
                     scan: Default::default(),
                     spread_m: 0.0,
-                    ground_m: None,
+                    ranges: assist::VerticalRanges::default(),
                 });
                 for baseline in [scalar(&config, &points), naive(&config, &points)] {
                     assert!(

@@ -121,7 +121,7 @@ fn run(name: &str, h: usize, v: usize) {
                 points: &[],
                 spread_m: 0.0,
                 scan: ScanView::default(),
-                ground_m: None,
+                ranges: assist::VerticalRanges::default(),
             };
             let t3 = Instant::now();
             let out =

@@ -32,7 +32,7 @@ use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
     memory::REGION_SLACK_M, AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions,
-    ObstaclePoint, Region, SepfFrame, SepfShape, Shell, ShellRole,
+    ObstaclePoint, Region, SepfFrame, SepfShape, Shell, ShellRole, VerticalRanges,
 };
 
 /// Points per lane test.
@@ -143,19 +143,19 @@ impl Assist {
             spread_m: input.spread_m,
             max_speed_mps: self.config.max_speed_mps,
         };
-        let ground_m = input.ground_m.filter(|_| self.config.ground_floor);
+        let ranges = input.ranges.guarded(&self.config);
         let cap = brake::resolve_cap_mps(self.config.resolve_width_m, self.config.sensor_spacing_deg, &limits);
         out.resolve_cap_mps = cap;
         if matches!(input.command, Command::Velocity(_)) {
             let asked = cap.map_or(out.reference, |c| brake::cap_horizontal(&out.reference, c));
-            let braked = brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, ground_m, &limits);
+            let braked = brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, &ranges, &limits);
             out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
             out.braking_first = braked.braking_first;
         } else {
-            Self::brake_angle(&velocity, units, input.points, &self.lanes, ground_m, cap, &limits, &mut out);
+            Self::brake_angle(&velocity, units, input.points, &self.lanes, &ranges, cap, &limits, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
@@ -217,15 +217,15 @@ impl Assist {
         units: f64,
         points: &[ObstaclePoint],
         lanes: &PointLanes,
-        ground_m: Option<f64>,
+        ranges: &VerticalRanges,
         cap_mps: Option<f64>,
         limits: &BrakeLimits,
         out: &mut AssistOutput,
     ) {
         let tilt = out.reference / units;
         let asked = cap_mps.map_or(tilt, |c| brake::cap_horizontal(&tilt, c));
-        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, ground_m, limits);
-        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, ground_m, limits);
+        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, ranges, limits);
+        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, ranges, limits);
         out.guard_paths.extend_from_slice(braked.paths());
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);

@@ -45,7 +45,7 @@ use nalgebra::Vector3;
 use wide::{f32x4, CmpGt, CmpLt};
 
 use crate::qp::{closest_feasible, Projection};
-use crate::ObstaclePoint;
+use crate::{ObstaclePoint, VerticalRanges};
 
 /// Parameters of the guard.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -319,19 +319,20 @@ fn constraint<L: SpeedBound>(
     Some((n, (bound - allowance).max(bound.min(0.0))))
 }
 
-/// The floor's half-space `n . V <= b` for a surface `ground_m` straight below the vehicle's
-/// centre (`None` for a reading that is not a positive finite distance).
-fn floor_constraint<L: SpeedBound>(
-    ground_m: f64,
+/// The half-spaces `n . V <= b` of the surfaces the vertical rangefinders read: the floor
+/// `ground_m` straight below the vehicle's centre (`n` down) and the ceiling `ceiling_m`
+/// straight above it (`n` up). A reading that is not a positive finite distance gives none.
+fn plane_constraints<L: SpeedBound>(
+    ranges: &VerticalRanges,
     vehicle_mps: &Vector3<f64>,
     limits: &L,
-) -> Option<(Vector3<f64>, f64)> {
-    if !(ground_m.is_finite() && ground_m > 0.0) {
-        return None;
-    }
-    let down = -Vector3::z();
-    let closing = if L::USES_CLOSING { vehicle_mps.dot(&down) } else { 0.0 };
-    Some((down, limits.bound_mps(ground_m - limits.stop_distance_m(), closing)))
+) -> [Option<(Vector3<f64>, f64)>; 2] {
+    let plane = |distance_m: Option<f64>, n: Vector3<f64>| {
+        let d = distance_m.filter(|d| d.is_finite() && *d > 0.0)?;
+        let closing = if L::USES_CLOSING { vehicle_mps.dot(&n) } else { 0.0 };
+        Some((n, limits.bound_mps(d - limits.stop_distance_m(), closing)))
+    };
+    [plane(ranges.ground_m, -Vector3::z()), plane(ranges.ceiling_m, Vector3::z())]
 }
 
 /// Whether a point moves (its constraint depends on more than its position).
@@ -508,37 +509,38 @@ pub fn guard(
 ) -> BrakeOutcome {
     let mut lanes = PointLanes::default();
     lanes.fill(points);
-    guard_on_lanes(reference, vehicle_mps, points, &lanes, None, limits)
+    guard_on_lanes(reference, vehicle_mps, points, &lanes, &VerticalRanges::default(), limits)
 }
 
 /// [`guard`] on lanes already made from `points` (by the assist's SEPF pass, or
-/// [`PointLanes::fill`]; lanes of another length are remade), and with `ground_m` (the
-/// distance straight down to the surface a downward rangefinder reads) that surface as a floor:
-/// one more half-space, `-V_z <= c_max(ground_m - R_U - d_s)` at the vertical closing speed.
-/// A rangefinder reads a plane, not a point, so the floor needs no path test: a diagonal
-/// descent meets it wherever it goes (a point below the vehicle would leave the path tube
-/// before the descent is braked). The reading is the sensor's own, so the memory's spread
-/// allowance does not apply.
+/// [`PointLanes::fill`]; lanes of another length are remade), and with `ranges` (what the
+/// vertical rangefinders read) the surface below as a floor and the surface above as a
+/// ceiling: one more half-space each, `-V_z <= c_max(ground_m - R_U - d_s)` and
+/// `V_z <= c_max(ceiling_m - R_U - d_s)` at the vertical closing speed. A rangefinder reads a
+/// plane, not a point, so these need no path test: a diagonal descent meets the floor wherever
+/// it goes (a point below the vehicle would leave the path tube before the descent is braked),
+/// a climb the ceiling. The reading is the sensor's own, so the memory's spread allowance does
+/// not apply.
 pub fn guard_on_lanes(
     reference: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
-    ground_m: Option<f64>,
+    ranges: &VerticalRanges,
     limits: &impl SpeedBound,
 ) -> BrakeOutcome {
     if !lanes.holds(points.len()) {
         let mut lanes = PointLanes::default();
         lanes.fill(points);
-        return guard_on_lanes(reference, vehicle_mps, points, &lanes, ground_m, limits);
+        return guard_on_lanes(reference, vehicle_mps, points, &lanes, ranges, limits);
     }
-    let floor = ground_m.and_then(|h| floor_constraint(h, vehicle_mps, limits));
+    let planes = plane_constraints(ranges, vehicle_mps, limits);
     // A pilot's stick may ask a little more than the top speed (full climb on top of full
     // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
     let cap = limits.max_speed_mps().max(reference.norm());
     let at = |spread_speed_mps: f64, cap_mps: f64, least_violation: bool| {
         let speeds = Speeds { spread_speed_mps, cap_mps, least_violation };
-        solve_at(reference, vehicle_mps, points, lanes, floor, limits, speeds)
+        solve_at(reference, vehicle_mps, points, lanes, &planes, limits, speeds)
     };
     let mut out = at(reference.norm(), cap, true);
     if limits.spread_m() <= 0.0 {
@@ -599,7 +601,7 @@ fn solve_at(
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
-    floor: Option<(Vector3<f64>, f64)>,
+    planes: &[Option<(Vector3<f64>, f64)>; 2],
     limits: &impl SpeedBound,
     speeds: Speeds,
 ) -> BrakeOutcome {
@@ -627,7 +629,7 @@ fn solve_at(
     );
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
-    if let Some((n, b)) = floor {
+    for &(n, b) in planes.iter().flatten() {
         normals.push(n);
         bounds.push(b);
     }
@@ -661,8 +663,10 @@ fn solve_at(
     let Projection { mut v, feasible } = answer;
     let mut braking_first = false;
     if let (Some(model), true) = (velocity_loop, feasible) {
-        let overrun_bounds: Vec<(Vector3<f64>, f64)> = floor
-            .into_iter()
+        let overrun_bounds: Vec<(Vector3<f64>, f64)> = planes
+            .iter()
+            .flatten()
+            .copied()
             .chain(overrun.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)))
             .filter(|(n, b)| vehicle_mps.dot(n) > b + 1e-9)
             .collect();
@@ -1008,15 +1012,76 @@ mod tests {
         assert_eq!(cap_horizontal(&Vector3::new(0.3, 0.0, 2.0), 1.0), Vector3::new(0.3, 0.0, 2.0));
     }
 
-    /// Guards `reference` for a vehicle at `vehicle` over no points, with the floor `ground_m`.
+    /// Guards `reference` for a vehicle at `vehicle` over no points, with the rangefinders'
+    /// readings `ranges`.
+    fn ranged(
+        reference: Vector3<f64>,
+        vehicle: Vector3<f64>,
+        ranges: VerticalRanges,
+        limits: &impl SpeedBound,
+    ) -> Vector3<f64> {
+        let lanes = PointLanes::default();
+        guard_on_lanes(&reference, &vehicle, &[], &lanes, &ranges, limits).reference
+    }
+
+    /// [`ranged`] with the floor `ground_m` alone.
     fn floored(
         reference: Vector3<f64>,
         vehicle: Vector3<f64>,
         ground_m: Option<f64>,
         limits: &impl SpeedBound,
     ) -> Vector3<f64> {
-        let lanes = PointLanes::default();
-        guard_on_lanes(&reference, &vehicle, &[], &lanes, ground_m, limits).reference
+        ranged(reference, vehicle, VerticalRanges::ground(ground_m), limits)
+    }
+
+    #[test]
+    fn the_ceiling_is_the_floor_upside_down() {
+        let mirror = |v: Vector3<f64>| Vector3::new(v.x, v.y, -v.z);
+        let ceiling = |h: Option<f64>| VerticalRanges { ground_m: None, ceiling_m: h };
+        let mut limited = 0;
+        for limits in [LAGGING, LIMITS] {
+            for h in [None, Some(40.0), Some(f64::NAN), Some(-1.0), Some(2.0), Some(1.0), Some(0.8), Some(0.5)] {
+                for (stick, vehicle) in [
+                    (Vector3::new(1.5, -0.5, 1.5), Vector3::new(1.5, -0.5, 0.0)),
+                    (Vector3::new(1.5, -0.5, 1.5), Vector3::new(1.0, 0.0, 1.0)),
+                    (Vector3::new(-2.0, 0.0, 1.0), Vector3::new(2.0, 0.0, 0.5)),
+                    (Vector3::new(0.0, 0.0, -1.0), Vector3::new(0.0, 0.0, 0.5)),
+                ] {
+                    let up = ranged(stick, vehicle, ceiling(h), &limits);
+                    let down = mirror(floored(mirror(stick), mirror(vehicle), h, &limits));
+                    assert!((up - down).norm() < 1e-12, "{h:?} {stick} {vehicle}: {up} against {down}");
+                    limited += usize::from((up - stick).norm() > 1e-9);
+                }
+            }
+        }
+        assert!(limited >= 10, "the ceiling limits some climbs: {limited}");
+        // With both, each holds its own side: at 1 m from each, a climb and a descent are
+        // both slowed alike.
+        let both = VerticalRanges { ground_m: Some(1.0), ceiling_m: Some(1.0) };
+        let climb = ranged(Vector3::new(0.0, 0.0, 1.5), Vector3::zeros(), both, &LIMITS);
+        let descent = ranged(Vector3::new(0.0, 0.0, -1.5), Vector3::zeros(), both, &LIMITS);
+        assert!(climb.z > 0.0 && climb.z < 1.5 && (climb.z + descent.z).abs() < 1e-12, "{climb} {descent}");
+    }
+
+    /// The highest a lagging vehicle ([`fly_lagging`]) gets, climbing full stick diagonally
+    /// from 0.5 m under a ceiling 3 m up, with the ceiling read each cycle or not at all.
+    fn highest_under_a_ceiling_m(read: bool) -> f64 {
+        let limits = BrakeLimits { lag_s: 0.4, delay_s: 0.2, ..LIMITS };
+        let stick = Vector3::new(1.5, 0.0, 1.5);
+        let path = fly_lagging(Vector3::new(0.0, 0.0, 0.5), Vector3::zeros(), 0, 400, |at, v| {
+            let ranges = VerticalRanges { ground_m: None, ceiling_m: read.then_some(3.0 - at.z) };
+            ranged(stick, *v, ranges, &limits)
+        });
+        path.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    #[test]
+    fn the_ceiling_holds_a_diagonal_climb() {
+        let stop = LIMITS.stop_distance_m;
+        let (unread, read) = (highest_under_a_ceiling_m(false), highest_under_a_ceiling_m(true));
+        assert!(unread > 3.0, "unread, the roof is reached: {unread}");
+        assert!(read <= 3.0 - stop + 0.01, "read, the climb stops at the stop distance: {read} against {}", 3.0 - stop);
+        assert!(read >= 3.0 - stop - 0.1, "and not far below it: {read}");
     }
 
     #[test]

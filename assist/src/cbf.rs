@@ -97,8 +97,10 @@ impl SpeedBound for BrakingBarrier {
 #[derive(Debug, Clone)]
 pub struct Cbf<B = BarrierBound> {
     bound: B,
-    /// `ground_floor`: the rangefinder's surface is one more barrier.
+    /// `ground_floor`: the downward rangefinder's surface is one more barrier.
     ground_floor: bool,
+    /// `overhead_ceiling`: and the upward one's.
+    overhead_ceiling: bool,
     lanes: PointLanes,
 }
 
@@ -112,6 +114,7 @@ impl Cbf<BarrierBound> {
                 gamma_per_s: config.cbf_gamma_per_s,
             },
             ground_floor: config.ground_floor,
+            overhead_ceiling: config.overhead_ceiling,
             lanes: PointLanes::default(),
         })
     }
@@ -130,6 +133,7 @@ impl Cbf<BrakingBarrier> {
                 gamma_per_s: config.hocbf_gamma_per_s,
             },
             ground_floor: config.ground_floor,
+            overhead_ceiling: config.overhead_ceiling,
             lanes: PointLanes::default(),
         })
     }
@@ -142,16 +146,10 @@ impl<B: SpeedBound> Cbf<B> {
         let command = input.command.vector();
         let mut out = AssistOutput { reference: command, ..Default::default() };
         if let crate::Command::Velocity(v) = input.command {
-            let ground_m = input.ground_m.filter(|_| self.ground_floor);
+            let ranges = input.ranges.kept(self.ground_floor, self.overhead_ceiling);
             self.lanes.fill(input.points);
-            let guarded = brake::guard_on_lanes(
-                &v,
-                &input.vehicle_velocity_mps,
-                input.points,
-                &self.lanes,
-                ground_m,
-                &self.bound,
-            );
+            let guarded =
+                brake::guard_on_lanes(&v, &input.vehicle_velocity_mps, input.points, &self.lanes, &ranges, &self.bound);
             out.reference = guarded.reference;
             out.brake_constraints = guarded.constraints;
             out.brake_infeasible = !guarded.feasible;
@@ -178,7 +176,7 @@ mod tests {
             points: &[],
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         assert_eq!(free.reference, command);
         let wall = [ObstaclePoint::fixed(Vector3::new(1.65, 0.0, 0.0))];
@@ -188,7 +186,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         let gamma = AssistConfig::default().cbf_gamma_per_s;
         assert!((near.reference.x - gamma).abs() < 1e-9, "gamma h = gamma x 1.0 m: {}", near.reference);
@@ -199,7 +197,7 @@ mod tests {
             points: &inside,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         assert!(back.reference.x < 0.0, "too close: the barrier backs off: {}", back.reference);
     }
@@ -217,7 +215,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         assert_eq!(rest.reference, command);
         // Closing at 2 m/s with 2 m left: c^2 / 2a = 2 m, so h = 0 and the barrier asks for
@@ -228,7 +226,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         let expected = 2.0 - config.max_decel_mps2 * config.velocity_lag_s;
         assert!((fast.reference.x - expected).abs() < 1e-9, "{} vs {expected}", fast.reference);

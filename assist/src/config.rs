@@ -257,11 +257,16 @@ pub struct AssistConfig {
     /// capture. Default 0.5 s.
     pub memory_moving_s: f64,
     /// Keep the stop distance from the surface a downward rangefinder reads
-    /// ([`crate::AssistInput::ground_m`]), as from a floor, in the modes that guard
+    /// ([`crate::VerticalRanges::ground_m`]), as from a floor, in the modes that guard
     /// (`sepf+guard`, `guard`, `cbf`, `hocbf`). Default on; the take-off and landing go around
     /// the assist, so a vehicle still lands. Off leaves the ground to what the obstacle sensor
     /// sees of it.
     pub ground_floor: bool,
+    /// Keep the stop distance from the surface an upward rangefinder reads
+    /// ([`crate::VerticalRanges::ceiling_m`]), as from a ceiling, in the same modes. Default
+    /// on; it acts only where the vehicle has one (the simulator's `upward_rangefinder_m`, a
+    /// MAVLink `DISTANCE_SENSOR` facing up).
+    pub overhead_ceiling: bool,
 }
 
 impl Default for AssistConfig {
@@ -308,6 +313,7 @@ impl Default for AssistConfig {
             memory_max_voxels: 200_000,
             memory_moving_s: 0.5,
             ground_floor: true,
+            overhead_ceiling: true,
         }
     }
 }

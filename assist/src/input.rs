@@ -74,11 +74,41 @@ pub struct AssistInput<'a> {
     /// How far each static point may stand for raw returns around it: the hazard memory's voxel
     /// diagonal, zero for a raw scan. The braking guard allows for the direction it hides.
     pub spread_m: f64,
-    /// The distance from the vehicle's centre straight down to the surface below, from a
-    /// downward rangefinder (the AR.Drone's ultrasound, a MAVLink `DISTANCE_SENSOR` facing
-    /// down, the simulator's); `None` without one or with nothing in its range. The braking
-    /// guard keeps the stop distance from that surface as from a floor (`ground_floor`), so a
-    /// sensor that does not look down (a horizontal ring, a forward camera) still keeps the
-    /// vehicle off the ground.
+    /// What the vehicle's vertical rangefinders read (see [`VerticalRanges`]). The braking
+    /// guard keeps the stop distance from each surface they read, as from a floor or a ceiling
+    /// (`ground_floor`, `overhead_ceiling`), so a sensor that looks neither down nor up (a
+    /// horizontal ring, a forward camera) still keeps the vehicle off the ground and the roof.
+    pub ranges: VerticalRanges,
+}
+
+/// What the vehicle's vertical rangefinders read: each the distance from the vehicle's centre
+/// along the world vertical to the surface there, `None` without that rangefinder or with
+/// nothing in its range. An autopilot reports them tilt-corrected; the simulator casts along
+/// the vertical.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VerticalRanges {
+    /// Straight down: a downward rangefinder (the AR.Drone's ultrasound, a MAVLink
+    /// `DISTANCE_SENSOR` facing down, the simulator's).
     pub ground_m: Option<f64>,
+    /// Straight up: an upward rangefinder (a MAVLink `DISTANCE_SENSOR` facing up, as ArduPilot's
+    /// avoidance reads one under a roof, the simulator's when fitted).
+    pub ceiling_m: Option<f64>,
+}
+
+impl VerticalRanges {
+    /// Only a downward reading.
+    pub fn ground(ground_m: Option<f64>) -> Self {
+        Self { ground_m, ceiling_m: None }
+    }
+
+    /// The readings `config` has the guards keep off (`ground_floor`, `overhead_ceiling`).
+    pub fn guarded(&self, config: &crate::AssistConfig) -> Self {
+        self.kept(config.ground_floor, config.overhead_ceiling)
+    }
+
+    /// The readings of the rangefinders kept: the downward one with `ground`, the upward one
+    /// with `ceiling`.
+    pub fn kept(&self, ground: bool, ceiling: bool) -> Self {
+        Self { ground_m: self.ground_m.filter(|_| ground), ceiling_m: self.ceiling_m.filter(|_| ceiling) }
+    }
 }

@@ -54,7 +54,7 @@ pub use crate::combine::Combiner;
 pub use crate::config::{AssistConfig, AssistMode, Combine, Directions};
 pub use crate::error::AssistError;
 pub use crate::frame::SepfFrame;
-pub use crate::input::{AssistInput, Command, ObstaclePoint, ScanView};
+pub use crate::input::{AssistInput, Command, ObstaclePoint, ScanView, VerticalRanges};
 pub use crate::memory::{step_on_memory, HazardMemory, MemorySettings, MemoryStats, PointMotion, ScanDigest};
 pub use crate::output::{AssistOutput, MovingAvoidance, ObjectKey, Shell, ShellRole};
 pub use crate::region::Region;

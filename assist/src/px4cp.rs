@@ -198,7 +198,7 @@ mod tests {
             points: &[],
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         assert_eq!(free.reference, command);
         let wall: Vec<ObstaclePoint> =
@@ -209,7 +209,7 @@ mod tests {
             points: &wall,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         assert!(out.reference.xy().norm() < 1e-9, "at the keep distance the setpoint stops: {}", out.reference);
         assert_eq!(out.reference.z, 0.3, "vertical motion is not limited, as in PX4");
@@ -220,7 +220,7 @@ mod tests {
             points: &behind,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         });
         assert_eq!(away.reference, command, "obstacles behind the setpoint do not limit it");
     }
@@ -237,7 +237,7 @@ mod tests {
             points,
             scan,
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         }
     }
 

@@ -105,7 +105,7 @@ mod tests {
                 vehicle_velocity_mps: velocity,
                 points: &points,
                 scan: Default::default(), spread_m: 0.0,
-                ground_m: None,
+                ranges: crate::VerticalRanges::default(),
             });
             prop_assert!((plain - fast.reference).norm() < 1e-6, "{plain} vs {}", fast.reference);
         }

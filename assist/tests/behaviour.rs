@@ -24,7 +24,7 @@ fn step(
         points,
         scan: Default::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     })
 }
 
@@ -219,7 +219,7 @@ fn angle_mode_uses_the_command_magnitude() {
         points: &points,
         scan: Default::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     });
     // A point inside the inner shell cancels the tilt toward it exactly: A_ref = A_in - A_Sca.
     assert!((out.static_avoidance.x - 0.4).abs() < 1e-12);
@@ -232,7 +232,7 @@ fn angle_mode_uses_the_command_magnitude() {
         points: &points,
         scan: Default::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     });
     assert!((out.static_avoidance.x - config.angle_per_mps).abs() < 1e-12);
 }
@@ -249,7 +249,7 @@ fn angle_mode_under_the_guard_hands_braking_to_the_velocity_loop() {
             points,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: assist::VerticalRanges::default(),
         })
     };
     // Open space, or a wall far ahead at a walking pace: the tilt flies as asked.
@@ -311,7 +311,7 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
             points: &points,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: assist::VerticalRanges::default(),
         });
     assert!(literal.inner_intrusion());
     assert!(literal.reference.x > 0.05, "as printed, the side wall cancels the push: {}", literal.reference);
@@ -321,7 +321,7 @@ fn the_guard_stops_what_max_min_lets_through_in_a_corner() {
         points: &points,
         scan: Default::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     });
     assert!(guarded.reference.x <= 1e-9, "no motion toward the wall ahead: {}", guarded.reference);
     assert!(guarded.reference.z.abs() < 1e-9, "and no spurious climb: {}", guarded.reference);
@@ -418,7 +418,7 @@ fn the_guard_alone_gives_way_to_a_point_closing_from_off_every_path() {
         points: &points,
         scan: assist::ScanView::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     });
     assert!(out.reference.y < -0.5, "must give way to the closing point: {}", out.reference);
 }
@@ -448,7 +448,7 @@ fn the_resolution_cap_slows_the_stick_in_both_command_modes_and_only_when_set() 
         points: &[],
         scan: Default::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: assist::VerticalRanges::default(),
     });
     let v = out.velocity_override.expect("capped through the velocity loop");
     assert!((v.x - cap).abs() < 1e-9, "{v}");

@@ -5,6 +5,7 @@
 use crate::frame::{Scan, VehicleCommand, VehicleState};
 use crate::status::{LinkStatus, NotReady, Truth};
 use crate::LinkError;
+use assist::VerticalRanges;
 
 /// One vehicle, driven one control period at a time.
 pub trait Link {
@@ -24,11 +25,12 @@ pub trait Link {
     /// How the connection stands. Never waits on the network.
     fn status(&self) -> LinkStatus;
 
-    /// The distance from the vehicle's centre straight down to the surface below, from its
-    /// downward rangefinder; `None` without one, with nothing in its range, or with no fresh
-    /// reading. The assist keeps the stop distance from it (`assist::AssistInput::ground_m`).
-    fn ground_m(&self) -> Option<f64> {
-        None
+    /// What the vehicle's vertical rangefinders read: the distance from its centre straight
+    /// down to the surface below and straight up to the surface above, each `None` without that
+    /// rangefinder, with nothing in its range, or with no fresh reading. The assist keeps the
+    /// stop distance from both (`assist::AssistInput::ranges`).
+    fn ranges(&self) -> VerticalRanges {
+        VerticalRanges::default()
     }
 
     /// The simulator's truth about clearance and collisions; `None` where the link cannot know.
@@ -70,8 +72,8 @@ impl Link for crate::Simulator {
         LinkStatus { not_ready: self.crashed().then_some(NotReady::Crashed), ..LinkStatus::simulated() }
     }
 
-    fn ground_m(&self) -> Option<f64> {
-        crate::Simulator::ground_m(self)
+    fn ranges(&self) -> VerticalRanges {
+        crate::Simulator::ranges(self)
     }
 
     fn truth(&self) -> Option<Truth> {

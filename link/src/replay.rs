@@ -9,6 +9,7 @@ use crate::frame::{Scan, VehicleCommand, VehicleState};
 use crate::link::Link;
 use crate::status::LinkStatus;
 use crate::LinkError;
+use assist::VerticalRanges;
 
 /// What a replay plays.
 pub trait RecordedFlight: Send {
@@ -21,10 +22,10 @@ pub trait RecordedFlight: Send {
     fn scan_at(&self, t_s: f64) -> Result<Option<(f64, Scan)>, LinkError>;
     /// The link's status recorded at `t_s`.
     fn status_at(&self, t_s: f64) -> LinkStatus;
-    /// The downward rangefinder's reading recorded with state `index` ([`Link::ground_m`]);
-    /// none by default, for recordings that keep none.
-    fn ground_at(&self, _index: usize) -> Option<f64> {
-        None
+    /// The rangefinders' readings recorded with state `index` ([`Link::ranges`]); none by
+    /// default, for recordings that keep none.
+    fn ranges_at(&self, _index: usize) -> VerticalRanges {
+        VerticalRanges::default()
     }
 }
 
@@ -178,9 +179,9 @@ impl<F: RecordedFlight> Link for ReplayLink<F> {
         self.flight.status_at(self.time_s)
     }
 
-    /// The reading recorded with the state shown.
-    fn ground_m(&self) -> Option<f64> {
-        self.flight.ground_at(self.index())
+    /// The readings recorded with the state shown.
+    fn ranges(&self) -> VerticalRanges {
+        self.flight.ranges_at(self.index())
     }
 }
 
@@ -209,9 +210,11 @@ mod tests {
         fn status_at(&self, _t_s: f64) -> LinkStatus {
             LinkStatus::simulated()
         }
-        /// Each state's recorded height, its index in centimetres (none for the first).
-        fn ground_at(&self, index: usize) -> Option<f64> {
-            (index > 0).then(|| index as f64 / 100.0)
+        /// Each state's recorded height, its index in centimetres, and the roof 2 m above the
+        /// ground (none for the first).
+        fn ranges_at(&self, index: usize) -> VerticalRanges {
+            let ground_m = (index > 0).then(|| index as f64 / 100.0);
+            VerticalRanges { ground_m, ceiling_m: ground_m.map(|g| 2.0 - g) }
         }
     }
 
@@ -249,10 +252,14 @@ mod tests {
         link.command(&VehicleCommand::MotorsOff, 0.01).unwrap();
         assert!((link.state().time_s - 0.5).abs() < 1e-9, "{}", link.state().time_s);
         assert_eq!(link.take_scan().map(|s| s.capture_time_s), Some(0.5));
-        assert_eq!(link.ground_m(), Some(0.5), "the reading recorded with the state shown");
+        assert_eq!(
+            link.ranges(),
+            VerticalRanges { ground_m: Some(0.5), ceiling_m: Some(1.5) },
+            "the readings recorded with the state shown"
+        );
         link.seek(0.1);
         assert!((link.state().position_m.x - 0.1).abs() < 1e-9);
-        assert_eq!(link.ground_m(), Some(0.1));
+        assert_eq!(link.ranges(), VerticalRanges { ground_m: Some(0.1), ceiling_m: Some(1.9) });
         assert_eq!(link.take_scan().map(|s| s.capture_time_s), Some(0.0), "after a seek: the newest by then");
         link.seek(5.0);
         assert!((link.time_s() - 0.99).abs() < 1e-9, "clamped");

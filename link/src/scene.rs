@@ -83,6 +83,10 @@ pub struct Vehicle {
     /// centre straight down to the surface below (extension, default 6 m, about the AR.Drone's
     /// ultrasound; 0: none).
     pub rangefinder_m: f64,
+    /// Range of the simulated vehicle's upward rangefinder, which reads the distance from its
+    /// centre straight up to the surface above (extension, default 0: none, as most vehicles;
+    /// ArduPilot's avoidance reads one facing up as a ceiling).
+    pub upward_rangefinder_m: f64,
 }
 
 impl Default for Vehicle {
@@ -97,6 +101,7 @@ impl Default for Vehicle {
             attitude_time_constant_s: 0.12,
             drag_per_s: 0.35,
             rangefinder_m: 6.0,
+            upward_rangefinder_m: 0.0,
         }
     }
 }
@@ -347,6 +352,7 @@ impl Scene {
         c.positive("vehicle.attitude_time_constant_s", v.attitude_time_constant_s)?;
         c.non_negative("vehicle.drag_per_s", v.drag_per_s)?;
         c.non_negative("vehicle.rangefinder_m", v.rangefinder_m)?;
+        c.non_negative("vehicle.upward_rangefinder_m", v.upward_rangefinder_m)?;
         if !(v.max_tilt_deg.is_finite() && v.max_tilt_deg > 0.0 && v.max_tilt_deg < 80.0) {
             return Err(invalid(
                 file,

@@ -71,7 +71,7 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     assert!(link.state().position_m.z > 1.0, "took off: {}", link.state().position_m);
     // The altimeter is the downward rangefinder: from the drone's underside, so the centre's
     // height at rest is added (the emulated drone's truth is the simulator's centre height).
-    let flying_m = link.ground_m().expect("fresh navdata give the altimeter");
+    let flying_m = link.ranges().ground_m.expect("fresh navdata give the altimeter");
     assert!(flying_m > 1.0, "the altimeter reads the climb: {flying_m} m");
     // The loop stops: hover after 0.3 s of silence, land after 2 s.
     let hover = wait_for(&link, 1.0, |l| l.status().failsafe == Failsafe::Hover).unwrap();
@@ -83,7 +83,7 @@ fn a_control_loop_that_stops_calling_gets_a_hover_then_a_landing() {
     assert!(wait_for(&link, 6.0, |l| l.status().state == LinkState::Ready).is_some(), "down: {:?}", link.status());
     let counters = link.counters();
     assert!(counters.hovers >= 1 && counters.lands >= 1, "{counters:?}");
-    let landed_m = link.ground_m().expect("a landed drone's navdata still come");
+    let landed_m = link.ranges().ground_m.expect("a landed drone's navdata still come");
     drop(link);
     let drone = emulated.stop();
     assert_eq!(drone.phase(), DronePhase::Landed);

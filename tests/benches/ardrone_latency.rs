@@ -126,7 +126,7 @@ fn main() {
             points: &points,
             scan: Default::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: assist::VerticalRanges::default(),
         };
         let out = assist.step(&input);
         link.command(&VehicleCommand::Velocity { velocity_mps: out.reference, yaw_rate_rps: 0.0 }, 0.01)

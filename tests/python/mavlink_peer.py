@@ -50,6 +50,8 @@ def main():
     px4.local_position_ned_send(1000, 0.0, 0.0, -1.3, 0.0, 0.0, 0.0)
     px4.distance_sensor_send(1000, 10, 800, 130, mavlink.MAV_DISTANCE_SENSOR_LASER, 7,
                              mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0)
+    px4.distance_sensor_send(1000, 10, 800, 90, mavlink.MAV_DISTANCE_SENSOR_LASER, 8,
+                             mavlink.MAV_SENSOR_ROTATION_PITCH_90, 0)
     with open(theirs, "wb") as f:
         f.write(sink.data)
 

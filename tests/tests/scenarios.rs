@@ -315,6 +315,24 @@ fn beyond_the_thesis_the_rangefinder_floor_keeps_a_ring_sensor_off_the_ground() 
 }
 
 #[test]
+fn beyond_the_thesis_an_upward_rangefinder_keeps_a_ring_sensor_off_the_roof() {
+    let path = e2e::scene_path("ring-ceiling");
+    let scene = link::Scene::load(&path).unwrap();
+    let roofed = report_of(&scene, &path);
+    no_collision(&roofed);
+    assert!(roofed.min_clearance_m > SAFETY_M - 0.02, "the ceiling is kept: {}", roofed.min_clearance_m);
+    assert!(roofed.final_position[0] > 4.0, "the forward stick is followed: x = {}", roofed.final_position[0]);
+    let mut without = scene.clone();
+    without.assist.0.insert("overhead_ceiling".into(), false.into());
+    let unroofed = report_of(&without, &path);
+    assert!(unroofed.collided, "observed: the ring never sees the roof ({})", unroofed.min_clearance_m);
+    let mut blind = scene.clone();
+    blind.vehicle.upward_rangefinder_m = 0.0;
+    let blind = report_of(&blind, &path);
+    assert!(blind.collided, "without an upward rangefinder there is no ceiling ({})", blind.min_clearance_m);
+}
+
+#[test]
 fn beyond_the_thesis_braking_comes_first_when_the_stick_reverses_during_a_brake() {
     // The velocity loop limits its acceleration as a whole: reversing the horizontal velocity
     // while the guard brakes leaves the braking a fraction of `a_max` unless the guard holds

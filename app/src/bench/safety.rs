@@ -16,6 +16,7 @@ use anyhow::{bail, Context};
 
 use assist::AssistMode;
 use indicatif::{ProgressBar, ProgressStyle};
+use link::Scene;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -44,7 +45,15 @@ pub struct Setting {
     /// flew without it, so its absence reads as off.
     #[serde(default)]
     pub ground_floor: bool,
+    /// The vehicle carries a 6 m upward rangefinder ([`UPWARD_RANGEFINDER_M`]), which the
+    /// guards keep a ceiling at (`overhead_ceiling`); off, none, as before it existed.
+    #[serde(default)]
+    pub upward_rangefinder: bool,
 }
+
+/// The range of the upward rangefinder a flight with [`Setting::upward_rangefinder`] carries,
+/// the downward one's.
+pub const UPWARD_RANGEFINDER_M: f64 = 6.0;
 
 fn switched_on() -> bool {
     true
@@ -53,7 +62,52 @@ fn switched_on() -> bool {
 impl Setting {
     /// A mode with the defaults: the interleaved lidar, the memory on.
     pub fn of(mode: AssistMode) -> Self {
-        Self { mode, overrides: BTreeMap::new(), sensor: SensorClass::default(), memory: true, ground_floor: true }
+        Self {
+            mode,
+            overrides: BTreeMap::new(),
+            sensor: SensorClass::default(),
+            memory: true,
+            ground_floor: true,
+            upward_rangefinder: false,
+        }
+    }
+
+    /// Changes a generated flight's scene as this setting flies it (all but the mode, which
+    /// the run's options set): the `[assist]` overrides, the memory, the floor, the upward
+    /// rangefinder.
+    pub fn apply(&self, scene: &mut Scene) {
+        for (key, value) in &self.overrides {
+            scene.assist.0.insert(key.clone(), toml::Value::Float(*value));
+        }
+        if !self.memory {
+            scene.assist.0.insert("hazard_memory".into(), toml::Value::Boolean(false));
+        }
+        if !self.ground_floor {
+            scene.assist.0.insert("ground_floor".into(), toml::Value::Boolean(false));
+        }
+        if self.upward_rangefinder {
+            scene.vehicle.upward_rangefinder_m = UPWARD_RANGEFINDER_M;
+        }
+    }
+
+    /// What [`Setting::apply`] changes, for a file name: empty for the defaults, else each
+    /// change after a `-` (`-latest-scan`, `-no-floor`, `-upward-rangefinder`, `-KEY-VALUE`).
+    fn scene_suffix(&self) -> String {
+        let mut suffix = String::new();
+        for (key, value) in &self.overrides {
+            suffix.push_str(&format!("-{key}-{value}"));
+        }
+        for (changed, name) in [
+            (!self.memory, "latest-scan"),
+            (!self.ground_floor, "no-floor"),
+            (self.upward_rangefinder, "upward-rangefinder"),
+        ] {
+            if changed {
+                suffix.push('-');
+                suffix.push_str(name);
+            }
+        }
+        suffix
     }
 
     /// `mode` or `mode key=value ...`, then ` latest-scan` without the memory, as tables show it.
@@ -67,6 +121,9 @@ impl Setting {
         }
         if !self.ground_floor {
             label.push_str(" no-floor");
+        }
+        if self.upward_rangefinder {
+            label.push_str(" upward-rangefinder");
         }
         label
     }
@@ -295,15 +352,7 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                 .par_iter()
                 .map(|&index| {
                     let (mut scene, _label) = flight(seed, index, setting.sensor);
-                    for (key, value) in &setting.overrides {
-                        scene.assist.0.insert(key.clone(), toml::Value::Float(*value));
-                    }
-                    if !setting.memory {
-                        scene.assist.0.insert("hazard_memory".into(), toml::Value::Boolean(false));
-                    }
-                    if !setting.ground_floor {
-                        scene.assist.0.insert("ground_floor".into(), toml::Value::Boolean(false));
-                    }
+                    setting.apply(&mut scene);
                     let path = Path::new(&scene.name);
                     let options = RunOptions { mode: Some(setting.mode), track_seen: true, ..Default::default() };
                     let flown = fly(&scene, path, &options, FLIGHT_S)
@@ -377,22 +426,26 @@ pub fn merge(parts: &[(String, Part)]) -> anyhow::Result<Part> {
     Ok(Part { seed: first.seed, flights: first.flights, shard: Shard::ALL, settings })
 }
 
-/// Writes each mode's worst flights as scene files `DIR/NAME.toml`, to replay with
-/// `groundstation sim` or keep as regression scenes. Returns the files written.
+/// Writes each mode's worst flights as scene files `DIR/NAME.toml` (`NAME-SENSOR.toml` for a
+/// sensor but the interleaved lidar, and the setting's [`Setting::scene_suffix`] before the
+/// `.toml`), each as its setting flew it but for the mode, to replay with `groundstation sim`
+/// or keep as regression scenes. Returns the files written.
 pub fn export_worst(summaries: &[ModeSummary], seed: u64, dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: creating the folder", dir.display()))?;
     let mut written = Vec::new();
-    for (class, name) in summaries.iter().flat_map(|s| s.worst.iter().map(|(name, _)| (s.setting.sensor, name))) {
+    for (setting, name) in summaries.iter().flat_map(|s| s.worst.iter().map(|(name, _)| (&s.setting, name))) {
         // `bench-SEED-INDEX-...`: the index regenerates the flight.
         let index: u64 = name
             .split('-')
             .nth(2)
             .and_then(|i| i.parse().ok())
             .with_context(|| format!("{name}: not a benchmark flight name"))?;
-        let (scene, _) = flight(seed, index, class);
-        let path = match class {
-            SensorClass::Interleaved => dir.join(format!("{name}.toml")),
-            other => dir.join(format!("{name}-{other}.toml")),
+        let (mut scene, _) = flight(seed, index, setting.sensor);
+        setting.apply(&mut scene);
+        let suffix = setting.scene_suffix();
+        let path = match setting.sensor {
+            SensorClass::Interleaved => dir.join(format!("{name}{suffix}.toml")),
+            other => dir.join(format!("{name}-{other}{suffix}.toml")),
         };
         if !written.contains(&path) {
             std::fs::write(&path, scene.to_toml()?)
@@ -451,6 +504,30 @@ pub fn markdown(summaries: &[ModeSummary]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_setting_changes_the_scene_it_flies_and_names_the_change() {
+        let plain = Setting::of(AssistMode::SepfGuard);
+        let (generated, _) = flight(1, 16, SensorClass::Ring72);
+        let mut scene = generated.clone();
+        plain.apply(&mut scene);
+        assert_eq!(scene.to_toml().unwrap(), generated.to_toml().unwrap(), "the defaults change nothing");
+        assert_eq!(plain.scene_suffix(), "");
+        let changed = Setting {
+            overrides: [("safety_distance_m".to_owned(), 0.4)].into_iter().collect(),
+            memory: false,
+            ground_floor: false,
+            upward_rangefinder: true,
+            ..plain
+        };
+        let mut scene = generated.clone();
+        changed.apply(&mut scene);
+        assert_eq!(scene.vehicle.upward_rangefinder_m, UPWARD_RANGEFINDER_M);
+        assert_eq!(scene.assist.0.get("safety_distance_m"), Some(&toml::Value::Float(0.4)));
+        assert_eq!(scene.assist.0.get("hazard_memory"), Some(&toml::Value::Boolean(false)));
+        assert_eq!(scene.assist.0.get("ground_floor"), Some(&toml::Value::Boolean(false)));
+        assert_eq!(changed.scene_suffix(), "-safety_distance_m-0.4-latest-scan-no-floor-upward-rangefinder");
+    }
 
     #[test]
     fn a_small_benchmark_is_deterministic_and_separates_the_modes() {

@@ -13,7 +13,7 @@ use crate::bench::safety;
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// Random scenes and adversarial pilots under every assist mode: collisions and more.
-    Safety(SafetyArgs),
+    Safety(Box<SafetyArgs>),
     /// Joins the parts of a sharded `bench safety` run into its summary.
     Merge(MergeArgs),
     /// Chooses each mode's free parameters on a tuning seed by one rule for all.
@@ -101,9 +101,13 @@ pub struct SafetyArgs {
     /// or both (comma-separated).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "on")]
     pub ground_floor: Vec<Switch>,
+    /// Fit the vehicle with a 6 m upward rangefinder, whose reading the guards keep a ceiling
+    /// at (`[assist] overhead_ceiling`), without (the default), or both (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "off")]
+    pub upward_rangefinder: Vec<Switch>,
 }
 
-/// `--memory` and `--ground-floor`: on or off.
+/// `--memory`, `--ground-floor` and `--upward-rangefinder`: on or off.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Switch {
     /// On (the default).
@@ -161,14 +165,17 @@ impl SafetyArgs {
         for &sensor in &sensors {
             for &memory in &self.memory {
                 for &floor in &self.ground_floor {
-                    for &mode in &modes {
-                        settings.push(safety::Setting {
-                            mode,
-                            overrides: self.overrides.iter().cloned().collect(),
-                            sensor,
-                            memory: memory == Switch::On,
-                            ground_floor: floor == Switch::On,
-                        });
+                    for &upward in &self.upward_rangefinder {
+                        for &mode in &modes {
+                            settings.push(safety::Setting {
+                                mode,
+                                overrides: self.overrides.iter().cloned().collect(),
+                                sensor,
+                                memory: memory == Switch::On,
+                                ground_floor: floor == Switch::On,
+                                upward_rangefinder: upward == Switch::On,
+                            });
+                        }
                     }
                 }
             }

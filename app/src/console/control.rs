@@ -380,7 +380,7 @@ impl ControlLoop {
             command_mps: out.command_mps,
             reference_mps: out.reference_mps,
             nearest: out.nearest,
-            ground_m: out.ground_m,
+            ranges: out.ranges,
             assist_enabled: flown.pilot.assist_enabled,
             intervention: out.intervention,
             // The cycle holds the new scan's points in the world already.

@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use assist::{AssistConfig, AssistOutput};
+use assist::{AssistConfig, AssistOutput, VerticalRanges};
 use link::mavlink::report::VehicleReport;
 use link::{LinkStatus, Truth, VehicleState};
 use nalgebra::Vector3;
@@ -117,8 +117,8 @@ pub struct Telemetry {
     pub intervention: f64,
     /// The nearest point.
     pub nearest: Option<Nearest>,
-    /// The downward rangefinder's reading, centre to the surface below.
-    pub ground_m: Option<f64>,
+    /// The vertical rangefinders' readings, centre to the surfaces below and above.
+    pub ranges: VerticalRanges,
     /// A new scan in the world frame, when one arrived this cycle.
     pub scan: Option<Arc<WorldScan>>,
     /// Loop timing so far.
@@ -168,7 +168,7 @@ impl Telemetry {
             assist_enabled: true,
             intervention: 0.0,
             nearest: None,
-            ground_m: None,
+            ranges: VerticalRanges::default(),
             scan: None,
             period: PeriodSummary::default(),
             stick_age: PeriodSummary::default(),

@@ -17,6 +17,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use assist::VerticalRanges;
 use link::replay::{RecordedFlight, ReplayLink};
 use link::{Link, LinkStatus, Scene};
 
@@ -183,8 +184,8 @@ impl RecordedFlight for LogFlight {
         s.map_or(LinkStatus::simulated(), |s| s.status)
     }
 
-    fn ground_at(&self, index: usize) -> Option<f64> {
-        self.log.cycles.get(index).and_then(|c| c.reference.ground_m)
+    fn ranges_at(&self, index: usize) -> VerticalRanges {
+        self.log.cycles.get(index).map(|c| c.reference.ranges()).unwrap_or_default()
     }
 }
 
@@ -301,7 +302,7 @@ impl Player {
                 .reference
                 .nearest_m
                 .map(|distance_m| Nearest { distance_m, time_to_contact_s: c.reference.time_to_contact_s }),
-            ground_m: c.reference.ground_m,
+            ranges: c.reference.ranges(),
             // The cycle holds the new scan's points in the world already.
             scan: flown.scan.is_some().then(|| self.cycle.held().world_scan()),
             period: PeriodSummary::default(),

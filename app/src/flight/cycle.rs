@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use assist::{
     AssistConfig, AssistError, AssistInput, AssistOutput, Avoidance, Command, HazardMemory, MemorySettings,
-    ObstaclePoint, ScanDigest,
+    ObstaclePoint, ScanDigest, VerticalRanges,
 };
 use link::{Link, LinkError, LinkStatus, Scan, Truth, VehicleCommand, VehicleState};
 use nalgebra::Vector3;
@@ -119,8 +119,8 @@ pub struct CycleOutcome {
     pub step_us: f64,
     /// The nearest point fed to the assist.
     pub nearest: Option<Nearest>,
-    /// The downward rangefinder's reading fed to the assist ([`Link::ground_m`]).
-    pub ground_m: Option<f64>,
+    /// The vertical rangefinders' readings fed to the assist ([`Link::ranges`]).
+    pub ranges: VerticalRanges,
     /// How much the assist overrides the stick, 0 to 1.
     pub intervention: f64,
 }
@@ -301,9 +301,9 @@ impl FlightCycle {
         &self.points
     }
 
-    /// Decides one cycle for the vehicle in `state`, its downward rangefinder reading
-    /// `ground_m`, and the pilot's demand.
-    pub fn decide(&mut self, state: &VehicleState, ground_m: Option<f64>, pilot: &PilotDemand) -> CycleOutcome {
+    /// Decides one cycle for the vehicle in `state`, its vertical rangefinders reading
+    /// `ranges`, and the pilot's demand.
+    pub fn decide(&mut self, state: &VehicleState, ranges: VerticalRanges, pilot: &PilotDemand) -> CycleOutcome {
         if let Some(memory) = &mut self.memory {
             let t = Instant::now();
             if memory.advance(MEMORY_SLICE_UNITS) {
@@ -322,7 +322,7 @@ impl FlightCycle {
             points: &[],
             scan: self.held.view(state),
             spread_m: 0.0,
-            ground_m,
+            ranges,
         };
         let (mut output, nearest_point) = match &self.memory {
             Some(memory) => {
@@ -376,7 +376,7 @@ impl FlightCycle {
             assist_in,
             reference_mps,
             nearest: nearest_point.map(|p| nearest(&p, &state.velocity_mps, self.radius_m)),
-            ground_m,
+            ranges,
             intervention: intervention(pilot.assist_enabled, &command_mps, &reference_mps),
             output,
             step_us,
@@ -394,7 +394,7 @@ impl FlightCycle {
         sink: Option<&dyn CycleSink>,
     ) -> Flown {
         let state = link.state();
-        let ground_m = link.ground_m();
+        let ranges = link.ranges();
         let taken = link.take_scan().map(Arc::new);
         let mut adopted = Vec::new();
         match &mut self.preparer {
@@ -425,7 +425,7 @@ impl FlightCycle {
         }
         let scan = adopted.pop();
         let pilot = pilot(&state);
-        let outcome = self.decide(&state, ground_m, &pilot);
+        let outcome = self.decide(&state, ranges, &pilot);
         // The memory's spent digests go back to whoever makes the next ones, to be made again
         // in their buffers: the preparing thread, or this cycle.
         if let Some(memory) = &mut self.memory {
@@ -476,16 +476,17 @@ mod tests {
     fn the_demand_picks_the_reference() {
         let mut c = FlightCycle::new(AssistConfig::default(), 0.35, None).unwrap();
         let v = Vector3::new(1.0, 0.0, 0.0);
-        let flying = c.decide(&state(), None, &PilotDemand::flying(v, 0.2, CommandSource::Stick, true));
+        let flying =
+            c.decide(&state(), VerticalRanges::default(), &PilotDemand::flying(v, 0.2, CommandSource::Stick, true));
         assert_eq!(flying.command, VehicleCommand::Velocity { velocity_mps: flying.reference_mps, yaw_rate_rps: 0.2 });
         assert!((flying.reference_mps - v).norm() < 1e-9, "nothing sensed: the stick flies");
         let direct = PilotDemand { demand: Demand::Direct(Vector3::z()), phase: Phase::TakingOff, ..flying_demand() };
-        let out = c.decide(&state(), None, &direct);
+        let out = c.decide(&state(), VerticalRanges::default(), &direct);
         assert_eq!(out.command, VehicleCommand::Velocity { velocity_mps: Vector3::z(), yaw_rate_rps: 0.0 });
         let stop = PilotDemand { demand: Demand::Emergency, phase: Phase::Emergency, ..flying_demand() };
-        assert_eq!(c.decide(&state(), None, &stop).command, VehicleCommand::Emergency);
+        assert_eq!(c.decide(&state(), VerticalRanges::default(), &stop).command, VehicleCommand::Emergency);
         let off = PilotDemand { demand: Demand::MotorsOff, phase: Phase::Landed, ..flying_demand() };
-        assert_eq!(c.decide(&state(), None, &off).command, VehicleCommand::MotorsOff);
+        assert_eq!(c.decide(&state(), VerticalRanges::default(), &off).command, VehicleCommand::MotorsOff);
     }
 
     fn flying_demand() -> PilotDemand {

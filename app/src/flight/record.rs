@@ -10,7 +10,7 @@
 
 use std::sync::Arc;
 
-use assist::AssistConfig;
+use assist::{AssistConfig, VerticalRanges};
 use link::{LinkStatus, Scan, Truth, VehicleState};
 use nalgebra::Vector3;
 use schemars::JsonSchema;
@@ -142,6 +142,10 @@ pub struct ReferenceJson {
     /// the assist read it (absent: none, and in logs written before it was recorded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ground_m: Option<f64>,
+    /// The upward rangefinder's distance from the vehicle's centre to the surface above, as the
+    /// assist read it (absent: none, and in logs written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ceiling_m: Option<f64>,
     /// `V_Sca + sum V_Dca`, in the input's units.
     pub avoidance: [f64; 3],
     /// Angle mode: the velocity the braking guard handed over instead of the tilt.
@@ -158,6 +162,13 @@ pub struct ReferenceJson {
     pub phase: Phase,
     /// The simulator's truth (true clearance, collisions); `None` for a real vehicle.
     pub truth: Option<Truth>,
+}
+
+impl ReferenceJson {
+    /// The rangefinders' readings the assist read.
+    pub fn ranges(&self) -> VerticalRanges {
+        VerticalRanges { ground_m: self.ground_m, ceiling_m: self.ceiling_m }
+    }
 }
 
 /// `/link/status`: the link's name and its report.
@@ -213,7 +224,8 @@ impl CycleRecord {
                 assist_out: array(&out.reference),
                 v_ref: array(&outcome.reference_mps),
                 v_r: array(&state.velocity_mps),
-                ground_m: outcome.ground_m,
+                ground_m: outcome.ranges.ground_m,
+                ceiling_m: outcome.ranges.ceiling_m,
                 avoidance: array(&(out.static_avoidance + out.moving_avoidance())),
                 velocity_override: out.velocity_override.as_ref().map(array),
                 assist_enabled: pilot.assist_enabled,

@@ -58,7 +58,7 @@ pub fn frame_at(log: &Log, t_s: f64, radius_m: f64) -> anyhow::Result<SceneFrame
         if let Some((_, settings)) = settings {
             let mut cycle = cycle_for(settings, &[])?;
             cycle.receive(&scan);
-            let decided = cycle.decide(&state, c.reference.ground_m, &PilotDemand::logged(&c.input, &c.reference));
+            let decided = cycle.decide(&state, c.reference.ranges(), &PilotDemand::logged(&c.input, &c.reference));
             frame.shells = decided.output.shells.iter().map(|s| view::shell_geometry(s, state.position_m)).collect();
         }
         frame.points = view::points(scan.points.iter().map(|p| scan.world_point(p)), 0.0).collect();

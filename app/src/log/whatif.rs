@@ -112,7 +112,7 @@ impl Rerun {
                 self.next_config += 1;
             }
             let decided =
-                self.cycle.decide(&c.state, c.reference.ground_m, &PilotDemand::logged(&c.input, &c.reference));
+                self.cycle.decide(&c.state, c.reference.ranges(), &PilotDemand::logged(&c.input, &c.reference));
             out.push(WhatIfCycle {
                 time_s: t,
                 logged: vector(&c.reference.assist_out),

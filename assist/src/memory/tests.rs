@@ -274,7 +274,7 @@ proptest! {
             points: &[],
             scan: ScanView::default(),
             spread_m: 0.0,
-            ground_m: None,
+            ranges: crate::VerticalRanges::default(),
         };
         let mut points = Vec::new();
         // Twice: the second step starts from the first one's paths.
@@ -315,7 +315,7 @@ fn level_flight_reads_a_fraction_of_the_memory() {
         points: &[],
         scan: ScanView::default(),
         spread_m: 0.0,
-        ground_m: None,
+        ranges: crate::VerticalRanges::default(),
     };
     let mut points = Vec::new();
     let out = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut None);

@@ -27,6 +27,7 @@ use crate::sim::sensor::RangeSensor;
 use crate::sim::world::World;
 use crate::status::LinkStatus;
 use crate::LinkError;
+use assist::VerticalRanges;
 
 /// A connected (or connecting) AR.Drone 2.0.
 pub struct ArDroneLink {
@@ -155,10 +156,10 @@ impl Link for ArDroneLink {
 
     /// The altimeter (the ultrasound below the drone, `navdata_demo`'s altitude) plus the
     /// centre's height at rest, while the navdata are fresh.
-    fn ground_m(&self) -> Option<f64> {
+    fn ranges(&self) -> VerticalRanges {
         let s = self.shared();
         let fresh = s.navdata_at.is_some_and(|t| t.elapsed().as_secs_f64() <= ALTIMETER_FRESH_S);
-        fresh.then_some(s.pose.altitude_m + self.rest_height_m)
+        VerticalRanges::ground(fresh.then_some(s.pose.altitude_m + self.rest_height_m))
     }
 
     fn status(&self) -> LinkStatus {

@@ -23,7 +23,8 @@
 //!   bins behind the vehicle can be reported unknown ([`AutopilotConfig::rear_unknown`]) as a
 //!   forward-looking sensor would. `DISTANCE_SENSOR`: one forward rangefinder and one looking
 //!   down (`MAV_SENSOR_ROTATION_PITCH_270`, along the body's down axis, as a vehicle's terrain
-//!   rangefinder), each on the stream's every turn.
+//!   rangefinder), and one looking up (`MAV_SENSOR_ROTATION_PITCH_90`) when the scene's vehicle
+//!   has an upward rangefinder (`vehicle.upward_rangefinder_m`), each on the stream's every turn.
 
 use mavlink::dialects::ardupilotmega::{
     GpsFixType, MavAutopilot, MavCmd, MavDistanceSensor, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult,
@@ -105,6 +106,8 @@ pub struct EmulatedAutopilot {
     config: AutopilotConfig,
     sim: Simulator,
     resting_z_m: f64,
+    /// Whether the vehicle has an upward rangefinder to report.
+    upward_range: bool,
     start_m: Point3<f64>,
     mode: FlightMode,
     armed: bool,
@@ -131,6 +134,7 @@ impl EmulatedAutopilot {
             config,
             sim,
             resting_z_m: scene.vehicle.radius_m,
+            upward_range: scene.vehicle.upward_rangefinder_m > 0.0,
             start_m,
             mode: FlightMode::Position,
             armed: false,
@@ -408,7 +412,10 @@ impl EmulatedAutopilot {
         for id in due {
             out.extend(self.telemetry(id, now_s));
             if id == 132 {
-                out.push(self.downward_range(now_s));
+                out.push(self.vertical_range(now_s, false));
+                if self.upward_range {
+                    out.push(self.vertical_range(now_s, true));
+                }
             }
         }
         out
@@ -506,10 +513,15 @@ impl EmulatedAutopilot {
         })
     }
 
-    /// The downward rangefinder's `DISTANCE_SENSOR`: the range along the body's down axis.
-    fn downward_range(&self, now_s: f64) -> Message {
-        let down = self.sim.state().attitude * -Vector3::z();
-        self.distance_sensor(self.boot_ms(now_s), &down, 1, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270)
+    /// The downward rangefinder's `DISTANCE_SENSOR` (the range along the body's down axis), or
+    /// with `up` the upward one's (along its up axis).
+    fn vertical_range(&self, now_s: f64, up: bool) -> Message {
+        let (axis, id, orientation) = if up {
+            (Vector3::z(), 2, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_90)
+        } else {
+            (-Vector3::z(), 1, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270)
+        };
+        self.distance_sensor(self.boot_ms(now_s), &(self.sim.state().attitude * axis), id, orientation)
     }
 
     /// A laser `DISTANCE_SENSOR` with `id` and `orientation`: the range from the vehicle's

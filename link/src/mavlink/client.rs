@@ -36,6 +36,7 @@ use super::session::{Incoming, Session, SessionConfig};
 use super::wire::{self, Message, GCS_COMPONENT_ID, GCS_SYSTEM_ID};
 use crate::frame::{Scan, VehicleCommand, VehicleState};
 use crate::status::LinkStatus;
+use assist::VerticalRanges;
 
 /// The task's tick.
 pub const TICK_S: f64 = 0.01;
@@ -87,8 +88,8 @@ pub(crate) struct Shared {
     pub(crate) status: LinkStatus,
     pub(crate) report: VehicleReport,
     pub(crate) scan: Option<Scan>,
-    /// The downward rangefinder's reading at the last publication.
-    pub(crate) ground_m: Option<f64>,
+    /// The vertical rangefinders' readings at the last publication.
+    pub(crate) ranges: VerticalRanges,
     pub(crate) counts: Counts,
     pub(crate) error: Option<String>,
 }
@@ -356,7 +357,7 @@ impl Client {
             self.session.report(now_s)
         });
         let (state, mut status) = (self.session.state(now_s), self.session.status(now_s));
-        let ground_m = self.session.ground_m(now_s);
+        let ranges = self.session.ranges(now_s);
         let mut counts = self.session.counts();
         counts.refused += self.stray;
         status.refused_packets = counts.refused;
@@ -364,7 +365,7 @@ impl Client {
         if let Ok(mut s) = self.shared.lock() {
             s.state = state;
             s.status = status;
-            s.ground_m = ground_m;
+            s.ranges = ranges;
             s.counts = counts;
             if let Some(mut r) = report {
                 r.counts = counts;

@@ -359,7 +359,7 @@ mod tests {
                     flew_x = s.position_m.x;
                 }
                 if t < 9.0 && s.position_m.z > 1.0 {
-                    if let Some(g) = link.ground_m() {
+                    if let Some(g) = link.ranges().ground_m {
                         below.push(g - s.position_m.z);
                     }
                 }

@@ -45,6 +45,7 @@ use super::setpoint::{Autopilot, Stream, ARDUPILOT_VELOCITY_TIMEOUT_S, PX4_OFFBO
 use super::wire::{self, Message};
 use crate::frame::{Origin, Scan, ScanPoint, VehicleCommand, VehicleState};
 use crate::status::{Deadlines, Failsafe, LinkState, LinkStatus, NotReady, PoseSource};
+use assist::VerticalRanges;
 
 /// Our heartbeat's period.
 pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
@@ -62,8 +63,9 @@ const NOTICES_KEPT: usize = 8;
 const HISTORY_S: f64 = 2.0;
 /// A `DISTANCE_SENSOR` reading older than this is dropped from the scan.
 const RANGE_FRESH_S: f64 = 0.5;
-/// A `DISTANCE_SENSOR` whose direction is within 30 degrees of straight down reads the ground.
-const DOWNWARD_COS: f64 = 0.866;
+/// A `DISTANCE_SENSOR` whose direction is within 30 degrees of straight down reads the ground,
+/// one within 30 degrees of straight up the ceiling.
+const VERTICAL_COS: f64 = 0.866;
 /// Below this height above the local frame's ground, and reported nowhere else, the vehicle
 /// counts as on the ground.
 const ON_GROUND_M: f64 = 0.15;
@@ -217,6 +219,8 @@ pub struct Session {
     ranges_world: Vec<(u8, Point3<f64>, f64)>,
     /// The latest downward `DISTANCE_SENSOR`'s vertical distance and when it came.
     ground: Option<(f64, f64)>,
+    /// The latest upward one's.
+    ceiling: Option<(f64, f64)>,
     scan_due: bool,
     failsafe: Failsafe,
     failsafe_age_s: Option<f64>,
@@ -269,6 +273,7 @@ impl Session {
             sector_points_world: Vec::new(),
             ranges_world: Vec::new(),
             ground: None,
+            ceiling: None,
             scan_due: false,
             failsafe: Failsafe::Land,
             failsafe_age_s: None,
@@ -730,18 +735,23 @@ impl Session {
             self.ranges_world.push((m.id, pose.position_m + pose.attitude * (body * (f64::from(d) / 100.0)), now_s));
         }
         // A sensor looking down (within 30 degrees of the vertical, after the vehicle's tilt)
-        // reads the ground: its vertical part is the height the assist keeps a floor at. A
-        // reading outside its limits means nothing within them.
-        if world.z <= -DOWNWARD_COS {
-            self.ground = valid.then_some((f64::from(d) / 100.0 * -world.z, now_s));
+        // reads the ground: its vertical part is the height the assist keeps a floor at; one
+        // looking up reads the ceiling the same way. A reading outside its limits means nothing
+        // within them.
+        let vertical = valid.then_some((f64::from(d) / 100.0 * world.z.abs(), now_s));
+        if world.z <= -VERTICAL_COS {
+            self.ground = vertical;
+        } else if world.z >= VERTICAL_COS {
+            self.ceiling = vertical;
         }
         self.scan_due = true;
     }
 
-    /// The vertical distance to the ground from the latest downward `DISTANCE_SENSOR`, while it
-    /// is fresh (as the scan keeps its readings).
-    pub fn ground_m(&self, now_s: f64) -> Option<f64> {
-        self.ground.filter(|(_, at)| now_s - at <= RANGE_FRESH_S).map(|(h, _)| h)
+    /// The vertical distances to the ground and to the ceiling from the latest downward and
+    /// upward `DISTANCE_SENSOR`s, each while it is fresh (as the scan keeps its readings).
+    pub fn ranges(&self, now_s: f64) -> VerticalRanges {
+        let fresh = |r: Option<(f64, f64)>| r.filter(|(_, at)| now_s - at <= RANGE_FRESH_S).map(|(h, _)| h);
+        VerticalRanges { ground_m: fresh(self.ground), ceiling_m: fresh(self.ceiling) }
     }
 
     /// The obstacle data since the last call as one scan, in the newest pose's body frame.
@@ -1027,7 +1037,7 @@ mod tests {
     }
 
     #[test]
-    fn a_downward_distance_sensor_gives_the_ground_while_fresh_and_in_its_limits() {
+    fn vertical_distance_sensors_give_the_ground_and_the_ceiling_while_fresh_and_in_their_limits() {
         let (mut s, from) = adopted();
         let mut sequence = 2;
         let mut send = |s: &mut Session, at_s: f64, cm: u16, orientation: MavSensorOrientation| {
@@ -1045,22 +1055,31 @@ mod tests {
             );
             sequence += 1;
         };
-        assert_eq!(s.ground_m(0.1), None, "nothing read yet");
+        let ground = |s: &Session, at_s: f64| s.ranges(at_s).ground_m;
+        let ceiling = |s: &Session, at_s: f64| s.ranges(at_s).ceiling_m;
+        assert_eq!(s.ranges(0.1), VerticalRanges::default(), "nothing read yet");
         send(&mut s, 0.1, 120, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270);
-        assert_eq!(s.ground_m(0.1), Some(1.2));
-        // A forward sensor is an obstacle point, not the ground.
+        assert_eq!(s.ranges(0.1), VerticalRanges { ground_m: Some(1.2), ceiling_m: None });
+        // A forward sensor is an obstacle point, neither the ground nor the ceiling.
         send(&mut s, 0.2, 300, MavSensorOrientation::MAV_SENSOR_ROTATION_NONE);
-        assert_eq!(s.ground_m(0.2), Some(1.2));
+        assert_eq!(s.ranges(0.2), VerticalRanges { ground_m: Some(1.2), ceiling_m: None });
+        // One facing up (pitch 90) reads the ceiling.
+        send(&mut s, 0.2, 80, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_90);
+        assert_eq!(s.ranges(0.2), VerticalRanges { ground_m: Some(1.2), ceiling_m: Some(0.8) });
         let scan = s.take_scan(0.2).unwrap();
         assert_eq!(
             scan.points.iter().filter(|p| p.position_body_m.z < -1.0).count(),
             1,
             "the ground return is in the scan too"
         );
-        assert_eq!(s.ground_m(0.1 + RANGE_FRESH_S + 0.01), None, "stale");
-        // Beyond its limits it reads nothing there, which clears the floor.
+        assert_eq!(scan.points.iter().filter(|p| p.position_body_m.z > 0.7).count(), 1, "and the ceiling's");
+        assert_eq!(ground(&s, 0.1 + RANGE_FRESH_S + 0.01), None, "stale");
+        assert_eq!(ceiling(&s, 0.1 + RANGE_FRESH_S + 0.01), Some(0.8), "read later");
+        // Beyond its limits it reads nothing there, which clears the floor or the ceiling.
         send(&mut s, 0.3, 700, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270);
-        assert_eq!(s.ground_m(0.3), None);
+        assert_eq!(ground(&s, 0.3), None);
+        send(&mut s, 0.3, 5, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_90);
+        assert_eq!(ceiling(&s, 0.3), None);
     }
 
     /// Orientations by their wire value (0..=100), the unknown ones as the custom rotation.

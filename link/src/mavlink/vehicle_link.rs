@@ -25,6 +25,7 @@ use crate::sim::sensor::RangeSensor;
 use crate::sim::world::World;
 use crate::status::LinkStatus;
 use crate::LinkError;
+use assist::VerticalRanges;
 
 /// A connected (or connecting) MAVLink vehicle.
 pub struct MavlinkLink {
@@ -66,7 +67,7 @@ impl MavlinkLink {
             status: session.status(0.0),
             report: session.report(0.0),
             scan: None,
-            ground_m: None,
+            ranges: VerticalRanges::default(),
             counts: Counts::default(),
             error: None,
         }));
@@ -193,10 +194,11 @@ impl Link for MavlinkLink {
         status
     }
 
-    /// A `DISTANCE_SENSOR` facing down (`MAV_SENSOR_ROTATION_PITCH_270`, or any within 30
-    /// degrees of the vertical), tilt-corrected.
-    fn ground_m(&self) -> Option<f64> {
-        self.with_shared(|s| s.ground_m)
+    /// `DISTANCE_SENSOR`s facing down (`MAV_SENSOR_ROTATION_PITCH_270`) and up
+    /// (`MAV_SENSOR_ROTATION_PITCH_90`), or any within 30 degrees of the vertical,
+    /// tilt-corrected.
+    fn ranges(&self) -> VerticalRanges {
+        self.with_shared(|s| s.ranges)
     }
 
     fn vehicle_report(&self) -> Option<VehicleReport> {

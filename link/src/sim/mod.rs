@@ -21,6 +21,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::frame::{Scan, VehicleCommand, VehicleState};
 use crate::scene::Scene;
+use assist::VerticalRanges;
 use controller::Controller;
 use quadrotor::{Quadrotor, QuadrotorParams};
 use sensor::RangeSensor;
@@ -106,9 +107,11 @@ pub struct Simulator {
     on_collision: OnCollision,
     crashed: bool,
     start: Quadrotor,
-    /// The downward rangefinder's range (0: none) and its reading after the last step.
+    /// The downward and upward rangefinders' ranges (0: none).
     rangefinder_m: f64,
-    ground_m: Option<f64>,
+    upward_rangefinder_m: f64,
+    /// Their readings after the last step.
+    ranges: VerticalRanges,
 }
 
 impl Simulator {
@@ -142,7 +145,8 @@ impl Simulator {
             on_collision: OnCollision::Pass,
             crashed: false,
             rangefinder_m: v.rangefinder_m,
-            ground_m: None,
+            upward_rangefinder_m: v.upward_rangefinder_m,
+            ranges: VerticalRanges::default(),
         };
         sim.ground_contact();
         sim.check_contacts();
@@ -230,20 +234,25 @@ impl Simulator {
         self.sensor.as_mut().and_then(|s| s.deliver(t_s))
     }
 
-    /// What the downward rangefinder reads after the last step: the distance from the
-    /// vehicle's centre straight down (world vertical, so a tilt needs no correction, as an
-    /// autopilot's tilt-corrected reading) to the ground or an obstacle's top, noise-free;
-    /// `None` without a rangefinder or with nothing within its range.
-    pub fn ground_m(&self) -> Option<f64> {
-        self.ground_m
+    /// What the rangefinders read after the last step: the distance from the vehicle's centre
+    /// straight down (world vertical, so a tilt needs no correction, as an autopilot's
+    /// tilt-corrected reading) to the ground or an obstacle's top, and straight up to an
+    /// obstacle's underside, noise-free; each `None` without that rangefinder or with nothing
+    /// within its range.
+    pub fn ranges(&self) -> VerticalRanges {
+        self.ranges
     }
 
     fn capture(&mut self) {
         let (t, p, q) = (self.time_s, self.quad.position_m, self.quad.attitude());
-        self.ground_m = (self.rangefinder_m > 0.0)
-            .then(|| self.world.at(t).cast(&p, &-Vector3::z(), self.rangefinder_m))
-            .flatten()
-            .map(|hit| hit.distance_m);
+        let at = self.world.at(t);
+        let read = |direction: Vector3<f64>, range_m: f64| {
+            (range_m > 0.0).then(|| at.cast(&p, &direction, range_m)).flatten().map(|hit| hit.distance_m)
+        };
+        self.ranges = VerticalRanges {
+            ground_m: read(-Vector3::z(), self.rangefinder_m),
+            ceiling_m: read(Vector3::z(), self.upward_rangefinder_m),
+        };
         if let Some(sensor) = &mut self.sensor {
             sensor.capture_if_due(t, &p, &q);
         }
@@ -336,6 +345,31 @@ mod tests {
     }
 
     #[test]
+    fn the_upward_rangefinder_reads_the_underside_of_a_roof_within_its_range() {
+        let scene = |extra: &str| {
+            let text = format!(
+                "name = \"r\"\n[vehicle]\nstart = [0.0, 0.0, 2.0]\n{extra}\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
+                 [[obstacle]]\nshape = \"box\"\ncenter = [1.0, 0.0, 3.1]\nsize = [3.0, 3.0, 0.2]\n"
+            );
+            Simulator::new(&Scene::parse(&text, Path::new("r.toml")).unwrap())
+        };
+        let s = scene("upward_rangefinder_m = 6.0");
+        let r = s.ranges();
+        assert!((r.ceiling_m.unwrap() - 1.0).abs() < 1e-9, "the roof's underside 1 m up: {r:?}");
+        assert!((r.ground_m.unwrap() - 2.0).abs() < 1e-9, "and the ground below: {r:?}");
+        // Past the roof's edge it reads nothing; by default there is none; out of range, nothing.
+        let mut out = scene("upward_rangefinder_m = 6.0");
+        fly(&mut out, Vector3::new(-1.0, 0.0, 0.0), 2.0);
+        assert!(out.state().position_m.x < -0.7 && out.ranges().ceiling_m.is_none(), "{:?}", out.ranges());
+        assert_eq!(scene("").ranges().ceiling_m, None);
+        assert_eq!(scene("upward_rangefinder_m = 0.9").ranges().ceiling_m, None);
+        assert!(Scene::parse("name = \"r\"\n[vehicle]\nupward_rangefinder_m = -1.0\n", Path::new("r.toml"))
+            .unwrap_err()
+            .to_string()
+            .contains("vehicle.upward_rangefinder_m"));
+    }
+
+    #[test]
     fn the_rangefinder_reads_the_ground_or_a_box_top_below_within_its_range() {
         let scene = |extra: &str| {
             let text = format!(
@@ -346,12 +380,16 @@ mod tests {
         };
         let mut s = scene("");
         let z = s.state().position_m.z;
-        assert!((s.ground_m().unwrap() - z).abs() < 1e-9, "over open ground: {:?} at z {z}", s.ground_m());
+        assert!(
+            (s.ranges().ground_m.unwrap() - z).abs() < 1e-9,
+            "over open ground: {:?} at z {z}",
+            s.ranges().ground_m
+        );
         // Tilted by a forward push, it still reads the vertical distance.
         fly(&mut s, Vector3::new(2.0, 0.0, 0.0), 0.5);
         let tilt = s.state().attitude.angle();
         assert!(tilt > 0.05, "tilted: {tilt}");
-        assert!((s.ground_m().unwrap() - s.state().position_m.z).abs() < 1e-9);
+        assert!((s.ranges().ground_m.unwrap() - s.state().position_m.z).abs() < 1e-9);
         // Over the box its top is 0.8 m nearer.
         for _ in 0..100 {
             if s.state().position_m.x > 2.8 {
@@ -361,10 +399,10 @@ mod tests {
         }
         let (x, z) = (s.state().position_m.x, s.state().position_m.z);
         assert!((2.6..3.4).contains(&x), "over the box: x {x}");
-        assert!((s.ground_m().unwrap() - (z - 0.8)).abs() < 1e-9, "{:?} at z {z}", s.ground_m());
+        assert!((s.ranges().ground_m.unwrap() - (z - 0.8)).abs() < 1e-9, "{:?} at z {z}", s.ranges().ground_m);
         // Out of range, or without a rangefinder, it reads nothing.
-        assert_eq!(scene("rangefinder_m = 1.5").ground_m(), None);
-        assert_eq!(scene("rangefinder_m = 0.0").ground_m(), None);
+        assert_eq!(scene("rangefinder_m = 1.5").ranges().ground_m, None);
+        assert_eq!(scene("rangefinder_m = 0.0").ranges().ground_m, None);
         assert!(Scene::parse("name = \"r\"\n[vehicle]\nrangefinder_m = -1.0\n", Path::new("r.toml"))
             .unwrap_err()
             .to_string()

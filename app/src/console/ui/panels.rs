@@ -2,7 +2,7 @@
 //! nearest obstacle, time to contact and point counts), the plots, the view panel and the input
 //! settings (raw beside processed sticks).
 
-use assist::{AssistConfig, AssistMode, Combine, Directions};
+use assist::{AssistConfig, AssistMode, Combine, Directions, VerticalRanges};
 use egui::{Color32, RichText, Ui};
 
 use super::history::History;
@@ -172,6 +172,8 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     });
     changed |= ui.checkbox(&mut config.hazard_memory, "remember what the sensor saw (hazard memory)").changed();
     changed |= ui.checkbox(&mut config.ground_floor, "keep off the ground the rangefinder reads (floor)").changed();
+    changed |=
+        ui.checkbox(&mut config.overhead_ceiling, "keep off the roof an upward rangefinder reads (ceiling)").changed();
     if let Some(e) = &t.config_error {
         ui.colored_label(Color32::RED, e);
     }
@@ -194,10 +196,7 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     if let Some(cap) = t.output.resolve_cap_mps {
         ui.label(format!("speed capped for the sensor's spacing: {cap:.2} m/s"));
     }
-    ui.label(match t.ground_m {
-        Some(h) => format!("rangefinder: {h:.2} m below"),
-        None => "rangefinder: no reading".to_owned(),
-    });
+    ui.label(rangefinder_line(&t.ranges));
     ui.label(format!(
         "points: {} active, {} inside, {} skipped; guard constraints {}",
         t.output.active_points, t.output.inner_points, t.output.skipped_points, t.output.brake_constraints
@@ -300,4 +299,31 @@ pub fn input_panel(ui: &mut Ui, pilot: &mut crate::console::input::Pilot, frame:
         ui.label("Keyboard: W/S A/D or arrows fly, Space/Shift climb, Q/E yaw, hold T take off,");
         ui.label("hold L land, G assist, hold X emergency stop, -/= speed scale.");
     });
+}
+
+/// The assist panel's line for the vertical rangefinders: each reading, or that there is none
+/// (an upward one shows only once it has read something, as most vehicles carry none).
+fn rangefinder_line(ranges: &VerticalRanges) -> String {
+    let below = match ranges.ground_m {
+        Some(h) => format!("rangefinder: {h:.2} m below"),
+        None => "rangefinder: no reading".to_owned(),
+    };
+    match ranges.ceiling_m {
+        Some(h) => format!("{below}, {h:.2} m above"),
+        None => below,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rangefinder_line_shows_each_reading() {
+        let line = |ground_m, ceiling_m| rangefinder_line(&VerticalRanges { ground_m, ceiling_m });
+        assert_eq!(line(Some(1.234), None), "rangefinder: 1.23 m below");
+        assert_eq!(line(None, None), "rangefinder: no reading");
+        assert_eq!(line(Some(1.5), Some(0.75)), "rangefinder: 1.50 m below, 0.75 m above");
+        assert_eq!(line(None, Some(2.0)), "rangefinder: no reading, 2.00 m above");
+    }
 }
