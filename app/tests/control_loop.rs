@@ -204,6 +204,28 @@ fn the_rangefinder_reading_is_logged_and_what_if_flies_on_it() {
 }
 
 #[test]
+fn the_upward_rangefinder_reading_is_logged_and_what_if_flies_on_it() {
+    let (flight, log) = recorded("ring-ceiling", "ring-ceiling.mcap", 8.0);
+    assert!(!flight.run.report.collided);
+    // Under the roof (its underside 3 m up, from x = -2 to 14) the reading is the gap to it.
+    let mut under = 0;
+    for c in &log.cycles {
+        let p = c.state.position_m;
+        if (-1.5..13.5).contains(&p.x) {
+            let ceiling_m = c.reference.ceiling_m.expect("every cycle under the roof logs the reading");
+            assert!((ceiling_m - (3.0 - p.z)).abs() < 0.05, "{ceiling_m} at z {}", p.z);
+            under += 1;
+        }
+    }
+    assert!(under > 500, "{under} cycles under the roof");
+    let (_, same) = app::whatif::run(&log, &[]).unwrap();
+    assert_eq!(same.differing_cycles, 0, "{same:?}");
+    // Without the ceiling the same stick climbs further.
+    let (_, changed) = app::whatif::run(&log, &[("overhead_ceiling".into(), "false".into())]).unwrap();
+    assert!(changed.differing_cycles > 0, "{changed:?}");
+}
+
+#[test]
 fn the_stick_reaches_the_loop_while_no_window_draws() {
     use app::console::input::pilot::PilotLimits;
     use app::console::input::{Pilot, PilotReader};

@@ -611,8 +611,18 @@ mod tests {
         command: impl Fn(f64, &Session) -> VehicleCommand,
         silence: (f64, f64),
     ) -> (Session, EmulatedAutopilot) {
-        let scene = scene("");
-        let mut vehicle = EmulatedAutopilot::new(&scene, AutopilotConfig { autopilot, ..Default::default() });
+        fly_in(&scene(""), autopilot, seconds, command, silence)
+    }
+
+    /// As [`fly_with_silence`], in `scene`.
+    fn fly_in(
+        scene: &Scene,
+        autopilot: Autopilot,
+        seconds: f64,
+        command: impl Fn(f64, &Session) -> VehicleCommand,
+        silence: (f64, f64),
+    ) -> (Session, EmulatedAutopilot) {
+        let mut vehicle = EmulatedAutopilot::new(scene, AutopilotConfig { autopilot, ..Default::default() });
         let mut session = Session::new(SessionConfig { takeoff_height_m: 1.2, ..Default::default() });
         let from: SocketAddr = "127.0.0.1:14580".parse().unwrap();
         let (mut seq_v, dt) = (0u8, 0.01);
@@ -642,6 +652,22 @@ mod tests {
         let z = s.state(t).position_m.z;
         let v = if z < 1.0 { Vector3::new(0.0, 0.0, 0.5) } else { Vector3::new(1.0, 0.0, 0.0) };
         VehicleCommand::Velocity { velocity_mps: v, yaw_rate_rps: 0.0 }
+    }
+
+    #[test]
+    fn an_upward_rangefinder_is_reported_facing_up_and_read_as_the_ceiling() {
+        let roof = "[[obstacle]]\nshape = \"box\"\ncenter = [0.0, 0.0, 3.2]\nsize = [20.0, 20.0, 0.4]\n";
+        let with = scene(&format!("[vehicle]\nupward_rangefinder_m = 6.0\n{roof}"));
+        let (session, vehicle) = fly_in(&with, Autopilot::Px4, 6.0, forward, (f64::INFINITY, f64::INFINITY));
+        let z = vehicle.sim().state().position_m.z;
+        assert!(z > 1.0, "took off: {z}");
+        let ranges = session.ranges(6.0);
+        let ceiling_m = ranges.ceiling_m.expect("the upward DISTANCE_SENSOR is read");
+        assert!((ceiling_m - (3.0 - z)).abs() < 0.05, "{ceiling_m} with the roof 3 m up, the centre at {z}");
+        assert!(ranges.ground_m.is_some_and(|g| (g - z).abs() < 0.05), "{ranges:?} at {z}");
+        // Without one fitted, no ceiling is reported under the same roof.
+        let (session, _) = fly_in(&scene(roof), Autopilot::Px4, 6.0, forward, (f64::INFINITY, f64::INFINITY));
+        assert_eq!(session.ranges(6.0).ceiling_m, None);
     }
 
     #[test]
