@@ -1,18 +1,18 @@
 //! The pilot's view of a flight as plain render data: the scene's obstacles where they are now,
 //! the sensor points the assist saw, its SEPF shells, the command, velocity and reference
-//! arrows, the flown path and the vehicle. The off-screen pictures (`render SCENE`, `render
+//! arrows, the rangefinders' beams, the flown path and the vehicle. The off-screen pictures (`render SCENE`, `render
 //! LOG`) and the console's 3-D view all build their frames from these pieces, one camera
 //! choice and one frame default.
 
-use assist::ObstaclePoint;
+use assist::{ObstaclePoint, VerticalRanges};
 use assist::{Shell, ShellRole};
 use link::scene::{Scene, ShapeKind};
 use link::sim::world::World;
 use link::VehicleState;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use render::scene::{
-    colors, Arrow, Grid, HalfShell, Point, PointColoring, PointSize, SceneFrame, ShellGeometry, ShellKind, Solid,
-    SolidShape, Vehicle, Voxel,
+    colors, Arrow, Grid, HalfShell, Point, PointColoring, PointSize, SceneFrame, Segment, ShellGeometry, ShellKind,
+    Solid, SolidShape, Vehicle, Voxel,
 };
 use render::{Camera, CameraMode};
 
@@ -242,6 +242,27 @@ pub struct FlightPicture<'a> {
     pub map: Option<Vec<Cube>>,
 }
 
+/// Half the width of the cross drawn where a rangefinder's beam meets its surface.
+const RANGE_CROSS_HALF_M: f64 = 0.25;
+
+/// The vertical rangefinders' beams from the vehicle's centre at `position_m`: a line to each
+/// surface read (the floor below, the ceiling above, as the guard keeps them) and a cross
+/// lying on it.
+pub fn rangefinder_beams(position_m: Point3<f64>, ranges: &VerticalRanges) -> Vec<Segment> {
+    let color = colors::RANGEFINDER;
+    let mut out = Vec::new();
+    for (distance_m, up) in [(ranges.ground_m, -1.0), (ranges.ceiling_m, 1.0)] {
+        let Some(d) = distance_m.filter(|d| d.is_finite() && *d > 0.0) else { continue };
+        let hit = position_m + Vector3::z() * (up * d);
+        out.push(Segment { a: position_m, b: hit, color });
+        for side in [Vector3::x(), Vector3::y()] {
+            let half = side * RANGE_CROSS_HALF_M;
+            out.push(Segment { a: hit - half, b: hit + half, color });
+        }
+    }
+    out
+}
+
 /// The whole picture of a simulated flight at one cycle.
 pub fn scene_frame(p: &FlightPicture<'_>) -> SceneFrame {
     let state = &p.state;
@@ -254,10 +275,37 @@ pub fn scene_frame(p: &FlightPicture<'_>) -> SceneFrame {
         frame.points = points(offsets.iter().map(|o| origin + o.offset_m), t as f32).collect();
         frame.shells = outcome.output.shells.iter().map(|s| shell_geometry(s, state.position_m)).collect();
         frame.arrows = arrows(state.position_m, outcome.command_mps, state.velocity_mps, outcome.reference_mps);
+        frame.segments = rangefinder_beams(state.position_m, &outcome.ranges);
         frame.overlay = legend(&[], 1.0);
     }
     if let Some(cubes) = &p.map {
         frame.voxels = map_voxels(cubes);
     }
     frame
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rangefinders_beams_reach_each_surface_read() {
+        let at = Point3::new(1.0, 2.0, 1.5);
+        assert!(rangefinder_beams(at, &VerticalRanges::default()).is_empty());
+        let nonsense = VerticalRanges { ground_m: Some(f64::NAN), ceiling_m: Some(-1.0) };
+        assert!(rangefinder_beams(at, &nonsense).is_empty());
+        let both = rangefinder_beams(at, &VerticalRanges { ground_m: Some(1.5), ceiling_m: Some(0.8) });
+        assert_eq!(both.len(), 6, "a beam and a cross each");
+        assert_eq!((both[0].a, both[0].b), (at, Point3::new(1.0, 2.0, 0.0)), "down to the floor");
+        assert_eq!(both[3].a, at);
+        assert!((both[3].b - Point3::new(1.0, 2.0, 2.3)).norm() < 1e-12, "up to the ceiling: {:?}", both[3]);
+        // The crosses lie flat on the surfaces, centred on the beams' ends.
+        for (cross, z) in [(&both[1..3], 0.0), (&both[4..6], 2.3)] {
+            for s in cross {
+                assert!((s.a.z - z).abs() < 1e-12 && (s.b.z - z).abs() < 1e-12, "{s:?}");
+                assert!(((s.a.coords + s.b.coords) / 2.0 - Vector3::new(1.0, 2.0, z)).norm() < 1e-12);
+                assert!(((s.b - s.a).norm() - 2.0 * RANGE_CROSS_HALF_M).abs() < 1e-12);
+            }
+        }
+    }
 }

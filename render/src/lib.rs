@@ -31,4 +31,4 @@ pub use renderer::{
     add_arrow, add_vehicle, pixel_size_m, Renderer, Target, ARROW_MIN_HEAD_PX, ARROW_MIN_SHAFT_PX,
     VEHICLE_MIN_RADIUS_PX,
 };
-pub use scene::SceneFrame;
+pub use scene::{SceneFrame, Segment};

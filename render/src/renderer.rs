@@ -162,6 +162,9 @@ impl Renderer {
             lines.grid(grid);
         }
         lines.polyline(&scene.path, [0.95, 0.95, 0.95, 1.0]);
+        for s in &scene.segments {
+            lines.segment(s.a, s.b, s.color);
+        }
         let shells = self.shells.prepare(ctx, &scene.shells, scene.shell_wireframe, &mut lines);
         let mut meshes = MeshBatch::default();
         for solid in &scene.solids {

@@ -132,6 +132,20 @@ pub mod colors {
     pub const VELOCITY: Rgba = [0.1, 0.3, 0.95, 1.0];
     /// `V_ref`.
     pub const REFERENCE: Rgba = [0.1, 0.75, 0.2, 1.0];
+    /// A rangefinder's beam and the surface it reads.
+    pub const RANGEFINDER: Rgba = [0.95, 0.7, 0.15, 1.0];
+}
+
+/// A straight line from `a` to `b` (world frame), one pixel wide, drawn with the grid and the
+/// path: a marker that needs no mesh (the rangefinders' beams).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// One end.
+    pub a: Point3<f64>,
+    /// The other end.
+    pub b: Point3<f64>,
+    /// Colour.
+    pub color: Rgba,
 }
 
 /// A solid obstacle shape.
@@ -210,6 +224,8 @@ pub struct SceneFrame {
     pub arrows: Vec<Arrow>,
     /// The flown path.
     pub path: Vec<Point3<f64>>,
+    /// Line markers.
+    pub segments: Vec<Segment>,
     /// Obstacles.
     pub solids: Vec<Solid>,
     /// The vehicle.
@@ -260,6 +276,7 @@ impl Default for SceneFrame {
             shell_wireframe: false,
             arrows: Vec::new(),
             path: Vec::new(),
+            segments: Vec::new(),
             solids: Vec::new(),
             vehicle: None,
             grid: Some(Grid { half_extent_m: 20.0, spacing_m: 1.0 }),

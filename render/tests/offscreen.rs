@@ -5,7 +5,8 @@
 
 use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 use render::scene::{
-    Arrow, HalfShell, Point, PointColoring, PointSize, ShellGeometry, ShellKind, Solid, SolidShape, Vehicle, Voxel,
+    Arrow, HalfShell, Point, PointColoring, PointSize, Segment, ShellGeometry, ShellKind, Solid, SolidShape, Vehicle,
+    Voxel,
 };
 use render::{render_to_image, Camera, CameraMode, RenderContext, Renderer, SceneFrame};
 
@@ -270,4 +271,30 @@ fn overlay_text_and_panels_land_where_they_are_placed_over_everything() {
     let inside_changed =
         img.enumerate_pixels().filter(|(x, y, p)| inside(*x, *y) && plain.get_pixel(*x, *y) != *p).count();
     assert!(inside_changed > 500, "{inside_changed}");
+}
+
+#[test]
+fn a_segment_is_drawn_where_it_lies() {
+    let (ctx, renderer) = setup();
+    let empty = SceneFrame { grid: None, ..Default::default() };
+    // A vertical line from 2.5 m to the ground in front of the camera's target.
+    let color = render::scene::colors::RANGEFINDER;
+    let segment = Segment { a: Point3::new(2.0, 0.0, 2.5), b: Point3::new(2.0, 0.0, 0.0), color };
+    let drawn = SceneFrame { segments: vec![segment], ..empty.clone() };
+    let (w, h) = (320, 240);
+    let line = render_to_image(&ctx, &renderer, &drawn, &camera(), w, h).unwrap();
+    let changed = differs_from_background(&line, &drawn);
+    // About a pixel wide, as tall as 2.5 m is on screen at 9 m (a few dozen pixels).
+    assert!((30..600).contains(&changed), "the line changes {changed} pixels");
+    // In its colour (amber: sRGB about 249, 218, 108).
+    let amber = line.pixels().filter(|p| p.0[0] > 200 && p.0[1] > 170 && p.0[2] < 150).count();
+    assert!(amber * 2 >= changed, "{amber} of {changed} pixels amber");
+    // Beside the target, where nothing else is drawn: the columns it covers are few.
+    let columns = (0..w).filter(|&x| (0..h).any(|y| line.get_pixel(x, y).0[0] > 120)).count();
+    assert!(columns <= 4, "a vertical line covers {columns} columns");
+    // A segment that is not finite is dropped.
+    let nan = Segment { a: Point3::new(f64::NAN, 0.0, 1.0), ..segment };
+    let dropped = SceneFrame { segments: vec![nan], ..empty.clone() };
+    let img = render_to_image(&ctx, &renderer, &dropped, &camera(), w, h).unwrap();
+    assert_eq!(differs_from_background(&img, &dropped), 0);
 }

@@ -255,6 +255,7 @@ pub fn view_panel(ui: &mut Ui, v: &mut ViewSettings) -> bool {
     ui.checkbox(&mut v.show_map, "map");
     ui.checkbox(&mut v.show_shells, "shells");
     ui.checkbox(&mut v.show_arrows, "arrows (V_in red, v_r blue, V_ref green)");
+    ui.checkbox(&mut v.show_ranges, "rangefinders (amber: the floor and ceiling they read)");
     ui.checkbox(&mut v.show_path, "path");
     ui.checkbox(&mut v.show_obstacles, "obstacles");
     egui::ComboBox::from_label("camera").selected_text(v.camera.name()).show_ui(ui, |ui| {

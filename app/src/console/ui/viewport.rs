@@ -56,6 +56,8 @@ pub struct ViewSettings {
     pub show_shells: bool,
     /// `V_in`, `v_r`, `V_ref` arrows.
     pub show_arrows: bool,
+    /// The vertical rangefinders' beams to the floor and the ceiling they read.
+    pub show_ranges: bool,
     /// The flown path.
     pub show_path: bool,
     /// The scene's obstacles (the simulator's truth; a real vehicle has none).
@@ -73,6 +75,7 @@ impl Default for ViewSettings {
             show_map: true,
             show_shells: true,
             show_arrows: true,
+            show_ranges: true,
             show_path: true,
             show_obstacles: true,
             camera: CameraChoice::Orbit,
@@ -173,6 +176,9 @@ pub fn scene_frame(
         }
         let extra: &[(&str, render::scene::Rgba)] = if what_if.is_some() { &[("V_ref what-if", WHAT_IF)] } else { &[] };
         frame.overlay = view::legend(extra, pixels_per_point);
+    }
+    if view.show_ranges {
+        frame.segments = view::rangefinder_beams(s.position_m, &t.ranges);
     }
     if view.show_path {
         frame.path = history.path.iter().copied().chain([s.position_m]).collect();
