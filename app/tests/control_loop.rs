@@ -93,6 +93,38 @@ fn takes_off_flies_the_stick_hovers_when_input_stops_and_lands() {
     assert!((finished.period.p50_ms - 10.0).abs() < 1.0, "{:?}", finished.period);
 }
 
+#[test]
+fn the_take_off_stops_below_a_roof_an_upward_rangefinder_reads() {
+    // `ring-ceiling`'s roof lowered to an underside 1.6 m up, over the take-off spot; the
+    // take-off height 1.5 m would put the vehicle's top into it.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/ring-ceiling.toml");
+    let mut scene = Scene::load(&path).unwrap();
+    scene.obstacle[0].center[2] = 1.8;
+    let fly = |scene: &Scene| {
+        let control = landed_loop(scene, scene.assist_config(&path).unwrap(), 1.5, Instant::now());
+        let (tx, inbox) = sync_channel(64);
+        let (outbox, rx) = sync_channel(8);
+        let handle = std::thread::spawn(move || control.run(inbox, outbox));
+        tx.send(ToControl::Request(Request::Takeoff)).unwrap();
+        let t = latest(&rx, Duration::from_millis(4000));
+        tx.send(ToControl::Quit).unwrap();
+        (t, handle.join().unwrap())
+    };
+    let (t, finished) = fly(&scene);
+    let z = t.state.position_m.z;
+    assert_eq!(t.phase, Phase::Flying, "the take-off ended: z = {z}");
+    // The stop distance 0.65 m below the roof, give or take the last cycle's climb.
+    assert!((0.85..=0.97).contains(&z), "it stopped below the roof: z = {z}");
+    let truth = finished.truth.unwrap();
+    let clearance = truth.min_obstacle_clearance_m.unwrap();
+    assert!(clearance > 0.27, "{clearance} m from the roof");
+    // Without the rangefinder the take-off climbs into the roof.
+    scene.vehicle.upward_rangefinder_m = 0.0;
+    let (_, blind) = fly(&scene);
+    let clearance = blind.truth.unwrap().min_obstacle_clearance_m.unwrap();
+    assert!(clearance < 0.0, "observed: blind, it climbs into the roof ({clearance} m)");
+}
+
 /// The console's real control loop, in real time, flying `narrow-fov-side-wall`'s own stick
 /// script after its automatic take-off, recording to `log`; with the hazard memory as given.
 fn console_flight(memory: bool, log: &Path) -> app::Finished {

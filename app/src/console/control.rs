@@ -274,6 +274,7 @@ impl ControlLoop {
         phases: &mut Phases,
         script: Option<&ScriptedOperator>,
         state: &VehicleState,
+        headroom_m: Option<f64>,
         now_s: f64,
     ) -> PilotDemand {
         let yaw = state.yaw_rad();
@@ -312,7 +313,7 @@ impl ControlLoop {
                 }
             }
         };
-        let demand = phases.step(state.position_m.z, v_in);
+        let demand = phases.step(state.position_m.z, v_in, headroom_m);
         PilotDemand { demand, yaw_rate_rps, source, stick, phase: phases.phase(), assist_enabled: !m.assist_disabled }
     }
 
@@ -328,7 +329,7 @@ impl ControlLoop {
         let flown = self.cycle.fly(
             self.link.as_mut(),
             CONTROL_PERIOD_S,
-            |state| Self::pilot(m, phases, script, state, now_s),
+            |state, headroom_m| Self::pilot(m, phases, script, state, headroom_m, now_s),
             sink,
         );
         match (&flown.command_error, m.refusing) {

@@ -262,7 +262,7 @@ impl Player {
     /// Shows the cycle at the playback time, then advances by `dt_s` of wall time.
     fn frame(&mut self, dt_s: f64) -> Telemetry {
         let c = self.link.flight().log.cycles[self.link.index()].clone();
-        let flown = self.cycle.fly(&mut self.link, dt_s, |_| PilotDemand::logged(&c.input, &c.reference), None);
+        let flown = self.cycle.fly(&mut self.link, dt_s, |_, _| PilotDemand::logged(&c.input, &c.reference), None);
         // In angle mode the re-run A_ref is shown as its velocity, as the logged V_ref is.
         let edited = *self.cycle.config() != self.logged.config;
         let what_if_mps = edited.then_some(flown.outcome.reference_mps);

@@ -231,6 +231,14 @@ impl FlightCycle {
         &self.config
     }
 
+    /// How far the vehicle may still climb before it is within the assist's stop distance
+    /// (`R_U + d_s`) of the ceiling `ranges` read, while the assist keeps a ceiling
+    /// (`overhead_ceiling`); what the take-off, which goes around the assist, keeps to.
+    pub fn headroom_m(&self, ranges: &VerticalRanges) -> Option<f64> {
+        let stop_m = self.config.vehicle_radius_m + self.config.safety_distance_m;
+        ranges.guarded(&self.config).ceiling_m.map(|c| (c - stop_m).max(0.0))
+    }
+
     /// The settings as the log keeps them.
     pub fn settings(&self) -> ConfigJson {
         ConfigJson { config: self.config.clone(), angle: self.angle }
@@ -384,13 +392,13 @@ impl FlightCycle {
     }
 
     /// One whole cycle on `link` for `period_s` (see the module's doc); `pilot` gives the
-    /// demand for the state read. A refused command is handed back in [`Flown`], for the driver
-    /// to report.
+    /// demand for the state read and the climb left below the ceiling ([`Self::headroom_m`]).
+    /// A refused command is handed back in [`Flown`], for the driver to report.
     pub fn fly(
         &mut self,
         link: &mut dyn Link,
         period_s: f64,
-        pilot: impl FnOnce(&VehicleState) -> PilotDemand,
+        pilot: impl FnOnce(&VehicleState, Option<f64>) -> PilotDemand,
         sink: Option<&dyn CycleSink>,
     ) -> Flown {
         let state = link.state();
@@ -424,7 +432,7 @@ impl FlightCycle {
             }
         }
         let scan = adopted.pop();
-        let pilot = pilot(&state);
+        let pilot = pilot(&state, self.headroom_m(&ranges));
         let outcome = self.decide(&state, ranges, &pilot);
         // The memory's spent digests go back to whoever makes the next ones, to be made again
         // in their buffers: the preparing thread, or this cycle.

@@ -141,12 +141,18 @@ impl Phases {
         next.is_some()
     }
 
-    /// Advances with the vehicle's height and vertical speed and returns this cycle's demand;
-    /// `stick_mps` is the pilot's `V_in` (world frame), zero when the input gate is closed.
-    pub fn step(&mut self, z_m: f64, stick_mps: Vector3<f64>) -> Demand {
+    /// Advances with the vehicle's height and returns this cycle's demand; `stick_mps` is the
+    /// pilot's `V_in` (world frame), zero when the input gate is closed; `headroom_m` is how far
+    /// the vehicle may still climb before it is within the assist's stop distance of the
+    /// ceiling an upward rangefinder reads ([`crate::flight::FlightCycle::headroom_m`]). The
+    /// take-off goes around the assist, so it keeps that limit itself: it ends at its height or
+    /// that far up, whichever is lower (under a roof lower than the take-off height it stops
+    /// below the roof, and the assist, which keeps the ceiling, takes over).
+    pub fn step(&mut self, z_m: f64, stick_mps: Vector3<f64>, headroom_m: Option<f64>) -> Demand {
         let down = z_m <= self.resting_z_m + ON_GROUND_M;
+        let top_m = headroom_m.map_or(self.takeoff_z_m, |h| self.takeoff_z_m.min(z_m + h));
         match self.phase {
-            Phase::TakingOff if z_m >= self.takeoff_z_m - 0.05 => self.phase = Phase::Flying,
+            Phase::TakingOff if z_m >= top_m - 0.05 => self.phase = Phase::Flying,
             Phase::Landing | Phase::Emergency if down => self.phase = Phase::Landed,
             _ => {}
         }
@@ -157,7 +163,7 @@ impl Phases {
             // through the assist: on the ground the vehicle is inside the ground's shells, and
             // the SEPF's push away from it doubles the climb.
             Phase::TakingOff => {
-                let climb = (TAKEOFF_GAIN_PER_S * (self.takeoff_z_m - z_m)).clamp(0.15, TAKEOFF_CLIMB_MPS);
+                let climb = (TAKEOFF_GAIN_PER_S * (top_m - z_m)).clamp(0.15, TAKEOFF_CLIMB_MPS);
                 Demand::Direct(Vector3::new(0.0, 0.0, climb))
             }
             Phase::Flying => Demand::Assisted(stick_mps),
@@ -173,22 +179,51 @@ mod tests {
     #[test]
     fn take_off_fly_land() {
         let mut f = Phases::landed(0.35, 1.5);
-        assert_eq!(f.step(0.35, Vector3::new(1.0, 0.0, 0.0)), Demand::MotorsOff, "no stick while landed");
+        assert_eq!(f.step(0.35, Vector3::new(1.0, 0.0, 0.0), None), Demand::MotorsOff, "no stick while landed");
         assert!(!f.request(Request::Land));
         assert!(f.request(Request::Takeoff));
-        assert_eq!(f.step(0.35, Vector3::zeros()), Demand::Direct(Vector3::new(0.0, 0.0, TAKEOFF_CLIMB_MPS)));
-        let Demand::Direct(slowing) = f.step(1.2, Vector3::zeros()) else { panic!("climbing") };
+        assert_eq!(f.step(0.35, Vector3::zeros(), None), Demand::Direct(Vector3::new(0.0, 0.0, TAKEOFF_CLIMB_MPS)));
+        let Demand::Direct(slowing) = f.step(1.2, Vector3::zeros(), None) else { panic!("climbing") };
         assert!((slowing.z - 0.8 * 0.3).abs() < 1e-12, "slowing near the height: {slowing}");
-        assert_eq!(f.step(1.46, Vector3::new(1.0, 0.0, 0.0)), Demand::Assisted(Vector3::new(1.0, 0.0, 0.0)));
+        assert_eq!(f.step(1.46, Vector3::new(1.0, 0.0, 0.0), None), Demand::Assisted(Vector3::new(1.0, 0.0, 0.0)));
         assert_eq!(f.phase(), Phase::Flying);
         assert!(!f.request(Request::Takeoff));
         assert!(f.request(Request::Land));
         assert_eq!(
-            f.step(1.0, Vector3::new(1.0, 0.0, 0.0)),
+            f.step(1.0, Vector3::new(1.0, 0.0, 0.0), None),
             Demand::Direct(Vector3::new(0.0, 0.0, -LANDING_DESCENT_MPS))
         );
-        assert_eq!(f.step(0.36, Vector3::zeros()), Demand::MotorsOff);
+        assert_eq!(f.step(0.36, Vector3::zeros(), None), Demand::MotorsOff);
         assert_eq!(f.phase(), Phase::Landed);
+    }
+
+    #[test]
+    fn the_take_off_stops_below_a_roof_lower_than_its_height() {
+        let mut f = Phases::landed(0.35, 1.5);
+        assert!(f.request(Request::Takeoff));
+        // A roof 1.6 m up: with a 0.65 m stop distance the take-off may climb to 0.95 m.
+        let headroom = |z: f64| Some(1.6 - z - 0.65);
+        let mut z = 0.35;
+        let mut top = z;
+        for _ in 0..2000 {
+            match f.step(z, Vector3::zeros(), headroom(z)) {
+                Demand::Direct(v) => {
+                    assert!(v.z > 0.0 && v.z <= TAKEOFF_CLIMB_MPS);
+                    z += v.z * 0.01;
+                    top = top.max(z);
+                }
+                Demand::Assisted(_) => break,
+                other => panic!("{other:?}"),
+            }
+        }
+        assert_eq!(f.phase(), Phase::Flying, "the take-off ended");
+        assert!((0.89..=0.95).contains(&top), "it climbed to {top}, below the roof's 0.95 m");
+        // Without a reading, or with a high roof, it climbs to its height.
+        let mut f = Phases::landed(0.35, 1.5);
+        f.request(Request::Takeoff);
+        assert_eq!(f.step(1.2, Vector3::zeros(), Some(5.0)), f.step(1.2, Vector3::zeros(), None));
+        assert_eq!(f.phase(), Phase::TakingOff);
+        assert_eq!(f.step(1.46, Vector3::zeros(), Some(5.0)), Demand::Assisted(Vector3::zeros()));
     }
 
     #[test]
@@ -208,12 +243,12 @@ mod tests {
     fn emergency_cuts_the_motors_from_any_phase_until_down() {
         let mut f = Phases::landed(0.35, 1.5);
         f.request(Request::Takeoff);
-        f.step(1.5, Vector3::zeros());
+        f.step(1.5, Vector3::zeros(), None);
         assert!(f.request(Request::Emergency));
-        assert_eq!(f.step(1.2, Vector3::new(2.0, 0.0, 0.0)), Demand::Emergency);
+        assert_eq!(f.step(1.2, Vector3::new(2.0, 0.0, 0.0), None), Demand::Emergency);
         assert_eq!(f.phase(), Phase::Emergency);
         assert!(!f.request(Request::Takeoff), "no take-off until down");
-        f.step(0.35, Vector3::zeros());
+        f.step(0.35, Vector3::zeros(), None);
         assert_eq!(f.phase(), Phase::Landed);
         assert!(f.request(Request::Takeoff));
     }

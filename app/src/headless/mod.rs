@@ -196,7 +196,8 @@ pub fn fly_recorded(
         let flown = cycle.fly(
             &mut sim,
             CONTROL_PERIOD_S,
-            |state| {
+            // It flies from the air, with no take-off to keep below a ceiling.
+            |state, _| {
                 let stick = operator.command(state.time_s, &state.position_m, state.yaw_rad());
                 PilotDemand::flying(stick.velocity_mps, stick.yaw_rate_rps, CommandSource::Script, enabled)
             },
