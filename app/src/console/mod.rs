@@ -229,6 +229,10 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
                 yaw_rad: scene.vehicle.yaw_deg.to_radians(),
             };
             config.session.takeoff_height_m = takeoff_z - scene.vehicle.radius_m;
+            // The autopilot's own take-off keeps the assist's stop distance from a roof, as
+            // the simulator's take-off does (`FlightCycle::headroom_m`).
+            let a = &options.assist;
+            config.session.ceiling_stop_m = a.overhead_ceiling.then_some(a.vehicle_radius_m + a.safety_distance_m);
             Box::new(MavlinkLink::connect(config, scene)?)
         }
     };

@@ -611,19 +611,25 @@ mod tests {
         command: impl Fn(f64, &Session) -> VehicleCommand,
         silence: (f64, f64),
     ) -> (Session, EmulatedAutopilot) {
-        fly_in(&scene(""), autopilot, seconds, command, silence)
+        fly_in(&scene(""), session_config(), autopilot, seconds, command, silence)
     }
 
-    /// As [`fly_with_silence`], in `scene`.
+    /// The session's settings in these tests: a take-off to 1.2 m.
+    fn session_config() -> SessionConfig {
+        SessionConfig { takeoff_height_m: 1.2, ..Default::default() }
+    }
+
+    /// As [`fly_with_silence`], in `scene`, with the session's settings `config`.
     fn fly_in(
         scene: &Scene,
+        config: SessionConfig,
         autopilot: Autopilot,
         seconds: f64,
         command: impl Fn(f64, &Session) -> VehicleCommand,
         silence: (f64, f64),
     ) -> (Session, EmulatedAutopilot) {
         let mut vehicle = EmulatedAutopilot::new(scene, AutopilotConfig { autopilot, ..Default::default() });
-        let mut session = Session::new(SessionConfig { takeoff_height_m: 1.2, ..Default::default() });
+        let mut session = Session::new(config);
         let from: SocketAddr = "127.0.0.1:14580".parse().unwrap();
         let (mut seq_v, dt) = (0u8, 0.01);
         let mut t = 0.0;
@@ -658,7 +664,8 @@ mod tests {
     fn an_upward_rangefinder_is_reported_facing_up_and_read_as_the_ceiling() {
         let roof = "[[obstacle]]\nshape = \"box\"\ncenter = [0.0, 0.0, 3.2]\nsize = [20.0, 20.0, 0.4]\n";
         let with = scene(&format!("[vehicle]\nupward_rangefinder_m = 6.0\n{roof}"));
-        let (session, vehicle) = fly_in(&with, Autopilot::Px4, 6.0, forward, (f64::INFINITY, f64::INFINITY));
+        let (session, vehicle) =
+            fly_in(&with, session_config(), Autopilot::Px4, 6.0, forward, (f64::INFINITY, f64::INFINITY));
         let z = vehicle.sim().state().position_m.z;
         assert!(z > 1.0, "took off: {z}");
         let ranges = session.ranges(6.0);
@@ -666,8 +673,32 @@ mod tests {
         assert!((ceiling_m - (3.0 - z)).abs() < 0.05, "{ceiling_m} with the roof 3 m up, the centre at {z}");
         assert!(ranges.ground_m.is_some_and(|g| (g - z).abs() < 0.05), "{ranges:?} at {z}");
         // Without one fitted, no ceiling is reported under the same roof.
-        let (session, _) = fly_in(&scene(roof), Autopilot::Px4, 6.0, forward, (f64::INFINITY, f64::INFINITY));
+        let (session, _) =
+            fly_in(&scene(roof), session_config(), Autopilot::Px4, 6.0, forward, (f64::INFINITY, f64::INFINITY));
         assert_eq!(session.ranges(6.0).ceiling_m, None);
+    }
+
+    #[test]
+    fn both_autopilots_take_off_below_a_roof_lower_than_the_take_off_height() {
+        // The roof's underside 1.6 m up: with a 0.65 m stop distance the vehicle's centre may
+        // rise to 0.95 m (0.6 m above its resting 0.35 m), below the 1.2 m take-off height.
+        let roof = "[vehicle]\nupward_rangefinder_m = 6.0\n[[obstacle]]\nshape = \"box\"\ncenter = [0.0, 0.0, 1.8]\nsize = [20.0, 20.0, 0.4]\n";
+        let hover =
+            |_: f64, _: &Session| VehicleCommand::Velocity { velocity_mps: Vector3::zeros(), yaw_rate_rps: 0.0 };
+        for autopilot in [Autopilot::Px4, Autopilot::ArduPilot] {
+            let kept = SessionConfig { ceiling_stop_m: Some(0.65), ..session_config() };
+            let (session, vehicle) = fly_in(&scene(roof), kept, autopilot, 8.0, hover, (f64::INFINITY, f64::INFINITY));
+            let z = vehicle.sim().state().position_m.z;
+            assert!((0.85..=1.0).contains(&z), "{autopilot}: took off to {z} m below the roof");
+            assert!(vehicle.min_obstacle_clearance_m() > 0.25, "{autopilot}: {}", vehicle.min_obstacle_clearance_m());
+            // Done there: the velocity setpoints follow (ArduPilot's only after its take-off).
+            let counts = session.report(8.0).counts;
+            assert!(counts.setpoints > 100, "{autopilot}: the take-off counts as done there: {counts:?}");
+            // Not kept, the autopilot climbs to 1.2 m, into the roof.
+            let (_, vehicle) =
+                fly_in(&scene(roof), session_config(), autopilot, 8.0, hover, (f64::INFINITY, f64::INFINITY));
+            assert!(vehicle.min_obstacle_clearance_m() < 0.0, "{autopilot}: {}", vehicle.min_obstacle_clearance_m());
+        }
     }
 
     #[test]

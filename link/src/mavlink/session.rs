@@ -66,6 +66,8 @@ const RANGE_FRESH_S: f64 = 0.5;
 /// A `DISTANCE_SENSOR` whose direction is within 30 degrees of straight down reads the ground,
 /// one within 30 degrees of straight up the ceiling.
 const VERTICAL_COS: f64 = 0.866;
+/// The lowest take-off a ceiling leaves ([`SessionConfig::ceiling_stop_m`]).
+const MIN_TAKEOFF_M: f64 = 0.3;
 /// Below this height above the local frame's ground, and reported nowhere else, the vehicle
 /// counts as on the ground.
 const ON_GROUND_M: f64 = 0.15;
@@ -98,6 +100,11 @@ pub struct SessionConfig {
     pub origin: Origin,
     /// The take-off height above the ground, metres.
     pub takeoff_height_m: f64,
+    /// With a ceiling read by an upward `DISTANCE_SENSOR` when the take-off is asked for, the
+    /// take-off ends at least this far below it (the assist's stop distance, which the console
+    /// sets while the assist keeps a ceiling): the autopilot climbs by itself, around the
+    /// assist. `None`: the take-off height alone.
+    pub ceiling_stop_m: Option<f64>,
     /// How unknown obstacle sectors count.
     pub unknown_sectors: UnknownSectors,
     /// Where a blocked unknown sector's points go, metres from the vehicle.
@@ -114,6 +121,7 @@ impl Default for SessionConfig {
             deadlines: Deadlines::default(),
             origin: Origin::default(),
             takeoff_height_m: 1.0,
+            ceiling_stop_m: None,
             unknown_sectors: UnknownSectors::Free,
             blocked_range_m: 1.0,
             generic_as: None,
@@ -211,6 +219,8 @@ pub struct Session {
     stream: Option<Stream>,
     last_action: Option<(Action, f64, bool)>,
     takeoff_accepted: bool,
+    /// The height the last take-off asked for ([`Session::takeoff_target_m`]).
+    takeoff_to_m: Option<f64>,
     heartbeat_s: Option<f64>,
     notices: VecDeque<Notice>,
     counts: Counts,
@@ -266,6 +276,7 @@ impl Session {
             stream: None,
             last_action: None,
             takeoff_accepted: false,
+            takeoff_to_m: None,
             heartbeat_s: None,
             notices: VecDeque::new(),
             counts: Counts::default(),
@@ -529,7 +540,9 @@ impl Session {
                 [0.0, if force { 21196.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0],
             ),
             Action::Takeoff => {
-                let h = self.config.takeoff_height_m as f32;
+                let target = self.takeoff_target_m(now_s);
+                self.takeoff_to_m = Some(target);
+                let h = target as f32;
                 // PX4 takes an altitude above mean sea level, ArduPilot one above home.
                 let altitude = match autopilot {
                     Autopilot::Px4 => self.home_amsl_m.map_or(nan, |home| home as f32 + h),
@@ -666,10 +679,22 @@ impl Session {
         }
     }
 
+    /// The height a take-off asked for now climbs to: the configured one, or lower, at the
+    /// stop distance below a fresh ceiling reading ([`SessionConfig::ceiling_stop_m`]), but
+    /// never below [`MIN_TAKEOFF_M`].
+    fn takeoff_target_m(&self, now_s: f64) -> f64 {
+        let height = self.config.takeoff_height_m;
+        let below_ceiling = match (self.config.ceiling_stop_m, self.ranges(now_s).ceiling_m, self.height_m()) {
+            (Some(stop_m), Some(ceiling_m), Some(z_m)) => z_m + ceiling_m - stop_m,
+            _ => f64::INFINITY,
+        };
+        height.min(below_ceiling).max(MIN_TAKEOFF_M.min(height))
+    }
+
     /// The take-off has reached its height (or the vehicle was already flying).
     fn takeoff_done(&self) -> bool {
-        self.height_m().is_some_and(|h| h >= self.config.takeoff_height_m - TAKEOFF_DONE_M)
-            || (self.in_air() && !self.takeoff_accepted)
+        let target = self.takeoff_to_m.unwrap_or(self.config.takeoff_height_m);
+        self.height_m().is_some_and(|h| h >= target - TAKEOFF_DONE_M) || (self.in_air() && !self.takeoff_accepted)
     }
 
     fn pose_now(&self) -> Option<(Point3<f64>, UnitQuaternion<f64>, Vector3<f64>)> {
