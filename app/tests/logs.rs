@@ -43,7 +43,7 @@ fn a_recorded_flight_reads_back_with_every_topic_and_count() {
     for topic in topics::ALL {
         assert!(count(topic) > 0, "{topic} missing: {:?}", log.counts);
     }
-    for per_cycle in [topics::TF, topics::POSE, topics::INPUT, topics::REFERENCE, topics::ARROWS] {
+    for per_cycle in [topics::TF, topics::POSE, topics::INPUT, topics::REFERENCE, topics::ARROWS, topics::RANGES] {
         assert_eq!(count(per_cycle), 2000, "{per_cycle}");
     }
     assert_eq!(log.cycles.len(), 2000);

@@ -1,13 +1,13 @@
 //! Our types as Foxglove's well-known messages and back: times, poses, the point cloud (x, y, z
 //! float32 in the body frame at capture, placed in `world` by the capture pose, plus each
-//! return's surface velocity and obstacle id so a replay feeds the assist what it saw), arrows
-//! and cubes.
+//! return's surface velocity and obstacle id so a replay feeds the assist what it saw), arrows,
+//! the rangefinders' beams and cubes.
 
 use foxglove::messages::packed_element_field::NumericType;
 use foxglove::messages::{
-    ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, PackedElementField, Point3 as FoxPoint3,
-    PointCloud, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate, Timestamp, TriangleListPrimitive,
-    Vector3 as FoxVector3,
+    line_primitive, ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive,
+    PackedElementField, Point3 as FoxPoint3, PointCloud, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate,
+    Timestamp, TriangleListPrimitive, Vector3 as FoxVector3,
 };
 use link::{Scan, ScanPoint, VehicleState};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
@@ -187,6 +187,31 @@ pub fn arrows(state: &VehicleState, v_in: &Vector3<f64>, v_ref: &Vector3<f64>) -
     update(state.time_s, "arrows", SceneEntity { arrows, ..Default::default() })
 }
 
+/// `/sensor/ranges`: the view's rangefinder beams ([`crate::view::rangefinder_beams`]: a line
+/// from the vehicle's centre to the floor and the ceiling each vertical rangefinder reads, a
+/// cross on each), one line list in the view's colour; no lines without a reading.
+pub fn ranges(state: &VehicleState, ranges: &assist::VerticalRanges) -> SceneUpdate {
+    let beams = crate::view::rangefinder_beams(state.position_m, ranges);
+    let lines = beams
+        .first()
+        .map(|first| {
+            let [r, g, b, a] = first.color.map(f64::from);
+            LinePrimitive {
+                r#type: line_primitive::Type::LineList as i32,
+                pose: Some(pose(&Point3::origin(), &UnitQuaternion::identity())),
+                thickness: 2.0,
+                scale_invariant: true,
+                points: beams.iter().flat_map(|s| [s.a, s.b]).map(|p| FoxPoint3 { x: p.x, y: p.y, z: p.z }).collect(),
+                color: Some(Color { r, g, b, a }),
+                colors: Vec::new(),
+                indices: Vec::new(),
+            }
+        })
+        .into_iter()
+        .collect();
+    update(state.time_s, "ranges", SceneEntity { lines, ..Default::default() })
+}
+
 /// One shell's surface (inner or outer: the front half for local x >= 0, the back half
 /// behind) as a triangle list on a 12 x 24 latitude-longitude grid of directions.
 fn shell_triangles(shell: &assist::Shell, center: &Point3<f64>, inner: bool) -> TriangleListPrimitive {
@@ -281,6 +306,27 @@ mod tests {
         assert_eq!((back.points[0].object_id, back.points[1].object_id), (Some(4), None));
         assert!((back.points[1].velocity_world_mps - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-6);
         assert!((back.points[0].position_body_m - scan.points[0].position_body_m).norm() < 1e-6, "float32");
+    }
+
+    #[test]
+    fn the_rangefinders_beams_are_one_line_list_to_each_surface() {
+        let state = VehicleState {
+            time_s: 2.0,
+            position_m: Point3::new(1.0, 0.0, 1.5),
+            attitude: UnitQuaternion::identity(),
+            velocity_mps: Vector3::zeros(),
+        };
+        let none = ranges(&state, &assist::VerticalRanges::default());
+        assert!(none.entities[0].lines.is_empty(), "no reading, no lines");
+        let both = ranges(&state, &assist::VerticalRanges { ground_m: Some(1.5), ceiling_m: Some(1.0) });
+        let lines = &both.entities[0].lines;
+        assert_eq!(lines.len(), 1);
+        assert_eq!(lines[0].r#type, line_primitive::Type::LineList as i32);
+        let z: Vec<f64> = lines[0].points.iter().map(|p| p.z).collect();
+        assert_eq!(z.len(), 12, "a beam and a cross's two strokes each, two points a segment");
+        assert_eq!((z[0], z[1]), (1.5, 0.0), "the centre down to the floor");
+        assert_eq!((z[6], z[7]), (1.5, 2.5), "up to the ceiling");
+        assert_eq!(both.entities[0].frame_id, WORLD);
     }
 
     #[test]

@@ -122,6 +122,9 @@ pub mod topics {
     pub const SHELLS: &str = "/assist/shells";
     /// `V_in`, `v_r`, `V_ref` arrows.
     pub const ARROWS: &str = "/assist/arrows";
+    /// The vertical rangefinders' beams to the floor and the ceiling they read (not in the
+    /// spec's table: the readings themselves are in `/cmd/reference`).
+    pub const RANGES: &str = "/sensor/ranges";
     /// The stick and `V_in` / `A_in`.
     pub const INPUT: &str = "/cmd/input";
     /// `V_ref` / `A_ref` and the assist's state.
@@ -131,7 +134,7 @@ pub mod topics {
     /// The assist's settings (not in the spec's table: what-if starts from them).
     pub const CONFIG: &str = "/assist/config";
     /// Every topic every log has, in the order above.
-    pub const ALL: [&str; 10] = [TF, POSE, POINTS, MAP, SHELLS, ARROWS, INPUT, REFERENCE, STATUS, CONFIG];
+    pub const ALL: [&str; 11] = [TF, POSE, POINTS, MAP, SHELLS, ARROWS, RANGES, INPUT, REFERENCE, STATUS, CONFIG];
     /// A flight controller's report (MAVLink vehicles: mode, armed, GPS, its messages, the
     /// obstacle bins), whenever it changes, at most 10 Hz; no messages for other links.
     pub const VEHICLE: &str = "/link/vehicle";
@@ -142,6 +145,6 @@ pub mod topics {
     /// The camera's frame id in `/camera/front`.
     pub const CAMERA_FRAME: &str = "camera_front";
     /// Every topic of ours.
-    pub const OURS: [&str; 12] =
-        [TF, POSE, POINTS, MAP, SHELLS, ARROWS, INPUT, REFERENCE, STATUS, CONFIG, VEHICLE, CAMERA];
+    pub const OURS: [&str; 13] =
+        [TF, POSE, POINTS, MAP, SHELLS, ARROWS, RANGES, INPUT, REFERENCE, STATUS, CONFIG, VEHICLE, CAMERA];
 }

@@ -55,12 +55,13 @@ pub struct ChannelSpec {
 /// Every channel the log has, in one table.
 pub fn channel_table() -> anyhow::Result<Vec<ChannelSpec>> {
     use foxglove::messages::{CompressedVideo, FrameTransforms, PointCloud, PoseInFrame, SceneUpdate};
-    let schemas: [(&'static str, Option<foxglove::Schema>, String); 12] = [
+    let schemas: [(&'static str, Option<foxglove::Schema>, String); 13] = [
         (topics::TF, FrameTransforms::get_schema(), FrameTransforms::get_message_encoding()),
         (topics::POSE, PoseInFrame::get_schema(), PoseInFrame::get_message_encoding()),
         (topics::POINTS, PointCloud::get_schema(), PointCloud::get_message_encoding()),
         (topics::MAP, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
         (topics::ARROWS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
+        (topics::RANGES, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
         (topics::SHELLS, SceneUpdate::get_schema(), SceneUpdate::get_message_encoding()),
         (topics::INPUT, InputJson::get_schema(), InputJson::get_message_encoding()),
         (topics::REFERENCE, ReferenceJson::get_schema(), ReferenceJson::get_message_encoding()),
@@ -195,6 +196,7 @@ impl LogWriter {
         self.encoded(topics::REFERENCE, t, &r.reference)?;
         let (v_in, v_ref) = (vector(&r.input.v_in), vector(&r.reference.v_ref));
         self.encoded(topics::ARROWS, t, &convert::arrows(&r.state, &v_in, &v_ref))?;
+        self.encoded(topics::RANGES, t, &convert::ranges(&r.state, &r.reference.ranges()))?;
         if self.shells_every.due(t) {
             self.encoded(topics::SHELLS, t, &convert::shells(&r.state, &r.shells))?;
         }
