@@ -23,7 +23,7 @@
 
 use nalgebra::Vector3;
 
-use crate::brake::{self, BrakeLimits, PointLanes};
+use crate::brake::{self, BrakeLimits, Keep, PointLanes, Unseen};
 use crate::combine::Combiner;
 use crate::exact::{ExactLanes, ExactSepf};
 use crate::moving::MovingObstacles;
@@ -32,7 +32,7 @@ use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
     memory::REGION_SLACK_M, AssistConfig, AssistError, AssistInput, AssistMode, AssistOutput, Command, Directions,
-    ObstaclePoint, Region, SepfFrame, SepfShape, Shell, ShellRole, VerticalRanges,
+    ObstaclePoint, Region, SepfFrame, SepfShape, Shell, ShellRole,
 };
 
 /// Points per lane test.
@@ -143,19 +143,27 @@ impl Assist {
             spread_m: input.spread_m,
             max_speed_mps: self.config.max_speed_mps,
         };
-        let ranges = input.ranges.guarded(&self.config);
+        let keep = Keep {
+            ranges: input.ranges.guarded(&self.config),
+            unseen: Unseen::new(
+                input.scan.heading_rad,
+                self.config.sensor_fov_deg,
+                self.config.unseen_speed_mps,
+                self.config.max_speed_mps,
+            ),
+        };
         let cap = brake::resolve_cap_mps(self.config.resolve_width_m, self.config.sensor_spacing_deg, &limits);
         out.resolve_cap_mps = cap;
         if matches!(input.command, Command::Velocity(_)) {
             let asked = cap.map_or(out.reference, |c| brake::cap_horizontal(&out.reference, c));
-            let braked = brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, &ranges, &limits);
+            let braked = brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, &keep, &limits);
             out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
             out.braking_first = braked.braking_first;
         } else {
-            Self::brake_angle(&velocity, units, input.points, &self.lanes, &ranges, cap, &limits, &mut out);
+            Self::brake_angle(&velocity, units, input.points, &self.lanes, &keep, cap, &limits, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
@@ -217,15 +225,15 @@ impl Assist {
         units: f64,
         points: &[ObstaclePoint],
         lanes: &PointLanes,
-        ranges: &VerticalRanges,
+        keep: &Keep,
         cap_mps: Option<f64>,
         limits: &BrakeLimits,
         out: &mut AssistOutput,
     ) {
         let tilt = out.reference / units;
         let asked = cap_mps.map_or(tilt, |c| brake::cap_horizontal(&tilt, c));
-        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, ranges, limits);
-        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, ranges, limits);
+        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, keep, limits);
+        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, keep, limits);
         out.guard_paths.extend_from_slice(braked.paths());
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);

@@ -322,17 +322,65 @@ fn constraint<L: SpeedBound>(
 /// The half-spaces `n . V <= b` of the surfaces the vertical rangefinders read: the floor
 /// `ground_m` straight below the vehicle's centre (`n` down) and the ceiling `ceiling_m`
 /// straight above it (`n` up). A reading that is not a positive finite distance gives none.
-fn plane_constraints<L: SpeedBound>(
-    ranges: &VerticalRanges,
-    vehicle_mps: &Vector3<f64>,
-    limits: &L,
-) -> [Option<(Vector3<f64>, f64)>; 2] {
+fn plane_constraints<L: SpeedBound>(ranges: &VerticalRanges, vehicle_mps: &Vector3<f64>, limits: &L) -> TwoHalfSpaces {
     let plane = |distance_m: Option<f64>, n: Vector3<f64>| {
         let d = distance_m.filter(|d| d.is_finite() && *d > 0.0)?;
         let closing = if L::USES_CLOSING { vehicle_mps.dot(&n) } else { 0.0 };
         Some((n, limits.bound_mps(d - limits.stop_distance_m(), closing)))
     };
     [plane(ranges.ground_m, -Vector3::z()), plane(ranges.ceiling_m, Vector3::z())]
+}
+
+/// Up to two half-spaces `n . V <= b`, as `(n, b)`.
+type TwoHalfSpaces = [Option<(Vector3<f64>, f64)>; 2];
+
+/// What the guard keeps the vehicle from besides the points: the surfaces the vertical
+/// rangefinders read, and the directions its obstacle sensor does not look in.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Keep {
+    /// The floor and the ceiling (see [`guard_on_lanes`]).
+    pub ranges: VerticalRanges,
+    /// The horizontal directions outside the sensor's field of view, when limited.
+    pub unseen: Option<Unseen>,
+}
+
+impl From<VerticalRanges> for Keep {
+    fn from(ranges: VerticalRanges) -> Self {
+        Self { ranges, unseen: None }
+    }
+}
+
+/// A limit on horizontal motion outside a sensor's horizontal field of view (what PX4's
+/// Collision Prevention does with `CP_GO_NO_DATA` off): the horizontal velocity's part across
+/// either edge of the field, outward, at most `speed_mps`. The field is a wedge centred on
+/// `heading_rad`, `half_fov_rad` either side; only a wedge narrower than a half-plane is
+/// convex, so wider fields are not limited (see [`Unseen::new`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Unseen {
+    heading_rad: f64,
+    half_fov_rad: f64,
+    speed_mps: f64,
+}
+
+impl Unseen {
+    /// The limit for a field of view `fov_deg` wide centred on `heading_rad`; `None` for a
+    /// field of 180 degrees or more, or a limit no slower than `max_speed_mps` (nothing to do).
+    pub fn new(heading_rad: f64, fov_deg: f64, speed_mps: f64, max_speed_mps: f64) -> Option<Self> {
+        (fov_deg < 180.0 && speed_mps < max_speed_mps && heading_rad.is_finite()).then(|| Self {
+            heading_rad,
+            half_fov_rad: fov_deg.to_radians() / 2.0,
+            speed_mps: speed_mps.max(0.0),
+        })
+    }
+
+    /// Its two half-spaces `n . V <= speed`: `n` the outward normal of each edge of the wedge.
+    fn constraints(&self) -> TwoHalfSpaces {
+        let (left, right) = (self.heading_rad + self.half_fov_rad, self.heading_rad - self.half_fov_rad);
+        [
+            Some((Vector3::new(-left.sin(), left.cos(), 0.0), self.speed_mps)),
+            Some((Vector3::new(right.sin(), -right.cos(), 0.0), self.speed_mps)),
+        ]
+    }
 }
 
 /// Whether a point moves (its constraint depends on more than its position).
@@ -509,38 +557,41 @@ pub fn guard(
 ) -> BrakeOutcome {
     let mut lanes = PointLanes::default();
     lanes.fill(points);
-    guard_on_lanes(reference, vehicle_mps, points, &lanes, &VerticalRanges::default(), limits)
+    guard_on_lanes(reference, vehicle_mps, points, &lanes, &Keep::default(), limits)
 }
 
 /// [`guard`] on lanes already made from `points` (by the assist's SEPF pass, or
-/// [`PointLanes::fill`]; lanes of another length are remade), and with `ranges` (what the
-/// vertical rangefinders read) the surface below as a floor and the surface above as a
-/// ceiling: one more half-space each, `-V_z <= c_max(ground_m - R_U - d_s)` and
+/// [`PointLanes::fill`]; lanes of another length are remade), and what else it keeps
+/// ([`Keep`]). With `keep.ranges` (what the vertical rangefinders read) the surface below is a
+/// floor and the surface above a ceiling: one more half-space each, `-V_z <= c_max(ground_m - R_U - d_s)` and
 /// `V_z <= c_max(ceiling_m - R_U - d_s)` at the vertical closing speed. A rangefinder reads a
 /// plane, not a point, so these need no path test: a diagonal descent meets the floor wherever
 /// it goes (a point below the vehicle would leave the path tube before the descent is braked),
 /// a climb the ceiling. The reading is the sensor's own, so the memory's spread allowance does
-/// not apply.
+/// not apply. With `keep.unseen` the horizontal velocity keeps inside the sensor's field of
+/// view ([`Unseen`]): two more half-spaces, which braking first leaves alone (they are no
+/// surface the vehicle overruns).
 pub fn guard_on_lanes(
     reference: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
-    ranges: &VerticalRanges,
+    keep: &Keep,
     limits: &impl SpeedBound,
 ) -> BrakeOutcome {
     if !lanes.holds(points.len()) {
         let mut lanes = PointLanes::default();
         lanes.fill(points);
-        return guard_on_lanes(reference, vehicle_mps, points, &lanes, ranges, limits);
+        return guard_on_lanes(reference, vehicle_mps, points, &lanes, keep, limits);
     }
-    let planes = plane_constraints(ranges, vehicle_mps, limits);
+    let planes = plane_constraints(&keep.ranges, vehicle_mps, limits);
+    let unseen = keep.unseen.map_or([None, None], |u| u.constraints());
     // A pilot's stick may ask a little more than the top speed (full climb on top of full
     // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
     let cap = limits.max_speed_mps().max(reference.norm());
     let at = |spread_speed_mps: f64, cap_mps: f64, least_violation: bool| {
         let speeds = Speeds { spread_speed_mps, cap_mps, least_violation };
-        solve_at(reference, vehicle_mps, points, lanes, &planes, limits, speeds)
+        solve_at(reference, vehicle_mps, points, lanes, [&planes, &unseen], limits, speeds)
     };
     let mut out = at(reference.norm(), cap, true);
     if limits.spread_m() <= 0.0 {
@@ -601,7 +652,7 @@ fn solve_at(
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
-    planes: &[Option<(Vector3<f64>, f64)>; 2],
+    [planes, unseen]: [&TwoHalfSpaces; 2],
     limits: &impl SpeedBound,
     speeds: Speeds,
 ) -> BrakeOutcome {
@@ -629,7 +680,7 @@ fn solve_at(
     );
     let mut normals = Vec::new();
     let mut bounds = Vec::new();
-    for &(n, b) in planes.iter().flatten() {
+    for &(n, b) in planes.iter().chain(unseen).flatten() {
         normals.push(n);
         bounds.push(b);
     }
@@ -1021,7 +1072,7 @@ mod tests {
         limits: &impl SpeedBound,
     ) -> Vector3<f64> {
         let lanes = PointLanes::default();
-        guard_on_lanes(&reference, &vehicle, &[], &lanes, &ranges, limits).reference
+        guard_on_lanes(&reference, &vehicle, &[], &lanes, &ranges.into(), limits).reference
     }
 
     /// [`ranged`] with the floor `ground_m` alone.
@@ -1032,6 +1083,34 @@ mod tests {
         limits: &impl SpeedBound,
     ) -> Vector3<f64> {
         ranged(reference, vehicle, VerticalRanges::ground(ground_m), limits)
+    }
+
+    #[test]
+    fn outside_a_narrow_field_of_view_the_horizontal_motion_is_limited() {
+        let lanes = PointLanes::default();
+        let guarded = |reference: Vector3<f64>, unseen: Option<Unseen>| {
+            let keep = Keep { ranges: VerticalRanges::default(), unseen };
+            guard_on_lanes(&reference, &Vector3::zeros(), &[], &lanes, &keep, &LIMITS).reference
+        };
+        // A 90-degree field facing +y; PX4's default, nothing out of it.
+        let facing_y = Unseen::new(std::f64::consts::FRAC_PI_2, 90.0, 0.0, 2.0);
+        assert!(facing_y.is_some());
+        let ahead = Vector3::new(0.5, 1.5, 0.3);
+        assert_eq!(guarded(ahead, facing_y), ahead, "inside the field: unchanged");
+        let back = guarded(Vector3::new(0.0, -1.5, 0.4), facing_y);
+        assert!(back.xy().norm() < 1e-9 && (back.z - 0.4).abs() < 1e-9, "no horizontal motion backward: {back}");
+        // Sideways out of the field: slid to its edge (45 degrees), the climb kept.
+        let side = guarded(Vector3::new(1.5, 0.0, 0.0), facing_y);
+        assert!((side.x - 0.75).abs() < 1e-9 && (side.y - 0.75).abs() < 1e-9, "to the edge: {side}");
+        // With some speed allowed out of it, no more than that across an edge.
+        let slow = Unseen::new(std::f64::consts::FRAC_PI_2, 90.0, 0.3, 2.0);
+        let back = guarded(Vector3::new(0.0, -1.5, 0.0), slow);
+        let across = 0.5f64.sqrt();
+        assert!((back.y + 0.3 / across).abs() < 1e-9 && back.x.abs() < 1e-9, "backward at the allowance: {back}");
+        // No limit for a field of a half-plane or more, or a limit above the top speed.
+        assert_eq!(Unseen::new(0.0, 180.0, 0.0, 2.0), None);
+        assert_eq!(Unseen::new(0.0, 90.0, 2.0, 2.0), None);
+        assert_eq!(guarded(Vector3::new(-1.5, 0.0, 0.0), None), Vector3::new(-1.5, 0.0, 0.0));
     }
 
     #[test]

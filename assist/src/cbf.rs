@@ -148,8 +148,14 @@ impl<B: SpeedBound> Cbf<B> {
         if let crate::Command::Velocity(v) = input.command {
             let ranges = input.ranges.kept(self.ground_floor, self.overhead_ceiling);
             self.lanes.fill(input.points);
-            let guarded =
-                brake::guard_on_lanes(&v, &input.vehicle_velocity_mps, input.points, &self.lanes, &ranges, &self.bound);
+            let guarded = brake::guard_on_lanes(
+                &v,
+                &input.vehicle_velocity_mps,
+                input.points,
+                &self.lanes,
+                &ranges.into(),
+                &self.bound,
+            );
             out.reference = guarded.reference;
             out.brake_constraints = guarded.constraints;
             out.brake_infeasible = !guarded.feasible;

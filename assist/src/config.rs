@@ -172,6 +172,12 @@ pub struct AssistConfig {
     /// 2.86 m, the cap 1.59 m/s; 5-degree bins: 1.15 m, 0.54 m/s. It covers upright obstacles
     /// only (the vertical spacing, often coarser, decides for horizontal bars and cables).
     pub resolve_width_m: f64,
+    /// The fastest the guards (`sepf+guard`, `guard`) let the vehicle move horizontally out of
+    /// the sensor's field of view (`sensor_fov_deg`, centred on the scan's heading), across
+    /// either edge of it, m/s: space the sensor does not look at may hold what it never saw.
+    /// 0 is PX4's Collision Prevention with `CP_GO_NO_DATA` off. Fields of 180 degrees or more
+    /// are not limited. Default 100 (no limit).
+    pub unseen_speed_mps: f64,
     /// `b_fo = b_bo = a_bo`: outer semi-width, and the outer length with no command. Default 1.5 m.
     pub outer_width_m: f64,
     /// `c_fo = c_bo`: outer semi-height. Default 1.0 m.
@@ -280,6 +286,7 @@ impl Default for AssistConfig {
             sensor_fov_deg: 360.0,
             sensor_spacing_deg: 2.0,
             resolve_width_m: 0.0,
+            unseen_speed_mps: 100.0,
             outer_width_m: 1.5,
             outer_height_m: 1.0,
             inner_width_m: None,
@@ -371,6 +378,7 @@ impl AssistConfig {
         positive("hocbf_gamma_per_s", self.hocbf_gamma_per_s)?;
         positive("velocity_lag_s", self.velocity_lag_s)?;
         non_negative("resolve_width_m", self.resolve_width_m)?;
+        non_negative("unseen_speed_mps", self.unseen_speed_mps)?;
         if !(self.sensor_spacing_deg.is_finite() && self.sensor_spacing_deg > 0.0 && self.sensor_spacing_deg < 180.0) {
             return Err(invalid(
                 "sensor_spacing_deg",

@@ -118,3 +118,21 @@ fn a_fixed_grid_keeps_the_safety_distance_from_posts_as_thin_as_its_speed_is_cap
         assert!(r.min_clearance_m > safety_m - 0.05, "{name}: clearance {}", r.min_clearance_m);
     }
 }
+
+#[test]
+fn a_forward_camera_keeps_off_what_it_never_saw_when_motion_out_of_its_view_is_limited() {
+    // A 90 x 60-degree camera in a corridor: the SEPF pushes the vehicle away from the walls
+    // ahead, backward and sideways, into a stretch of wall behind the start that the camera
+    // never looked at. Limited to no horizontal motion out of the field of view (PX4's
+    // `CP_GO_NO_DATA` off), the guard keeps it in what was seen.
+    let path = scene_path("regressions/corridor-behind-camera");
+    let scene = Scene::load(&path).unwrap();
+    let default = run_scene(&scene, &path, &RunOptions::default()).unwrap().report;
+    assert!(default.collided, "observed: by default the wall it never saw is hit");
+    let mut limited = scene.clone();
+    limited.assist.0.insert("unseen_speed_mps".into(), 0.0.into());
+    let r = run_scene(&limited, &path, &RunOptions::default()).unwrap().report;
+    assert!(!r.collided, "collided at {:?}", r.first_collision_s);
+    assert!(r.min_clearance_m > 0.28, "clearance {}", r.min_clearance_m);
+    assert!(r.final_position[0] > 1.0, "it still follows the stick forward: x = {}", r.final_position[0]);
+}

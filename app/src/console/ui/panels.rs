@@ -160,6 +160,16 @@ pub fn assist_panel(ui: &mut Ui, t: &Telemetry, config: &mut AssistConfig, enabl
     changed |= slider(ui, "velocity loop lag", &mut config.velocity_lag_s, 0.01..=1.0, " s");
     changed |= slider(ui, "thinnest post to see in time (0: off)", &mut config.resolve_width_m, 0.0..=0.3, " m");
     changed |= slider(ui, "sensor ray spacing", &mut config.sensor_spacing_deg, 0.1..=10.0, "°");
+    // The limit out of the field of view: off is any speed above the top speed (the default 100).
+    let mut unseen_kept = config.unseen_speed_mps < config.max_speed_mps;
+    if ui.checkbox(&mut unseen_kept, "slow out of the sensor's field of view (narrower than 180°)").changed() {
+        config.unseen_speed_mps = if unseen_kept { 0.0 } else { AssistConfig::default().unseen_speed_mps };
+        changed = true;
+    }
+    if unseen_kept {
+        let top = config.max_speed_mps;
+        changed |= slider(ui, "speed out of the field of view", &mut config.unseen_speed_mps, 0.0..=top, " m/s");
+    }
     egui::ComboBox::from_label("combination").selected_text(config.combine.name()).show_ui(ui, |ui| {
         for c in Combine::ALL {
             changed |= ui.selectable_value(&mut config.combine, c, c.name()).changed();
