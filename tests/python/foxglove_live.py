@@ -7,6 +7,8 @@ and what arrived checked against the MCAP log of the same run, read with the `mc
         Connects (retrying until the server is up), subscribes to the topics and collects every
         message until the server closes the connection; writes what arrived to OUT.json.
         With --stall, the client stops reading after subscribing, for S seconds, then reads on.
+        URL `-`: the URL is read from the first line of standard input, so a test can start the
+        client (and pay for its imports) before the flight it watches.
     foxglove_live.py playback URL
         Against `replay LOG --foxglove`: the server offers playback control over the log's time
         range; the client pauses it, seeks to the middle and plays at 2x, and checks the states
@@ -272,6 +274,8 @@ def main():
     args = parser.parse_args()
     if args.command == "connect":
         args.topic = args.topic or DEFAULT_TOPICS
+        if args.url == "-":
+            args.url = sys.stdin.readline().strip()
         asyncio.run(collect(args))
     elif args.command == "playback":
         asyncio.run(playback(args))
