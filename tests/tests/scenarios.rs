@@ -294,42 +294,35 @@ fn beyond_the_thesis_the_memory_protects_a_narrow_sensor_moving_sideways() {
     assert!(without.collided, "observed: the latest scan never shows the wall beside the vehicle");
 }
 
+/// A vertical rangefinder's surface kept in `scene_name`, where the ring sensor never sees it:
+/// no collision, `d_s` kept (the stop distance is R_U + d_s from the centre, give or take the
+/// rangefinder's 10 ms step) and the forward stick followed; with the assist's `key` off, or
+/// the rangefinder taken away by `unfit`, the vehicle meets the `surface`.
+fn kept_at_a_rangefinder(scene_name: &str, key: &str, surface: &str, unfit: impl Fn(&mut link::Scene)) {
+    let path = e2e::scene_path(scene_name);
+    let scene = link::Scene::load(&path).unwrap();
+    let kept = report_of(&scene, &path);
+    no_collision(&kept);
+    assert!(kept.min_clearance_m > SAFETY_M - 0.02, "the {surface} is kept: {}", kept.min_clearance_m);
+    assert!(kept.final_position[0] > 4.0, "the forward stick is followed: x = {}", kept.final_position[0]);
+    let mut without = scene.clone();
+    without.assist.0.insert(key.into(), false.into());
+    let unkept = report_of(&without, &path);
+    assert!(unkept.collided, "observed: the ring never sees the {surface} ({})", unkept.min_clearance_m);
+    let mut blind = scene.clone();
+    unfit(&mut blind);
+    let blind = report_of(&blind, &path);
+    assert!(blind.collided, "without its rangefinder there is no {surface} to keep ({})", blind.min_clearance_m);
+}
+
 #[test]
 fn beyond_the_thesis_the_rangefinder_floor_keeps_a_ring_sensor_off_the_ground() {
-    let path = e2e::scene_path("ring-descent");
-    let scene = link::Scene::load(&path).unwrap();
-    let floored = report_of(&scene, &path);
-    no_collision(&floored);
-    // The stop distance is R_U + d_s from the centre: the sphere keeps d_s from the ground,
-    // give or take the rangefinder's 10 ms step.
-    assert!(floored.min_clearance_m > SAFETY_M - 0.02, "the floor is kept: {}", floored.min_clearance_m);
-    assert!(floored.final_position[0] > 4.0, "the forward stick is followed: x = {}", floored.final_position[0]);
-    let mut without = scene.clone();
-    without.assist.0.insert("ground_floor".into(), false.into());
-    let unfloored = report_of(&without, &path);
-    assert!(unfloored.collided, "observed: the ring never sees the ground ({})", unfloored.min_clearance_m);
-    let mut blind = scene.clone();
-    blind.vehicle.rangefinder_m = 0.0;
-    let blind = report_of(&blind, &path);
-    assert!(blind.collided, "without a rangefinder there is nothing to keep a floor at ({})", blind.min_clearance_m);
+    kept_at_a_rangefinder("ring-descent", "ground_floor", "floor", |s| s.vehicle.rangefinder_m = 0.0);
 }
 
 #[test]
 fn beyond_the_thesis_an_upward_rangefinder_keeps_a_ring_sensor_off_the_roof() {
-    let path = e2e::scene_path("ring-ceiling");
-    let scene = link::Scene::load(&path).unwrap();
-    let roofed = report_of(&scene, &path);
-    no_collision(&roofed);
-    assert!(roofed.min_clearance_m > SAFETY_M - 0.02, "the ceiling is kept: {}", roofed.min_clearance_m);
-    assert!(roofed.final_position[0] > 4.0, "the forward stick is followed: x = {}", roofed.final_position[0]);
-    let mut without = scene.clone();
-    without.assist.0.insert("overhead_ceiling".into(), false.into());
-    let unroofed = report_of(&without, &path);
-    assert!(unroofed.collided, "observed: the ring never sees the roof ({})", unroofed.min_clearance_m);
-    let mut blind = scene.clone();
-    blind.vehicle.upward_rangefinder_m = 0.0;
-    let blind = report_of(&blind, &path);
-    assert!(blind.collided, "without an upward rangefinder there is no ceiling ({})", blind.min_clearance_m);
+    kept_at_a_rangefinder("ring-ceiling", "overhead_ceiling", "ceiling", |s| s.vehicle.upward_rangefinder_m = 0.0);
 }
 
 #[test]

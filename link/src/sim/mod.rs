@@ -344,15 +344,19 @@ mod tests {
         }
     }
 
+    /// The vehicle 2 m up, with `vehicle` (more keys of its table), a sparse sensor, and one
+    /// box placed by `placed` (its `center` and `size` keys).
+    fn with_box(vehicle: &str, placed: &str) -> Simulator {
+        let text = format!(
+            "name = \"r\"\n[vehicle]\nstart = [0.0, 0.0, 2.0]\n{vehicle}\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
+             [[obstacle]]\nshape = \"box\"\n{placed}\n"
+        );
+        Simulator::new(&Scene::parse(&text, Path::new("r.toml")).unwrap())
+    }
+
     #[test]
     fn the_upward_rangefinder_reads_the_underside_of_a_roof_within_its_range() {
-        let scene = |extra: &str| {
-            let text = format!(
-                "name = \"r\"\n[vehicle]\nstart = [0.0, 0.0, 2.0]\n{extra}\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
-                 [[obstacle]]\nshape = \"box\"\ncenter = [1.0, 0.0, 3.1]\nsize = [3.0, 3.0, 0.2]\n"
-            );
-            Simulator::new(&Scene::parse(&text, Path::new("r.toml")).unwrap())
-        };
+        let scene = |extra: &str| with_box(extra, "center = [1.0, 0.0, 3.1]\nsize = [3.0, 3.0, 0.2]");
         let s = scene("upward_rangefinder_m = 6.0");
         let r = s.ranges();
         assert!((r.ceiling_m.unwrap() - 1.0).abs() < 1e-9, "the roof's underside 1 m up: {r:?}");
@@ -371,13 +375,7 @@ mod tests {
 
     #[test]
     fn the_rangefinder_reads_the_ground_or_a_box_top_below_within_its_range() {
-        let scene = |extra: &str| {
-            let text = format!(
-                "name = \"r\"\n[vehicle]\nstart = [0.0, 0.0, 2.0]\n{extra}\n[sensor]\nhorizontal_rays = 4\nvertical_rays = 2\n\
-                 [[obstacle]]\nshape = \"box\"\ncenter = [3.0, 0.0, 0.4]\nsize = [1.0, 1.0, 0.8]\n"
-            );
-            Simulator::new(&Scene::parse(&text, Path::new("r.toml")).unwrap())
-        };
+        let scene = |extra: &str| with_box(extra, "center = [3.0, 0.0, 0.4]\nsize = [1.0, 1.0, 0.8]");
         let mut s = scene("");
         let z = s.state().position_m.z;
         assert!(
