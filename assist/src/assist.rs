@@ -136,7 +136,7 @@ impl Assist {
         }
         out.reference = self.guard(reference);
         let limits = BrakeLimits {
-            stop_distance_m: self.config.vehicle_radius_m + self.config.safety_distance_m,
+            stop_distance_m: self.config.stop_distance_m(),
             max_decel_mps2: self.config.max_decel_mps2,
             delay_s: self.config.guard_delay_s,
             lag_s: self.config.velocity_lag_s,
@@ -176,7 +176,7 @@ impl Assist {
 
     /// The radius of the braking guard's path tubes and ball.
     fn tube_m(&self) -> f64 {
-        self.config.vehicle_radius_m + self.config.safety_distance_m + crate::brake::TUBE_MARGIN_M
+        self.config.stop_distance_m() + crate::brake::TUBE_MARGIN_M
     }
 
     /// Where a step for `input` will look before it runs: the boxes of its static SEPFs'

@@ -109,10 +109,7 @@ impl Cbf<BarrierBound> {
     pub fn new(config: &AssistConfig) -> Result<Self, AssistError> {
         config.validate()?;
         Ok(Self {
-            bound: BarrierBound {
-                stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
-                gamma_per_s: config.cbf_gamma_per_s,
-            },
+            bound: BarrierBound { stop_distance_m: config.stop_distance_m(), gamma_per_s: config.cbf_gamma_per_s },
             ground_floor: config.ground_floor,
             overhead_ceiling: config.overhead_ceiling,
             lanes: PointLanes::default(),
@@ -127,7 +124,7 @@ impl Cbf<BrakingBarrier> {
         config.validate()?;
         Ok(Self {
             bound: BrakingBarrier {
-                stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
+                stop_distance_m: config.stop_distance_m(),
                 max_decel_mps2: config.max_decel_mps2,
                 lag_s: config.velocity_lag_s,
                 gamma_per_s: config.hocbf_gamma_per_s,

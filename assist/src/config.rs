@@ -346,14 +346,19 @@ fn non_negative(key: &'static str, value: f64) -> Result<(), AssistError> {
 }
 
 impl AssistConfig {
+    /// `R_U + d_s`: the centre distance from a surface at which the vehicle must have stopped.
+    pub fn stop_distance_m(&self) -> f64 {
+        self.vehicle_radius_m + self.safety_distance_m
+    }
+
     /// `b_fi`, resolved.
     pub fn inner_width(&self) -> f64 {
-        self.inner_width_m.unwrap_or(self.vehicle_radius_m + self.safety_distance_m)
+        self.inner_width_m.unwrap_or(self.stop_distance_m())
     }
 
     /// `c_fi`, resolved.
     pub fn inner_height(&self) -> f64 {
-        self.inner_height_m.unwrap_or(self.vehicle_radius_m + self.safety_distance_m)
+        self.inner_height_m.unwrap_or(self.stop_distance_m())
     }
 
     /// Checks every rule of section 3.1 and `spec/sepf.md`; the error names the field.

@@ -91,7 +91,7 @@ impl Px4Cp {
     /// `_adaptSetpointDirection`: the bin the setpoint turns to, within `px4_guide_deg`.
     fn guided_bin(&self, setpoint_bin: usize) -> usize {
         let n = self.bins.len() as i64;
-        let keep = self.config.vehicle_radius_m + self.config.safety_distance_m;
+        let keep = self.config.stop_distance_m();
         let reach = (self.config.px4_guide_deg / self.config.px4_bin_deg).floor() as i64;
         let wrap = |i: i64| i.rem_euclid(n) as usize;
         let known = |i: i64| {
@@ -142,7 +142,7 @@ impl Px4Cp {
             }
         }
         let current = input.vehicle_velocity_mps.xy();
-        let keep = c.vehicle_radius_m + c.safety_distance_m;
+        let keep = c.stop_distance_m();
         let age_s = input.scan.age_s.max(0.0);
         let mut vel_max = length;
         for (i, &distance) in self.bins.iter().enumerate() {

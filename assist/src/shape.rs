@@ -28,7 +28,7 @@ pub fn stopping_distance_m(speed_mps: f64, max_decel_mps2: f64) -> f64 {
 
 /// `a_fi = R_U + d_s + d_min` (3.1.2), unclamped.
 pub fn inner_front_length_m(config: &AssistConfig, speed_mps: f64) -> f64 {
-    config.vehicle_radius_m + config.safety_distance_m + stopping_distance_m(speed_mps, config.max_decel_mps2)
+    config.stop_distance_m() + stopping_distance_m(speed_mps, config.max_decel_mps2)
 }
 
 impl SepfShape {

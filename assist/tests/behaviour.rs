@@ -333,7 +333,7 @@ fn modes_the_braking_guard_caps_closing_speed_and_leaves_free_space_alone() {
     let config = AssistConfig::default();
     assert_eq!(config.mode, AssistMode::SepfGuard, "the guards are on by default");
     let limits = assist::brake::BrakeLimits {
-        stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
+        stop_distance_m: config.stop_distance_m(),
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
         lag_s: config.velocity_lag_s,
@@ -384,7 +384,7 @@ fn mode_guard_is_the_guards_alone_from_the_stick() {
     assert!(guard.static_avoidance.norm() > 0.1, "V_Sca is computed (for display) but not applied");
     let config = AssistConfig::default();
     let limits = assist::brake::BrakeLimits {
-        stop_distance_m: config.vehicle_radius_m + config.safety_distance_m,
+        stop_distance_m: config.stop_distance_m(),
         max_decel_mps2: config.max_decel_mps2,
         delay_s: config.guard_delay_s,
         lag_s: config.velocity_lag_s,

@@ -232,7 +232,7 @@ pub fn run(options: ConsoleOptions) -> anyhow::Result<ExitReport> {
             // The autopilot's own take-off keeps the assist's stop distance from a roof, as
             // the simulator's take-off does (`FlightCycle::headroom_m`).
             let a = &options.assist;
-            config.session.ceiling_stop_m = a.overhead_ceiling.then_some(a.vehicle_radius_m + a.safety_distance_m);
+            config.session.ceiling_stop_m = a.overhead_ceiling.then_some(a.stop_distance_m());
             Box::new(MavlinkLink::connect(config, scene)?)
         }
     };

@@ -235,7 +235,7 @@ impl FlightCycle {
     /// (`R_U + d_s`) of the ceiling `ranges` read, while the assist keeps a ceiling
     /// (`overhead_ceiling`); what the take-off, which goes around the assist, keeps to.
     pub fn headroom_m(&self, ranges: &VerticalRanges) -> Option<f64> {
-        let stop_m = self.config.vehicle_radius_m + self.config.safety_distance_m;
+        let stop_m = self.config.stop_distance_m();
         ranges.guarded(&self.config).ceiling_m.map(|c| (c - stop_m).max(0.0))
     }
 
