@@ -251,9 +251,8 @@ const RANGE_CROSS_HALF_M: f64 = 0.25;
 pub fn rangefinder_beams(position_m: Point3<f64>, ranges: &VerticalRanges) -> Vec<Segment> {
     let color = colors::RANGEFINDER;
     let mut out = Vec::new();
-    for (distance_m, up) in [(ranges.ground_m, -1.0), (ranges.ceiling_m, 1.0)] {
-        let Some(d) = distance_m.filter(|d| d.is_finite() && *d > 0.0) else { continue };
-        let hit = position_m + Vector3::z() * (up * d);
+    for (d, direction) in ranges.surfaces().into_iter().flatten() {
+        let hit = position_m + direction * d;
         out.push(Segment { a: position_m, b: hit, color });
         for side in [Vector3::x(), Vector3::y()] {
             let half = side * RANGE_CROSS_HALF_M;

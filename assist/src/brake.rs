@@ -321,14 +321,14 @@ fn constraint<L: SpeedBound>(
 
 /// The half-spaces `n . V <= b` of the surfaces the vertical rangefinders read: the floor
 /// `ground_m` straight below the vehicle's centre (`n` down) and the ceiling `ceiling_m`
-/// straight above it (`n` up). A reading that is not a positive finite distance gives none.
+/// straight above it (`n` up): [`VerticalRanges::surfaces`], so a reading that is not a positive
+/// finite distance gives none.
 fn plane_constraints<L: SpeedBound>(ranges: &VerticalRanges, vehicle_mps: &Vector3<f64>, limits: &L) -> TwoHalfSpaces {
-    let plane = |distance_m: Option<f64>, n: Vector3<f64>| {
-        let d = distance_m.filter(|d| d.is_finite() && *d > 0.0)?;
+    ranges.surfaces().map(|surface| {
+        let (d, n) = surface?;
         let closing = if L::USES_CLOSING { vehicle_mps.dot(&n) } else { 0.0 };
         Some((n, limits.bound_mps(d - limits.stop_distance_m(), closing)))
-    };
-    [plane(ranges.ground_m, -Vector3::z()), plane(ranges.ceiling_m, Vector3::z())]
+    })
 }
 
 /// Up to two half-spaces `n . V <= b`, as `(n, b)`.

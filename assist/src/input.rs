@@ -106,6 +106,16 @@ impl VerticalRanges {
         self.kept(config.ground_floor, config.overhead_ceiling)
     }
 
+    /// The surfaces read, as the guards keep them and the views draw them: for the floor and
+    /// then the ceiling, its distance from the vehicle's centre and the unit direction to it
+    /// (down, up), `None` for a reading that is not a positive finite distance.
+    pub fn surfaces(&self) -> [Option<(f64, Vector3<f64>)>; 2] {
+        let surface = |distance_m: Option<f64>, direction: Vector3<f64>| {
+            distance_m.filter(|d| d.is_finite() && *d > 0.0).map(|d| (d, direction))
+        };
+        [surface(self.ground_m, -Vector3::z()), surface(self.ceiling_m, Vector3::z())]
+    }
+
     /// The readings of the rangefinders kept: the downward one with `ground`, the upward one
     /// with `ceiling`.
     pub fn kept(&self, ground: bool, ceiling: bool) -> Self {
