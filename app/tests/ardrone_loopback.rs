@@ -5,10 +5,18 @@
 
 #![allow(clippy::unwrap_used)] // Tests: a panic is the failure report.
 
+// Each test flies over a loopback link against its deadlines (a navdata gap of 300 ms is a
+// failsafe): run side by side on two cores, one starved another (a hover failsafe on a clean
+// link, seen once in CI).
+#[path = "support/serial.rs"]
+mod serial;
+
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
+
+use serial::one_at_a_time;
 
 use app::{AngleMode, ControlLoop, FlightCycle, Phase, Phases, Request, Telemetry, ToControl};
 use link::ardrone::drone::{DronePhase, EmulatedDrone};
@@ -177,6 +185,7 @@ fn assert_stopped_short(log: &[(f64, Telemetry)], drone: &EmulatedDrone, radius_
 
 #[test]
 fn takes_off_flies_at_the_wall_stops_short_and_lands() {
+    let _serial = one_at_a_time();
     let (log, stats, drone) = wall_flight(Faults::default(), 1, None);
     assert_stopped_short(&log, &drone, scene().vehicle.radius_m);
     assert_eq!(drone.phase(), DronePhase::Landed);
@@ -193,6 +202,7 @@ fn takes_off_flies_at_the_wall_stops_short_and_lands() {
 
 #[test]
 fn under_faults_the_failsafes_fire_on_time_and_the_wall_holds() {
+    let _serial = one_at_a_time();
     let faults = Faults { loss: 0.3, jitter_s: 0.1, duplicate: 0.1, garbage: 0.2, ..Default::default() };
     let (log, stats, drone) = wall_flight(faults, 7, Some(Duration::from_secs(1)));
     assert_stopped_short(&log, &drone, scene().vehicle.radius_m);
@@ -218,6 +228,7 @@ fn under_faults_the_failsafes_fire_on_time_and_the_wall_holds() {
 
 #[test]
 fn a_long_navdata_blackout_lands_at_the_deadline() {
+    let _serial = one_at_a_time();
     let scene = scene();
     let emulated = emulate(&scene, Faults::default(), 3);
     let mut console = Console::start(&scene, &emulated);
@@ -240,6 +251,7 @@ fn a_long_navdata_blackout_lands_at_the_deadline() {
 
 #[test]
 fn the_emergency_stop_reaches_the_drone_and_it_reports_it() {
+    let _serial = one_at_a_time();
     let scene = scene();
     let emulated = emulate(&scene, Faults { loss: 0.3, ..Default::default() }, 5);
     let mut console = Console::start(&scene, &emulated);
@@ -260,6 +272,7 @@ fn the_emergency_stop_reaches_the_drone_and_it_reports_it() {
 
 #[test]
 fn angle_mode_flies_at_the_wall_and_stops_short() {
+    let _serial = one_at_a_time();
     let scene = scene();
     let emulated = emulate(&scene, Faults::default(), 11);
     let assist = scene.assist_config(Path::new("ardrone-wall")).unwrap();
@@ -285,6 +298,7 @@ fn angle_mode_flies_at_the_wall_and_stops_short() {
 
 #[test]
 fn take_off_waits_for_the_handshake_the_demo_ack_and_the_flat_trim() {
+    let _serial = one_at_a_time();
     let scene = scene();
     let emulated = emulate(&scene, Faults::default(), 3);
     let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));
@@ -347,6 +361,7 @@ fn take_off_waits_for_the_handshake_the_demo_ack_and_the_flat_trim() {
 /// the drone's address and port: no failsafe fires, the flight goes on, the packets are counted.
 #[test]
 fn forged_navdata_from_another_host_is_refused_and_the_flight_goes_on() {
+    let _serial = one_at_a_time();
     use link::ardrone::navdata::{encode, state, Demo};
     let scene = scene();
     let emulated = emulate(&scene, Faults::default(), 1);
@@ -381,6 +396,7 @@ fn forged_navdata_from_another_host_is_refused_and_the_flight_goes_on() {
 /// pose from 127.0.0.1 replaces dead reckoning.
 #[test]
 fn external_poses_come_only_from_the_admitted_sender() {
+    let _serial = one_at_a_time();
     let scene = scene();
     let emulated = emulate(&scene, Faults::default(), 1);
     for (from, taken) in [("127.0.0.2:0", false), ("127.0.0.1:0", true)] {
@@ -420,6 +436,7 @@ fn external_poses_come_only_from_the_admitted_sender() {
 /// the flood (figures for the closing note, not a timing assertion).
 #[test]
 fn a_flood_at_the_navdata_port_leaves_the_genuine_stream_accepted() {
+    let _serial = one_at_a_time();
     use link::ardrone::navdata::{encode, state, Demo};
     let scene = scene();
     let mut rows = Vec::new();
@@ -482,6 +499,7 @@ fn a_flood_at_the_navdata_port_leaves_the_genuine_stream_accepted() {
 /// silence, takes its new stream on the third packet in order, and is ready to fly again.
 #[test]
 fn a_rebooted_drone_is_re_adopted_on_its_own_packets() {
+    let _serial = one_at_a_time();
     let scene = scene();
     let emulated = emulate(&scene, Faults::default(), 1);
     let mut config = ClientConfig::for_drone(IpAddr::V4(Ipv4Addr::LOCALHOST));

@@ -23,18 +23,15 @@
 mod console;
 #[path = "support/python.rs"]
 mod python;
+// The tests here time flights (pace, latency, the loop's period).
+#[path = "support/serial.rs"]
+mod serial;
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-/// The tests here time flights (pace, latency, the loop's period); they run one at a time so
-/// that one's load is not another's noise.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
+use serial::one_at_a_time;
 
 fn tmp(name: &str) -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join(name)
