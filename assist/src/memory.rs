@@ -181,6 +181,10 @@ struct Chunk {
     /// fit).
     lo: [f32; 3],
     hi: [f32; 3],
+    /// The middle of that box relative to `origin` and its half-diagonal, kept with it
+    /// ([`Chunk::bound`]): every cycle reads them for every chunk.
+    mid: Vector3<f64>,
+    half_diagonal_m: f64,
     /// Each cell's voxel slot plus one (0: none).
     cells: Box<[u16]>,
     voxels: Vec<Voxel>,
@@ -189,9 +193,17 @@ struct Chunk {
 impl Chunk {
     /// The centre of its box, as an offset from `from`, and the box's half-diagonal.
     fn ball(&self, from: &Point3<f64>) -> (Vector3<f64>, f64) {
+        (self.mid + (Vector3::from(self.origin) - from.coords), self.half_diagonal_m)
+    }
+
+    /// Grows the box to hold `lo` and `hi` (relative to the origin), and its ball with it.
+    fn bound(&mut self, lo: &[f32; 3], hi: &[f32; 3]) {
+        grow(&mut self.lo, &mut self.hi, lo);
+        grow(&mut self.lo, &mut self.hi, hi);
         let lo = Vector3::from(self.lo.map(f64::from));
         let hi = Vector3::from(self.hi.map(f64::from));
-        ((lo + hi) * 0.5 + (Vector3::from(self.origin) - from.coords), (hi - lo).norm() * 0.5)
+        self.mid = (lo + hi) * 0.5;
+        self.half_diagonal_m = (hi - lo).norm() * 0.5;
     }
 
     /// `from` relative to the chunk's origin, in single precision.
@@ -597,7 +609,9 @@ impl HazardMemory {
             let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
             let origin = chunk_origin(self.settings.voxel_m, key);
             let cells = vec![0; CELLS].into_boxed_slice();
-            self.chunks.push(Chunk { key, origin, lo, hi, cells, voxels: Vec::new() });
+            // An empty box: its ball is nowhere until the first update bounds it.
+            let (mid, half_diagonal_m) = (Vector3::repeat(f64::NAN), f64::NAN);
+            self.chunks.push(Chunk { key, origin, lo, hi, mid, half_diagonal_m, cells, voxels: Vec::new() });
         }
         slot
     }
@@ -717,8 +731,7 @@ impl HazardMemory {
             let slot = self.chunk_slot(group.key);
             let chunk = &mut self.chunks[slot];
             if start == range.start {
-                grow(&mut chunk.lo, &mut chunk.hi, &group.lo);
-                grow(&mut chunk.lo, &mut chunk.hi, &group.hi);
+                chunk.bound(&group.lo, &group.hi);
             }
             for u in &digest.updates[start..end] {
                 let v = match chunk.cells[usize::from(u.cell)] {
@@ -883,14 +896,18 @@ impl HazardMemory {
         let range2 = (range * range) as f32;
         for chunk in &self.chunks {
             let (centre, radius) = chunk.ball(position_m);
-            if centre.norm() - radius > range || !region.meets_ball(&centre, radius) {
+            let distance = centre.norm();
+            if distance - radius > range || !region.meets_ball(&centre, radius) {
                 continue;
             }
             let at = chunk.local(position_m);
+            // A chunk wholly within range (most are) needs no test per voxel; the margin
+            // covers single precision's rounding of the voxels' offsets.
+            let within = distance + radius < range - IN_RANGE_SLACK_M;
             for v in &chunk.voxels {
                 let (lo, hi) = Chunk::voxel_box(v, self.settings.voxel_m);
                 let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
-                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= range2 {
+                if within || d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= range2 {
                     out.push(ObstaclePoint::fixed(Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]))));
                 }
             }
@@ -908,34 +925,56 @@ impl HazardMemory {
     /// The nearest remembered point to `position_m` (an offset from it), static or moving, at
     /// `time_s`.
     pub fn nearest(&self, position_m: &Point3<f64>, time_s: f64) -> Option<ObstaclePoint> {
-        let mut best: Option<(f64, ObstaclePoint)> = None;
-        // Every point of a chunk lies within its ball: the nearest ball's far side bounds the
-        // answer, and only chunks whose near side is closer need a look.
-        let bound = self
-            .chunks
-            .iter()
-            .map(|c| {
-                let (centre, radius) = c.ball(position_m);
-                centre.norm() + radius
-            })
-            .fold(f64::INFINITY, f64::min);
-        for chunk in &self.chunks {
+        // Every point of a chunk lies within its ball. The chunk whose ball comes nearest is
+        // looked through first: its answer is usually the nearest or close to it, so most other
+        // chunks' near sides lie beyond it and cost one ball each. The nearest ball's far side
+        // bounds the answer before that.
+        let mut bound = f64::INFINITY;
+        let mut first = None;
+        let mut first_near = f64::INFINITY;
+        for (c, chunk) in self.chunks.iter().enumerate() {
+            let (centre, radius) = chunk.ball(position_m);
+            let distance = centre.norm();
+            bound = bound.min(distance + radius);
+            if distance - radius < first_near {
+                first_near = distance - radius;
+                first = Some(c);
+            }
+        }
+        // The best so far: its distance, and where it lies in storage order, which decides a
+        // tie (as a search in that order would), so the answer does not depend on the order
+        // the chunks are looked through in.
+        let mut best: Option<(f64, (usize, usize), Vector3<f64>)> = None;
+        // The squared distance, in single precision, beyond which no voxel can beat or tie it.
+        let mut beyond2 = f32::INFINITY;
+        let order = first.into_iter().chain((0..self.chunks.len()).filter(|&c| Some(c) != first));
+        for c in order {
+            let chunk = &self.chunks[c];
             let (centre, radius) = chunk.ball(position_m);
             let near = centre.norm() - radius;
-            if near > bound || best.is_some_and(|(d, _)| d <= near) {
+            // The margin allows for single precision in the voxels' distances: a chunk is
+            // skipped only when none of its voxels could tie.
+            if near > bound + NEAR_SLACK_M || best.is_some_and(|(d, _, _)| d + NEAR_SLACK_M < near) {
                 continue;
             }
             let at = chunk.local(position_m);
-            for v in &chunk.voxels {
-                let (lo, hi) = Chunk::voxel_box(v, self.settings.voxel_m);
+            for (v, voxel) in chunk.voxels.iter().enumerate() {
+                let (lo, hi) = Chunk::voxel_box(voxel, self.settings.voxel_m);
                 let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
+                // Most voxels are farther than the best by far more than single precision's
+                // rounding: they cost no double-precision distance.
+                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > beyond2 {
+                    continue;
+                }
                 let offset = Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]));
                 let n = offset.norm();
-                if best.is_none_or(|(b, _)| n < b) {
-                    best = Some((n, ObstaclePoint::fixed(offset)));
+                if best.is_none_or(|(b, place, _)| n < b || (n == b && (c, v) < place)) {
+                    best = Some((n, (c, v), offset));
+                    beyond2 = ((n + NEAR_SLACK_M) * (n + NEAR_SLACK_M)) as f32;
                 }
             }
         }
+        let mut best = best.map(|(n, _, offset)| (n, ObstaclePoint::fixed(offset)));
         let age_s = time_s - self.moving_time_s;
         if (0.0..=self.settings.moving_s).contains(&age_s) {
             for m in &self.moving {
@@ -1019,6 +1058,14 @@ pub fn step_on_memory(
     }
     unreachable!("the last pass covers everything")
 }
+
+/// How far inside the range a chunk's ball must lie for [`HazardMemory::points_into`] to
+/// hand out all its voxels untested.
+const IN_RANGE_SLACK_M: f64 = 1e-3;
+
+/// How much nearer than a chunk's ball a voxel's distance, computed in single precision
+/// relative to the chunk, may come out ([`HazardMemory::nearest`]).
+const NEAR_SLACK_M: f64 = 1e-5;
 
 /// Cells per cube-map face edge at most: about 1.8 degrees at a face's centre.
 const BINS_PER_FACE: usize = 64;
