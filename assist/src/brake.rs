@@ -474,12 +474,62 @@ impl PointLanes {
     }
 }
 
+/// What the lane test reads of each lane group whatever the velocity tested: the points'
+/// distances and their bounds `c_max` (the closing speed allowed at each), made once per solve
+/// ([`LaneBounds::new`]) and read by its candidate pass and every check after it, which differ
+/// only in the velocity (the square roots and divisions are most of the test).
+struct LaneBounds {
+    /// Per lane group: the distances, and `c_max`.
+    groups: Vec<[f32x4; 2]>,
+}
+
+impl LaneBounds {
+    /// The bounds of `lanes` for a vehicle at `vehicle_mps` under `limits`, with the spread's
+    /// allowance taken at `spread`.
+    fn new<L: SpeedBound>(vehicle_mps: &Vector3<f64>, lanes: &PointLanes, limits: &L, spread: Spread) -> Self {
+        let spread_speed = f32x4::splat((spread.speed_mps * spread.spread_m) as f32);
+        let spread_m = f32x4::splat(spread.spread_m as f32);
+        let vehicle = vehicle_lanes(vehicle_mps);
+        let stop = f32x4::splat(limits.stop_distance_m() as f32);
+        let groups = lanes
+            .xyz
+            .iter()
+            .map(|&[x, y, z]| {
+                let distance = (x * x + y * y + z * z).sqrt();
+                let closing = closing_lanes::<L>(&vehicle, [x, y, z], distance);
+                // The spread's allowance (see `spread_allowance_mps`); within the spread the bound
+                // is zero, which single precision reaches through a huge allowance.
+                let c_max = limits.bound_lanes(distance - stop, closing)
+                    - spread_speed / (distance - spread_m).max(f32x4::splat(1e-6));
+                [distance, c_max]
+            })
+            .collect();
+        Self { groups }
+    }
+}
+
+/// `vehicle_mps` in lanes.
+fn vehicle_lanes(vehicle_mps: &Vector3<f64>) -> [f32x4; 3] {
+    [vehicle_mps.x, vehicle_mps.y, vehicle_mps.z].map(|c| f32x4::splat(c as f32))
+}
+
+/// The vehicle's closing speed on each point of a lane group (zero for a bound that does not
+/// read it).
+#[inline(always)]
+fn closing_lanes<L: SpeedBound>(vehicle: &[f32x4; 3], [x, y, z]: [f32x4; 3], distance: f32x4) -> f32x4 {
+    if L::USES_CLOSING {
+        (vehicle[0] * x + vehicle[1] * y + vehicle[2] * z) / distance.max(f32x4::splat(1e-6))
+    } else {
+        f32x4::ZERO
+    }
+}
+
 /// Indices of the points whose constraint `v` comes within `slack_mps` of, or violates, among
 /// the points in the way (see [`Paths`]). Static points are tested four at a time in single
-/// precision (`n . v > c_max - slack`) on their lanes; moving points are always included,
-/// since their bounds move with them. With `overrun`, also the points in the way whose bound
-/// the vehicle's own velocity breaks (candidates: the caller checks them exactly), and every
-/// moving point.
+/// precision (`n . v > c_max - slack`) on their lanes, with the bounds of `bounds`; moving points
+/// are always included, since their bounds move with them. With `overrun`, also the points in
+/// the way whose bound the vehicle's own velocity breaks (candidates: the caller checks them
+/// exactly), and every moving point.
 #[allow(clippy::too_many_arguments)]
 fn near_binding<L: SpeedBound>(
     v: &Vector3<f64>,
@@ -487,34 +537,19 @@ fn near_binding<L: SpeedBound>(
     paths: Option<&Paths>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
-    limits: &L,
+    bounds: &LaneBounds,
     slack_mps: f32,
-    spread: Spread,
     out: &mut Vec<usize>,
     mut overrun: Option<&mut Vec<usize>>,
 ) {
-    let spread_speed = f32x4::splat((spread.speed_mps * spread.spread_m) as f32);
-    let spread_m = f32x4::splat(spread.spread_m as f32);
     let (vx, vy, vz) = (f32x4::splat(v.x as f32), f32x4::splat(v.y as f32), f32x4::splat(v.z as f32));
-    let vehicle = [vehicle_mps.x, vehicle_mps.y, vehicle_mps.z].map(|c| f32x4::splat(c as f32));
-    let stop = f32x4::splat(limits.stop_distance_m() as f32);
+    let vehicle = vehicle_lanes(vehicle_mps);
     let slack = f32x4::splat(slack_mps);
     let rounding = f32x4::splat(CHECK_SLACK_MPS);
-    for (c, &[x, y, z]) in lanes.xyz.iter().enumerate() {
-        let distance_squared = x * x + y * y + z * z;
-        let distance = distance_squared.sqrt();
-        let closing = if L::USES_CLOSING {
-            (vehicle[0] * x + vehicle[1] * y + vehicle[2] * z) / distance.max(f32x4::splat(1e-6))
-        } else {
-            f32x4::ZERO
-        };
-        // The spread's allowance (see `spread_allowance_mps`); within the spread the bound is
-        // zero, which single precision reaches through a huge allowance.
-        let c_max =
-            limits.bound_lanes(distance - stop, closing) - spread_speed / (distance - spread_m).max(f32x4::splat(1e-6));
+    for (c, (&[x, y, z], &[distance, c_max])) in lanes.xyz.iter().zip(&bounds.groups).enumerate() {
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
         let mut mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
-        let in_way = paths.map_or(!0, |paths| paths.mask(x, y, z, distance_squared));
+        let in_way = paths.map_or(!0, |paths| paths.mask(x, y, z, x * x + y * y + z * z));
         mask &= in_way;
         let base = c * 4;
         // Lanes past the points' end are padding.
@@ -523,6 +558,7 @@ fn near_binding<L: SpeedBound>(
         push_bits(base, (mask | moving) & real, out);
         if let Some(overrun) = overrun.as_deref_mut() {
             // Single precision's rounding: a vehicle at its bound is not braking late.
+            let closing = closing_lanes::<L>(&vehicle, [x, y, z], distance);
             let over = closing.cmp_gt(c_max + rounding).move_mask() & in_way;
             push_bits(base, (over | moving) & real, overrun);
         }
@@ -647,13 +683,13 @@ struct Speeds {
 }
 
 /// One guard solve at `speeds`.
-fn solve_at(
+fn solve_at<L: SpeedBound>(
     reference: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
     [planes, unseen]: [&TwoHalfSpaces; 2],
-    limits: &impl SpeedBound,
+    limits: &L,
     speeds: Speeds,
 ) -> BrakeOutcome {
     let Speeds { spread_speed_mps, cap_mps, least_violation } = speeds;
@@ -666,15 +702,15 @@ fn solve_at(
     let velocity_loop = limits.velocity_loop();
     let spread = Spread { speed_mps: spread_speed_mps, spread_m: limits.spread_m() };
     let paths = Paths::new(reference, vehicle_mps, limits);
-    near_binding(
+    let lane_bounds = LaneBounds::new(vehicle_mps, lanes, limits, spread);
+    near_binding::<L>(
         reference,
         vehicle_mps,
         paths.as_ref(),
         points,
         lanes,
-        limits,
+        &lane_bounds,
         CANDIDATE_SLACK_MPS,
-        spread,
         &mut chosen,
         velocity_loop.is_some().then_some(&mut overrun),
     );
@@ -701,7 +737,7 @@ fn solve_at(
         }
         paths_seen[path_count] = answer.v;
         path_count += 1;
-        let mut missing = broken_in_way(&answer.v, vehicle_mps, points, lanes, limits, spread);
+        let mut missing = broken_in_way(&answer.v, vehicle_mps, points, lanes, &lane_bounds, limits, spread);
         chosen.sort_unstable();
         missing.retain(|i| chosen.binary_search(i).is_err());
         if missing.is_empty() {
@@ -745,7 +781,7 @@ fn solve_at(
                 let candidate = v + step * fraction;
                 paths_seen[path_count] = candidate;
                 path_count += 1;
-                let broken = broken_in_way(&candidate, vehicle_mps, points, lanes, limits, spread);
+                let broken = broken_in_way(&candidate, vehicle_mps, points, lanes, &lane_bounds, limits, spread);
                 if broken.is_empty() {
                     v = candidate;
                     braking_first = true;
@@ -765,12 +801,13 @@ fn broken_in_way<L: SpeedBound>(
     vehicle_mps: &Vector3<f64>,
     points: &[ObstaclePoint],
     lanes: &PointLanes,
+    bounds: &LaneBounds,
     limits: &L,
     spread: Spread,
 ) -> Vec<usize> {
     let mut flagged = Vec::new();
     let paths = Paths::new(v, vehicle_mps, limits);
-    near_binding(v, vehicle_mps, paths.as_ref(), points, lanes, limits, CHECK_SLACK_MPS, spread, &mut flagged, None);
+    near_binding::<L>(v, vehicle_mps, paths.as_ref(), points, lanes, bounds, CHECK_SLACK_MPS, &mut flagged, None);
     flagged.retain(|&i| constraint(&points[i], vehicle_mps, limits, spread).is_some_and(|(n, b)| v.dot(&n) > b + 1e-9));
     flagged
 }
