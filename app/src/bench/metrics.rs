@@ -120,8 +120,8 @@ pub fn measure(flight: &Flight, seen: &SeenSurfaces, braking: &Braking, radius_m
     let mut free_total = 0u64;
     let mut stuck = 0usize;
     for s in trace {
-        let clearance =
-            world.at(s.time_s).clearance(&s.position_m, radius_m, true).map_or(f64::INFINITY, |c| c.distance_m);
+        let at = world.at(s.time_s);
+        let clearance = at.clearance(&s.position_m, radius_m, true).map_or(f64::INFINITY, |c| c.distance_m);
         min_clearance = min_clearance.min(clearance);
         cycles_inside += u64::from(clearance < safety_m);
         let stick = s.command_mps.norm();
@@ -133,8 +133,7 @@ pub fn measure(flight: &Flight, seen: &SeenSurfaces, braking: &Braking, radius_m
             free_error += (s.velocity_mps - s.command_mps).norm();
             free_cycles += 1;
         }
-        let obstacle_m =
-            world.at(s.time_s).clearance(&s.position_m, 0.0, false).map_or(f64::INFINITY, |c| c.distance_m);
+        let obstacle_m = at.clearance(&s.position_m, 0.0, false).map_or(f64::INFINITY, |c| c.distance_m);
         if obstacle_m > range_m {
             free_total += 1;
             free_changed += u64::from(s.reference_mps != s.command_mps);

@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::bench::generate::{flight, SensorClass, FLIGHT_S};
 use crate::bench::metrics::{measure, Braking, FirstContact, FlightMetrics, Surface};
 use crate::flight::stats::percentile;
-use crate::headless::{fly, RunOptions};
+use crate::headless::{fly, RunOptions, SeenSurfaces};
 
 /// A mode, the assist parameters it flies with beyond the scene's (`[assist]` keys), the sensor
 /// class and whether the hazard memory is on.
@@ -354,9 +354,27 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                     let (mut scene, _label) = flight(seed, index, setting.sensor);
                     setting.apply(&mut scene);
                     let path = Path::new(&scene.name);
-                    let options = RunOptions { mode: Some(setting.mode), track_seen: true, ..Default::default() };
-                    let flown = fly(&scene, path, &options, FLIGHT_S)
-                        .with_context(|| format!("flight {index} in {}", setting.label()))?;
+                    let fly_keeping = |track_seen| {
+                        let options = RunOptions { mode: Some(setting.mode), track_seen, ..Default::default() };
+                        fly(&scene, path, &options, FLIGHT_S)
+                            .with_context(|| format!("flight {index} in {}", setting.label()))
+                    };
+                    // What the sensor returned matters only to a collision's class, and keeping
+                    // it cost a bench flight a sixth of its time: a flight is flown without it,
+                    // and one that collides is flown again keeping it (the same flight: every
+                    // flight is seeded).
+                    let mut flown = fly_keeping(false)?;
+                    if let Some(contact) = flown.sim.contacts().first_contact {
+                        flown = fly_keeping(true)?;
+                        let again = flown.sim.contacts().first_contact;
+                        if again != Some(contact) {
+                            bail!(
+                                "flight {index} in {}: flown again, its first contact was {again:?}, \
+                                 not {contact:?}: the flight does not repeat",
+                                setting.label()
+                            );
+                        }
+                    }
                     progress.inc(1);
                     let config = scene.assist_config(path)?;
                     let braking = Braking {
@@ -364,7 +382,8 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                         delay_s: config.guard_delay_s,
                         max_decel_mps2: config.max_decel_mps2,
                     };
-                    let seen = flown.seen.as_ref().context("the flight kept no record of what its sensor returned")?;
+                    let none_kept = SeenSurfaces::default();
+                    let seen = flown.seen.as_ref().unwrap_or(&none_kept);
                     let metrics = measure(&flown, seen, &braking, scene.vehicle.radius_m, scene.sensor.range_m);
                     Ok(FlightResult { index, name: scene.name.clone(), metrics })
                 })
@@ -543,6 +562,9 @@ mod tests {
             assert_eq!(x.worst, y.worst);
         }
         assert!(a[0].collisions > a[1].collisions, "the stick alone crashes more than the guarded assist");
+        // The stick alone flies into what the sensor sees: what it returned is kept for the
+        // flights that collide (they are flown again keeping it).
+        assert!(a[0].collisions_seen_in_time > 0, "{:?}", a[0]);
         assert_eq!(a[0].free_reference_changed, 0, "mode none passes the stick through");
         let table = markdown(&a);
         assert_eq!(table.lines().count(), 4 + 5 + a.len(), "{table}");

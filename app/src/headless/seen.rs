@@ -8,12 +8,11 @@
 //! cost one comparison, not a lookup. It grows with the surface area seen, so it is for
 //! bounded flights (the benchmark's 8 s), not for a console running for hours.
 
-use std::collections::HashMap;
-
 use link::sim::world::{World, WorldAt};
 use link::sim::Contact;
 use link::Scan;
 use nalgebra::Point3;
+use rustc_hash::FxHashMap;
 
 /// Edge of a cell, metres.
 pub const CELL_M: f64 = 0.1;
@@ -24,7 +23,9 @@ const GROUND: u32 = u32::MAX;
 /// The cells each surface's returns fell in, with the earliest capture that hit each.
 #[derive(Debug, Clone, Default)]
 pub struct SeenSurfaces {
-    cells: HashMap<(u32, [i32; 3]), f64>,
+    /// Keyed with rustc's hash: a benchmark flight takes about 10k returns a scan, and
+    /// SipHash was most of the cost of taking them.
+    cells: FxHashMap<(u32, [i32; 3]), f64>,
 }
 
 fn cell_of(p: &Point3<f64>) -> [i32; 3] {
