@@ -360,7 +360,7 @@ fn fly_indices(seed: u64, indices: &[u64], settings: &[Setting], jobs: usize) ->
                             .with_context(|| format!("flight {index} in {}", setting.label()))
                     };
                     // What the sensor returned matters only to a collision's class, and keeping
-                    // it cost a bench flight a sixth of its time: a flight is flown without it,
+                    // it cost a bench flight about 7 % of its time (perf): a flight is flown without it,
                     // and one that collides is flown again keeping it (the same flight: every
                     // flight is seeded).
                     let mut flown = fly_keeping(false)?;
