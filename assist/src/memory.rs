@@ -196,14 +196,17 @@ impl Chunk {
         (self.mid + (Vector3::from(self.origin) - from.coords), self.half_diagonal_m)
     }
 
-    /// Grows the box to hold `lo` and `hi` (relative to the origin), and its ball with it.
-    fn bound(&mut self, lo: &[f32; 3], hi: &[f32; 3]) {
+    /// Grows the box to hold `lo` and `hi` (relative to the origin), returns of voxels of edge
+    /// `voxel_m`, and its ball with it. The ball also holds the voxels' boxes, which are the
+    /// returns' boxes rounded outward by up to a step ([`STEPS`]) on each axis, and single
+    /// precision's rounding of them.
+    fn bound(&mut self, lo: &[f32; 3], hi: &[f32; 3], voxel_m: f64) {
         grow(&mut self.lo, &mut self.hi, lo);
         grow(&mut self.lo, &mut self.hi, hi);
         let lo = Vector3::from(self.lo.map(f64::from));
         let hi = Vector3::from(self.hi.map(f64::from));
         self.mid = (lo + hi) * 0.5;
-        self.half_diagonal_m = (hi - lo).norm() * 0.5;
+        self.half_diagonal_m = (hi - lo).norm() * 0.5 + voxel_m * 3f64.sqrt() / STEPS + 1e-6;
     }
 
     /// `from` relative to the chunk's origin, in single precision.
@@ -227,6 +230,56 @@ impl Chunk {
         self.cells[usize::from(gone.cell)] = 0;
         if let Some(moved) = self.voxels.get(i) {
             self.cells[usize::from(moved.cell)] = i as u16 + 1;
+        }
+    }
+}
+
+/// The nearest static voxel point found so far, for [`HazardMemory::nearest`]: its distance,
+/// its place in storage order (chunk, voxel), which decides a tie as a search in that order
+/// would, so the answer does not depend on the order the chunks are looked through in, and its
+/// offset from the vehicle.
+struct NearestVoxel {
+    best: Option<(f64, (usize, usize), Vector3<f64>)>,
+    /// The squared distance, in single precision, beyond which no voxel can beat or tie it.
+    beyond2: f32,
+}
+
+impl Default for NearestVoxel {
+    fn default() -> Self {
+        Self { best: None, beyond2: f32::INFINITY }
+    }
+}
+
+impl NearestVoxel {
+    /// Takes the voxel at `place` whose nearest point is `d` from the vehicle.
+    #[inline(always)]
+    fn consider(&mut self, d: &[f32; 3], place: (usize, usize)) {
+        // Most voxels are farther than the best by far more than single precision's rounding:
+        // they cost no double-precision distance.
+        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > self.beyond2 {
+            return;
+        }
+        let offset = Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]));
+        let n = offset.norm();
+        if self.best.is_none_or(|(b, at, _)| n < b || (n == b && place < at)) {
+            self.best = Some((n, place, offset));
+            self.beyond2 = ((n + NEAR_SLACK_M) * (n + NEAR_SLACK_M)) as f32;
+        }
+    }
+
+    /// Whether no voxel of a chunk whose ball comes `near` can beat or tie the best (the margin
+    /// allows for single precision in the voxels' distances).
+    fn skips(&self, near: f64) -> bool {
+        self.best.is_some_and(|(d, _, _)| d + NEAR_SLACK_M < near)
+    }
+
+    /// Takes every voxel of chunk `c`, for a vehicle at `position_m`.
+    fn look_through(&mut self, c: usize, chunk: &Chunk, position_m: &Point3<f64>, voxel_m: f64) {
+        let at = chunk.local(position_m);
+        for (v, voxel) in chunk.voxels.iter().enumerate() {
+            let (lo, hi) = Chunk::voxel_box(voxel, voxel_m);
+            let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
+            self.consider(&d, (c, v));
         }
     }
 }
@@ -731,7 +784,7 @@ impl HazardMemory {
             let slot = self.chunk_slot(group.key);
             let chunk = &mut self.chunks[slot];
             if start == range.start {
-                chunk.bound(&group.lo, &group.hi);
+                chunk.bound(&group.lo, &group.hi, self.settings.voxel_m);
             }
             for u in &digest.updates[start..end] {
                 let v = match chunk.cells[usize::from(u.cell)] {
@@ -891,22 +944,69 @@ impl HazardMemory {
     /// from the vehicle), the nearest point of its box; then the moving points carried forward
     /// (while they are fresh), never culled.
     pub fn points_into(&self, position_m: &Point3<f64>, time_s: f64, region: &Region, out: &mut Vec<ObstaclePoint>) {
+        self.walk(position_m, time_s, region, out, None);
+    }
+
+    /// [`Self::points_into`], and the nearest remembered point as [`Self::nearest`] finds it,
+    /// from the same walk: the handed chunks' voxels are measured as they are handed out, and
+    /// only the culled chunks that come nearer than the best of them are looked through after.
+    pub fn points_and_nearest_into(
+        &self,
+        position_m: &Point3<f64>,
+        time_s: f64,
+        region: &Region,
+        out: &mut Vec<ObstaclePoint>,
+    ) -> Option<ObstaclePoint> {
+        let mut nearest = NearestVoxel::default();
+        self.walk(position_m, time_s, region, out, Some(&mut nearest));
+        if nearest.best.is_none() {
+            // Nothing handed out to start from.
+            return self.nearest(position_m, time_s);
+        }
+        for (c, chunk) in self.chunks.iter().enumerate() {
+            let (centre, radius) = chunk.ball(position_m);
+            if nearest.skips(centre.norm() - radius) || self.hands_out(&centre, radius, region) {
+                continue;
+            }
+            nearest.look_through(c, chunk, position_m, self.settings.voxel_m);
+        }
+        self.with_moving(nearest, position_m, time_s)
+    }
+
+    /// Whether [`Self::points_into`] hands out the chunk whose ball is at `centre` (an offset
+    /// from the vehicle) of `radius`.
+    fn hands_out(&self, centre: &Vector3<f64>, radius: f64, region: &Region) -> bool {
+        centre.norm() - radius <= self.settings.range_m && region.meets_ball(centre, radius)
+    }
+
+    /// The walk of [`Self::points_into`]; with `nearest`, each handed chunk's voxels are also
+    /// measured for the nearest (all of them, in range or not, as [`Self::nearest`] does).
+    fn walk(
+        &self,
+        position_m: &Point3<f64>,
+        time_s: f64,
+        region: &Region,
+        out: &mut Vec<ObstaclePoint>,
+        mut nearest: Option<&mut NearestVoxel>,
+    ) {
         out.clear();
         let range = self.settings.range_m;
         let range2 = (range * range) as f32;
-        for chunk in &self.chunks {
+        for (c, chunk) in self.chunks.iter().enumerate() {
             let (centre, radius) = chunk.ball(position_m);
-            let distance = centre.norm();
-            if distance - radius > range || !region.meets_ball(&centre, radius) {
+            if !self.hands_out(&centre, radius, region) {
                 continue;
             }
             let at = chunk.local(position_m);
             // A chunk wholly within range (most are) needs no test per voxel; the margin
             // covers single precision's rounding of the voxels' offsets.
-            let within = distance + radius < range - IN_RANGE_SLACK_M;
-            for v in &chunk.voxels {
+            let within = centre.norm() + radius < range - IN_RANGE_SLACK_M;
+            for (i, v) in chunk.voxels.iter().enumerate() {
                 let (lo, hi) = Chunk::voxel_box(v, self.settings.voxel_m);
                 let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
+                if let Some(nearest) = nearest.as_deref_mut() {
+                    nearest.consider(&d, (c, i));
+                }
                 if within || d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= range2 {
                     out.push(ObstaclePoint::fixed(Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]))));
                 }
@@ -941,40 +1041,24 @@ impl HazardMemory {
                 first = Some(c);
             }
         }
-        // The best so far: its distance, and where it lies in storage order, which decides a
-        // tie (as a search in that order would), so the answer does not depend on the order
-        // the chunks are looked through in.
-        let mut best: Option<(f64, (usize, usize), Vector3<f64>)> = None;
-        // The squared distance, in single precision, beyond which no voxel can beat or tie it.
-        let mut beyond2 = f32::INFINITY;
+        let mut nearest = NearestVoxel::default();
         let order = first.into_iter().chain((0..self.chunks.len()).filter(|&c| Some(c) != first));
         for c in order {
             let chunk = &self.chunks[c];
             let (centre, radius) = chunk.ball(position_m);
             let near = centre.norm() - radius;
-            // The margin allows for single precision in the voxels' distances: a chunk is
-            // skipped only when none of its voxels could tie.
-            if near > bound + NEAR_SLACK_M || best.is_some_and(|(d, _, _)| d + NEAR_SLACK_M < near) {
+            if near > bound + NEAR_SLACK_M || nearest.skips(near) {
                 continue;
             }
-            let at = chunk.local(position_m);
-            for (v, voxel) in chunk.voxels.iter().enumerate() {
-                let (lo, hi) = Chunk::voxel_box(voxel, self.settings.voxel_m);
-                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
-                // Most voxels are farther than the best by far more than single precision's
-                // rounding: they cost no double-precision distance.
-                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > beyond2 {
-                    continue;
-                }
-                let offset = Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]));
-                let n = offset.norm();
-                if best.is_none_or(|(b, place, _)| n < b || (n == b && (c, v) < place)) {
-                    best = Some((n, (c, v), offset));
-                    beyond2 = ((n + NEAR_SLACK_M) * (n + NEAR_SLACK_M)) as f32;
-                }
-            }
+            nearest.look_through(c, chunk, position_m, self.settings.voxel_m);
         }
-        let mut best = best.map(|(n, _, offset)| (n, ObstaclePoint::fixed(offset)));
+        self.with_moving(nearest, position_m, time_s)
+    }
+
+    /// The nearer of the static point found and the moving points (a moving point wins only
+    /// when strictly nearer), at `time_s`.
+    fn with_moving(&self, nearest: NearestVoxel, position_m: &Point3<f64>, time_s: f64) -> Option<ObstaclePoint> {
+        let mut best = nearest.best.map(|(n, _, offset)| (n, ObstaclePoint::fixed(offset)));
         let age_s = time_s - self.moving_time_s;
         if (0.0..=self.settings.moving_s).contains(&age_s) {
             for m in &self.moving {
@@ -1028,6 +1112,8 @@ const MAX_REGION_PASSES: u32 = 3;
 /// the memory's points. `last_read` carries what the previous cycle's step read: its tubes,
 /// widened by [`REGION_SLACK_M`], join the first region (the reference turns little from one
 /// cycle to the next, so the first pass usually suffices), and it is replaced by this step's.
+/// Also gives the nearest remembered point ([`HazardMemory::nearest`]), found in the first
+/// pass's walk ([`HazardMemory::points_and_nearest_into`]).
 pub fn step_on_memory(
     avoidance: &mut dyn Avoidance,
     memory: &HazardMemory,
@@ -1036,23 +1122,28 @@ pub fn step_on_memory(
     time_s: f64,
     points: &mut Vec<ObstaclePoint>,
     last_read: &mut Option<Region>,
-) -> AssistOutput {
+) -> (AssistOutput, Option<ObstaclePoint>) {
     let mut region = avoidance.region(input);
     if let Some(last) = last_read.as_ref() {
         region.add_tubes_of(last, REGION_SLACK_M);
     }
     let spread_m = memory.settings().spread_m();
+    let mut nearest = None;
     for pass in 1.. {
         if pass == MAX_REGION_PASSES {
             region = Region::everything();
         }
-        memory.points_into(position_m, time_s, &region, points);
+        if pass == 1 {
+            nearest = memory.points_and_nearest_into(position_m, time_s, &region, points);
+        } else {
+            memory.points_into(position_m, time_s, &region, points);
+        }
         let mut out = avoidance.step(&AssistInput { points, spread_m, ..*input });
         out.region_passes = pass;
         let read = avoidance.region_read(&out);
         if region.covers(&read) {
             *last_read = Some(read);
-            return out;
+            return (out, nearest);
         }
         region.extend(&read);
     }

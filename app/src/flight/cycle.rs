@@ -333,18 +333,15 @@ impl FlightCycle {
             ranges,
         };
         let (mut output, nearest_point) = match &self.memory {
-            Some(memory) => {
-                let out = assist::step_on_memory(
-                    self.assist.as_mut(),
-                    memory,
-                    &input,
-                    &state.position_m,
-                    state.time_s,
-                    &mut self.points,
-                    &mut self.last_read,
-                );
-                (out, memory.nearest(&state.position_m, state.time_s))
-            }
+            Some(memory) => assist::step_on_memory(
+                self.assist.as_mut(),
+                memory,
+                &input,
+                &state.position_m,
+                state.time_s,
+                &mut self.points,
+                &mut self.last_read,
+            ),
             None => {
                 self.held.offsets_into(state, &mut self.points);
                 input.points = &self.points;

@@ -281,8 +281,10 @@ proptest! {
         let mut last = None;
         step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
         prop_assert!(last.is_some());
-        let culled = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
+        let (culled, nearest) = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
         let culled_points = points.len();
+        // The nearest found in the culled walk is the one a search of everything finds.
+        prop_assert_eq!(nearest, m.nearest(&Point3::origin(), 0.0));
         let mut all = Vec::new();
         m.points_into(&Point3::origin(), 0.0, &Region::everything(), &mut all);
         let full = assist.step(&AssistInput { points: &all, spread_m: m.settings().spread_m(), ..input });
@@ -318,7 +320,7 @@ fn level_flight_reads_a_fraction_of_the_memory() {
         ranges: crate::VerticalRanges::default(),
     };
     let mut points = Vec::new();
-    let out = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut None);
+    let (out, _) = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut None);
     assert_eq!(out.region_passes, 1);
     assert!(points.len() * 20 < m.stats().voxels, "{} of {}", points.len(), m.stats().voxels);
     assert_eq!(out.reference, Vector3::new(2.0, 0.0, 0.0));
