@@ -44,6 +44,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use nalgebra::{Point3, Vector3};
+use wide::{f32x4, i32x4};
 
 use crate::{AssistConfig, AssistInput, AssistOutput, Avoidance, ObstaclePoint, Region};
 
@@ -224,6 +225,33 @@ impl Chunk {
         (lo, hi)
     }
 
+    /// Each voxel's nearest point to `at` (relative to the chunk's origin, as [`Chunk::local`]
+    /// gives it), as an offset from `at`, and its square, for voxels of edge `voxel_m`; `each`
+    /// takes the voxel's index, the offset and the square. Four voxels at a time: the same
+    /// single-precision arithmetic as [`Chunk::voxel_box`] and a clamp, so the same numbers.
+    #[inline(always)]
+    fn offsets(&self, at: &[f32; 3], voxel_m: f64, mut each: impl FnMut(usize, [f32; 3], f32)) {
+        let step = f32x4::splat((voxel_m / STEPS) as f32);
+        let edge = f32x4::splat(voxel_m as f32);
+        let at = at.map(f32x4::splat);
+        let mask = i32x4::splat(CHUNK_EDGE as i32 - 1);
+        for (g, group) in self.voxels.chunks(4).enumerate() {
+            let cell = voxel_lanes(group, |v| i32::from(v.cell));
+            let corner = [cell >> (2 * CHUNK_BITS as i32), (cell >> CHUNK_BITS as i32) & mask, cell & mask];
+            let d: [f32x4; 3] = std::array::from_fn(|a| {
+                let base = corner[a].round_float() * edge;
+                let lo = base + voxel_lanes(group, |v| i32::from(v.min[a])).round_float() * step;
+                let hi = base + voxel_lanes(group, |v| i32::from(v.max[a])).round_float() * step;
+                at[a].fast_max(lo).fast_min(hi) - at[a]
+            });
+            let squared = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).to_array();
+            let [x, y, z] = d.map(f32x4::to_array);
+            for k in 0..group.len() {
+                each(g * 4 + k, [x[k], y[k], z[k]], squared[k]);
+            }
+        }
+    }
+
     /// Removes voxel `i` (the last one takes its place).
     fn remove(&mut self, i: usize) {
         let gone = self.voxels.swap_remove(i);
@@ -251,12 +279,13 @@ impl Default for NearestVoxel {
 }
 
 impl NearestVoxel {
-    /// Takes the voxel at `place` whose nearest point is `d` from the vehicle.
+    /// Takes the voxel at `place` whose nearest point is `d` from the vehicle (`squared` its
+    /// squared length).
     #[inline(always)]
-    fn consider(&mut self, d: &[f32; 3], place: (usize, usize)) {
+    fn consider(&mut self, d: &[f32; 3], squared: f32, place: (usize, usize)) {
         // Most voxels are farther than the best by far more than single precision's rounding:
         // they cost no double-precision distance.
-        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > self.beyond2 {
+        if squared > self.beyond2 {
             return;
         }
         let offset = Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]));
@@ -275,13 +304,15 @@ impl NearestVoxel {
 
     /// Takes every voxel of chunk `c`, for a vehicle at `position_m`.
     fn look_through(&mut self, c: usize, chunk: &Chunk, position_m: &Point3<f64>, voxel_m: f64) {
-        let at = chunk.local(position_m);
-        for (v, voxel) in chunk.voxels.iter().enumerate() {
-            let (lo, hi) = Chunk::voxel_box(voxel, voxel_m);
-            let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
-            self.consider(&d, (c, v));
-        }
+        chunk.offsets(&chunk.local(position_m), voxel_m, |v, d, squared| self.consider(&d, squared, (c, v)));
     }
+}
+
+/// `f` of each of up to four voxels, in lanes (a short group repeats its first voxel in the
+/// lanes past its end, which are not read).
+#[inline(always)]
+fn voxel_lanes(group: &[Voxel], f: impl Fn(&Voxel) -> i32) -> i32x4 {
+    i32x4::new(std::array::from_fn(|k| f(group.get(k).unwrap_or(&group[0]))))
 }
 
 /// A cell's position in its chunk, in voxels along each axis.
@@ -1001,16 +1032,14 @@ impl HazardMemory {
             // A chunk wholly within range (most are) needs no test per voxel; the margin
             // covers single precision's rounding of the voxels' offsets.
             let within = centre.norm() + radius < range - IN_RANGE_SLACK_M;
-            for (i, v) in chunk.voxels.iter().enumerate() {
-                let (lo, hi) = Chunk::voxel_box(v, self.settings.voxel_m);
-                let d: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
+            chunk.offsets(&at, self.settings.voxel_m, |i, d, squared| {
                 if let Some(nearest) = nearest.as_deref_mut() {
-                    nearest.consider(&d, (c, i));
+                    nearest.consider(&d, squared, (c, i));
                 }
-                if within || d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= range2 {
+                if within || squared <= range2 {
                     out.push(ObstaclePoint::fixed(Vector3::new(f64::from(d[0]), f64::from(d[1]), f64::from(d[2]))));
                 }
-            }
+            });
         }
         let age_s = time_s - self.moving_time_s;
         if (0.0..=self.settings.moving_s).contains(&age_s) {

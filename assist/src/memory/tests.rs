@@ -511,3 +511,38 @@ proptest! {
         prop_assert!((nearest.unwrap_or(f64::NAN) - brute).abs() < 1e-5, "{:?} against {brute}", nearest);
     }
 }
+
+proptest! {
+    /// The voxels' offsets four at a time are the numbers the one-at-a-time box and clamp give,
+    /// to the bit, for any count of voxels (a short last group included).
+    #[test]
+    fn four_voxels_at_a_time_are_the_voxels_one_at_a_time(
+        voxels in proptest::collection::vec((0u16..512, [0u8..=255, 0u8..=255, 0u8..=255], [0u8..=255, 0u8..=255, 0u8..=255]), 1..11),
+        at in [-1.0f32..1.5, -1.0f32..1.5, -1.0f32..1.5],
+    ) {
+        let voxel_m = 0.05;
+        let mut chunk = Chunk {
+            key: 0,
+            origin: [0.0; 3],
+            lo: [0.0; 3],
+            hi: [0.4; 3],
+            mid: Vector3::zeros(),
+            half_diagonal_m: 0.0,
+            cells: vec![0; CELLS].into_boxed_slice(),
+            voxels: Vec::new(),
+        };
+        for (cell, a, b) in &voxels {
+            let (min, max) = (std::array::from_fn(|k| a[k].min(b[k])), std::array::from_fn(|k| a[k].max(b[k])));
+            chunk.voxels.push(Voxel { min, max, cell: *cell, misses: 0, last_hit_s: 0.0 });
+        }
+        let mut seen = Vec::new();
+        chunk.offsets(&at, voxel_m, |i, d, squared| seen.push((i, d, squared)));
+        prop_assert_eq!(seen.len(), voxels.len());
+        for (i, d, squared) in seen {
+            let (lo, hi) = Chunk::voxel_box(&chunk.voxels[i], voxel_m);
+            let one: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
+            prop_assert_eq!(d.map(f32::to_bits), one.map(f32::to_bits), "voxel {}", i);
+            prop_assert_eq!(squared.to_bits(), (one[0] * one[0] + one[1] * one[1] + one[2] * one[2]).to_bits());
+        }
+    }
+}
