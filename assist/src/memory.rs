@@ -996,7 +996,8 @@ impl HazardMemory {
         }
         for (c, chunk) in self.chunks.iter().enumerate() {
             let (centre, radius) = chunk.ball(position_m);
-            if nearest.skips(centre.norm() - radius) || self.hands_out(&centre, radius, region) {
+            let distance = centre.norm();
+            if nearest.skips(distance - radius) || self.hands_out(&centre, distance, radius, region) {
                 continue;
             }
             nearest.look_through(c, chunk, position_m, self.settings.voxel_m);
@@ -1005,9 +1006,9 @@ impl HazardMemory {
     }
 
     /// Whether [`Self::points_into`] hands out the chunk whose ball is at `centre` (an offset
-    /// from the vehicle) of `radius`.
-    fn hands_out(&self, centre: &Vector3<f64>, radius: f64, region: &Region) -> bool {
-        centre.norm() - radius <= self.settings.range_m && region.meets_ball(centre, radius)
+    /// from the vehicle, `distance` its length, which the callers need too) of `radius`.
+    fn hands_out(&self, centre: &Vector3<f64>, distance: f64, radius: f64, region: &Region) -> bool {
+        distance - radius <= self.settings.range_m && region.meets_ball(centre, radius)
     }
 
     /// The walk of [`Self::points_into`]; with `nearest`, each handed chunk's voxels are also
@@ -1025,13 +1026,14 @@ impl HazardMemory {
         let range2 = (range * range) as f32;
         for (c, chunk) in self.chunks.iter().enumerate() {
             let (centre, radius) = chunk.ball(position_m);
-            if !self.hands_out(&centre, radius, region) {
+            let distance = centre.norm();
+            if !self.hands_out(&centre, distance, radius, region) {
                 continue;
             }
             let at = chunk.local(position_m);
             // A chunk wholly within range (most are) needs no test per voxel; the margin
             // covers single precision's rounding of the voxels' offsets.
-            let within = centre.norm() + radius < range - IN_RANGE_SLACK_M;
+            let within = distance + radius < range - IN_RANGE_SLACK_M;
             chunk.offsets(&at, self.settings.voxel_m, |i, d, squared| {
                 if let Some(nearest) = nearest.as_deref_mut() {
                     nearest.consider(&d, squared, (c, i));
