@@ -23,11 +23,12 @@
 
 use nalgebra::Vector3;
 
-use crate::brake::{self, BrakeLimits, Keep, PointLanes, Unseen};
+use crate::brake::{self, BrakeLimits, GuardScratch, Keep, PointLanes, Unseen};
 use crate::combine::Combiner;
 use crate::exact::{ExactLanes, ExactSepf};
 use crate::moving::MovingObstacles;
 use crate::prefilter::{Lanes, OuterTest};
+use crate::qp::ActiveSet;
 use crate::repulsion::static_vector;
 use crate::sepf::PreparedSepf;
 use crate::{
@@ -69,6 +70,9 @@ pub struct Assist {
     forbidden: Vec<Vector3<f64>>,
     /// The points' single-precision lanes, made by the SEPF pass and read by the guard.
     lanes: PointLanes,
+    /// The guards' working buffers, kept so a warm cycle allocates nothing.
+    braking: GuardScratch,
+    projection: ActiveSet,
 }
 
 impl std::fmt::Debug for Assist {
@@ -94,7 +98,14 @@ impl Assist {
     /// An assist with a validated configuration.
     pub fn new(config: AssistConfig) -> Result<Self, AssistError> {
         config.validate()?;
-        Ok(Self { config, moving: MovingObstacles::default(), forbidden: Vec::new(), lanes: PointLanes::default() })
+        Ok(Self {
+            config,
+            moving: MovingObstacles::default(),
+            forbidden: Vec::new(),
+            lanes: PointLanes::default(),
+            braking: GuardScratch::default(),
+            projection: ActiveSet::default(),
+        })
     }
 
     /// The configuration in use.
@@ -156,14 +167,16 @@ impl Assist {
         out.resolve_cap_mps = cap;
         if matches!(input.command, Command::Velocity(_)) {
             let asked = cap.map_or(out.reference, |c| brake::cap_horizontal(&out.reference, c));
-            let braked = brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, &keep, &limits);
+            let braked =
+                brake::guard_on_lanes(&asked, &velocity, input.points, &self.lanes, &keep, &limits, &mut self.braking);
             out.guard_paths.extend_from_slice(braked.paths());
             out.reference = braked.reference;
             out.brake_constraints = braked.constraints;
             out.brake_infeasible = !braked.feasible;
             out.braking_first = braked.braking_first;
         } else {
-            Self::brake_angle(&velocity, units, input.points, &self.lanes, &keep, cap, &limits, &mut out);
+            let (lanes, braking) = (&self.lanes, &mut self.braking);
+            Self::brake_angle(&velocity, units, input.points, lanes, &keep, cap, &limits, braking, &mut out);
         }
         out.guard_removed = reference - out.reference;
         out
@@ -228,12 +241,13 @@ impl Assist {
         keep: &Keep,
         cap_mps: Option<f64>,
         limits: &BrakeLimits,
+        scratch: &mut GuardScratch,
         out: &mut AssistOutput,
     ) {
         let tilt = out.reference / units;
         let asked = cap_mps.map_or(tilt, |c| brake::cap_horizontal(&tilt, c));
-        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, keep, limits);
-        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, keep, limits);
+        let braked = brake::guard_on_lanes(&asked, velocity, points, lanes, keep, limits, scratch);
+        let now = brake::guard_on_lanes(velocity, velocity, points, lanes, keep, limits, scratch);
         out.guard_paths.extend_from_slice(braked.paths());
         out.guard_paths.extend_from_slice(now.paths());
         out.brake_constraints = braked.constraints.max(now.constraints);
@@ -254,7 +268,7 @@ impl Assist {
         for p in &mut self.forbidden {
             *p /= p.norm();
         }
-        crate::guard::project_out(&reference, &self.forbidden)
+        crate::guard::project_out_in(&reference, &self.forbidden, &mut self.projection)
     }
 
     /// Step 2 for up to four points starting at `base`: validity and the outer-shell tests

@@ -44,7 +44,7 @@ use nalgebra::Vector3;
 
 use wide::{f32x4, CmpGt, CmpLt};
 
-use crate::qp::{closest_feasible, Projection};
+use crate::qp::{closest_feasible_in, ActiveSet, Projection};
 use crate::{ObstaclePoint, VerticalRanges};
 
 /// Parameters of the guard.
@@ -476,36 +476,50 @@ impl PointLanes {
 
 /// What the lane test reads of each lane group whatever the velocity tested: the points'
 /// distances and their bounds `c_max` (the closing speed allowed at each), made once per solve
-/// ([`LaneBounds::new`]) and read by its candidate pass and every check after it, which differ
+/// ([`LaneBounds::fill`]) and read by its candidate pass and every check after it, which differ
 /// only in the velocity (the square roots and divisions are most of the test).
+#[derive(Debug, Clone, Default)]
 struct LaneBounds {
     /// Per lane group: the distances, and `c_max`.
     groups: Vec<[f32x4; 2]>,
 }
 
 impl LaneBounds {
-    /// The bounds of `lanes` for a vehicle at `vehicle_mps` under `limits`, with the spread's
-    /// allowance taken at `spread`.
-    fn new<L: SpeedBound>(vehicle_mps: &Vector3<f64>, lanes: &PointLanes, limits: &L, spread: Spread) -> Self {
+    /// Makes these the bounds of `lanes` for a vehicle at `vehicle_mps` under `limits`, with the
+    /// spread's allowance taken at `spread`.
+    fn fill<L: SpeedBound>(&mut self, vehicle_mps: &Vector3<f64>, lanes: &PointLanes, limits: &L, spread: Spread) {
         let spread_speed = f32x4::splat((spread.speed_mps * spread.spread_m) as f32);
         let spread_m = f32x4::splat(spread.spread_m as f32);
         let vehicle = vehicle_lanes(vehicle_mps);
         let stop = f32x4::splat(limits.stop_distance_m() as f32);
-        let groups = lanes
-            .xyz
-            .iter()
-            .map(|&[x, y, z]| {
-                let distance = (x * x + y * y + z * z).sqrt();
-                let closing = closing_lanes::<L>(&vehicle, [x, y, z], distance);
-                // The spread's allowance (see `spread_allowance_mps`); within the spread the bound
-                // is zero, which single precision reaches through a huge allowance.
-                let c_max = limits.bound_lanes(distance - stop, closing)
-                    - spread_speed / (distance - spread_m).max(f32x4::splat(1e-6));
-                [distance, c_max]
-            })
-            .collect();
-        Self { groups }
+        self.groups.clear();
+        self.groups.extend(lanes.xyz.iter().map(|&[x, y, z]| {
+            let distance = (x * x + y * y + z * z).sqrt();
+            let closing = closing_lanes::<L>(&vehicle, [x, y, z], distance);
+            // The spread's allowance (see `spread_allowance_mps`); within the spread the bound
+            // is zero, which single precision reaches through a huge allowance.
+            let c_max = limits.bound_lanes(distance - stop, closing)
+                - spread_speed / (distance - spread_m).max(f32x4::splat(1e-6));
+            [distance, c_max]
+        }));
     }
+}
+
+/// What a guard call works in: the lane bounds, the indices and half-spaces of each solve, and
+/// the QP's active set. Kept by the caller between calls (the assist keeps one), so a warm
+/// control cycle allocates nothing.
+#[derive(Debug, Clone, Default)]
+pub struct GuardScratch {
+    lane_bounds: LaneBounds,
+    chosen: Vec<usize>,
+    overrun: Vec<usize>,
+    missing: Vec<usize>,
+    normals: Vec<Vector3<f64>>,
+    bounds: Vec<f64>,
+    overrun_bounds: Vec<(Vector3<f64>, f64)>,
+    known: Vec<(Vector3<f64>, f64)>,
+    widened: Vec<f64>,
+    set: ActiveSet,
 }
 
 /// `vehicle_mps` in lanes.
@@ -593,7 +607,7 @@ pub fn guard(
 ) -> BrakeOutcome {
     let mut lanes = PointLanes::default();
     lanes.fill(points);
-    guard_on_lanes(reference, vehicle_mps, points, &lanes, &Keep::default(), limits)
+    guard_on_lanes(reference, vehicle_mps, points, &lanes, &Keep::default(), limits, &mut GuardScratch::default())
 }
 
 /// [`guard`] on lanes already made from `points` (by the assist's SEPF pass, or
@@ -606,7 +620,7 @@ pub fn guard(
 /// a climb the ceiling. The reading is the sensor's own, so the memory's spread allowance does
 /// not apply. With `keep.unseen` the horizontal velocity keeps inside the sensor's field of
 /// view ([`Unseen`]): two more half-spaces, which braking first leaves alone (they are no
-/// surface the vehicle overruns).
+/// surface the vehicle overruns). Works in `scratch`'s buffers.
 pub fn guard_on_lanes(
     reference: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
@@ -614,20 +628,21 @@ pub fn guard_on_lanes(
     lanes: &PointLanes,
     keep: &Keep,
     limits: &impl SpeedBound,
+    scratch: &mut GuardScratch,
 ) -> BrakeOutcome {
     if !lanes.holds(points.len()) {
         let mut lanes = PointLanes::default();
         lanes.fill(points);
-        return guard_on_lanes(reference, vehicle_mps, points, &lanes, keep, limits);
+        return guard_on_lanes(reference, vehicle_mps, points, &lanes, keep, limits, scratch);
     }
     let planes = plane_constraints(&keep.ranges, vehicle_mps, limits);
     let unseen = keep.unseen.map_or([None, None], |u| u.constraints());
     // A pilot's stick may ask a little more than the top speed (full climb on top of full
     // horizontal speed); the guard leaves that to the vehicle and only never adds speed.
     let cap = limits.max_speed_mps().max(reference.norm());
-    let at = |spread_speed_mps: f64, cap_mps: f64, least_violation: bool| {
+    let mut at = |spread_speed_mps: f64, cap_mps: f64, least_violation: bool| {
         let speeds = Speeds { spread_speed_mps, cap_mps, least_violation };
-        solve_at(reference, vehicle_mps, points, lanes, [&planes, &unseen], limits, speeds)
+        solve_at(reference, vehicle_mps, points, lanes, [&planes, &unseen], limits, speeds, scratch)
     };
     let mut out = at(reference.norm(), cap, true);
     if limits.spread_m() <= 0.0 {
@@ -682,7 +697,8 @@ struct Speeds {
     least_violation: bool,
 }
 
-/// One guard solve at `speeds`.
+/// One guard solve at `speeds`, in `scratch`'s buffers.
+#[allow(clippy::too_many_arguments)]
 fn solve_at<L: SpeedBound>(
     reference: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
@@ -691,31 +707,36 @@ fn solve_at<L: SpeedBound>(
     [planes, unseen]: [&TwoHalfSpaces; 2],
     limits: &L,
     speeds: Speeds,
+    scratch: &mut GuardScratch,
 ) -> BrakeOutcome {
     let Speeds { spread_speed_mps, cap_mps, least_violation } = speeds;
+    let GuardScratch { lane_bounds, chosen, overrun, missing, normals, bounds, overrun_bounds, known, widened, set } =
+        scratch;
+    for v in [&mut *chosen, &mut *overrun, &mut *missing] {
+        v.clear();
+    }
+    normals.clear();
+    bounds.clear();
     let mut paths_seen = [Vector3::zeros(); MAX_PATHS];
     paths_seen[0] = *vehicle_mps;
     paths_seen[1] = *reference;
     let mut path_count = 2;
-    let mut chosen: Vec<usize> = Vec::new();
-    let mut overrun: Vec<usize> = Vec::new();
     let velocity_loop = limits.velocity_loop();
     let spread = Spread { speed_mps: spread_speed_mps, spread_m: limits.spread_m() };
     let paths = Paths::new(reference, vehicle_mps, limits);
-    let lane_bounds = LaneBounds::new(vehicle_mps, lanes, limits, spread);
+    lane_bounds.fill(vehicle_mps, lanes, limits, spread);
+    let lane_bounds = &*lane_bounds;
     near_binding::<L>(
         reference,
         vehicle_mps,
         paths.as_ref(),
         points,
         lanes,
-        &lane_bounds,
+        lane_bounds,
         CANDIDATE_SLACK_MPS,
-        &mut chosen,
-        velocity_loop.is_some().then_some(&mut overrun),
+        chosen,
+        velocity_loop.is_some().then_some(&mut *overrun),
     );
-    let mut normals = Vec::new();
-    let mut bounds = Vec::new();
     for &(n, b) in planes.iter().chain(unseen).flatten() {
         normals.push(n);
         bounds.push(b);
@@ -728,8 +749,8 @@ fn solve_at<L: SpeedBound>(
             }
         }
     };
-    add(&chosen, &mut normals, &mut bounds);
-    let mut answer = within_speed(reference, &normals, &bounds, cap_mps, least_violation);
+    add(chosen, normals, bounds);
+    let mut answer = within_speed(reference, normals, bounds, cap_mps, least_violation, widened, set);
     for _ in 0..MAX_ROUNDS {
         if !answer.feasible && !least_violation {
             // More bounds cannot make it feasible.
@@ -737,33 +758,35 @@ fn solve_at<L: SpeedBound>(
         }
         paths_seen[path_count] = answer.v;
         path_count += 1;
-        let mut missing = broken_in_way(&answer.v, vehicle_mps, points, lanes, &lane_bounds, limits, spread);
+        broken_in_way(&answer.v, vehicle_mps, points, lanes, lane_bounds, limits, spread, missing);
         chosen.sort_unstable();
         missing.retain(|i| chosen.binary_search(i).is_err());
         if missing.is_empty() {
             break;
         }
-        add(&missing, &mut normals, &mut bounds);
-        chosen.extend(missing);
-        answer = within_speed(reference, &normals, &bounds, cap_mps, least_violation);
+        add(missing, normals, bounds);
+        chosen.append(missing);
+        answer = within_speed(reference, normals, bounds, cap_mps, least_violation, widened, set);
     }
     let Projection { mut v, feasible } = answer;
     let mut braking_first = false;
     if let (Some(model), true) = (velocity_loop, feasible) {
-        let overrun_bounds: Vec<(Vector3<f64>, f64)> = planes
-            .iter()
-            .flatten()
-            .copied()
-            .chain(overrun.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)))
-            .filter(|(n, b)| vehicle_mps.dot(n) > b + 1e-9)
-            .collect();
-        if let Some(held) = braking_first_answer(&v, vehicle_mps, model, &overrun_bounds) {
+        overrun_bounds.clear();
+        overrun_bounds.extend(
+            planes
+                .iter()
+                .flatten()
+                .copied()
+                .chain(overrun.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)))
+                .filter(|(n, b)| vehicle_mps.dot(n) > b + 1e-9),
+        );
+        if let Some(held) = braking_first_answer(&v, vehicle_mps, model, overrun_bounds) {
             // Held back toward the vehicle's velocity, the answer may come nearer other bounds:
             // it goes no further than the first of them allows (the answer met them all), and
             // each try is checked against the points in its own way, as the answer was.
             let step = held - v;
-            let mut known: Vec<(Vector3<f64>, f64)> =
-                normals.iter().copied().zip(bounds.iter().copied()).chain(overrun_bounds.iter().copied()).collect();
+            known.clear();
+            known.extend(normals.iter().copied().zip(bounds.iter().copied()).chain(overrun_bounds.iter().copied()));
             // Nor faster than the answer's cap.
             let within_cap = ball_exit(&v, &step, cap_mps).unwrap_or(1.0);
             for _ in 0..BRAKING_ROUNDS {
@@ -781,13 +804,13 @@ fn solve_at<L: SpeedBound>(
                 let candidate = v + step * fraction;
                 paths_seen[path_count] = candidate;
                 path_count += 1;
-                let broken = broken_in_way(&candidate, vehicle_mps, points, lanes, &lane_bounds, limits, spread);
-                if broken.is_empty() {
+                broken_in_way(&candidate, vehicle_mps, points, lanes, lane_bounds, limits, spread, missing);
+                if missing.is_empty() {
                     v = candidate;
                     braking_first = true;
                     break;
                 }
-                known.extend(broken.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)));
+                known.extend(missing.iter().filter_map(|&i| constraint(&points[i], vehicle_mps, limits, spread)));
             }
         }
     }
@@ -795,7 +818,8 @@ fn solve_at<L: SpeedBound>(
 }
 
 /// The points in `v`'s way (found as [`near_binding`] finds them, at the check pass's slack)
-/// whose constraint `v` breaks.
+/// whose constraint `v` breaks, into `flagged` (cleared first).
+#[allow(clippy::too_many_arguments)]
 fn broken_in_way<L: SpeedBound>(
     v: &Vector3<f64>,
     vehicle_mps: &Vector3<f64>,
@@ -804,12 +828,12 @@ fn broken_in_way<L: SpeedBound>(
     bounds: &LaneBounds,
     limits: &L,
     spread: Spread,
-) -> Vec<usize> {
-    let mut flagged = Vec::new();
+    flagged: &mut Vec<usize>,
+) {
+    flagged.clear();
     let paths = Paths::new(v, vehicle_mps, limits);
-    near_binding::<L>(v, vehicle_mps, paths.as_ref(), points, lanes, bounds, CHECK_SLACK_MPS, &mut flagged, None);
+    near_binding::<L>(v, vehicle_mps, paths.as_ref(), points, lanes, bounds, CHECK_SLACK_MPS, flagged, None);
     flagged.retain(|&i| constraint(&points[i], vehicle_mps, limits, spread).is_some_and(|(n, b)| v.dot(&n) > b + 1e-9));
-    flagged
 }
 
 /// The largest `t` in `[0, 1]` with `|from + t step| <= radius_mps`, for a `from` within the
@@ -867,19 +891,22 @@ const SLACK_HALVINGS: usize = 24;
 /// Without the speed limit, an approaching obstacle pinning the vehicle against the ground
 /// made the answer the far tip of a thin wedge of half-spaces: tens of metres per second, in
 /// a direction that jumped from cycle to cycle, so the vehicle went nowhere and was hit.
+/// `widened` and `set` are its buffers.
 fn within_speed(
     reference: &Vector3<f64>,
     normals: &[Vector3<f64>],
     bounds: &[f64],
     max_speed_mps: f64,
     least_violation: bool,
+    widened: &mut Vec<f64>,
+    set: &mut ActiveSet,
 ) -> Projection {
-    let closest = closest_feasible(reference, normals, bounds);
+    let closest = closest_feasible_in(reference, normals, bounds, set);
     // A reference at the limit stays as it is, rounding and all.
     if closest.feasible && closest.v.norm() <= max_speed_mps * (1.0 + 1e-12) {
         return closest;
     }
-    if let Some(v) = within_ball(normals, bounds, max_speed_mps, closest) {
+    if let Some(v) = within_ball(normals, bounds, max_speed_mps, closest, set) {
         return Projection { v, feasible: true };
     }
     if !least_violation {
@@ -888,7 +915,8 @@ fn within_speed(
     // V = 0 meets every half-space widened by the largest bound below zero.
     let mut high = bounds.iter().fold(0.0f64, |m, &b| m.max(-b)) + 1e-9;
     let mut low = 0.0;
-    let mut widened = bounds.to_vec();
+    widened.clear();
+    widened.extend_from_slice(bounds);
     let widen = |s: f64, widened: &mut Vec<f64>| {
         for (w, b) in widened.iter_mut().zip(bounds) {
             *w = b + s;
@@ -896,8 +924,8 @@ fn within_speed(
     };
     for _ in 0..SLACK_HALVINGS {
         let mid = 0.5 * (low + high);
-        widen(mid, &mut widened);
-        let slowest = closest_feasible(&Vector3::zeros(), normals, &widened);
+        widen(mid, widened);
+        let slowest = closest_feasible_in(&Vector3::zeros(), normals, widened, set);
         if slowest.feasible && slowest.v.norm() <= max_speed_mps {
             high = mid;
         } else {
@@ -906,8 +934,8 @@ fn within_speed(
     }
     // At the least slack the widened half-spaces meet the ball in a point; their slowest
     // point is it (the halving's last step leaves a sliver, not a choice).
-    widen(high, &mut widened);
-    let slowest = closest_feasible(&Vector3::zeros(), normals, &widened);
+    widen(high, widened);
+    let slowest = closest_feasible_in(&Vector3::zeros(), normals, widened, set);
     let v =
         if slowest.feasible && slowest.v.norm() <= max_speed_mps * (1.0 + 1e-9) { slowest.v } else { Vector3::zeros() };
     Projection { v, feasible: false }
@@ -915,8 +943,14 @@ fn within_speed(
 
 /// A point of the half-spaces within the speed ball near `q`, the reference's closest point of
 /// them (see [`within_speed`]), or `None` when they share none within it.
-fn within_ball(normals: &[Vector3<f64>], bounds: &[f64], max_speed_mps: f64, q: Projection) -> Option<Vector3<f64>> {
-    let slowest = closest_feasible(&Vector3::zeros(), normals, bounds);
+fn within_ball(
+    normals: &[Vector3<f64>],
+    bounds: &[f64],
+    max_speed_mps: f64,
+    q: Projection,
+    set: &mut ActiveSet,
+) -> Option<Vector3<f64>> {
+    let slowest = closest_feasible_in(&Vector3::zeros(), normals, bounds, set);
     let m = slowest.v;
     if !slowest.feasible || m.norm() > max_speed_mps * (1.0 + 1e-9) {
         return None;
@@ -1109,7 +1143,8 @@ mod tests {
         limits: &impl SpeedBound,
     ) -> Vector3<f64> {
         let lanes = PointLanes::default();
-        guard_on_lanes(&reference, &vehicle, &[], &lanes, &ranges.into(), limits).reference
+        guard_on_lanes(&reference, &vehicle, &[], &lanes, &ranges.into(), limits, &mut GuardScratch::default())
+            .reference
     }
 
     /// [`ranged`] with the floor `ground_m` alone.
@@ -1127,7 +1162,8 @@ mod tests {
         let lanes = PointLanes::default();
         let guarded = |reference: Vector3<f64>, unseen: Option<Unseen>| {
             let keep = Keep { ranges: VerticalRanges::default(), unseen };
-            guard_on_lanes(&reference, &Vector3::zeros(), &[], &lanes, &keep, &LIMITS).reference
+            guard_on_lanes(&reference, &Vector3::zeros(), &[], &lanes, &keep, &LIMITS, &mut GuardScratch::default())
+                .reference
         };
         // A 90-degree field facing +y; PX4's default, nothing out of it.
         let facing_y = Unseen::new(std::f64::consts::FRAC_PI_2, 90.0, 0.0, 2.0);
@@ -1535,7 +1571,7 @@ mod tests {
                 .filter(|(n, _)| n.norm() > 0.1)
                 .map(|(n, b)| (n.normalize(), b))
                 .unzip();
-            let answer = within_speed(&Vector3::from(reference), &normals, &bounds, max_speed, true);
+            let answer = within_speed(&Vector3::from(reference), &normals, &bounds, max_speed, true, &mut Vec::new(), &mut ActiveSet::default());
             prop_assert!(answer.v.norm() <= max_speed * (1.0 + 1e-9), "{} is too fast", answer.v);
             let worst = worst_violation(&answer.v, &normals, &bounds);
             if answer.feasible {

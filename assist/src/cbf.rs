@@ -102,6 +102,7 @@ pub struct Cbf<B = BarrierBound> {
     /// `overhead_ceiling`: and the upward one's.
     overhead_ceiling: bool,
     lanes: PointLanes,
+    scratch: brake::GuardScratch,
 }
 
 impl Cbf<BarrierBound> {
@@ -113,6 +114,7 @@ impl Cbf<BarrierBound> {
             ground_floor: config.ground_floor,
             overhead_ceiling: config.overhead_ceiling,
             lanes: PointLanes::default(),
+            scratch: brake::GuardScratch::default(),
         })
     }
 }
@@ -132,6 +134,7 @@ impl Cbf<BrakingBarrier> {
             ground_floor: config.ground_floor,
             overhead_ceiling: config.overhead_ceiling,
             lanes: PointLanes::default(),
+            scratch: brake::GuardScratch::default(),
         })
     }
 }
@@ -152,6 +155,7 @@ impl<B: SpeedBound> Cbf<B> {
                 &self.lanes,
                 &ranges.into(),
                 &self.bound,
+                &mut self.scratch,
             );
             out.reference = guarded.reference;
             out.brake_constraints = guarded.constraints;

@@ -11,7 +11,9 @@
 //! Plain cyclic projection onto the half-spaces also reaches the cone but not the nearest
 //! point of it: against a wall sampled bottom-up it leaves a spurious vertical drift.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::Vector3;
+
+use crate::qp::{solve_gram, ActiveSet};
 
 /// Most outer iterations; each adds one direction, and in 3-D the solution has at most three.
 const MAX_ITERATIONS: usize = 32;
@@ -20,25 +22,32 @@ const TOLERANCE: f64 = 1e-12;
 
 /// `v0` projected onto `{ v : v . n <= 0 for every n in normals }`; `normals` must be unit.
 pub fn project_out(v0: &Vector3<f64>, normals: &[Vector3<f64>]) -> Vector3<f64> {
-    let mut active: Vec<usize> = Vec::with_capacity(4);
-    let mut lambda: Vec<f64> = Vec::with_capacity(4);
+    project_out_in(v0, normals, &mut ActiveSet::default())
+}
+
+/// [`project_out`] working in `set`'s buffers.
+pub fn project_out_in(v0: &Vector3<f64>, normals: &[Vector3<f64>], set: &mut ActiveSet) -> Vector3<f64> {
+    let ActiveSet { active, weights: lambda, solved: z } = set;
+    active.clear();
+    lambda.clear();
     let mut residual = *v0;
     for _ in 0..MAX_ITERATIONS {
-        let Some((best, toward)) = most_violated(&residual, normals, &active) else { break };
+        let Some((best, toward)) = most_violated(&residual, normals, active) else { break };
         if toward <= TOLERANCE {
             break;
         }
         active.push(best);
         lambda.push(0.0);
         loop {
-            let Some(z) = least_squares(v0, normals, &active) else {
+            // Unconstrained least squares of `v0` on the active directions.
+            if !solve_gram(normals, active, v0, z) {
                 // Dependent directions: drop the newest and stop, the others still hold.
                 active.pop();
                 lambda.pop();
                 break;
-            };
+            }
             if z.iter().all(|&zj| zj > TOLERANCE) {
-                lambda.copy_from_slice(z.as_slice());
+                lambda.copy_from_slice(z);
                 break;
             }
             // Step from lambda toward z as far as feasibility allows, then drop what hit zero.
@@ -64,7 +73,7 @@ pub fn project_out(v0: &Vector3<f64>, normals: &[Vector3<f64>]) -> Vector3<f64> 
                 break;
             }
         }
-        residual = v0 - active.iter().zip(&lambda).map(|(&i, &l)| normals[i] * l).sum::<Vector3<f64>>();
+        residual = v0 - active.iter().zip(lambda.iter()).map(|(&i, &l)| normals[i] * l).sum::<Vector3<f64>>();
     }
     residual
 }
@@ -77,14 +86,6 @@ fn most_violated(residual: &Vector3<f64>, normals: &[Vector3<f64>], active: &[us
         .filter(|(i, _)| !active.contains(i))
         .map(|(i, n)| (i, residual.dot(n)))
         .max_by(|a, b| a.1.total_cmp(&b.1))
-}
-
-/// Unconstrained least squares of `v0` on the active directions; `None` when they are dependent.
-fn least_squares(v0: &Vector3<f64>, normals: &[Vector3<f64>], active: &[usize]) -> Option<DVector<f64>> {
-    let k = active.len();
-    let gram = DMatrix::from_fn(k, k, |r, c| normals[active[r]].dot(&normals[active[c]]));
-    let rhs = DVector::from_fn(k, |r, _| normals[active[r]].dot(v0));
-    gram.cholesky().map(|ch| ch.solve(&rhs))
 }
 
 #[cfg(test)]

@@ -333,7 +333,7 @@ fn grow(lo: &mut [f32; 3], hi: &mut [f32; 3], at: &[f32; 3]) {
 /// in, the next chunk the sweep looks at.
 #[derive(Debug, Clone)]
 struct Pending {
-    digest: Box<ScanDigest>,
+    digest: ScanDigest,
     next_group: usize,
     next_update: usize,
     sweep: Option<usize>,
@@ -630,7 +630,7 @@ pub struct HazardMemory {
     epoch_s: Option<f64>,
     /// The scan being taken, and the next one waiting for it.
     pending: Option<Pending>,
-    queued: Option<Box<ScanDigest>>,
+    queued: Option<ScanDigest>,
     /// Digests taken in full, kept for [`HazardMemory::take_finished`].
     finished: Vec<ScanDigest>,
     stats: MemoryStats,
@@ -721,7 +721,7 @@ impl HazardMemory {
     pub fn begin_digest(&mut self, digest: ScanDigest) {
         self.epoch_s.get_or_insert(digest.time_s);
         let fits = digest.fits(&self.settings);
-        let mut digest = Box::new(digest);
+        let mut digest = digest;
         // The digest's moving points become the memory's; the last scan's go with the digest,
         // to be freed where it is.
         self.moving.clear();
@@ -747,7 +747,7 @@ impl HazardMemory {
         }
     }
 
-    fn start(&mut self, digest: Box<ScanDigest>) {
+    fn start(&mut self, digest: ScanDigest) {
         if self.finished.len() >= MAX_FINISHED {
             self.finished.remove(0);
         }
@@ -784,7 +784,7 @@ impl HazardMemory {
                         self.drop_farthest(&pending.digest.origin_m);
                     }
                     left = before.saturating_sub(spent);
-                    self.finished.push(*pending.digest);
+                    self.finished.push(pending.digest);
                 }
             }
             match self.queued.take() {

@@ -36,6 +36,9 @@ pub struct MovingObstacles {
     entries: Vec<Entry>,
     groups: Vec<Group>,
     group_index: HashMap<ObjectKey, usize>,
+    /// Each group's SEPF frame and combiner, kept so a warm cycle allocates nothing.
+    frames: Vec<SepfFrame>,
+    combiners: Vec<Combiner>,
 }
 
 /// Moving points without an object id are told apart by velocity, to the mm/s.
@@ -113,7 +116,7 @@ impl MovingObstacles {
     /// One SEPF per object, its points' vectors combined (in command units), one entry and one
     /// shell per object. Points inside an object's inner shell join `forbidden`.
     pub fn evaluate(
-        &self,
+        &mut self,
         config: &AssistConfig,
         points: &[ObstaclePoint],
         vehicle_velocity: &Vector3<f64>,
@@ -121,9 +124,12 @@ impl MovingObstacles {
         out: &mut AssistOutput,
         forbidden: &mut Vec<Vector3<f64>>,
     ) {
-        let frames: Vec<SepfFrame> = self.groups.iter().map(|g| SepfFrame::along(&g.nearest_offset_m)).collect();
-        let mut combiners = vec![Combiner::new(config.combine); self.groups.len()];
-        for entry in &self.entries {
+        let Self { entries, groups, frames, combiners, .. } = self;
+        frames.clear();
+        frames.extend(groups.iter().map(|g| SepfFrame::along(&g.nearest_offset_m)));
+        combiners.clear();
+        combiners.resize(groups.len(), Combiner::new(config.combine));
+        for entry in entries.iter() {
             let point = &points[entry.index];
             let v_o = point.velocity_mps.unwrap_or_else(Vector3::zeros);
             let Some(mv) = moving_vector(config, &frames[entry.group], &point.offset_m, &(vehicle_velocity - v_o))
@@ -137,7 +143,7 @@ impl MovingObstacles {
                 forbidden.push(point.offset_m);
             }
         }
-        for ((g, frame), combiner) in self.groups.iter().zip(&frames).zip(&combiners) {
+        for ((g, frame), combiner) in groups.iter().zip(frames.iter()).zip(combiners.iter()) {
             let shape = SepfShape::moving_case(config, g.nearest_closing_mps);
             out.inner_clamped |= shape.inner_clamped;
             out.shells.push(Shell {

@@ -2,6 +2,7 @@
 //! and the shells it used, so a display can draw them.
 
 use nalgebra::{Matrix3, Vector3};
+use smallvec::SmallVec;
 
 use crate::{MemoryStats, SepfShape};
 
@@ -56,10 +57,11 @@ pub struct AssistOutput {
     pub reference: Vector3<f64>,
     /// `V_Sca`: the combined static avoidance vector.
     pub static_avoidance: Vector3<f64>,
-    /// One entry per approaching moving obstacle.
-    pub moving: Vec<MovingAvoidance>,
+    /// One entry per approaching moving obstacle (the first four held inline, as the two
+    /// lists below: a cycle's output costs no allocation).
+    pub moving: SmallVec<[MovingAvoidance; 4]>,
     /// The SEPFs used this cycle.
-    pub shells: Vec<Shell>,
+    pub shells: SmallVec<[Shell; 4]>,
     /// Points inside at least one outer shell.
     pub active_points: usize,
     /// Points inside at least one inner (forbidden) shell.
@@ -85,7 +87,7 @@ pub struct AssistOutput {
     /// when one is set.
     pub resolve_cap_mps: Option<f64>,
     /// The braking guard's path directions (m/s): the tubes it counted points in.
-    pub guard_paths: Vec<Vector3<f64>>,
+    pub guard_paths: SmallVec<[Vector3<f64>; 2 * crate::brake::MAX_PATHS]>,
     /// Steps [`crate::step_on_memory`] took for this cycle (1 when its first region sufficed;
     /// 0 for a step on a raw scan).
     pub region_passes: u32,

@@ -10,7 +10,7 @@
 //! constraints can be active in 3-D, so each solve is a 3x3 at most and each iteration one pass
 //! over the constraints to find the next violated one.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix4, Vector3, Vector4};
 
 /// Violations below this count as satisfied.
 const TOLERANCE: f64 = 1e-10;
@@ -26,30 +26,91 @@ pub struct Projection {
     pub feasible: bool,
 }
 
-/// `N_A` as rows, the Gram matrix's inverse applied to `N_A n`, and the projected direction.
-fn directions(normals: &[Vector3<f64>], active: &[usize], n: &Vector3<f64>) -> Option<(Vector3<f64>, DVector<f64>)> {
-    if active.is_empty() {
-        return Some((*n, DVector::zeros(0)));
+/// What the small active-set solves work in (this one and the forbidden-region guard's,
+/// `guard.rs`): the active set, its multipliers and the last Gram solve. Kept by the caller
+/// between solves, so a warm control cycle allocates nothing.
+#[derive(Debug, Clone, Default)]
+pub struct ActiveSet {
+    pub(crate) active: Vec<usize>,
+    pub(crate) weights: Vec<f64>,
+    pub(crate) solved: Vec<f64>,
+}
+
+impl ActiveSet {
+    fn clear(&mut self) {
+        self.active.clear();
+        self.weights.clear();
+        self.solved.clear();
     }
+}
+
+/// Active sets up to this size are solved on the stack (in 3-D at most three are active).
+const ON_STACK: usize = 4;
+
+/// Solves `G r = rhs` by Cholesky into `solved` (cleared first), where `G` is the Gram matrix
+/// of the `active` normals and `rhs_i = normals[active[i]] . n`; `false` when `G` is not
+/// positive definite (dependent normals). Up to [`ON_STACK`] normals `G` is padded to 4 x 4
+/// with the identity: the padding only ever adds or multiplies zeros, so the factor's and the
+/// solution's first entries are a k x k solve's to the bit, without a heap matrix.
+pub(crate) fn solve_gram(normals: &[Vector3<f64>], active: &[usize], n: &Vector3<f64>, solved: &mut Vec<f64>) -> bool {
+    solved.clear();
     let k = active.len();
-    let gram = DMatrix::from_fn(k, k, |r, c| normals[active[r]].dot(&normals[active[c]]));
-    let rhs = DVector::from_fn(k, |r, _| normals[active[r]].dot(n));
-    let r = gram.cholesky()?.solve(&rhs);
-    let z = n - active.iter().zip(r.iter()).map(|(&i, &ri)| normals[i] * ri).sum::<Vector3<f64>>();
-    Some((z, r))
+    let gram = |r: usize, c: usize| normals[active[r]].dot(&normals[active[c]]);
+    let rhs = |r: usize| normals[active[r]].dot(n);
+    if k <= ON_STACK {
+        let padded = Matrix4::from_fn(|r, c| {
+            if r < k && c < k {
+                gram(r, c)
+            } else if r == c {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let Some(cholesky) = padded.cholesky() else { return false };
+        let mut b = Vector4::from_fn(|r, _| if r < k { rhs(r) } else { 0.0 });
+        cholesky.solve_mut(&mut b);
+        solved.extend_from_slice(&b.as_slice()[..k]);
+    } else {
+        let Some(cholesky) = DMatrix::from_fn(k, k, gram).cholesky() else { return false };
+        solved.extend(cholesky.solve(&DVector::from_fn(k, |r, _| rhs(r))).iter());
+    }
+    true
+}
+
+/// The direction `n` projected onto the null space of the active normals, with the Gram
+/// solve in `set.solved`.
+fn directions(normals: &[Vector3<f64>], set: &mut ActiveSet, n: &Vector3<f64>) -> Option<Vector3<f64>> {
+    if set.active.is_empty() {
+        set.solved.clear();
+        return Some(*n);
+    }
+    if !solve_gram(normals, &set.active, n, &mut set.solved) {
+        return None;
+    }
+    Some(n - set.active.iter().zip(set.solved.iter()).map(|(&i, &ri)| normals[i] * ri).sum::<Vector3<f64>>())
 }
 
 /// The closest point to `v0` of `{ v : normals[i] . v <= bounds[i] }`.
 pub fn closest_feasible(v0: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f64]) -> Projection {
+    closest_feasible_in(v0, normals, bounds, &mut ActiveSet::default())
+}
+
+/// [`closest_feasible`] working in `set`'s buffers.
+pub fn closest_feasible_in(
+    v0: &Vector3<f64>,
+    normals: &[Vector3<f64>],
+    bounds: &[f64],
+    set: &mut ActiveSet,
+) -> Projection {
     debug_assert_eq!(normals.len(), bounds.len());
+    set.clear();
     let mut v = *v0;
-    let mut active: Vec<usize> = Vec::with_capacity(4);
-    let mut u: Vec<f64> = Vec::with_capacity(4);
     let violation = |v: &Vector3<f64>, i: usize| normals[i].dot(v) - bounds[i];
     let mut iterations = 0;
     loop {
         let next = (0..normals.len())
-            .filter(|i| !active.contains(i))
+            .filter(|i| !set.active.contains(i))
             .map(|i| (i, violation(&v, i)))
             .max_by(|a, b| a.1.total_cmp(&b.1));
         let Some((p, s)) = next else { return Projection { v, feasible: true } };
@@ -62,9 +123,10 @@ pub fn closest_feasible(v0: &Vector3<f64>, normals: &[Vector3<f64>], bounds: &[f
             if iterations > MAX_ITERATIONS {
                 return Projection { v, feasible: false };
             }
-            let Some((z, r)) = directions(normals, &active, &normals[p]) else {
+            let Some(z) = directions(normals, set, &normals[p]) else {
                 return Projection { v, feasible: false };
             };
+            let ActiveSet { active, weights: u, solved: r } = set;
             // Largest step before an active multiplier would turn negative.
             let blocking = r
                 .iter()

@@ -7,6 +7,7 @@
 //! not, so culling never changes the answer.
 
 use nalgebra::{Matrix3, Vector3};
+use smallvec::SmallVec;
 
 use crate::{Shell, ShellRole};
 
@@ -33,20 +34,21 @@ pub struct Region {
     everything: bool,
     range_m: f64,
     ball_m: f64,
-    shells: Vec<ShellBox>,
-    tubes: Vec<Tube>,
+    /// Inline up to a step's own and a widened pass's, so a cycle's regions allocate nothing.
+    shells: SmallVec<[ShellBox; 4]>,
+    tubes: SmallVec<[Tube; 2 * crate::brake::MAX_PATHS + 4]>,
 }
 
 impl Region {
     /// Everywhere: no culling.
     pub fn everything() -> Self {
-        Self { everything: true, range_m: f64::INFINITY, ball_m: 0.0, shells: Vec::new(), tubes: Vec::new() }
+        Self { everything: true, range_m: f64::INFINITY, ball_m: 0.0, shells: SmallVec::new(), tubes: SmallVec::new() }
     }
 
     /// The ball of radius `ball_m` around the vehicle; tubes reach `range_m` (no point lies
     /// farther).
     pub fn ball(ball_m: f64, range_m: f64) -> Self {
-        Self { everything: false, range_m, ball_m, shells: Vec::new(), tubes: Vec::new() }
+        Self { everything: false, range_m, ball_m, shells: SmallVec::new(), tubes: SmallVec::new() }
     }
 
     /// Whether this is everywhere.

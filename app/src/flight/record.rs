@@ -236,7 +236,7 @@ impl CycleRecord {
                 truth,
             },
             link,
-            shells: out.shells.clone(),
+            shells: out.shells.to_vec(),
         }
     }
 }

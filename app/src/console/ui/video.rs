@@ -467,11 +467,13 @@ mod tests {
             outer_back: half,
             inner_clamped: false,
         };
-        t.output.shells = vec![assist::Shell {
+        t.output.shells = [assist::Shell {
             role: assist::ShellRole::Command,
             world_from_local: nalgebra::Matrix3::identity(),
             shape,
-        }];
+        }]
+        .into_iter()
+        .collect();
         let lines: Vec<Vec<Point2<f64>>> = overlay(&model, &state, &t, &[])
             .into_iter()
             .filter_map(|s| match s {
