@@ -2,15 +2,16 @@
 //! grown: a console flies it a hundred times a second for hours, and an allocation there is
 //! time the cycle does not control and memory that may not come back.
 //!
-//! A vehicle hovers 1.2 m from a wall with the stick toward it (the SEPF and the braking guard
+//! A vehicle hovers 1.5 m from a wall with the stick toward it (the SEPF and the braking guard
 //! both bind), a floor below, and two returns of a moving object crossing ahead, so the moving
-//! SEPF, the forbidden directions and the guard's retries all run. After warm-up scans, every
-//! heap block made during further cycles (`step_on_memory`: the walk, the step, the guard) is
-//! counted with `dhat`'s allocator.
+//! SEPF, the forbidden directions and the guard's solves all run. After warm-up scans, every
+//! heap block made during further cycles (`step_on_memory`: the walk, the step, the guards) is
+//! counted with `dhat`'s allocator, for every mode, with velocity and with angle commands. The
+//! scan work is not counted: a chunk the memory makes or drops allocates or frees its tables.
 
 use assist::{
-    step_on_memory, Assist, AssistConfig, AssistInput, AssistMode, Command, HazardMemory, MemorySettings, PointMotion,
-    Region, ScanDigest, ScanView, VerticalRanges,
+    build_avoidance, step_on_memory, AssistConfig, AssistInput, AssistMode, Command, HazardMemory, MemorySettings,
+    PointMotion, Region, ScanDigest, ScanView, VerticalRanges,
 };
 use nalgebra::{Point3, Vector3};
 
@@ -51,19 +52,31 @@ fn scan(origin: &Point3<f64>, turn: f64) -> (Vec<Point3<f64>>, Vec<PointMotion>)
     (points, motions)
 }
 
-#[test]
-fn a_cycle_on_the_memory_allocates_nothing_once_warm() {
-    let profiler = dhat::Profiler::builder().testing().build();
-    let config = AssistConfig { mode: AssistMode::SepfGuard, ..AssistConfig::default() };
+/// What the warm cycles of one method made: heap blocks, cycles counted, the guard's
+/// constraints summed over them, and whether every counted cycle avoided the moving object.
+struct Warm {
+    blocks: u64,
+    cycles: usize,
+    constraints: usize,
+    moving_seen: bool,
+}
+
+/// Flies `mode` with velocity or angle commands (`angle`) for 60 scans of five cycles each, and
+/// counts what the cycles from the twentieth scan on made (a buffer may still grow while the
+/// turning grid finds the most points and constraints at once; by then it has).
+fn warm_cycles(mode: AssistMode, angle: bool) -> Warm {
+    let config = AssistConfig { mode, ..AssistConfig::default() };
     let settings = MemorySettings::of(&config);
     let mut memory = HazardMemory::new(settings);
-    let mut assist = Assist::new(config).expect("default settings are valid");
+    let mut avoidance = build_avoidance(config).expect("default settings are valid");
     let origin = Point3::new(0.0, 0.0, 1.5);
     let golden = (5f64.sqrt() - 1.0) / 2.0;
     let (mut points, mut last_read, mut spare) = (Vec::new(), None::<Region>, None::<ScanDigest>);
     let velocity = Vector3::new(0.4, 0.0, 0.0);
-    let (mut counted, mut cycles, mut constraints) = (0u64, 0usize, 0usize);
-    for s in 0..40 {
+    let stick = Vector3::new(2.0, 0.3, 0.0);
+    let command = if angle { Command::Angle(stick / 2.0) } else { Command::Velocity(stick) };
+    let mut warm = Warm { blocks: 0, cycles: 0, constraints: 0, moving_seen: true };
+    for s in 0..60 {
         let time_s = s as f64 * 0.05;
         let (positions, motions) = scan(&origin, (s as f64 * golden).fract());
         let mut digest = spare.take().unwrap_or_default();
@@ -73,7 +86,7 @@ fn a_cycle_on_the_memory_allocates_nothing_once_warm() {
         spare = memory.take_finished().last();
         for c in 0..5 {
             let input = AssistInput {
-                command: Command::Velocity(Vector3::new(2.0, 0.3, 0.0)),
+                command,
                 vehicle_velocity_mps: velocity,
                 points: &[],
                 spread_m: 0.0,
@@ -82,7 +95,7 @@ fn a_cycle_on_the_memory_allocates_nothing_once_warm() {
             };
             let before = dhat::HeapStats::get().total_blocks;
             let (out, nearest) = step_on_memory(
-                &mut assist,
+                avoidance.as_mut(),
                 &memory,
                 &input,
                 &origin,
@@ -92,17 +105,45 @@ fn a_cycle_on_the_memory_allocates_nothing_once_warm() {
             );
             let made = dhat::HeapStats::get().total_blocks - before;
             assert!(nearest.is_some(), "the wall is remembered");
-            // The first scans grow the buffers; from the tenth on nothing may be made.
-            if s >= 10 {
-                counted += made;
-                cycles += 1;
-                constraints += out.brake_constraints;
-                assert!(!out.moving.is_empty(), "the moving object is avoided");
+            // The first scans grow the buffers; from the twentieth on nothing may be made.
+            if s >= 20 {
+                warm.blocks += made;
+                warm.cycles += 1;
+                warm.constraints += out.brake_constraints;
+                warm.moving_seen &= !out.moving.is_empty();
             }
             drop(out);
         }
     }
+    warm
+}
+
+#[test]
+fn a_cycle_on_the_memory_allocates_nothing_once_warm() {
+    let profiler = dhat::Profiler::builder().testing().build();
+    let modes = [
+        AssistMode::SepfGuard,
+        AssistMode::Sepf,
+        AssistMode::Guard,
+        AssistMode::None,
+        AssistMode::Px4Cp,
+        AssistMode::Cbf,
+        AssistMode::Hocbf,
+    ];
+    let (mut report, mut allocated) = (Vec::new(), false);
+    for mode in modes {
+        for angle in [false, true] {
+            let warm = warm_cycles(mode, angle);
+            if mode == AssistMode::SepfGuard {
+                assert!(warm.constraints > 0, "the guard bound in these cycles ({mode}, angle {angle})");
+                assert!(warm.moving_seen, "the moving object is avoided ({mode}, angle {angle})");
+            }
+            assert!(warm.cycles > 0);
+            allocated |= warm.blocks > 0;
+            let command = if angle { "angle" } else { "velocity" };
+            report.push(format!("{mode}, {command} commands: {} blocks in {} cycles", warm.blocks, warm.cycles));
+        }
+    }
     drop(profiler);
-    assert!(constraints > 0, "the guard bound in these cycles");
-    assert_eq!(counted, 0, "heap blocks made in {cycles} cycles after warm-up");
+    assert!(!allocated, "heap blocks made after warm-up:\n{}", report.join("\n"));
 }
