@@ -562,19 +562,27 @@ fn near_binding<L: SpeedBound>(
     let rounding = f32x4::splat(CHECK_SLACK_MPS);
     for (c, (&[x, y, z], &[distance, c_max])) in lanes.xyz.iter().zip(&bounds.groups).enumerate() {
         // n . v > c_max - slack, multiplied through by the distance to avoid a division.
-        let mut mask = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
-        let in_way = paths.map_or(!0, |paths| paths.mask(x, y, z, x * x + y * y + z * z));
-        mask &= in_way;
+        let near = (vx * x + vy * y + vz * z).cmp_gt((c_max - slack) * distance).move_mask();
+        // Single precision's rounding: a vehicle at its bound is not braking late.
+        let over = match overrun {
+            Some(_) => closing_lanes::<L>(&vehicle, [x, y, z], distance).cmp_gt(c_max + rounding).move_mask(),
+            None => 0,
+        };
+        let moving = i32::from(lanes.moving[c]);
+        if near | over | moving == 0 {
+            // Most groups: nothing near binding, so their paths need no test.
+            continue;
+        }
+        let in_way = match (near | over, paths) {
+            (0, _) | (_, None) => !0,
+            (_, Some(paths)) => paths.mask(x, y, z, x * x + y * y + z * z),
+        };
         let base = c * 4;
         // Lanes past the points' end are padding.
         let real = (1 << points.len().saturating_sub(base).min(4)) - 1;
-        let moving = i32::from(lanes.moving[c]);
-        push_bits(base, (mask | moving) & real, out);
+        push_bits(base, (near & in_way | moving) & real, out);
         if let Some(overrun) = overrun.as_deref_mut() {
-            // Single precision's rounding: a vehicle at its bound is not braking late.
-            let closing = closing_lanes::<L>(&vehicle, [x, y, z], distance);
-            let over = closing.cmp_gt(c_max + rounding).move_mask() & in_way;
-            push_bits(base, (over | moving) & real, overrun);
+            push_bits(base, (over & in_way | moving) & real, overrun);
         }
     }
 }
