@@ -633,8 +633,16 @@ pub struct HazardMemory {
     queued: Option<ScanDigest>,
     /// Digests taken in full, kept for [`HazardMemory::take_finished`].
     finished: Vec<ScanDigest>,
+    /// Chunks dropped, emptied, their tables kept for the next chunks made (at most
+    /// [`SPARE_CHUNKS`]): chunks come and go as the vehicle moves, and a warm memory then
+    /// allocates nothing for them.
+    spare_chunks: Vec<Chunk>,
     stats: MemoryStats,
 }
+
+/// Dropped chunks whose tables the memory keeps for reuse (each 1 KB of cells and its voxels'
+/// room, up to 8 KB).
+const SPARE_CHUNKS: usize = 64;
 
 impl HazardMemory {
     /// An empty memory.
@@ -651,6 +659,7 @@ impl HazardMemory {
             pending: None,
             queued: None,
             finished: Vec::new(),
+            spare_chunks: Vec::new(),
             stats: MemoryStats::default(),
         }
     }
@@ -692,12 +701,25 @@ impl HazardMemory {
         if slot == next {
             let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
             let origin = chunk_origin(self.settings.voxel_m, key);
-            let cells = vec![0; CELLS].into_boxed_slice();
+            // A dropped chunk's tables (emptied when it was dropped), or new ones.
+            let (cells, voxels) = match self.spare_chunks.pop() {
+                Some(spare) => (spare.cells, spare.voxels),
+                None => (vec![0; CELLS].into_boxed_slice(), Vec::new()),
+            };
             // An empty box: its ball is nowhere until the first update bounds it.
             let (mid, half_diagonal_m) = (Vector3::repeat(f64::NAN), f64::NAN);
-            self.chunks.push(Chunk { key, origin, lo, hi, mid, half_diagonal_m, cells, voxels: Vec::new() });
+            self.chunks.push(Chunk { key, origin, lo, hi, mid, half_diagonal_m, cells, voxels });
         }
         slot
+    }
+
+    /// Keeps a dropped chunk's tables, emptied, for the next chunk made (while there is room).
+    fn recycle(&mut self, mut chunk: Chunk) {
+        if self.spare_chunks.len() < SPARE_CHUNKS {
+            chunk.voxels.clear();
+            chunk.cells.fill(0);
+            self.spare_chunks.push(chunk);
+        }
     }
 
     /// Takes one scan at once: [`HazardMemory::begin`] and all of [`HazardMemory::advance`].
@@ -953,6 +975,7 @@ impl HazardMemory {
         if let Some(moved) = self.chunks.get(c) {
             self.index.insert(moved.key, c as u32);
         }
+        self.recycle(gone);
     }
 
     /// Drops the chunks farthest from `origin_m` until the voxels fit the cap.
@@ -963,6 +986,7 @@ impl HazardMemory {
             let Some(gone) = self.chunks.pop() else { break };
             self.voxel_count -= gone.voxels.len();
             self.stats.overflow += gone.voxels.len() as u64;
+            self.recycle(gone);
         }
         self.index.clear();
         for (i, c) in self.chunks.iter().enumerate() {
