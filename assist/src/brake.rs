@@ -720,9 +720,9 @@ fn solve_at<L: SpeedBound>(
     let Speeds { spread_speed_mps, cap_mps, least_violation } = speeds;
     let GuardScratch { lane_bounds, chosen, overrun, missing, normals, bounds, overrun_bounds, known, widened, set } =
         scratch;
-    for v in [&mut *chosen, &mut *overrun, &mut *missing] {
-        v.clear();
-    }
+    // The other buffers are cleared where they are filled.
+    chosen.clear();
+    overrun.clear();
     normals.clear();
     bounds.clear();
     let mut paths_seen = [Vector3::zeros(); MAX_PATHS];

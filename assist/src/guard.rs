@@ -27,9 +27,8 @@ pub fn project_out(v0: &Vector3<f64>, normals: &[Vector3<f64>]) -> Vector3<f64> 
 
 /// [`project_out`] working in `set`'s buffers.
 pub fn project_out_in(v0: &Vector3<f64>, normals: &[Vector3<f64>], set: &mut ActiveSet) -> Vector3<f64> {
+    set.clear();
     let ActiveSet { active, weights: lambda, solved: z } = set;
-    active.clear();
-    lambda.clear();
     let mut residual = *v0;
     for _ in 0..MAX_ITERATIONS {
         let Some((best, toward)) = most_violated(&residual, normals, active) else { break };

@@ -740,10 +740,9 @@ impl HazardMemory {
     /// [`HazardMemory::advance`], so a control loop can spread a dense scan over its cycles. A
     /// scan still being taken goes on first and this one waits its turn; a third scan finishes
     /// both at once (the budget was too small for the scan rate).
-    pub fn begin_digest(&mut self, digest: ScanDigest) {
+    pub fn begin_digest(&mut self, mut digest: ScanDigest) {
         self.epoch_s.get_or_insert(digest.time_s);
         let fits = digest.fits(&self.settings);
-        let mut digest = digest;
         // The digest's moving points become the memory's; the last scan's go with the digest,
         // to be freed where it is.
         self.moving.clear();

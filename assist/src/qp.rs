@@ -37,7 +37,8 @@ pub struct ActiveSet {
 }
 
 impl ActiveSet {
-    fn clear(&mut self) {
+    /// Empties it for a new solve, keeping its memory.
+    pub(crate) fn clear(&mut self) {
         self.active.clear();
         self.weights.clear();
         self.solved.clear();

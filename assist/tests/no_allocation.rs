@@ -112,7 +112,6 @@ fn warm_cycles(mode: AssistMode, angle: bool) -> Warm {
                 warm.constraints += out.brake_constraints;
                 warm.moving_seen &= !out.moving.is_empty();
             }
-            drop(out);
         }
     }
     warm
