@@ -334,6 +334,25 @@ fn boxes(m: &HazardMemory) -> Vec<[f64; 6]> {
 }
 
 #[test]
+fn chunks_made_from_dropped_ones_tables_hold_only_their_own_voxels() {
+    let mut m = HazardMemory::new(settings());
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    scan(&mut m, 0.0, origin, &wall());
+    // Flying 10 m away drops every chunk (out of range as a whole), and their tables are kept.
+    scan(&mut m, 0.1, Point3::new(-10.0, 0.0, 1.5), &[]);
+    assert_eq!(m.stats().voxels, 0);
+    assert!(!m.spare_chunks.is_empty(), "the dropped chunks' tables are kept");
+    // Back, the wall one chunk (0.4 m) aside, so its returns fall in the cells the old ones
+    // did: its chunks are made from those tables, and hold what a new memory makes of it.
+    let other = wall_moved(Vector3::new(0.0, 0.4, 0.0));
+    scan(&mut m, 0.2, origin, &other);
+    let mut fresh = HazardMemory::new(settings());
+    scan(&mut fresh, 0.2, origin, &other);
+    assert_eq!(m.stats().voxels, fresh.stats().voxels);
+    assert_eq!(boxes(&m), boxes(&fresh));
+}
+
+#[test]
 fn a_scan_taken_in_slices_is_the_scan_taken_at_once() {
     let (mut whole, mut sliced) = (HazardMemory::new(settings()), HazardMemory::new(settings()));
     let origin = Point3::new(0.0, 0.0, 1.5);
