@@ -189,6 +189,38 @@ struct Chunk {
     /// Each cell's voxel slot plus one (0: none).
     cells: Box<[u16]>,
     voxels: Vec<Voxel>,
+    /// The voxels' boxes four at a time, as [`Chunk::offsets`] reads them every cycle; the
+    /// groups a scan changed (bit `g`: voxels `4g..4g + 4`; a chunk holds at most 512 voxels)
+    /// are made again after it ([`Chunk::refresh_boxes`]), and the boxes are read only while
+    /// none is stale.
+    boxes: Vec<BoxLanes>,
+    stale: u128,
+}
+
+/// Four voxels' boxes relative to their chunk's origin, one lane each (a short group's lanes
+/// past its end repeat its first voxel and are not read).
+#[derive(Debug, Clone, Copy)]
+struct BoxLanes {
+    lo: [f32x4; 3],
+    hi: [f32x4; 3],
+}
+
+impl BoxLanes {
+    /// The boxes of up to four voxels of edge `voxel_m`: the single-precision arithmetic of
+    /// [`Chunk::voxel_box`].
+    #[inline(always)]
+    fn of(group: &[Voxel], voxel_m: f64) -> Self {
+        let step = f32x4::splat((voxel_m / STEPS) as f32);
+        let edge = f32x4::splat(voxel_m as f32);
+        let mask = i32x4::splat(CHUNK_EDGE as i32 - 1);
+        let cell = voxel_lanes(group, |v| i32::from(v.cell));
+        let corner = [cell >> (2 * CHUNK_BITS as i32), (cell >> CHUNK_BITS as i32) & mask, cell & mask];
+        let base: [f32x4; 3] = std::array::from_fn(|a| corner[a].round_float() * edge);
+        Self {
+            lo: std::array::from_fn(|a| base[a] + voxel_lanes(group, |v| i32::from(v.min[a])).round_float() * step),
+            hi: std::array::from_fn(|a| base[a] + voxel_lanes(group, |v| i32::from(v.max[a])).round_float() * step),
+        }
+    }
 }
 
 impl Chunk {
@@ -228,33 +260,59 @@ impl Chunk {
     /// Each voxel's nearest point to `at` (relative to the chunk's origin, as [`Chunk::local`]
     /// gives it), as an offset from `at`, and its square, for voxels of edge `voxel_m`; `each`
     /// takes the voxel's index, the offset and the square. Four voxels at a time: the same
-    /// single-precision arithmetic as [`Chunk::voxel_box`] and a clamp, so the same numbers.
+    /// single-precision arithmetic as [`Chunk::voxel_box`] and a clamp, so the same numbers,
+    /// from the boxes kept while they are fresh.
     #[inline(always)]
     fn offsets(&self, at: &[f32; 3], voxel_m: f64, mut each: impl FnMut(usize, [f32; 3], f32)) {
-        let step = f32x4::splat((voxel_m / STEPS) as f32);
-        let edge = f32x4::splat(voxel_m as f32);
         let at = at.map(f32x4::splat);
-        let mask = i32x4::splat(CHUNK_EDGE as i32 - 1);
-        for (g, group) in self.voxels.chunks(4).enumerate() {
-            let cell = voxel_lanes(group, |v| i32::from(v.cell));
-            let corner = [cell >> (2 * CHUNK_BITS as i32), (cell >> CHUNK_BITS as i32) & mask, cell & mask];
-            let d: [f32x4; 3] = std::array::from_fn(|a| {
-                let base = corner[a].round_float() * edge;
-                let lo = base + voxel_lanes(group, |v| i32::from(v.min[a])).round_float() * step;
-                let hi = base + voxel_lanes(group, |v| i32::from(v.max[a])).round_float() * step;
-                at[a].fast_max(lo).fast_min(hi) - at[a]
-            });
+        let mut emit = |g: usize, len: usize, b: &BoxLanes| {
+            let d: [f32x4; 3] = std::array::from_fn(|a| at[a].fast_max(b.lo[a]).fast_min(b.hi[a]) - at[a]);
             let squared = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).to_array();
             let [x, y, z] = d.map(f32x4::to_array);
-            for k in 0..group.len() {
+            for k in 0..len {
                 each(g * 4 + k, [x[k], y[k], z[k]], squared[k]);
             }
+        };
+        if self.stale == 0 {
+            for (g, (group, b)) in self.voxels.chunks(4).zip(&self.boxes).enumerate() {
+                emit(g, group.len(), b);
+            }
+        } else {
+            for (g, group) in self.voxels.chunks(4).enumerate() {
+                emit(g, group.len(), &BoxLanes::of(group, voxel_m));
+            }
         }
+    }
+
+    /// Marks voxel `i`'s group of kept boxes stale.
+    fn touch(&mut self, i: usize) {
+        self.stale |= 1 << (i / 4);
+    }
+
+    /// Makes the kept boxes of the groups a scan changed again.
+    fn refresh_boxes(&mut self, voxel_m: f64) {
+        if self.stale == 0 {
+            return;
+        }
+        let empty = BoxLanes { lo: [f32x4::ZERO; 3], hi: [f32x4::ZERO; 3] };
+        self.boxes.resize(self.voxels.len().div_ceil(4), empty);
+        let mut stale = self.stale;
+        while stale != 0 {
+            let g = stale.trailing_zeros() as usize;
+            stale &= stale - 1;
+            // A group past the end (the last voxel of a full group removed) has gone.
+            if 4 * g < self.voxels.len() {
+                self.boxes[g] = BoxLanes::of(&self.voxels[4 * g..(4 * g + 4).min(self.voxels.len())], voxel_m);
+            }
+        }
+        self.stale = 0;
     }
 
     /// Removes voxel `i` (the last one takes its place).
     fn remove(&mut self, i: usize) {
         let gone = self.voxels.swap_remove(i);
+        // The last voxel moved to `i` (the last group's lanes past its new end are not read).
+        self.touch(i);
         self.cells[usize::from(gone.cell)] = 0;
         if let Some(moved) = self.voxels.get(i) {
             self.cells[usize::from(moved.cell)] = i as u16 + 1;
@@ -702,13 +760,13 @@ impl HazardMemory {
             let (lo, hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
             let origin = chunk_origin(self.settings.voxel_m, key);
             // A dropped chunk's tables (emptied when it was dropped), or new ones.
-            let (cells, voxels) = match self.spare_chunks.pop() {
-                Some(spare) => (spare.cells, spare.voxels),
-                None => (vec![0; CELLS].into_boxed_slice(), Vec::new()),
+            let (cells, voxels, boxes) = match self.spare_chunks.pop() {
+                Some(spare) => (spare.cells, spare.voxels, spare.boxes),
+                None => (vec![0; CELLS].into_boxed_slice(), Vec::new(), Vec::new()),
             };
             // An empty box: its ball is nowhere until the first update bounds it.
             let (mid, half_diagonal_m) = (Vector3::repeat(f64::NAN), f64::NAN);
-            self.chunks.push(Chunk { key, origin, lo, hi, mid, half_diagonal_m, cells, voxels });
+            self.chunks.push(Chunk { key, origin, lo, hi, mid, half_diagonal_m, cells, voxels, boxes, stale: 0 });
         }
         slot
     }
@@ -717,6 +775,8 @@ impl HazardMemory {
     fn recycle(&mut self, mut chunk: Chunk) {
         if self.spare_chunks.len() < SPARE_CHUNKS {
             chunk.voxels.clear();
+            chunk.boxes.clear();
+            chunk.stale = 0;
             chunk.cells.fill(0);
             self.spare_chunks.push(chunk);
         }
@@ -817,6 +877,10 @@ impl HazardMemory {
                 None => break,
             }
         }
+        // The boxes the cycles read until the next scan changes them.
+        for chunk in &mut self.chunks {
+            chunk.refresh_boxes(self.settings.voxel_m);
+        }
         self.stats.voxels = self.voxel_count;
         did
     }
@@ -839,21 +903,29 @@ impl HazardMemory {
                 chunk.bound(&group.lo, &group.hi, self.settings.voxel_m);
             }
             for u in &digest.updates[start..end] {
-                let v = match chunk.cells[usize::from(u.cell)] {
+                let i = match chunk.cells[usize::from(u.cell)] {
                     0 => {
                         chunk.voxels.push(Voxel { min: u.min, max: u.max, cell: u.cell, misses: 0, last_hit_s: hit_s });
                         chunk.cells[usize::from(u.cell)] = chunk.voxels.len() as u16;
+                        chunk.touch(chunk.voxels.len() - 1);
                         self.voxel_count += 1;
                         continue;
                     }
-                    k => &mut chunk.voxels[usize::from(k) - 1],
+                    k => usize::from(k) - 1,
                 };
+                let v = &mut chunk.voxels[i];
+                let (min, max) = (v.min, v.max);
                 for a in 0..3 {
                     v.min[a] = v.min[a].min(u.min[a]);
                     v.max[a] = v.max[a].max(u.max[a]);
                 }
+                // Most hits fall within the box their voxel has.
+                let grew = v.min != min || v.max != max;
                 v.last_hit_s = hit_s;
                 v.misses = 0;
+                if grew {
+                    chunk.touch(i);
+                }
             }
             left -= end - start;
             *next_update = end;
@@ -902,6 +974,8 @@ impl HazardMemory {
                 self.stats.expired += chunk.voxels.len() as u64;
                 self.voxel_count -= chunk.voxels.len();
                 chunk.voxels.clear();
+                chunk.boxes.clear();
+                chunk.stale = 0;
             }
             // Whether any voxel here can be out of range, or seen through by some ray.
             let inside = centre.norm() + radius <= reach;

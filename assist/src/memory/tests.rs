@@ -549,14 +549,27 @@ proptest! {
             half_diagonal_m: 0.0,
             cells: vec![0; CELLS].into_boxed_slice(),
             voxels: Vec::new(),
+            boxes: Vec::new(),
+            // Every group stale: the first walk makes the boxes as it goes.
+            stale: u128::MAX,
         };
         for (cell, a, b) in &voxels {
             let (min, max) = (std::array::from_fn(|k| a[k].min(b[k])), std::array::from_fn(|k| a[k].max(b[k])));
             chunk.voxels.push(Voxel { min, max, cell: *cell, misses: 0, last_hit_s: 0.0 });
         }
+        // From the boxes made as it goes, then from the boxes kept.
         let mut seen = Vec::new();
         chunk.offsets(&at, voxel_m, |i, d, squared| seen.push((i, d, squared)));
+        chunk.refresh_boxes(voxel_m);
+        let mut kept = Vec::new();
+        chunk.offsets(&at, voxel_m, |i, d, squared| kept.push((i, d, squared)));
         prop_assert_eq!(seen.len(), voxels.len());
+        prop_assert_eq!(kept.len(), voxels.len());
+        for (&(i, d, squared), &(j, e, kept_squared)) in seen.iter().zip(&kept) {
+            prop_assert_eq!(i, j);
+            prop_assert_eq!(d.map(f32::to_bits), e.map(f32::to_bits));
+            prop_assert_eq!(squared.to_bits(), kept_squared.to_bits());
+        }
         for (i, d, squared) in seen {
             let (lo, hi) = Chunk::voxel_box(&chunk.voxels[i], voxel_m);
             let one: [f32; 3] = std::array::from_fn(|a| at[a].clamp(lo[a], hi[a]) - at[a]);
@@ -564,4 +577,49 @@ proptest! {
             prop_assert_eq!(squared.to_bits(), (one[0] * one[0] + one[1] * one[1] + one[2] * one[2]).to_bits());
         }
     }
+}
+
+/// Every chunk's kept boxes, checked against its voxels: fresh, one group per four voxels, and
+/// the numbers [`BoxLanes::of`] makes of them now.
+fn assert_boxes_kept(m: &HazardMemory) {
+    for chunk in &m.chunks {
+        assert_eq!(chunk.stale, 0, "chunk {:x} has stale boxes after a scan", chunk.key);
+        assert_eq!(chunk.boxes.len(), chunk.voxels.len().div_ceil(4));
+        for (group, kept) in chunk.voxels.chunks(4).zip(&chunk.boxes) {
+            let made = BoxLanes::of(group, m.settings.voxel_m);
+            for k in 0..group.len() {
+                for a in 0..3 {
+                    assert_eq!(kept.lo[a].to_array()[k].to_bits(), made.lo[a].to_array()[k].to_bits());
+                    assert_eq!(kept.hi[a].to_array()[k].to_bits(), made.hi[a].to_array()[k].to_bits());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_kept_boxes_follow_every_change_to_the_voxels() {
+    let mut m = HazardMemory::new(MemorySettings { max_voxels: 300, ..settings() });
+    let origin = Point3::new(0.0, 0.0, 1.5);
+    let mut changed = 0;
+    for k in 0..40 {
+        let t = f64::from(k) * 0.05;
+        // A wall that creeps sideways (new voxels, boxes that grow), then one seen through
+        // from nearer (cleared voxels), a pole hit once, a step away (expiry) and the cap
+        // (dropped chunks).
+        let mut targets = wall_moved(Vector3::new(0.0, 0.004 * f64::from(k), 0.0));
+        if k == 3 {
+            targets.push(Point3::new(2.0, 0.3, 1.5));
+        }
+        if k >= 20 {
+            targets = wall_moved(Vector3::new(1.0, 0.0, 0.0)).into_iter().step_by(2).collect();
+        }
+        let from = if k >= 30 { Point3::new(-2.0, 0.0, 1.5) } else { origin };
+        let before = boxes(&m);
+        scan(&mut m, t, from, &targets);
+        changed += usize::from(before != boxes(&m));
+        assert_boxes_kept(&m);
+    }
+    assert!(changed >= 5, "the boxes changed in {changed} scans");
+    assert!(m.stats().cleared > 0 && m.stats().overflow > 0, "{:?}", m.stats());
 }
