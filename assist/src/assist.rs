@@ -312,7 +312,9 @@ impl Assist {
         let mut active = [false; LANES];
         let mut inner = [false; LANES];
         let mut any = false;
-        let mut exact_lanes: Option<ExactLanes> = None;
+        // Made in place by the first SEPF that needs them (an `Option` of them cost a copy of
+        // its 128 bytes through `memcpy` per chunk, 2.6 % of a benchmark flight's time).
+        let (mut points, mut made) = (ExactLanes::unset(), false);
         for (sepf, lane) in sepfs.iter().zip(lanes_sepfs) {
             let mut mask = valid & lane.as_ref().map_or(ALL_LANES, |l| l.outer.mask(&lanes));
             if mask == 0 {
@@ -334,8 +336,11 @@ impl Assist {
                 }
                 continue;
             };
-            let points = exact_lanes.get_or_insert_with(|| ExactLanes::new(chunk));
-            let samples = exact.evaluate(points);
+            if !made {
+                points.set(chunk);
+                made = true;
+            }
+            let samples = exact.evaluate(&points);
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
                 mask &= mask - 1;

@@ -27,11 +27,27 @@ const FAR_M: f64 = 1e9;
 
 impl ExactLanes {
     /// Up to four points; missing lanes are padded far away.
+    #[cfg(test)]
     pub fn new(chunk: &[ObstaclePoint]) -> Self {
+        let mut lanes = Self::unset();
+        lanes.set(chunk);
+        lanes
+    }
+
+    /// No points yet (not a number in every lane): a place to [`Self::set`] them in.
+    #[inline(always)]
+    pub fn unset() -> Self {
+        let nan = f64x4::splat(f64::NAN);
+        Self { x: nan, y: nan, z: nan, inv_norm: [f64::NAN; 4] }
+    }
+
+    /// Sets up to four points in place, missing lanes padded far away.
+    #[inline(always)]
+    pub fn set(&mut self, chunk: &[ObstaclePoint]) {
         let lane = |f: fn(&ObstaclePoint) -> f64| f64x4::new(std::array::from_fn(|k| chunk.get(k).map_or(FAR_M, f)));
         let (x, y, z) = (lane(|p| p.offset_m.x), lane(|p| p.offset_m.y), lane(|p| p.offset_m.z));
-        let inv_norm = (f64x4::ONE / (x * x + y * y + z * z).sqrt()).to_array();
-        Self { x, y, z, inv_norm }
+        self.inv_norm = (f64x4::ONE / (x * x + y * y + z * z).sqrt()).to_array();
+        (self.x, self.y, self.z) = (x, y, z);
     }
 }
 
