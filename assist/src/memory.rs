@@ -173,21 +173,20 @@ struct Voxel {
 const _: () = assert!(std::mem::size_of::<Voxel>() == 16);
 
 /// A cube of voxels: the unit the assist's region culls and the cap drops.
+///
+/// Laid out in cache lines by use: every cycle reads the first line of every chunk (its
+/// ball), the second of the chunks it hands out (their voxels and boxes), and only the scans
+/// read the third; with the compiler's own order a chunk spread its ball over more lines.
 #[derive(Debug, Clone)]
+#[repr(C, align(64))]
 struct Chunk {
-    key: u64,
     /// The cube's lowest corner, world frame; everything else is relative to it.
     origin: [f64; 3],
-    /// The box of every return it took, relative to `origin` (it never shrinks: a bound, not a
-    /// fit).
-    lo: [f32; 3],
-    hi: [f32; 3],
-    /// The middle of that box relative to `origin` and its half-diagonal, kept with it
+    /// The middle of the box below relative to `origin` and its half-diagonal, kept with it
     /// ([`Chunk::bound`]): every cycle reads them for every chunk.
     mid: Vector3<f64>,
     half_diagonal_m: f64,
-    /// Each cell's voxel slot plus one (0: none).
-    cells: Box<[u16]>,
+    key: u64,
     voxels: Vec<Voxel>,
     /// The voxels' boxes four at a time, as [`Chunk::offsets`] reads them every cycle; the
     /// groups a scan changed (bit `g`: voxels `4g..4g + 4`; a chunk holds at most 512 voxels)
@@ -195,7 +194,15 @@ struct Chunk {
     /// none is stale.
     boxes: Vec<BoxLanes>,
     stale: u128,
+    /// Each cell's voxel slot plus one (0: none).
+    cells: Box<[u16]>,
+    /// The box of every return it took, relative to `origin` (it never shrinks: a bound, not a
+    /// fit).
+    lo: [f32; 3],
+    hi: [f32; 3],
 }
+
+const _: () = assert!(std::mem::offset_of!(Chunk, key) + 8 == 64 && std::mem::offset_of!(Chunk, cells) == 128);
 
 /// Four voxels' boxes relative to their chunk's origin, one lane each (a short group's lanes
 /// past its end repeat its first voxel and are not read).
