@@ -125,7 +125,7 @@ fn run(name: &str, h: usize, v: usize) {
             };
             let t3 = Instant::now();
             let out =
-                step_on_memory(&mut assist, &memory, &input, &position, cycle_time_s, &mut points, &mut last_read);
+                step_on_memory(&mut assist, &mut memory, &input, &position, cycle_time_s, &mut points, &mut last_read);
             black_box(out);
             if counted {
                 cycle_s += t3.elapsed().as_secs_f64();

@@ -190,8 +190,8 @@ struct Chunk {
     voxels: Vec<Voxel>,
     /// The voxels' boxes four at a time, as [`Chunk::offsets`] reads them every cycle; the
     /// groups a scan changed (bit `g`: voxels `4g..4g + 4`; a chunk holds at most 512 voxels)
-    /// are made again after it ([`Chunk::refresh_boxes`]), and the boxes are read only while
-    /// none is stale.
+    /// are made again when a cycle next hands the chunk out ([`Chunk::refresh_boxes`]), and
+    /// the boxes are read only while none is stale (otherwise made as they are read).
     boxes: Vec<BoxLanes>,
     stale: u128,
     /// Each cell's voxel slot plus one (0: none).
@@ -884,10 +884,6 @@ impl HazardMemory {
                 None => break,
             }
         }
-        // The boxes the cycles read until the next scan changes them.
-        for chunk in &mut self.chunks {
-            chunk.refresh_boxes(self.settings.voxel_m);
-        }
         self.stats.voxels = self.voxel_count;
         did
     }
@@ -915,6 +911,10 @@ impl HazardMemory {
                         chunk.voxels.push(Voxel { min: u.min, max: u.max, cell: u.cell, misses: 0, last_hit_s: hit_s });
                         chunk.cells[usize::from(u.cell)] = chunk.voxels.len() as u16;
                         chunk.touch(chunk.voxels.len() - 1);
+                        // Room for its group's boxes now, so the cycle that makes them
+                        // allocates nothing.
+                        let groups = chunk.voxels.len().div_ceil(4);
+                        chunk.boxes.reserve(groups.saturating_sub(chunk.boxes.len()));
                         self.voxel_count += 1;
                         continue;
                     }
@@ -1078,7 +1078,16 @@ impl HazardMemory {
     /// (cleared first): one per voxel within range in the chunks that meet `region` (offsets
     /// from the vehicle), the nearest point of its box; then the moving points carried forward
     /// (while they are fresh), never culled.
-    pub fn points_into(&self, position_m: &Point3<f64>, time_s: f64, region: &Region, out: &mut Vec<ObstaclePoint>) {
+    /// The handed chunks' boxes that a scan changed are made again as they are handed, and
+    /// kept for the next cycles ([`Chunk::refresh_boxes`]): a chunk no cycle hands out costs
+    /// nothing when a scan changes it.
+    pub fn points_into(
+        &mut self,
+        position_m: &Point3<f64>,
+        time_s: f64,
+        region: &Region,
+        out: &mut Vec<ObstaclePoint>,
+    ) {
         self.walk(position_m, time_s, region, out, None);
     }
 
@@ -1086,7 +1095,7 @@ impl HazardMemory {
     /// from the same walk: the handed chunks' voxels are measured as they are handed out, and
     /// only the culled chunks that come nearer than the best of them are looked through after.
     pub fn points_and_nearest_into(
-        &self,
+        &mut self,
         position_m: &Point3<f64>,
         time_s: f64,
         region: &Region,
@@ -1101,7 +1110,7 @@ impl HazardMemory {
         for (c, chunk) in self.chunks.iter().enumerate() {
             let (centre, radius) = chunk.ball(position_m);
             let distance = centre.norm();
-            if nearest.skips(distance - radius) || self.hands_out(&centre, distance, radius, region) {
+            if nearest.skips(distance - radius) || hands_out(self.settings.range_m, &centre, distance, radius, region) {
                 continue;
             }
             nearest.look_through(c, chunk, position_m, self.settings.voxel_m);
@@ -1109,16 +1118,10 @@ impl HazardMemory {
         self.with_moving(nearest, position_m, time_s)
     }
 
-    /// Whether [`Self::points_into`] hands out the chunk whose ball is at `centre` (an offset
-    /// from the vehicle, `distance` its length, which the callers need too) of `radius`.
-    fn hands_out(&self, centre: &Vector3<f64>, distance: f64, radius: f64, region: &Region) -> bool {
-        distance - radius <= self.settings.range_m && region.meets_ball(centre, radius)
-    }
-
     /// The walk of [`Self::points_into`]; with `nearest`, each handed chunk's voxels are also
     /// measured for the nearest (all of them, in range or not, as [`Self::nearest`] does).
     fn walk(
-        &self,
+        &mut self,
         position_m: &Point3<f64>,
         time_s: f64,
         region: &Region,
@@ -1128,17 +1131,19 @@ impl HazardMemory {
         out.clear();
         let range = self.settings.range_m;
         let range2 = (range * range) as f32;
-        for (c, chunk) in self.chunks.iter().enumerate() {
+        let voxel_m = self.settings.voxel_m;
+        for (c, chunk) in self.chunks.iter_mut().enumerate() {
             let (centre, radius) = chunk.ball(position_m);
             let distance = centre.norm();
-            if !self.hands_out(&centre, distance, radius, region) {
+            if !hands_out(range, &centre, distance, radius, region) {
                 continue;
             }
+            chunk.refresh_boxes(voxel_m);
             let at = chunk.local(position_m);
             // A chunk wholly within range (most are) needs no test per voxel; the margin
             // covers single precision's rounding of the voxels' offsets.
             let within = distance + radius < range - IN_RANGE_SLACK_M;
-            chunk.offsets(&at, self.settings.voxel_m, |i, d, squared| {
+            chunk.offsets(&at, voxel_m, |i, d, squared| {
                 if let Some(nearest) = nearest.as_deref_mut() {
                     nearest.consider(&d, squared, (c, i));
                 }
@@ -1251,7 +1256,7 @@ const MAX_REGION_PASSES: u32 = 3;
 /// pass's walk ([`HazardMemory::points_and_nearest_into`]).
 pub fn step_on_memory(
     avoidance: &mut dyn Avoidance,
-    memory: &HazardMemory,
+    memory: &mut HazardMemory,
     input: &AssistInput<'_>,
     position_m: &Point3<f64>,
     time_s: f64,
@@ -1283,6 +1288,13 @@ pub fn step_on_memory(
         region.extend(&read);
     }
     unreachable!("the last pass covers everything")
+}
+
+/// Whether [`HazardMemory::points_into`] hands out the chunk whose ball is at `centre` (an
+/// offset from the vehicle, `distance` its length, which the callers need too) of `radius`,
+/// for a memory of range `range_m`.
+fn hands_out(range_m: f64, centre: &Vector3<f64>, distance: f64, radius: f64, region: &Region) -> bool {
+    distance - radius <= range_m && region.meets_ball(centre, radius)
 }
 
 /// How far inside the range a chunk's ball must lie for [`HazardMemory::points_into`] to

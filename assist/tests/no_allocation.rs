@@ -96,7 +96,7 @@ fn warm_cycles(mode: AssistMode, angle: bool) -> Warm {
             let before = dhat::HeapStats::get().total_blocks;
             let (out, nearest) = step_on_memory(
                 avoidance.as_mut(),
-                &memory,
+                &mut memory,
                 &input,
                 &origin,
                 time_s + c as f64 * 0.01,

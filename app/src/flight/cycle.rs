@@ -332,7 +332,7 @@ impl FlightCycle {
             spread_m: 0.0,
             ranges,
         };
-        let (mut output, nearest_point) = match &self.memory {
+        let (mut output, nearest_point) = match &mut self.memory {
             Some(memory) => assist::step_on_memory(
                 self.assist.as_mut(),
                 memory,

@@ -279,9 +279,9 @@ proptest! {
         let mut points = Vec::new();
         // Twice: the second step starts from the first one's paths.
         let mut last = None;
-        step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
+        step_on_memory(&mut assist, &mut m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
         prop_assert!(last.is_some());
-        let (culled, nearest) = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
+        let (culled, nearest) = step_on_memory(&mut assist, &mut m, &input, &Point3::origin(), 0.0, &mut points, &mut last);
         let culled_points = points.len();
         // The nearest found in the culled walk is the one a search of everything finds.
         prop_assert_eq!(nearest, m.nearest(&Point3::origin(), 0.0));
@@ -320,7 +320,7 @@ fn level_flight_reads_a_fraction_of_the_memory() {
         ranges: crate::VerticalRanges::default(),
     };
     let mut points = Vec::new();
-    let (out, _) = step_on_memory(&mut assist, &m, &input, &Point3::origin(), 0.0, &mut points, &mut None);
+    let (out, _) = step_on_memory(&mut assist, &mut m, &input, &Point3::origin(), 0.0, &mut points, &mut None);
     assert_eq!(out.region_passes, 1);
     assert!(points.len() * 20 < m.stats().voxels, "{} of {}", points.len(), m.stats().voxels);
     assert_eq!(out.reference, Vector3::new(2.0, 0.0, 0.0));
@@ -581,27 +581,46 @@ proptest! {
 
 /// Every chunk's kept boxes, checked against its voxels: fresh, one group per four voxels, and
 /// the numbers [`BoxLanes::of`] makes of them now.
-fn assert_boxes_kept(m: &HazardMemory) {
-    for chunk in &m.chunks {
-        assert_eq!(chunk.stale, 0, "chunk {:x} has stale boxes after a scan", chunk.key);
-        assert_eq!(chunk.boxes.len(), chunk.voxels.len().div_ceil(4));
-        for (group, kept) in chunk.voxels.chunks(4).zip(&chunk.boxes) {
-            let made = BoxLanes::of(group, m.settings.voxel_m);
-            for k in 0..group.len() {
-                for a in 0..3 {
-                    assert_eq!(kept.lo[a].to_array()[k].to_bits(), made.lo[a].to_array()[k].to_bits());
-                    assert_eq!(kept.hi[a].to_array()[k].to_bits(), made.hi[a].to_array()[k].to_bits());
+/// Every group of kept boxes not marked stale is its voxels' boxes to the bit; after a walk
+/// over everything from `from`, every chunk it handed out has none stale.
+fn assert_boxes_kept(m: &mut HazardMemory, from: &Point3<f64>) -> usize {
+    let check = |m: &HazardMemory| {
+        for chunk in &m.chunks {
+            for (g, group) in chunk.voxels.chunks(4).enumerate() {
+                if chunk.stale & (1 << g) != 0 {
+                    continue;
+                }
+                let kept = *chunk.boxes.get(g).expect("a group not marked stale has kept boxes");
+                let made = BoxLanes::of(group, m.settings.voxel_m);
+                for k in 0..group.len() {
+                    for a in 0..3 {
+                        assert_eq!(kept.lo[a].to_array()[k].to_bits(), made.lo[a].to_array()[k].to_bits());
+                        assert_eq!(kept.hi[a].to_array()[k].to_bits(), made.hi[a].to_array()[k].to_bits());
+                    }
                 }
             }
         }
+    };
+    check(m);
+    let stale_before = m.chunks.iter().filter(|c| c.stale != 0).count();
+    let mut out = Vec::new();
+    m.points_into(from, 0.0, &Region::everything(), &mut out);
+    check(m);
+    for chunk in &m.chunks {
+        let (centre, radius) = chunk.ball(from);
+        if centre.norm() - radius <= m.settings.range_m {
+            assert_eq!(chunk.stale, 0, "chunk {:x} was handed out with stale boxes", chunk.key);
+            assert_eq!(chunk.boxes.len(), chunk.voxels.len().div_ceil(4));
+        }
     }
+    stale_before
 }
 
 #[test]
 fn the_kept_boxes_follow_every_change_to_the_voxels() {
     let mut m = HazardMemory::new(MemorySettings { max_voxels: 300, ..settings() });
     let origin = Point3::new(0.0, 0.0, 1.5);
-    let mut changed = 0;
+    let (mut changed, mut stale) = (0, 0);
     for k in 0..40 {
         let t = f64::from(k) * 0.05;
         // A wall that creeps sideways (new voxels, boxes that grow), then one seen through
@@ -618,8 +637,9 @@ fn the_kept_boxes_follow_every_change_to_the_voxels() {
         let before = boxes(&m);
         scan(&mut m, t, from, &targets);
         changed += usize::from(before != boxes(&m));
-        assert_boxes_kept(&m);
+        stale += assert_boxes_kept(&mut m, &from);
     }
     assert!(changed >= 5, "the boxes changed in {changed} scans");
+    assert!(stale >= 5, "{stale} chunks were stale after a scan");
     assert!(m.stats().cleared > 0 && m.stats().overflow > 0, "{:?}", m.stats());
 }
