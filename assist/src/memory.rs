@@ -1078,6 +1078,7 @@ impl HazardMemory {
     /// (cleared first): one per voxel within range in the chunks that meet `region` (offsets
     /// from the vehicle), the nearest point of its box; then the moving points carried forward
     /// (while they are fresh), never culled.
+    ///
     /// The handed chunks' boxes that a scan changed are made again as they are handed, and
     /// kept for the next cycles ([`Chunk::refresh_boxes`]): a chunk no cycle hands out costs
     /// nothing when a scan changes it.

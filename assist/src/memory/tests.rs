@@ -579,10 +579,10 @@ proptest! {
     }
 }
 
-/// Every chunk's kept boxes, checked against its voxels: fresh, one group per four voxels, and
-/// the numbers [`BoxLanes::of`] makes of them now.
-/// Every group of kept boxes not marked stale is its voxels' boxes to the bit; after a walk
-/// over everything from `from`, every chunk it handed out has none stale.
+/// Every chunk's kept boxes, checked against its voxels: each group not marked stale holds the
+/// numbers [`BoxLanes::of`] makes of its voxels now, to the bit, before and after a walk over
+/// everything from `from`; after it, every chunk the walk handed out has none stale and one
+/// group per four voxels. Returns how many chunks had stale groups before the walk.
 fn assert_boxes_kept(m: &mut HazardMemory, from: &Point3<f64>) -> usize {
     let check = |m: &HazardMemory| {
         for chunk in &m.chunks {
@@ -608,7 +608,7 @@ fn assert_boxes_kept(m: &mut HazardMemory, from: &Point3<f64>) -> usize {
     check(m);
     for chunk in &m.chunks {
         let (centre, radius) = chunk.ball(from);
-        if centre.norm() - radius <= m.settings.range_m {
+        if hands_out(m.settings.range_m, &centre, centre.norm(), radius, &Region::everything()) {
             assert_eq!(chunk.stale, 0, "chunk {:x} was handed out with stale boxes", chunk.key);
             assert_eq!(chunk.boxes.len(), chunk.voxels.len().div_ceil(4));
         }
